@@ -1,0 +1,39 @@
+# Two commands on a fresh machine: `make run` (venv, install, main job) and `make test`.
+PY ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+OUT ?= out
+
+.PHONY: run test venv models bench lint clean system-deps
+
+$(BIN)/tensegrity-mj: pyproject.toml
+	$(PY) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -e '.[test]'
+	@touch $@
+
+venv: $(BIN)/tensegrity-mj
+
+# Headless rendering needs EGL or OSMesa; installs the Debian packages when they are missing.
+system-deps:
+	@bash .ci/system-deps.sh
+
+run: venv
+	mkdir -p $(OUT)
+	$(BIN)/tensegrity-mj generate -o $(OUT)/tensegrity_simulator.xml --scene
+	$(BIN)/tensegrity-mj design
+
+test: venv
+	$(BIN)/python -m pytest
+
+models: venv
+	$(BIN)/tensegrity-mj generate -o models/tensegrity_simulator.xml --scene
+
+bench: venv
+	$(BIN)/python benchmarks/run.py
+
+lint: venv
+	$(BIN)/ruff check .
+
+clean:
+	rm -rf $(VENV) $(OUT) .pytest_cache .hypothesis

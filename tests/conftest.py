@@ -1,0 +1,55 @@
+"""Shared fixtures and hypothesis strategies."""
+
+import math
+import os
+
+import pytest
+from hypothesis import HealthCheck, assume, settings
+from hypothesis import strategies as st
+
+from tensegrity_mj.design import Design
+from tensegrity_mj.errors import DesignError
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+settings.register_profile("ci", deadline=None, suppress_health_check=[HealthCheck.too_slow], derandomize=True)
+settings.load_profile("ci")
+
+
+@st.composite
+def designs(draw, *, alpha_upper_range: bool = True, load_fraction=(0.01, 0.4)):
+    """Designs over the valid domain. The cabin weight is drawn as a fraction of the pretension P
+    (the paper's is M_t g / P = 0.69) so that most draws can carry their mass."""
+    ranges = [(31.0, 89.0)] + ([(211.0, 269.0)] if alpha_upper_range else [])
+    lo, hi = ranges[draw(st.integers(0, len(ranges) - 1))]
+    alpha = draw(st.floats(lo, hi))
+    delta = draw(st.floats(10.0, 80.0))
+    bar_length = draw(st.floats(1.0, 10.0))
+    base_side = draw(st.floats(0.3, 1.2)) * bar_length
+    pretension = draw(st.floats(200.0, 5000.0))
+    gravity = 9.81
+    mass = draw(st.floats(*load_fraction)) * pretension / gravity
+    j = draw(st.floats(0.5, 3.0)) * mass
+    inertia = (j * draw(st.floats(0.7, 1.0)), j * draw(st.floats(0.7, 1.0)), j)
+    try:
+        d = Design.from_degrees(alpha, delta, bar_length=bar_length, base_side=base_side,
+                                stiffness=draw(st.floats(1000.0, 50000.0)), pretension=pretension,
+                                mass=mass, inertia=inertia, gravity=gravity, bar_radius=0.01 * bar_length)
+    except DesignError:
+        assume(False)
+    return d
+
+
+@pytest.fixture(scope="session")
+def paper_design():
+    return Design.paper()
+
+
+@pytest.fixture(scope="session")
+def paper_model():
+    from tensegrity_mj.mjcf import generate
+
+    return generate(Design.paper())
+
+
+def deg(x):
+    return math.radians(x)

@@ -1,0 +1,67 @@
+"""`tensegrity-mj generate` and `design` from the command line."""
+
+import json
+import subprocess
+import sys
+
+import mujoco
+import pytest
+
+from tensegrity_mj.cli import main
+
+
+def run_cli(*args):
+    return subprocess.run([sys.executable, "-m", "tensegrity_mj.cli", *args], capture_output=True, text=True)
+
+
+def test_generate_writes_a_loadable_model_and_scene(tmp_path):
+    out = tmp_path / "sub" / "model.xml"
+    assert main(["generate", "-o", str(out), "--alpha", "50", "--delta", "45", "--bar-length", "4",
+                 "--base-side", "3", "--mass", "80", "--inertia", "100", "120", "150", "--scene"]) == 0
+    model = mujoco.MjModel.from_xml_path(str(out))
+    assert model.ntendon == 12 and model.body("cabin").mass == pytest.approx(80.0)
+    scene = mujoco.MjModel.from_xml_path(str(out.with_name("scene.xml")))
+    assert scene.ngeom == model.ngeom + 1  # the floor
+    assert "--alpha 50 --delta 45 --bar-length 4 --base-side 3 --mass 80 --inertia 100 120 150" in out.read_text()
+
+
+@pytest.mark.parametrize("args,message", [
+    (["--alpha", "20"], "alpha must lie in (30, 90) or (210, 270) deg"),
+    (["--delta", "95"], "delta must satisfy 0 < delta < 90 deg"),
+    (["--bar-length", "-1"], "bar_length must be positive and finite (m)"),
+    (["--stiffness", "nan"], "argument --stiffness: expected a finite number (N)"),
+    (["--mass", "heavy"], "argument --mass: expected a number (kg)"),
+    (["--inertia", "1", "1", "5"], "J1 + J2 >= J3"),
+    (["--bar-radius", "0.7"], "touch at the prestressable configuration"),
+    (["--pretension", "300"], "cannot carry its mass: tendon(s) t7"),
+])
+def test_bad_input_exit_2_one_line_no_file(tmp_path, args, message):
+    out = tmp_path / "m.xml"
+    r = run_cli("generate", "-o", str(out), *args)
+    assert r.returncode == 2
+    assert r.stderr.count("\n") == 1 and message in r.stderr and "Traceback" not in r.stderr
+    assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_bad_output_paths(tmp_path):
+    r = run_cli("generate", "-o", str(tmp_path))
+    assert r.returncode == 2 and "must end in .xml" in r.stderr
+    (tmp_path / "d.xml").mkdir()
+    r = run_cli("generate", "-o", str(tmp_path / "d.xml"))
+    assert r.returncode == 2 and "is a directory" in r.stderr
+    r = run_cli("generate", "-o", "/proc/none/x.xml")
+    assert r.returncode == 2 and "cannot create the folder" in r.stderr
+
+
+def test_help_explains_units():
+    r = run_cli("generate", "--help")
+    assert r.returncode == 0
+    for unit in ("degrees", "metres", "newtons", "kg m^2", "kg"):
+        assert unit in r.stdout
+
+
+def test_design_json():
+    r = run_cli("design", "--json")
+    info = json.loads(r.stdout)
+    assert info["prestress"]["h0"] == pytest.approx(1.25)
+    assert info["design"]["alpha_deg"] == pytest.approx(60.0)

@@ -1,0 +1,229 @@
+"""The generated MuJoCo model: structure, names, prestress, equilibrium, dead band, golden files."""
+
+import math
+import re
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+from hypothesis import given, settings
+
+from tensegrity_mj import geometry
+from tensegrity_mj.design import Design
+from tensegrity_mj.equilibrium import generalized_force, oscillation_frequencies
+from tensegrity_mj.errors import InfeasibleError
+from tensegrity_mj.mjcf import generate
+
+from .conftest import designs
+
+REPO = Path(__file__).resolve().parents[1]
+EPS = np.finfo(float).eps
+#: numbers in the XML carry 12 significant digits: a relative rounding of at most 5e-12
+XML_ROUNDING = 5e-12
+
+
+def compile_model(gen):
+    return mujoco.MjModel.from_xml_string(gen.xml)
+
+
+def assert_no_warnings(data):
+    counts = {mujoco.mjtWarning(i).name: data.warning[i].number for i in range(len(data.warning))}
+    assert not any(counts.values()), counts
+
+
+def length_scale(d):
+    return 2 * d.bar_length + d.base_side
+
+
+def force_rounding_bound(model, d):
+    """Generalized-force error from node/keyframe positions rounded to 12 digits.
+
+    A position error δ = XML_ROUNDING·L moves each tendon end by ≤ 2δ; with spring rates
+    k/l_r this changes each of 12 tension vectors by ≤ 2δ·k/l_r, and torques by that times
+    the lever arm L. The prestress closed forms themselves are exact to ~100 ε·P.
+    """
+    L = length_scale(d)
+    rate = float(model.tendon_stiffness.max())
+    return 12 * 2 * XML_ROUNDING * L * rate * (1 + L) + 100 * EPS * d.pretension * (1 + L)
+
+
+@settings(max_examples=25)
+@given(designs())
+def test_many_designs_compile_prestress_and_step(d):
+    try:
+        gen = generate(d)
+    except InfeasibleError:  # a heavy draw the structure cannot carry: refused, not a bug
+        return
+    model = compile_model(gen)
+    data = mujoco.MjData(model)
+    ps = d.prestress
+    # at q0 every saddle has length S0 and every diagonal D0 (eqs 17–18)
+    mujoco.mj_resetDataKeyframe(model, data, model.key("prestress").id)
+    mujoco.mj_forward(model, data)
+    tol_len = 10 * XML_ROUNDING * length_scale(d)
+    np.testing.assert_allclose(data.ten_length[:6], ps.saddle_length, atol=tol_len)
+    np.testing.assert_allclose(data.ten_length[6:], ps.diagonal_length, atol=tol_len)
+    # stiffness k/l_r and springlength [0, l_r] as eq 25 gives
+    np.testing.assert_allclose(model.tendon_lengthspring[:, 1], ps.rest_lengths, rtol=XML_ROUNDING)
+    np.testing.assert_array_equal(model.tendon_lengthspring[:, 0], 0.0)
+    np.testing.assert_allclose(model.tendon_stiffness, d.stiffness / ps.rest_lengths, rtol=XML_ROUNDING)
+    # with gravity off, q0 is an equilibrium
+    model.opt.gravity[:] = 0.0
+    f = generalized_force(model, data, model.key("prestress").qpos)
+    bound = force_rounding_bound(model, d)
+    assert np.max(np.abs(f)) <= bound
+    # ... and stays put: a stable equilibrium driven by a residual force f moves at most
+    # 2|f|/K_min (static offset, doubled by the undamped overshoot), K_min = M ω_min²
+    omega_min = oscillation_frequencies(model, model.key("prestress").qpos)[0]
+    drift_bound = 2 * bound / (d.mass * omega_min**2) + 10 * XML_ROUNDING * length_scale(d)
+    mujoco.mj_resetDataKeyframe(model, data, model.key("prestress").id)
+    for _ in range(300):
+        mujoco.mj_step(model, data)
+    assert_no_warnings(data)
+    assert np.max(np.abs(data.qpos[:3] - model.key("prestress").qpos[:3])) <= drift_bound
+
+
+@settings(max_examples=15)
+@given(designs())
+def test_equilibrium_keyframe_is_an_equilibrium_under_gravity(d):
+    try:
+        gen = generate(d)
+    except InfeasibleError:
+        return
+    model = compile_model(gen)
+    data = mujoco.MjData(model)
+    f = generalized_force(model, data, model.key("equilibrium").qpos)
+    # Newton stopped at |f| ≤ 1e-9·(weight + prestress scale); the keyframe adds 12-digit rounding
+    newton = 1e-9 * (d.mass * d.gravity + 2 * d.pretension * (1 + length_scale(d)) + 1)
+    assert np.max(np.abs(f)) <= newton + force_rounding_bound(model, d)
+    # every tendon is taut there (a feasible equilibrium, eq 8)
+    assert np.all(data.ten_length > model.tendon_lengthspring[:, 1])
+
+
+def test_tension_of_each_tendon_is_k_over_lr_times_stretch(paper_model):
+    # Isolate one tendon at a time (others' stiffness zeroed); MuJoCo's generalized force is then
+    # −J_nᵀ T_n, so T_n = −J_n·f / J_n·J_n, to compare with (k/l_r)(l − l_r) at a stretched pose.
+    model = compile_model(paper_model)
+    model.opt.gravity[:] = 0.0
+    data = mujoco.MjData(model)
+    qpos = model.key("prestress").qpos.copy()
+    mujoco.mj_integratePos(model, qpos, np.array([0.03, -0.02, 0.05, 0.01, 0.02, -0.015]), 1.0)
+    rates = model.tendon_stiffness.copy()
+    for n in range(12):
+        model.tendon_stiffness[:] = 0.0
+        model.tendon_stiffness[n] = rates[n]
+        f = generalized_force(model, data, qpos)
+        jac = np.zeros((model.ntendon, model.nv))
+        mujoco.mju_sparse2dense(jac, data.ten_J, model.ten_J_rownnz, model.ten_J_rowadr, model.ten_J_colind)
+        tension = -jac[n] @ f / (jac[n] @ jac[n])
+        l, lr = data.ten_length[n], model.tendon_lengthspring[n, 1]
+        expected = max(0.0, rates[n] * (l - lr))
+        assert tension == pytest.approx(expected, rel=1e-12, abs=1e-9), n
+
+
+def test_dead_band_slack_tendon_carries_no_force(paper_model):
+    model = compile_model(paper_model)
+    model.opt.gravity[:] = 0.0
+    data = mujoco.MjData(model)
+    qpos = model.key("prestress").qpos
+    f_taut = generalized_force(model, data, qpos).copy()
+    assert np.max(np.abs(f_taut)) < 1e-6  # q0 is balanced
+    # make tendon 1 slack (rest length above its length): the structure loses its pull
+    spring = model.tendon_lengthspring.copy()
+    spring[0, 1] = data.ten_length[0] * 1.1
+    model.tendon_lengthspring[:] = spring
+    f_slack = generalized_force(model, data, qpos)
+    jac = np.zeros((model.ntendon, model.nv))
+    mujoco.mju_sparse2dense(jac, data.ten_J, model.ten_J_rownnz, model.ten_J_rowadr, model.ten_J_colind)
+    t1 = model.tendon_stiffness[0] * (data.ten_length[0] - Design.paper().prestress.rest_lengths[0])
+    # removing tendon 1's tension T1 changes the generalized force by exactly +J_1ᵀ T1
+    np.testing.assert_allclose(f_slack - f_taut, jac[0] * t1, rtol=1e-10, atol=1e-9)
+    # a tendon exactly at or below its rest length has zero force: push all rest lengths up
+    spring[:, 1] = data.ten_length * 1.5
+    model.tendon_lengthspring[:] = spring
+    np.testing.assert_array_equal(generalized_force(model, data, qpos), 0.0)
+
+
+def test_names_and_site_positions_follow_the_conventions(paper_model):
+    model = compile_model(paper_model)
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key("prestress").id)
+    mujoco.mj_forward(model, data)
+    d = Design.paper()
+    assert [model.tendon(i).name for i in range(12)] == [f"t{i}" for i in range(1, 13)]
+    assert {model.site(i).name for i in range(model.nsite)} == set(geometry.BASE_NODES + geometry.CABIN_NODES)
+    assert model.body("cabin").id > 0 and model.joint("cabin").type == mujoco.mjtJoint.mjJNT_FREE
+    assert [model.key(i).name for i in range(model.nkey)] == ["prestress", "equilibrium"]
+    assert model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
+    # By hand from GUIDE §2 (R = b/√3, φ = 210°, 90°, 330°): A11 = (−b/2, −b/(2√3), 0), A21 = (0, b/√3, 0),
+    # A31 = (b/2, −b/(2√3), 0), so A11→A31 ∥ e1; B11 = A11 + l(sin δ cos α, sin δ sin α, cos δ).
+    b, l, a, dl = d.base_side, d.bar_length, d.alpha, d.delta
+    site = lambda name: data.site_xpos[model.site(name).id]  # noqa: E731
+    tol = 10 * XML_ROUNDING * length_scale(d)
+    np.testing.assert_allclose(site("A11"), [-b / 2, -b / (2 * math.sqrt(3)), 0], atol=tol)
+    np.testing.assert_allclose(site("A21"), [0, b / math.sqrt(3), 0], atol=tol)
+    np.testing.assert_allclose(site("A31"), [b / 2, -b / (2 * math.sqrt(3)), 0], atol=tol)
+    u1 = [math.sin(dl) * math.cos(a), math.sin(dl) * math.sin(a), math.cos(dl)]
+    np.testing.assert_allclose(site("B11"), site("A11") + l * np.array(u1), atol=tol)
+    # bar 2 at α + 240°, bar 3 at α + 120° (the paper's Fig. 2 convention)
+    u2 = [math.sin(dl) * math.cos(a + 4 * math.pi / 3), math.sin(dl) * math.sin(a + 4 * math.pi / 3), math.cos(dl)]
+    np.testing.assert_allclose(site("B21"), site("A21") + l * np.array(u2), atol=tol)
+    # cabin frame s: origin at the centre of B12B22B32 (the mass centre), s1 ∥ B12→B32, rotated by ψ0 = 300°
+    np.testing.assert_allclose((site("B12") + site("B22") + site("B32")) / 3, [0, 0, d.prestress.z0], atol=tol)
+    s1 = site("B32") - site("B12")
+    np.testing.assert_allclose(s1 / np.linalg.norm(s1), [math.cos(-math.pi / 3), math.sin(-math.pi / 3), 0], atol=tol)
+    np.testing.assert_allclose(data.xipos[model.body("cabin").id], [0, 0, d.prestress.z0], atol=tol)
+    np.testing.assert_allclose(model.body("cabin").mass, d.mass)
+    np.testing.assert_allclose(model.body("cabin").inertia, d.inertia)
+    # cabin bar A12B12 points down and out like the base bars, mirrored: −cos δ vertical
+    bar = site("A12") - site("B12")
+    assert bar[2] == pytest.approx(-l * math.cos(dl), abs=tol)
+    # tendon endpoints are exactly the paper's (Appendix A) pairs
+    for t in geometry.TENDONS:
+        adr = model.tendon_adr[t.number - 1]
+        ends = [model.site(int(model.wrap_objid[adr + k])).name for k in range(2)]
+        assert tuple(ends) == t.nodes
+
+
+def _tokens(text):
+    return re.split(r"(-?\d+\.?\d*(?:e[-+]?\d+)?)", text)
+
+
+def assert_same_model_text(committed: str, fresh: str):
+    """Same text, numbers equal to 1e-9 relative (12-digit printing may differ in the last
+    digit across BLAS builds; anything larger is a real change)."""
+    a, b = _tokens(committed), _tokens(fresh)
+    assert len(a) == len(b), "structure differs; regenerate with `make models`"
+    for i, (x, y) in enumerate(zip(a, b)):
+        if i % 2:
+            assert float(x) == pytest.approx(float(y), rel=1e-9, abs=1e-12), f"number {x} vs {y}"
+        else:
+            assert x == y, f"text differs: {x!r} vs {y!r}; regenerate with `make models`"
+
+
+def test_committed_models_match_a_fresh_generation(paper_model):
+    committed = (REPO / "models" / "tensegrity_simulator.xml").read_text()
+    fresh = generate(Design.paper(), command="tensegrity-mj generate -o models/tensegrity_simulator.xml --scene").xml
+    assert_same_model_text(committed, fresh)
+    assert (REPO / "models" / "scene.xml").read_text() == paper_model.scene_xml("tensegrity_simulator.xml")
+
+
+def test_committed_scene_loads_and_steps_without_warnings():
+    model = mujoco.MjModel.from_xml_path(str(REPO / "models" / "scene.xml"))
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key("equilibrium").id)
+    for _ in range(500):
+        mujoco.mj_step(model, data)
+    assert_no_warnings(data)
+    # the equilibrium keyframe does not move (residual force ≲ 1e-6 N, K ~ 1e4 N/m)
+    np.testing.assert_allclose(data.qpos, model.key("equilibrium").qpos, atol=1e-8)
+
+
+def test_infeasible_mass_is_refused():
+    # 5 t pushes the paper's cabin down through the base (Z < 0) before any tendon slackens
+    with pytest.raises(InfeasibleError, match=r"cannot carry its mass: bars \w+ and \w+ touch"):
+        generate(Design(mass=5000.0, inertia=(3000.0, 4000.0, 5000.0)))
+    # a low pretension lets the diagonals go slack under the paper's mass
+    with pytest.raises(InfeasibleError, match="cannot carry its mass: tendon"):
+        generate(Design(pretension=300.0))
