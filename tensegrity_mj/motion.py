@@ -17,10 +17,11 @@ left axis s2, up s3, matching the aircraft's (f1 forward, f2 left, f3 up). A rot
 
 The pitch axis s2 = R3(ψ_g) e2 is yawed by ψ_g (302.2° in the paper), so the cabin's
 horizontal forward direction is u = (cos ψ_g, sin ψ_g, 0), not e1. Eq 49 nevertheless
-puts the surge along e1 with Y^d = 0 (``surge='paper'``, the default, to reproduce the
-paper); e1 then makes an angle ψ_g with the cabin's forward axis (57.8° at ψ_g = 302.2°;
-cos ψ_g > 0, so the surge still points forward-ish). ``surge='cabin'`` puts the surge
-along u, so that surge, heave and pitch all lie in the cabin's own plane of symmetry.
+puts the surge along e1 with Y^d = 0 (``surge='paper'``); e1 then makes an angle ψ_g with
+the cabin's forward axis (57.8° at ψ_g = 302.2°), so the pilot would feel part of the surge
+sideways. ``surge='cabin'`` (the default: the physics over the transcription, see
+docs/errata.md) puts the surge along u, so that surge, heave and pitch all lie in the
+cabin's own plane of symmetry.
 """
 
 from __future__ import annotations
@@ -52,7 +53,7 @@ class DesiredMotion:
     Methods taking t accept a scalar (shape (6,) result) or an array (t.shape + (6,)).
     """
 
-    def __init__(self, trajectory: AircraftTrajectory, q_g, surge: str = "paper"):
+    def __init__(self, trajectory: AircraftTrajectory, q_g, surge: str = "cabin"):
         if not isinstance(trajectory, AircraftTrajectory):
             raise TensegrityError(f"trajectory must be an AircraftTrajectory, got {type(trajectory).__name__}")
         q_g = np.asarray(q_g, dtype=float)

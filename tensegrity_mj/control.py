@@ -1,0 +1,176 @@
+"""The Zenieh–Corless robust r–γ tracking controller (paper eqs 36–43) and eq 38's rest lengths.
+
+Plant (eq 36), in the paper's coordinates q = [ψ φ θ X Y Z]:
+
+    M(q, μ) q̈ + C(q, q̇, μ) q̇ + F(q, μ) = u,   F = u0 + A^p(q) T^p(q) + Ĝ(μ),
+    u = −A^a(q) T^a + u0,   u0 = A^a(q_g) T^a(q_g).
+
+Control law (eq 41) with ν = q̇^d − Λ q̃ and η = q̃̇ + Λ q̃:
+
+    u = −Q η − ρ² η / (ρ‖η‖ + ε),   ρ = β1‖ν̇‖ + β2‖q̇‖‖ν‖ + β3.
+
+**The ρ question.** Eq 41 as transcribed has β2‖ν‖; the Lyapunov argument needs ρ to bound
+w = M ν̇ + C(q, q̇) ν + F, and eq 40 bounds ‖C(q, q̇)‖ by β2‖q̇‖, so ‖w‖ ≤ β1‖ν̇‖ +
+β2‖q̇‖‖ν‖ + β3. With V = ½ ηᵀMη and Ṁ − 2C skew, V̇ = ηᵀ(u − w) ≤ −λ_min(Q)‖η‖² + ε, which
+gives the r–γ guarantee (eq 39) under eq 42. Without ‖q̇‖ the bound, and the guarantee,
+fail whenever ‖q̇‖ > 1. We use the ‖q̇‖ form (docs/errata.md).
+
+Rest lengths (eq 38): T = (k/l_r)(l − l_r) inverts to l_r = k l / (k + T). A tension the
+tendon cannot deliver (T ≤ 0) is clamped to 0, i.e. l_r = l, and reported as slack.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from .errors import ControllerError
+
+ACTIVE_SADDLES = (1, 2, 3, 4, 5, 6)  #: the paper's active set (eq 38 onwards)
+
+
+def _as_matrix(name: str, value) -> np.ndarray:
+    a = np.asarray(value, dtype=float)
+    if a.ndim == 0:
+        a = a * np.eye(6)
+    elif a.shape == (6,):
+        a = np.diag(a)
+    if a.shape != (6, 6) or not np.all(np.isfinite(a)):
+        raise ControllerError(f"{name} must be a finite scalar, 6-vector or 6x6 matrix, got shape {a.shape}")
+    if not np.allclose(a, a.T, rtol=0, atol=1e-12 * np.abs(a).max()):
+        raise ControllerError(f"{name} must be symmetric")
+    return a
+
+
+@dataclasses.dataclass(frozen=True)
+class ControllerParams:
+    """Gains and bounds of the robust tracker (SI units; the paper's values by :meth:`paper`).
+
+    ``gamma`` (γ, 1/s) is the guaranteed convergence rate, ``r`` the tolerance on ‖q̃‖ (mixed
+    rad and m, as in the paper), ``beta`` = (β0, β1, β2, β3) the bounds of eq 40, ``epsilon``
+    (ε), ``Lambda`` (Λ, 1/s) and ``Q`` (N s or N m s per unit of η) the gains of eq 41.
+    """
+
+    gamma: float = 25.0
+    r: float = 0.2
+    beta: tuple[float, float, float, float] = (90.0, 700.0, 500.0, 40000.0)
+    epsilon: float = 56252.0
+    Lambda: float | tuple = 26.0
+    Q: float | tuple = 17501.0
+
+    @classmethod
+    def paper(cls) -> ControllerParams:
+        """Eq 52: γ = 25, r = 0.2, β = (90, 700, 500, 40000), ε = 56252, Λ = 26 I, Q = 17501 I."""
+        return cls()
+
+    @classmethod
+    def design_for(cls, beta, *, gamma: float = 25.0, r: float = 0.2, margin: float = 1e-4) -> ControllerParams:
+        """The least gains that satisfy eq 42 for bounds ``beta`` (with a relative ``margin``)."""
+        b0, b1 = float(beta[0]), float(beta[1])
+        q = gamma * b1 * (1 + margin)
+        eps = (gamma * r) ** 2 * q * b0 / b1 * (1 - margin)
+        return cls(gamma=gamma, r=r, beta=tuple(float(b) for b in beta), epsilon=eps, Lambda=gamma * (1 + margin), Q=q)
+
+    def __post_init__(self) -> None:
+        for name in ("gamma", "r", "epsilon"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ControllerError(f"{name} must be positive and finite, got {v!r}")
+        beta = tuple(float(b) for b in self.beta)
+        if len(beta) != 4 or not all(math.isfinite(b) and b > 0 for b in beta):
+            raise ControllerError(f"beta must be four positive finite bounds (beta0..beta3), got {self.beta!r}")
+        if beta[0] > beta[1]:
+            raise ControllerError(f"beta0 <= beta1 is required (eq 40: beta0 I <= M <= beta1 I), got {beta[0]} > {beta[1]}")
+        object.__setattr__(self, "beta", beta)
+        q, lam = self.Q_matrix, self.Lambda_matrix
+        b0, b1 = beta[0], beta[1]
+        q_min = float(np.linalg.eigvalsh(q)[0])
+        lam_min = float(np.linalg.eigvalsh(lam)[0])
+        # eq 42
+        if not q_min > self.gamma * b1:
+            raise ControllerError(
+                f"Q must satisfy Q > gamma*beta1*I (eq 42): lambda_min(Q) = {q_min:.6g} <= {self.gamma * b1:.6g}")
+        eps_max = (self.gamma * self.r) ** 2 * q_min * b0 / b1
+        if self.epsilon > eps_max:
+            raise ControllerError(
+                f"epsilon must satisfy 0 < epsilon <= (gamma r)^2 lambda_min(Q) beta0/beta1 = {eps_max:.6g} (eq 42), "
+                f"got {self.epsilon:.6g}")
+        if not lam_min > self.gamma:
+            raise ControllerError(f"Lambda must satisfy Lambda > gamma*I (eq 42): lambda_min = {lam_min:.6g} <= {self.gamma:g}")
+
+    @property
+    def Q_matrix(self) -> np.ndarray:
+        return _as_matrix("Q", self.Q)
+
+    @property
+    def Lambda_matrix(self) -> np.ndarray:
+        return _as_matrix("Lambda", self.Lambda)
+
+    @property
+    def gamma1(self) -> float:
+        """γ1 = λ_min(Q)/β1 (eq 43), the decay rate of V = ½ηᵀMη."""
+        return float(np.linalg.eigvalsh(self.Q_matrix)[0]) / self.beta[1]
+
+    @property
+    def c2(self) -> float:
+        """c2 = β1 / [β0 (γ1 − γ)] (eq 43)."""
+        return self.beta[1] / (self.beta[0] * (self.gamma1 - self.gamma))
+
+    @property
+    def c1(self) -> float:
+        """c1 = 1 + λ_max(Λ) c2 (eq 43)."""
+        return 1.0 + float(np.linalg.eigvalsh(self.Lambda_matrix)[-1]) * self.c2
+
+    def guarantee(self, t, q_err0: float, q_err_dot0: float) -> np.ndarray:
+        """Right-hand side of eq 39: (c1‖q̃0‖ + c2‖q̃̇0‖) e^{−γ t} + r."""
+        return (self.c1 * q_err0 + self.c2 * q_err_dot0) * np.exp(-self.gamma * np.asarray(t)) + self.r
+
+
+class RobustTracker:
+    """Eq 41's control law plus eq 37/38's map to active tensions and rest lengths.
+
+    Parameters
+    ----------
+    params : ControllerParams
+    active : sequence of six distinct tendon numbers (1..12)
+    u0 : (6,) generalized force A^a(q_g) T^a(q_g) of the active tendons at the equilibrium
+    stiffness : k (N) of the active tendons (scalar or six values)
+    """
+
+    def __init__(self, params: ControllerParams, active, u0, stiffness):
+        active = tuple(int(a) for a in active)
+        if len(active) != 6 or len(set(active)) != 6 or not all(1 <= a <= 12 for a in active):
+            raise ControllerError(f"the active set must be six distinct tendon numbers in 1..12, got {list(active)}")
+        u0 = np.asarray(u0, dtype=float)
+        if u0.shape != (6,) or not np.all(np.isfinite(u0)):
+            raise ControllerError(f"u0 must be 6 finite numbers, got {u0!r}")
+        self.params = params
+        self.active = active
+        self.active_index = np.array(active) - 1
+        self.u0 = u0
+        self.k = np.broadcast_to(np.asarray(stiffness, dtype=float), (6,)).copy()
+        self._Q = params.Q_matrix
+        self._L = params.Lambda_matrix
+        self._b1, self._b2, self._b3 = params.beta[1:]
+
+    def control(self, q, qd, q_des, qd_des, qdd_des) -> np.ndarray:
+        """u of eq 41 (generalized force, paper coordinates)."""
+        q_err = q - q_des
+        qd_err = qd - qd_des
+        nu = qd_des - self._L @ q_err
+        nu_dot = qdd_des - self._L @ qd_err
+        eta = qd_err + self._L @ q_err
+        rho = self._b1 * np.linalg.norm(nu_dot) + self._b2 * np.linalg.norm(qd) * np.linalg.norm(nu) + self._b3
+        return -self._Q @ eta - (rho * rho / (rho * np.linalg.norm(eta) + self.params.epsilon)) * eta
+
+    def active_tensions(self, u, a_active) -> np.ndarray:
+        """T^a = A^a(q)⁻¹ (u0 − u) (eq 37); ``a_active`` is the 6×6 matrix of active columns of A(q)."""
+        return np.linalg.solve(a_active, self.u0 - u)
+
+    def rest_lengths(self, tensions, lengths) -> tuple[np.ndarray, np.ndarray]:
+        """Eq 38: l_r = k l/(k + T), T clamped at 0 (l_r = l); returns (rest lengths, slack mask)."""
+        slack = tensions <= 0.0
+        t = np.where(slack, 0.0, tensions)
+        return self.k * lengths / (self.k + t), slack

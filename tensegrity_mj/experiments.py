@@ -1,0 +1,191 @@
+"""The paper's experiments, runnable on either plant, with their outputs (npz, summary JSON).
+
+Experiments: ``elevator`` (δ_e^A = 2°, Figs 4–6), ``flap`` (Figs 7–8), ``throttle``
+(Figs 9–10), and the robustness set (Fig. 11: δ_e^A = 5°) on the nominal cabin and on
+cabins whose mass and inertia are +50 % / −50 %, with the controller designed for the
+nominal one (u0, bounds and gains unchanged).
+
+The simulator starts at rest in its own equilibrium (the one its plant finds for its actual
+mass); the desired motion (eqs 48–50) starts there too.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import sys
+import time
+
+import numpy as np
+
+from . import aircraft as ac
+from .control import ACTIVE_SADDLES, ControllerParams, RobustTracker
+from .design import Design
+from .errors import ControllerError, TensegrityError
+from .io import atomic_path, write_text_atomic
+from .motion import DesiredMotion
+from .simulation import CHANNELS, Domain, RunResult, run_closed_loop
+
+EXPERIMENTS = {
+    "elevator": ("elevator", 1.0),
+    "flap": ("flap", 1.0),
+    "throttle": ("throttle", 1.0),
+    "robust-nominal": ("robustness", 1.0),
+    "robust-plus": ("robustness", 1.5),
+    "robust-minus": ("robustness", 0.5),
+}
+DEFAULT_DURATION = 3.0  #: s: the onset (command at 0.5 s) and the first seconds after it
+
+
+def experiment(name: str) -> tuple[str, float]:
+    try:
+        return EXPERIMENTS[name]
+    except KeyError:
+        raise TensegrityError(f"unknown scenario {name!r}: choose one of {', '.join(EXPERIMENTS)}") from None
+
+
+def perturbed(design: Design, factor: float) -> Design:
+    """The design with cabin mass and inertia scaled by ``factor``."""
+    if factor == 1.0:
+        return design
+    return dataclasses.replace(design, mass=design.mass * factor, inertia=tuple(j * factor for j in design.inertia))
+
+
+def parse_active(text: str | None) -> tuple[int, ...]:
+    if text is None:
+        return ACTIVE_SADDLES
+    try:
+        active = tuple(int(x) for x in str(text).split(","))
+    except ValueError:
+        raise ControllerError(f"--active must be six comma-separated tendon numbers 1..12, got {text!r}") from None
+    if len(active) != 6 or len(set(active)) != 6 or not all(1 <= a <= 12 for a in active):
+        raise ControllerError(f"--active must be six distinct tendon numbers in 1..12, got {text!r}")
+    return active
+
+
+@dataclasses.dataclass
+class Experiment:
+    name: str
+    backend: str
+    variant: str
+    design: Design  #: the plant's design (perturbed for robust-plus/minus)
+    nominal: Design  #: what the controller was designed for
+    params: ControllerParams
+    active: tuple
+    q_g: np.ndarray  #: the plant's equilibrium (start of the run)
+    result: RunResult
+    wall_s: float
+    surge: str
+
+    def summary(self) -> dict:
+        return summarize(self)
+
+
+def _equilibrium_reading(plant):
+    """Reset ``plant`` to its equilibrium under gravity; returns its readings there."""
+    if hasattr(plant, "reset_keyframe"):
+        plant.reset_keyframe("equilibrium")
+    else:
+        plant.reset_equilibrium()
+    return plant.read()
+
+
+def run_experiment(name: str, *, backend: str = "mujoco", variant: str = "rigid", design: Design | None = None,
+                   duration: float = DEFAULT_DURATION, active=None, params: ControllerParams | None = None,
+                   dt: float | None = None, surge: str = "cabin", on_fault: str = "record", progress=None) -> Experiment:
+    """Run one experiment end to end and return its histories."""
+    from .plants import make_plant
+
+    scenario_name, factor = experiment(name)
+    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
+        raise TensegrityError(f"duration must be positive and finite (s), got {duration!r}")
+    nominal = design or Design.paper()
+    plant_design = perturbed(nominal, factor)
+    active = parse_active(active) if not isinstance(active, tuple) else active
+    params = params or ControllerParams.paper()
+
+    # The controller is designed on the nominal plant: u0 = A^a(q_g) T^a(q_g) there.
+    nominal_plant = make_plant(backend, nominal, variant=variant, dt=dt)
+    rn = _equilibrium_reading(nominal_plant)
+    rest0 = nominal.prestress.rest_lengths
+    k = np.full(12, nominal.stiffness)
+    tension_g = np.maximum(k / rest0 * (rn.lengths - rest0), 0.0)
+    idx = np.array(active) - 1
+    a_act = rn.jacobian[:, idx]
+    if np.linalg.cond(a_act) > 1e8:
+        raise ControllerError(f"active set {list(active)} is singular at the equilibrium (cond(A^a) = {np.linalg.cond(a_act):.3g})")
+    u0 = a_act @ tension_g[idx]
+    tracker = RobustTracker(params, active, u0, k[idx])
+
+    plant = nominal_plant if factor == 1.0 else make_plant(backend, plant_design, variant=variant, dt=dt)
+    r0 = _equilibrium_reading(plant)
+    q_g = r0.q.copy()
+    traj = ac.run_scenario(scenario_name, t_end=duration + plant.dt)
+    motion = DesiredMotion(traj, q_g, surge=surge)
+    desired = motion.sample(plant.dt, t_end=duration)
+    domain = Domain.paper(q_g, nominal.base_side)
+    start = time.perf_counter()
+    result = run_closed_loop(plant, tracker, desired, domain, passive_rest_lengths=rest0, stiffness=k,
+                             bar_diameter=2 * nominal.bar_radius, t_end=duration, on_fault=on_fault)
+    wall = time.perf_counter() - start
+    return Experiment(name, backend, variant, plant_design, nominal, params, active, q_g, result, wall, surge)
+
+
+def _f(x):
+    return None if x is None or not np.isfinite(x) else float(x)
+
+
+def summarize(exp: Experiment) -> dict:
+    r = exp.result
+    err = r.q - r.q_des
+    err_norm = np.linalg.norm(err, axis=1)
+    derr0 = np.linalg.norm(r.qd[0] - r.qd_des[0])
+    bound = exp.params.guarantee(r.t - r.t[0], float(err_norm[0]), float(derr0))
+    accel_err = r.qdd - r.qdd_des
+    rms = {c: _f(np.sqrt(np.nanmean(accel_err[:, i] ** 2))) for i, c in enumerate(CHANNELS)}
+    peak = {c: _f(np.nanmax(np.abs(r.qdd_des[:, i]))) for i, c in enumerate(CHANNELS)}
+    left = next((f.time for f in r.faults if f.kind == "desired_left_domain"), None)
+    slack_events = [f.as_dict() for f in r.faults if f.kind == "slack"]
+    return {
+        "experiment": exp.name, "backend": exp.backend, "variant": exp.variant, "surge": exp.surge,
+        "active_tendons": list(exp.active),
+        "duration": float(r.t[-1] - r.t[0]) if len(r.t) else 0.0, "dt": r.dt, "steps": int(len(r.t)),
+        "max_tracking_error": _f(err_norm.max()),
+        "guarantee_holds": bool(np.all(err_norm <= bound)),
+        "guarantee_r": exp.params.r,
+        "rms_accel_error": rms, "peak_desired_accel": peak,
+        "rms_accel_error_relative": {c: (rms[c] / peak[c] if peak[c] else None) for c in CHANNELS},
+        "min_tension": _f(np.nanmin(r.tensions)), "max_tension": _f(np.nanmax(r.tensions)),
+        "slack_events": slack_events,
+        "min_bar_distance": _f(np.nanmin(r.min_bar_distance)),
+        "left_domain_at": left,
+        "stop_reason": r.stop_reason,
+        "faults": [f.as_dict() for f in r.faults],
+        "q_g": {"psi_deg": math.degrees(exp.q_g[0]), "z": float(exp.q_g[5])},
+        "design": exp.design.as_dict(), "design_hash": exp.design.digest(),
+        "controller": {"gamma": exp.params.gamma, "r": exp.params.r, "beta": list(exp.params.beta),
+                       "epsilon": exp.params.epsilon, "c1": exp.params.c1, "c2": exp.params.c2},
+        "wall_s": exp.wall_s,
+    }
+
+
+def provenance(command: list[str] | None = None) -> dict:
+    import mujoco
+
+    from . import __version__
+
+    return {"tensegrity_mj_version": __version__, "mujoco_version": mujoco.__version__,
+            "command": " ".join(command if command is not None else sys.argv)}
+
+
+def save(exp: Experiment, npz_path, summary_path=None, command=None) -> dict:
+    summary = summarize(exp)
+    summary["provenance"] = provenance(command)
+    with atomic_path(npz_path) as tmp:
+        with open(tmp, "wb") as fh:
+            np.savez_compressed(fh, **exp.result.arrays(), active=np.array(exp.active), q_g=exp.q_g,
+                                summary_json=np.array(json.dumps(summary)))
+    if summary_path is not None:
+        write_text_atomic(summary_path, json.dumps(summary, indent=2) + "\n")
+    return summary

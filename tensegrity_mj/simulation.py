@@ -1,0 +1,193 @@
+"""The closed loop: desired motion → controller → rest lengths written into a plant, every step.
+
+Each control period k (length dt, zero-order hold):
+
+1. read the plant at t_k: q, q̇, tendon lengths l, Jacobian A(q), bar end points;
+2. u from eq 41 with the desired q^d, q̇^d, q̈^d precomputed on the step grid;
+3. active tensions T^a = A^a(q)⁻¹(u0 − u); rest lengths l_r = k l/(k + T) (eq 38), T ≤ 0
+   clamped (slack); passive tendons keep their prestress rest lengths;
+4. write all rest lengths and spring rates k/l_r into the plant; advance dt.
+
+Monitors run on every step and record faults with time and cause: slack tendons, bars
+closer than their diameter, the state leaving the design domain D, near-singular A^a,
+engine divergence. The run stops cleanly when the *desired* motion leaves D (the
+controller's guarantee is only claimed inside D) or on divergence.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from .control import RobustTracker
+from .errors import SimulationError
+from .geometry import segment_distances
+
+ANGLE_HALF_WIDTH = math.radians(30.0)  #: D's half width in ψ, φ, θ (paper, after eq 52)
+CHANNELS = ("psi", "phi", "theta", "X", "Y", "Z")
+SINGULAR_COND = 1e8  #: cond(A^a) above which the active tensions are numerically meaningless
+
+
+@dataclasses.dataclass(frozen=True)
+class Domain:
+    """The controller's design domain D: a box in q around the nominal equilibrium (paper, eq 52 ff.)."""
+
+    lower: np.ndarray
+    upper: np.ndarray
+
+    @classmethod
+    def paper(cls, q_g, base_side: float) -> Domain:
+        """[ψ_g ± 30°] × [±30°]² × [±b/3]² × [Z_g ± b/3]."""
+        half = np.array([ANGLE_HALF_WIDTH] * 3 + [base_side / 3] * 3)
+        centre = np.array([q_g[0], 0, 0, 0, 0, q_g[5]], dtype=float)
+        return cls(centre - half, centre + half)
+
+    def violation(self, q) -> int | None:
+        """Index of the first coordinate outside D, or None."""
+        out = np.nonzero((q < self.lower) | (q > self.upper))[0]
+        return int(out[0]) if out.size else None
+
+
+#: the 9 pairs (base bar, cabin bar) whose distance changes with the motion
+_CROSS_PAIRS = np.array([(i, j) for i in range(3) for j in range(3, 6)])
+
+
+def min_cross_bar_distance(bars: np.ndarray) -> float:
+    """Least axis distance between a base bar and a cabin bar (bars: (6, 2, 3))."""
+    i, j = _CROSS_PAIRS[:, 0], _CROSS_PAIRS[:, 1]
+    return float(segment_distances(bars[i, 0], bars[i, 1], bars[j, 0], bars[j, 1]).min())
+
+
+def min_same_stage_bar_distance(bars: np.ndarray) -> float:
+    pairs = np.array([(0, 1), (0, 2), (1, 2), (3, 4), (3, 5), (4, 5)])
+    i, j = pairs[:, 0], pairs[:, 1]
+    return float(segment_distances(bars[i, 0], bars[i, 1], bars[j, 0], bars[j, 1]).min())
+
+
+@dataclasses.dataclass
+class Fault:
+    time: float
+    kind: str  #: 'slack', 'bars_touch', 'state_left_domain', 'singular_active_set', 'divergence', 'desired_left_domain'
+    detail: str
+
+    def as_dict(self) -> dict:
+        return {"time": self.time, "kind": self.kind, "detail": self.detail}
+
+
+@dataclasses.dataclass
+class RunResult:
+    """Time histories of a closed-loop run (arrays share the first axis, time)."""
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    q_des: np.ndarray
+    qd_des: np.ndarray
+    qdd_des: np.ndarray
+    rest_lengths: np.ndarray  #: (n, 12) held over [t_k, t_k+1)
+    tensions: np.ndarray  #: (n, 12) at t_k with the rest lengths of period k
+    requested_tensions: np.ndarray  #: (n, 6) controller's T^a before clamping
+    slack: np.ndarray  #: (n, 12) bool
+    min_bar_distance: np.ndarray  #: (n,)
+    control: np.ndarray  #: (n, 6) u
+    faults: list
+    stop_reason: str | None
+    active: tuple
+    dt: float
+
+    def arrays(self) -> dict:
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
+                if isinstance(getattr(self, f.name), np.ndarray)}
+
+
+def run_closed_loop(plant, tracker: RobustTracker, desired, domain: Domain, *, passive_rest_lengths,
+                    stiffness, bar_diameter: float, t_end: float, on_fault: str = "record") -> RunResult:
+    """Fly ``plant`` along ``desired`` (t grid, q^d, q̇^d, q̈^d arrays on the plant's step grid).
+
+    ``passive_rest_lengths`` (12,) gives the rest lengths of the tendons not in the active set;
+    ``stiffness`` k (12,). ``on_fault='stop'`` stops at the first fault of any kind;
+    ``'record'`` (default) records slack, touching bars and leaving D, and stops only on
+    divergence or when the desired motion leaves D.
+    """
+    if on_fault not in ("stop", "record"):
+        raise ValueError(f"on_fault must be 'stop' or 'record', got {on_fault!r}")
+    t_grid, q_des, qd_des, qdd_des = desired
+    n = min(len(t_grid), int(round(t_end / plant.dt)) + 1)
+    k = np.broadcast_to(np.asarray(stiffness, dtype=float), (12,))
+    active = tracker.active_index
+    rest = np.array(passive_rest_lengths, dtype=float)
+    rec = {name: np.full((n, w), np.nan) for name, w in
+           (("q", 6), ("qd", 6), ("qdd", 6), ("rest", 12), ("tens", 12), ("req", 6), ("u", 6))}
+    slack_hist = np.zeros((n, 12), dtype=bool)
+    dist_hist = np.full(n, np.nan)
+    faults: list[Fault] = []
+    stop_reason = None
+    slack_prev = np.zeros(12, dtype=bool)
+    flags = {"bars_touch": False, "state_left_domain": False, "singular_active_set": False}
+    last = n
+    # q̈ is recorded as the left limit at t_k (the state after period k−1 with its tendons)
+    rec["qdd"][0] = plant.acceleration()
+    for i in range(n):
+        t = float(t_grid[i])
+        viol = domain.violation(q_des[i])
+        if viol is not None:
+            stop_reason = f"desired motion left the design domain D in {CHANNELS[viol]} at t = {t:.4g} s"
+            faults.append(Fault(t, "desired_left_domain", stop_reason))
+            last = i
+            break
+        r = plant.read()
+        rec["q"][i], rec["qd"][i] = r.q, r.qd
+        u = tracker.control(r.q, r.qd, q_des[i], qd_des[i], qdd_des[i])
+        a_act = r.jacobian[:, active]
+        t_req = tracker.active_tensions(u, a_act)
+        rest_act, slack_act = tracker.rest_lengths(t_req, r.lengths[active])
+        rest[active] = rest_act
+        rate = k / rest
+        plant.set_tendons(rest, rate)
+        stretch = r.lengths - rest
+        tension = np.where(stretch > 0, rate * stretch, 0.0)
+        slack = tension <= 0.0
+        slack[active] |= slack_act
+        dist = min_cross_bar_distance(r.bars)
+        rec["rest"][i], rec["tens"][i], rec["req"][i], rec["u"][i] = rest, tension, t_req, u
+        slack_hist[i], dist_hist[i] = slack, dist
+        new_faults = []
+        for idx in np.nonzero(slack & ~slack_prev)[0]:
+            new_faults.append(Fault(t, "slack", f"tendon {idx + 1} slack (requested or actual tension <= 0)"))
+        slack_prev = slack
+        if dist < bar_diameter and not flags["bars_touch"]:
+            new_faults.append(Fault(t, "bars_touch", f"bar axes {dist:.4g} m apart < diameter {bar_diameter:.4g} m"))
+        flags["bars_touch"] = dist < bar_diameter
+        vq = domain.violation(r.q)
+        if vq is not None and not flags["state_left_domain"]:
+            new_faults.append(Fault(t, "state_left_domain", f"state left D in {CHANNELS[vq]}"))
+        flags["state_left_domain"] = vq is not None
+        cond = np.linalg.cond(a_act)
+        if cond > SINGULAR_COND and not flags["singular_active_set"]:
+            new_faults.append(Fault(t, "singular_active_set", f"cond(A^a) = {cond:.3g}"))
+        flags["singular_active_set"] = cond > SINGULAR_COND
+        faults.extend(new_faults)
+        if new_faults and on_fault == "stop":
+            stop_reason = f"stopped on fault: {new_faults[0].kind} at t = {t:.4g} s ({new_faults[0].detail})"
+            last = i + 1
+            break
+        if i == n - 1:
+            break
+        try:
+            plant.step()
+        except SimulationError as exc:
+            faults.append(Fault(t, "divergence", str(exc)))
+            stop_reason = str(exc)
+            last = i + 1
+            break
+        rec["qdd"][i + 1] = plant.acceleration()
+    sl = slice(0, last)
+    return RunResult(
+        t=np.asarray(t_grid[sl], dtype=float), q=rec["q"][sl], qd=rec["qd"][sl], qdd=rec["qdd"][sl],
+        q_des=q_des[sl], qd_des=qd_des[sl], qdd_des=qdd_des[sl], rest_lengths=rec["rest"][sl],
+        tensions=rec["tens"][sl], requested_tensions=rec["req"][sl], slack=slack_hist[sl],
+        min_bar_distance=dist_hist[sl], control=rec["u"][sl], faults=faults, stop_reason=stop_reason,
+        active=tracker.active, dt=plant.dt)
