@@ -111,6 +111,52 @@ def _cmd_design(args: argparse.Namespace) -> int:
     return 0
 
 
+# ---------------------------------------------------------------------------------------- trim
+def _cmd_trim(args: argparse.Namespace) -> int:
+    from .aircraft import Aircraft
+
+    trim = Aircraft().trim(args.altitude, args.speed, math.radians(args.flap))
+    out = {"altitude": trim.altitude, "speed": trim.speed, "alpha_deg": math.degrees(trim.alpha),
+           "theta_deg": math.degrees(trim.alpha), "delta_e_deg": math.degrees(trim.delta_e),
+           "delta_f_deg": math.degrees(trim.delta_f), "thrust": trim.thrust, "residual": list(trim.residual)}
+    if args.json:
+        print(json.dumps(out, indent=2))
+    else:
+        print(f"trim at {trim.altitude:g} m, {trim.speed:g} m/s: alpha = {out['alpha_deg']:.4f} deg, "
+              f"delta_e = {out['delta_e_deg']:.4f} deg, thrust = {trim.thrust:.2f} N")
+    return 0
+
+
+# ---------------------------------------------------------------------------------------- simulate
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from . import experiments as ex
+    from .io import check_writable
+
+    ex.experiment(args.scenario)
+    active = ex.parse_active(args.active)
+    out = Path(args.output)
+    if out.suffix != ".npz":
+        raise TensegrityError(f"output {str(out)!r} must end in .npz")
+    if not (math.isfinite(args.duration) and args.duration > 0):
+        raise TensegrityError(f"--duration must be positive (s), got {args.duration:g}")
+    check_writable(out)
+    if args.summary_json:
+        check_writable(args.summary_json)
+    design = design_from_args(args)
+    exp = ex.run_experiment(args.scenario, backend=args.backend, variant=args.model, design=design,
+                            duration=args.duration, active=active, surge=args.surge, on_fault=args.on_fault)
+    summary = ex.save(exp, out, args.summary_json, command=["tensegrity-mj", *sys.argv[1:]])
+    if args.plot:
+        from .plots import experiment_figures
+
+        experiment_figures(exp, args.plot)
+    print(f"{args.scenario} on {args.backend}/{args.model}: {summary['steps']} steps, "
+          f"max |q~| = {summary['max_tracking_error']:.3g}, guarantee {'holds' if summary['guarantee_holds'] else 'FAILS'}, "
+          f"min tension {summary['min_tension']:.4g} N, min bar distance {summary['min_bar_distance']:.3g} m"
+          + (f"; stopped: {summary['stop_reason']}" if summary["stop_reason"] else ""))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="tensegrity-mj", description=__doc__.split("\n\n")[0],
                      formatter_class=argparse.ArgumentDefaultsHelpFormatter)
@@ -129,6 +175,35 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     add_design_arguments(p)
     p.set_defaults(func=_cmd_design)
+
+    p = sub.add_parser("trim", help="trim the aircraft in level flight",
+                       description="Level-flight trim of the paper's aircraft (eqs 44-47, App. C): angle of attack, "
+                                   "elevator and thrust. Altitude in m, speed in m/s, angles printed in degrees.")
+    p.add_argument("--altitude", type=_finite("m"), required=True, metavar="M", help="altitude in metres")
+    p.add_argument("--speed", type=_finite("m/s"), required=True, metavar="MPS", help="airspeed in m/s")
+    p.add_argument("--flap", type=_finite("deg"), default=0.0, metavar="DEG", help="flap deflection in degrees")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_cmd_trim)
+
+    from .experiments import DEFAULT_DURATION, EXPERIMENTS
+
+    p = sub.add_parser("simulate", help="fly one of the paper's experiments in closed loop",
+                       description="Closed-loop flight of an experiment: the robust controller writes rest lengths "
+                                   "into the plant every step. Saves time histories (npz) and a summary.")
+    p.add_argument("scenario", choices=list(EXPERIMENTS), metavar="SCENARIO", help=", ".join(EXPERIMENTS))
+    p.add_argument("--backend", choices=("mujoco", "analytic"), default="mujoco", help="plant")
+    p.add_argument("--model", choices=("rigid", "paper"), default="rigid", help="analytic variant (mujoco: rigid)")
+    p.add_argument("--duration", type=_finite("s"), default=DEFAULT_DURATION, metavar="S", help="seconds to fly")
+    p.add_argument("--active", default=None, metavar="LIST", help="six active tendons, e.g. 1,2,3,4,5,6 (default saddles)")
+    p.add_argument("--surge", choices=("cabin", "paper"), default="cabin",
+                   help="surge along the cabin's forward axis, or along e1 as eq 49 prints")
+    p.add_argument("--on-fault", choices=("record", "stop"), default="record",
+                   help="record faults and go on (divergence always stops), or stop at the first")
+    p.add_argument("-o", "--output", required=True, metavar="RUN.npz", help="time histories to write")
+    p.add_argument("--summary-json", metavar="PATH", help="also write the summary as JSON")
+    p.add_argument("--plot", metavar="DIR", help="write Figs 4-10 style plots into DIR")
+    add_design_arguments(p)
+    p.set_defaults(func=_cmd_simulate)
     return parser
 
 

@@ -1,0 +1,111 @@
+"""Figures in the style of the paper's Figs 4–11 (matplotlib, Agg backend, PNG)."""
+
+from __future__ import annotations
+
+import math
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .io import atomic_path  # noqa: E402
+
+
+def _save(fig, path):
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=120, format="png")
+    plt.close(fig)
+    return path
+
+
+def surge_axis(psi_g: float, surge: str) -> np.ndarray:
+    return np.array([1.0, 0.0]) if surge == "paper" else np.array([math.cos(psi_g), math.sin(psi_g)])
+
+
+def accelerations(exp, path):
+    """Desired (solid) vs simulator (dashed) accelerations: surge, heave, pitch, and pitch rate (Figs 4, 7, 9)."""
+    r = exp.result
+    ax_s = surge_axis(exp.q_g[0], exp.surge)
+    rows = [
+        ("surge acceleration (m/s²)", r.qdd_des[:, 3:5] @ ax_s, r.qdd[:, 3:5] @ ax_s),
+        ("vertical acceleration Z̈ (m/s²)", r.qdd_des[:, 5], r.qdd[:, 5]),
+        ("pitch acceleration θ̈ (deg/s²)", np.degrees(r.qdd_des[:, 2]), np.degrees(r.qdd[:, 2])),
+        ("pitch rate θ̇ (deg/s)", np.degrees(r.qd_des[:, 2]), np.degrees(r.qd[:, 2])),
+    ]
+    fig, axes = plt.subplots(len(rows), 1, figsize=(7, 9), sharex=True)
+    for ax, (label, want, got) in zip(axes, rows):
+        ax.plot(r.t, want, "k-", lw=1.4, label="desired")
+        ax.plot(r.t, got, "r--", lw=1.2, label=f"simulator ({exp.backend})")
+        ax.set_ylabel(label, fontsize=8)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    axes[-1].set_xlabel("t (s)")
+    fig.suptitle(f"{exp.name}: desired vs simulator accelerations", fontsize=10)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def controls(exp, path):
+    """Active rest lengths (Figs 5, 8, 10)."""
+    r = exp.result
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for j, n in enumerate(exp.active):
+        ax.plot(r.t, r.rest_lengths[:, n - 1], label=f"tendon {n}")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("rest length l_r (m)")
+    ax.set_title(f"{exp.name}: control time histories (active rest lengths)", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=3)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def forces(exp, path):
+    """Tensions of all 12 tendons, actuators solid (Fig. 6)."""
+    r = exp.result
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for n in range(1, 13):
+        style = "-" if n in exp.active else ":"
+        ax.plot(r.t, r.tensions[:, n - 1], style, lw=1.0, label=f"{n}")
+    ax.axhline(0.0, color="k", lw=0.8)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("tension (N)")
+    ax.set_title(f"{exp.name}: actuator (solid) and passive (dotted) tensions", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=6, ncol=6)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def robustness(experiments: dict, path):
+    """Fig. 11: vertical acceleration, desired vs nominal and ±50 % inertia simulators."""
+    fig, ax = plt.subplots(figsize=(7, 4))
+    first = next(iter(experiments.values()))
+    ax.plot(first.result.t, first.result.qdd_des[:, 5], "k-", lw=1.4, label="desired")
+    styles = {"robust-nominal": ("r--", None), "robust-plus": ("b", "+"), "robust-minus": ("g", "x")}
+    for name, exp in experiments.items():
+        style, marker = styles.get(name, ("m-", None))
+        r = exp.result
+        if marker:
+            every = max(1, len(r.t) // 60)
+            ax.plot(r.t[::every], r.qdd[::every, 5], marker, color=style, ls="none", ms=5, label=name)
+        else:
+            ax.plot(r.t, r.qdd[:, 5], style, lw=1.2, label=name)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("vertical acceleration Z̈ (m/s²)")
+    ax.set_title("Robustness: nominal controller on ±50 % mass and inertia", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def experiment_figures(exp, folder) -> list:
+    from pathlib import Path
+
+    folder = Path(folder)
+    return [accelerations(exp, folder / f"{exp.name}_accelerations.png"),
+            controls(exp, folder / f"{exp.name}_controls.png"),
+            forces(exp, folder / f"{exp.name}_forces.png")]
