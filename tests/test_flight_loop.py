@@ -96,3 +96,21 @@ def test_domain_is_the_papers_box():
     d = Domain.paper(np.array([math.radians(302.2), 0, 0, 0, 0, 3.46]), 3.33)
     assert d.violation(np.array([math.radians(302.2 + 29.9), 0.5, -0.5, 1.1, -1.1, 3.46 + 1.1])) is None
     assert d.violation(np.array([math.radians(302.2), 0, 0, 0, 1.12, 3.46])) == 4
+
+
+def test_same_controller_flies_the_analytic_plant_and_agrees_with_mujoco():
+    # 0.8 s of the elevator onset (command at 0.5 s) on both plants with the same controller
+    mj = run_experiment("elevator", duration=0.8)
+    an = run_experiment("elevator", backend="analytic", variant="rigid", duration=0.8)
+    assert an.summary()["guarantee_holds"] and an.summary()["slack_events"] == []
+    # MuJoCo's RK4 at dt = 1 ms on modes up to ω = 15.2 rad/s errs by ≲ (ω dt)^4 ≈ 5e-8 of the
+    # excursion (< 0.05 here) and the analytic plant by its rtol 1e-10 of |q| ≲ 6: bound 1e-8
+    dq = np.abs(mj.result.q - an.result.q).max()
+    assert dq < 1e-8
+    np.testing.assert_allclose(mj.result.rest_lengths, an.result.rest_lengths, atol=1e-8)
+
+
+def test_paper_variant_closed_loop_holds_the_guarantee():
+    s = run_experiment("elevator", backend="analytic", variant="paper", duration=0.8).summary()
+    assert s["guarantee_holds"] and s["slack_events"] == []
+    assert s["q_g"]["psi_deg"] == pytest.approx(302.2, abs=0.05)  # the paper's eq 54
