@@ -1,0 +1,108 @@
+"""Time integration of eq 2 with scipy's DOP853 (8th-order Dormand–Prince).
+
+State ``y = [q, q̇]`` (12,). Terminal events: a tendon going slack (``l_n − l_rn`` crossing 0
+downwards; the pull-only law has a kink there, so the run stops rather than stepping over it)
+and leaving a box domain ``lo ≤ q ≤ hi`` (optional).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from tensegrity_mj.errors import SimulationError, TensegrityError
+
+from .dynamics import AnalyticModel
+from .kinematics import check_q
+
+
+@dataclasses.dataclass
+class Trajectory:
+    t: np.ndarray  #: (N,) s
+    q: np.ndarray  #: (N, 6)
+    qd: np.ndarray  #: (N, 6)
+    status: str  #: 'done' | 'slack' | 'domain'
+    event_time: float | None = None
+    slack_tendon: int | None = None  #: paper number (1..12) of the tendon that went slack
+    nfev: int = 0
+    sol: object = None  #: dense output (callable t -> y) when requested
+
+
+def simulate(design, variant: str = "rigid", q0=None, qdot0=None, t_span=(0.0, 1.0), rest_lengths=None,
+             t_eval=None, rtol: float = 1e-12, atol: float = 1e-12, box=None, stop_on_slack: bool = True,
+             extra_force=None, dense_output: bool = False, max_step: float = np.inf) -> Trajectory:
+    """Integrate M q̈ + C q̇ + A T + Ĝ = Q_extra from (q0, q̇0).
+
+    Parameters
+    ----------
+    design : Design
+    variant : 'rigid' | 'paper'
+    q0, qdot0 : (6,) initial state; default the prestressable configuration at rest.
+    t_span : (t0, t1) s
+    rest_lengths : (12,) optional override of the eq 25 rest lengths.
+    box : (lo, hi), each (6,), optional domain; leaving it ends the run (status 'domain').
+    extra_force : callable ``f(t, q, qd) -> (6,)`` generalized force, or a constant (6,) array.
+    """
+    model = AnalyticModel(design, variant, rest_lengths)
+    q0 = np.asarray(design.prestress.q0 if q0 is None else check_q(q0, "q0"), float)
+    qd0 = np.zeros(6) if qdot0 is None else np.asarray(check_q(qdot0, "qdot0"), float)
+    if q0.shape != (6,) or qd0.shape != (6,):
+        raise TensegrityError(f"q0 and qdot0 must have shape (6,), got {q0.shape} and {qd0.shape}")
+    t_span = tuple(float(x) for x in t_span)
+    if len(t_span) != 2 or not np.all(np.isfinite(t_span)) or t_span[1] <= t_span[0]:
+        raise TensegrityError(f"t_span must be (t0, t1) with t1 > t0, got {t_span}")
+    lr = model.rest_lengths
+    if callable(extra_force):
+        fext = extra_force
+    elif extra_force is None:
+        fext = None
+    else:
+        f0 = np.asarray(extra_force, float)
+        if f0.shape != (6,):
+            raise TensegrityError(f"extra_force must have shape (6,), got {f0.shape}")
+        fext = lambda t, q, qd: f0  # noqa: E731
+
+    def rhs(t, y):
+        q, qd = y[:6], y[6:]
+        f = None if fext is None else fext(t, q, qd)
+        return np.concatenate([qd, model.qdd(q, qd, extra_force=f)])
+
+    events = []
+    if stop_on_slack:
+        for n in range(12):
+            def ev(t, y, n=n):
+                return float(model.tendon_lengths(y[:6])[n] - lr[n])
+
+            ev.terminal, ev.direction = True, -1.0
+            events.append(ev)
+        if np.any(model.tendon_lengths(q0) <= lr):
+            raise TensegrityError("a tendon is slack at q0; pass stop_on_slack=False to integrate anyway")
+    if box is not None:
+        lo, hi = (np.asarray(x, float) for x in box)
+        if lo.shape != (6,) or hi.shape != (6,) or np.any(lo >= hi):
+            raise TensegrityError("box must be (lo, hi) with lo < hi, each of shape (6,)")
+        if np.any(q0 < lo) or np.any(q0 > hi):
+            raise TensegrityError("q0 lies outside the box domain")
+        ev = lambda t, y: float(np.min(np.minimum(y[:6] - lo, hi - y[:6])))  # noqa: E731
+        ev.terminal, ev.direction = True, -1.0
+        events.append(ev)
+
+    sol = solve_ivp(rhs, t_span, np.concatenate([q0, qd0]), method="DOP853", rtol=rtol, atol=atol,
+                    t_eval=t_eval, events=events or None, dense_output=dense_output, max_step=max_step)
+    if sol.status == -1:
+        raise SimulationError(f"integration failed: {sol.message}")
+    status, t_ev, slack_n = "done", None, None
+    if sol.status == 1:
+        for i, te in enumerate(sol.t_events):
+            if len(te):
+                t_ev = float(te[0])
+                if stop_on_slack and i < 12:
+                    status, slack_n = "slack", i + 1
+                else:
+                    status = "domain"
+                break
+    y = sol.y.T
+    return Trajectory(t=sol.t, q=y[:, :6], qd=y[:, 6:], status=status, event_time=t_ev, slack_tendon=slack_n,
+                      nfev=sol.nfev, sol=sol.sol if dense_output else None)
