@@ -157,6 +157,73 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+# ---------------------------------------------------------------------------------------- statics
+def _cmd_statics(args: argparse.Namespace) -> int:
+    from analytic.statics import statics_report
+
+    design = design_from_args(args)
+    report = statics_report(design, args.mass, args.model)
+    if args.json:
+        print(json.dumps(report, indent=2))
+    else:
+        print(f"{args.model} variant, M_t = {report['mass']:g} kg: psi_g = {report['psi_deg']:.4f} deg, "
+              f"Z_g = {report['z']:.4f} m, min bar distance {report['min_bar_distance']:.4f} m, "
+              f"{'stable' if report['stable'] else 'UNSTABLE'}, active set {report['active_tendons']} "
+              f"(sigma_min {report['active_sigma_min']:.4g})")
+    return 0
+
+
+def _cmd_continuation(args: argparse.Namespace) -> int:
+    from analytic.statics import continuation, plot_continuation
+
+    from .io import check_writable
+
+    out = Path(args.output)
+    if out.suffix.lower() != ".png":
+        raise TensegrityError(f"output {str(out)!r} must end in .png")
+    if not args.mass_max > 0:
+        raise TensegrityError(f"--mass-max must be positive (kg), got {args.mass_max:g}")
+    check_writable(out)
+    design = design_from_args(args)
+    variants = ("rigid", "paper") if args.model == "both" else (args.model,)
+    results = [continuation(design, args.mass_max, v, n_steps=args.steps) for v in variants]
+    plot_continuation(results if len(results) > 1 else results[0], out)
+    if args.json:
+        print(json.dumps({r.variant: {k: v for k, v in r.as_dict().items() if k not in ("q", "tensions")}
+                          for r in results}, indent=2))
+    else:
+        for r in results:
+            print(f"{r.variant}: {len(r.mass)} points to {r.mass[-1]:g} kg ({r.stop_reason}); "
+                  f"min bar distance {r.min_bar_distance.min():.4f} m; wrote {out}")
+    return 0
+
+
+def _cmd_bounds(args: argparse.Namespace) -> int:
+    from analytic.bounds import controller_bounds
+    from analytic.statics import equilibrium
+
+    from .experiments import parse_active
+
+    design = design_from_args(args)
+    active = parse_active(args.active)
+    paper = {"beta0": 90.0, "beta1": 700.0, "beta2": 500.0, "beta3": 40000.0}
+    out = {"paper_eq52": paper}
+    for variant in ("rigid", "paper") if args.model == "both" else (args.model,):
+        q_g = equilibrium(design, variant=variant).q
+        b = controller_bounds(design, q_g, active, variant=variant).as_dict()
+        b["psi_g_deg"], b["z_g"] = math.degrees(q_g[0]), float(q_g[5])
+        b["paper_values_are_valid_bounds"] = bool(paper["beta0"] <= b["beta0"] and all(
+            paper[k] >= b[k] for k in ("beta1", "beta2", "beta3")))
+        out[variant] = b
+    if args.json:
+        print(json.dumps(out, indent=2))
+    else:
+        for variant, b in out.items():
+            print(f"{variant:10s} " + "  ".join(f"{k} = {b[k]:.6g}" for k in ("beta0", "beta1", "beta2", "beta3"))
+                  + (f"  ({b['n_points']} points in {b['seconds']:.2f} s)" if "n_points" in b else ""))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="tensegrity-mj", description=__doc__.split("\n\n")[0],
                      formatter_class=argparse.ArgumentDefaultsHelpFormatter)
@@ -184,6 +251,34 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--flap", type=_finite("deg"), default=0.0, metavar="DEG", help="flap deflection in degrees")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd_trim)
+
+    p = sub.add_parser("statics", help="equilibrium, stiffness, clearance and active set (analytic model)",
+                       description="Statics of a design with the analytic model: feasible equilibrium under gravity, "
+                                   "stiffness eigenvalues, bar clearance, the best six active tendons.")
+    p.add_argument("--model", choices=("rigid", "paper"), default="rigid", help="analytic variant")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    add_design_arguments(p)
+    p.set_defaults(func=_cmd_statics)
+
+    p = sub.add_parser("continuation", help="equilibria versus cabin mass (Fig. 3)",
+                       description="Continuation of the feasible equilibrium in M_t from 0 (Newton steps), stopping "
+                                   "when a tendon goes slack or bars touch; writes a Fig. 3-style PNG.")
+    p.add_argument("--model", choices=("rigid", "paper", "both"), default="both", help="analytic variant(s)")
+    p.add_argument("--mass-max", type=_finite("kg"), default=200.0, metavar="KG", help="largest cabin mass, kg")
+    p.add_argument("--steps", type=int, default=50, help="continuation steps")
+    p.add_argument("-o", "--output", required=True, metavar="FIG.png", help="figure to write")
+    p.add_argument("--json", action="store_true", help="print the branch as JSON")
+    add_design_arguments(p)
+    p.set_defaults(func=_cmd_continuation)
+
+    p = sub.add_parser("bounds", help="controller bounds beta0..beta3 on the paper's grid (eq 40)",
+                       description="beta0..beta3 of eq 40 over the paper's grid of D x Delta (5 deg, b/6, 2 kg over "
+                                   "[90, 190] kg), next to the paper's eq 52 values.")
+    p.add_argument("--model", choices=("rigid", "paper", "both"), default="both", help="analytic variant(s)")
+    p.add_argument("--active", default=None, metavar="LIST", help="six active tendons (default 1,2,3,4,5,6)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    add_design_arguments(p)
+    p.set_defaults(func=_cmd_bounds)
 
     from .experiments import DEFAULT_DURATION, EXPERIMENTS
 
