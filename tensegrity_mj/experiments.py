@@ -114,7 +114,8 @@ def run_experiment(name: str, *, backend: str = "mujoco", variant: str = "rigid"
     idx = np.array(active) - 1
     a_act = rn.jacobian[:, idx]
     if np.linalg.cond(a_act) > 1e8:
-        raise ControllerError(f"active set {list(active)} is singular at the equilibrium (cond(A^a) = {np.linalg.cond(a_act):.3g})")
+        raise ControllerError(
+            f"active set {list(active)} is singular at the equilibrium (cond(A^a) = {np.linalg.cond(a_act):.3g})")
     u0 = a_act @ tension_g[idx]
     tracker = RobustTracker(params, active, u0, k[idx])
 

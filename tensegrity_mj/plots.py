@@ -51,7 +51,7 @@ def controls(exp, path):
     """Active rest lengths (Figs 5, 8, 10)."""
     r = exp.result
     fig, ax = plt.subplots(figsize=(7, 4))
-    for j, n in enumerate(exp.active):
+    for n in exp.active:
         ax.plot(r.t, r.rest_lengths[:, n - 1], label=f"tendon {n}")
     ax.set_xlabel("t (s)")
     ax.set_ylabel("rest length l_r (m)")
