@@ -114,41 +114,43 @@ def cabin_body_points(design, variant: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 # ---------------------------------------------------------------------------- rotations
-def _r3(c, s):
-    z, o = np.zeros_like(c), np.ones_like(c)
-    return np.stack([np.stack([c, -s, z], -1), np.stack([s, c, z], -1), np.stack([z, z, o], -1)], -2)
+def _mat(c, s, one, idx):
+    """3×3 matrices (..., 3, 3) for an elementary rotation pattern; ``idx`` = positions of
+    (c, −s, s, c) and of the axis entry (value ``one``)."""
+    out = np.zeros(np.shape(c) + (3, 3), dtype=np.result_type(c, s))
+    (i0, j0), (i1, j1), (i2, j2), (i3, j3), (ia, ja) = idx
+    out[..., i0, j0] = c
+    out[..., i1, j1] = -s
+    out[..., i2, j2] = s
+    out[..., i3, j3] = c
+    if one:
+        out[..., ia, ja] = one
+    return out
 
 
-def _r1(c, s):
-    z, o = np.zeros_like(c), np.ones_like(c)
-    return np.stack([np.stack([o, z, z], -1), np.stack([z, c, -s], -1), np.stack([z, s, c], -1)], -2)
-
-
-def _r2(c, s):
-    z, o = np.zeros_like(c), np.ones_like(c)
-    return np.stack([np.stack([c, z, s], -1), np.stack([z, o, z], -1), np.stack([-s, z, c], -1)], -2)
+_IDX = (  # R3 (about e3), R1 (about e1), R2 (about e2): positions of c, −s, s, c, axis
+    ((0, 0), (0, 1), (1, 0), (1, 1), (2, 2)),
+    ((1, 1), (1, 2), (2, 1), (2, 2), (0, 0)),
+    ((0, 0), (2, 0), (0, 2), (2, 2), (1, 1)),
+)
 
 
 def _factors(q, order: int):
-    """Factor matrices of R = R3 R1 R2 and their derivatives up to ``order``.
+    """Factor matrices of R = R3(ψ) R1(φ) R2(θ) and their derivatives up to ``order``.
 
-    Returns a list over the three angles; entry k is a list [F, F', F''] (as far as order).
-    Derivative of a rotation factor about axis a: d/dx R_a(x) is R_a(x + 90°) with the
-    axis-row/column zeroed, d²/dx² is −(R_a(x) with the axis entry zeroed).
+    Entry k is [F, F', F''] for angle k. With c = cos x, s = sin x: F' has the pattern of F
+    with (c, s) → (−s, c) and the axis entry 0; F'' = −(F with the axis entry 0).
     """
     out = []
-    for k, mk in ((0, _r3), (1, _r1), (2, _r2)):
+    for k in range(3):
         x = q[..., k]
         c, s = np.cos(x), np.sin(x)
-        F = [mk(c, s)]
+        F = [_mat(c, s, 1.0, _IDX[k])]
         if order >= 1:
-            F.append(mk(-s, c))
-            F.append(-mk(c, s))
-            # zero the constant-1 axis entry in the derivatives
-            ax = (2, 0, 1)[k]
-            for D in F[1:]:
-                D[..., ax, ax] = 0.0
-        out.append(F[: order + 1])
+            F.append(_mat(-s, c, 0.0, _IDX[k]))
+        if order >= 2:
+            F.append(_mat(-c, -s, 0.0, _IDX[k]))
+        out.append(F)
     return out
 
 
