@@ -224,6 +224,30 @@ def _cmd_bounds(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_robustness_figure(args: argparse.Namespace) -> int:
+    from . import experiments as ex
+    from .io import check_writable
+    from .plots import robustness
+
+    out = Path(args.output)
+    if out.suffix.lower() != ".png":
+        raise TensegrityError(f"output {str(out)!r} must end in .png")
+    if not (math.isfinite(args.duration) and args.duration > 0):
+        raise TensegrityError(f"--duration must be positive (s), got {args.duration:g}")
+    check_writable(out)
+    design = design_from_args(args)
+    runs = {name: ex.run_experiment(name, design=design, duration=args.duration, surge=args.surge)
+            for name in ("robust-nominal", "robust-plus", "robust-minus")}
+    robustness(runs, out)
+    for name, exp in runs.items():
+        s = exp.summary()
+        print(f"{name}: max |q~| = {s['max_tracking_error']:.3g}, heave rms error / peak = "
+              f"{s['rms_accel_error_relative']['Z']:.3g}, min tension {s['min_tension']:.4g} N, "
+              f"slack events {len(s['slack_events'])}" + (f", stopped: {s['stop_reason']}" if s["stop_reason"] else ""))
+    print(f"wrote {out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="tensegrity-mj", description=__doc__.split("\n\n")[0],
                      formatter_class=argparse.ArgumentDefaultsHelpFormatter)
@@ -299,6 +323,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", metavar="DIR", help="write Figs 4-10 style plots into DIR")
     add_design_arguments(p)
     p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("robustness-figure", help="Fig. 11: nominal controller on the nominal and +/-50 % cabins",
+                       description="Runs robust-nominal, robust-plus and robust-minus on MuJoCo and overlays their "
+                                   "vertical accelerations on the desired one (Fig. 11).")
+    p.add_argument("-o", "--output", required=True, metavar="FIG.png", help="figure to write")
+    p.add_argument("--duration", type=_finite("s"), default=DEFAULT_DURATION, metavar="S", help="seconds to fly")
+    p.add_argument("--surge", choices=("cabin", "paper"), default="cabin", help="surge axis (see simulate)")
+    add_design_arguments(p)
+    p.set_defaults(func=_cmd_robustness_figure)
     return parser
 
 
