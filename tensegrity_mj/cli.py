@@ -69,6 +69,22 @@ def design_from_args(args: argparse.Namespace) -> Design:
         bar_radius=args.bar_radius)
 
 
+def _output(path: str, suffix: str) -> Path:
+    """``path`` as an output file with ``suffix``, checked writable (parents created)."""
+    from .io import check_writable
+
+    out = Path(path)
+    if out.suffix.lower() != suffix:
+        raise TensegrityError(f"output {str(out)!r} must end in {suffix}")
+    return check_writable(out)
+
+
+def _positive_duration(value: float) -> float:
+    if not (math.isfinite(value) and value > 0):
+        raise TensegrityError(f"--duration must be positive (s), got {value:g}")
+    return value
+
+
 # ---------------------------------------------------------------------------------------- generate
 def _cmd_generate(args: argparse.Namespace) -> int:
     from .io import check_writable, write_text_atomic
@@ -134,12 +150,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
     ex.experiment(args.scenario)
     active = ex.parse_active(args.active)
-    out = Path(args.output)
-    if out.suffix != ".npz":
-        raise TensegrityError(f"output {str(out)!r} must end in .npz")
-    if not (math.isfinite(args.duration) and args.duration > 0):
-        raise TensegrityError(f"--duration must be positive (s), got {args.duration:g}")
-    check_writable(out)
+    _positive_duration(args.duration)
+    out = _output(args.output, ".npz")
     if args.summary_json:
         check_writable(args.summary_json)
     design = design_from_args(args)
@@ -176,14 +188,10 @@ def _cmd_statics(args: argparse.Namespace) -> int:
 def _cmd_continuation(args: argparse.Namespace) -> int:
     from analytic.statics import continuation, plot_continuation
 
-    from .io import check_writable
 
-    out = Path(args.output)
-    if out.suffix.lower() != ".png":
-        raise TensegrityError(f"output {str(out)!r} must end in .png")
     if not args.mass_max > 0:
         raise TensegrityError(f"--mass-max must be positive (kg), got {args.mass_max:g}")
-    check_writable(out)
+    out = _output(args.output, ".png")
     design = design_from_args(args)
     variants = ("rigid", "paper") if args.model == "both" else (args.model,)
     results = [continuation(design, args.mass_max, v, n_steps=args.steps) for v in variants]
@@ -226,15 +234,10 @@ def _cmd_bounds(args: argparse.Namespace) -> int:
 
 def _cmd_robustness_figure(args: argparse.Namespace) -> int:
     from . import experiments as ex
-    from .io import check_writable
     from .plots import robustness
 
-    out = Path(args.output)
-    if out.suffix.lower() != ".png":
-        raise TensegrityError(f"output {str(out)!r} must end in .png")
-    if not (math.isfinite(args.duration) and args.duration > 0):
-        raise TensegrityError(f"--duration must be positive (s), got {args.duration:g}")
-    check_writable(out)
+    _positive_duration(args.duration)
+    out = _output(args.output, ".png")
     design = design_from_args(args)
     runs = {name: ex.run_experiment(name, design=design, duration=args.duration, surge=args.surge)
             for name in ("robust-nominal", "robust-plus", "robust-minus")}
