@@ -87,16 +87,13 @@ def _positive_duration(value: float) -> float:
 
 # ---------------------------------------------------------------------------------------- generate
 def _cmd_generate(args: argparse.Namespace) -> int:
-    from .io import check_writable, write_text_atomic
+    from .io import write_text_atomic
     from .mjcf import default_command, generate
 
-    out = Path(args.output)
-    if out.suffix.lower() != ".xml":
-        raise TensegrityError(f"output {str(out)!r} must end in .xml")
-    if args.scene and out.name == "scene.xml":
+    if args.scene and Path(args.output).name == "scene.xml":
         raise TensegrityError("with --scene the model cannot be named scene.xml (the scene is written beside it)")
+    out = _output(args.output, ".xml")
     design = design_from_args(args)
-    check_writable(out)
     model = generate(design, command=default_command(design, args.scene, str(args.output)))
     write_text_atomic(out, model.xml)
     written = [str(out)]

@@ -31,6 +31,11 @@ from .errors import ControllerError
 ACTIVE_SADDLES = (1, 2, 3, 4, 5, 6)  #: the paper's active set (eq 38 onwards)
 
 
+def spring_tensions(lengths, rest_lengths, stiffness) -> np.ndarray:
+    """Pull-only tendon law T = (k/l_r)(l − l_r) for l > l_r, else 0 (N)."""
+    return np.maximum(stiffness / rest_lengths * (lengths - rest_lengths), 0.0)
+
+
 def _as_matrix(name: str, value) -> np.ndarray:
     a = np.asarray(value, dtype=float)
     if a.ndim == 0:
@@ -165,9 +170,15 @@ class RobustTracker:
         rho = self._b1 * np.linalg.norm(nu_dot) + self._b2 * np.linalg.norm(qd) * np.linalg.norm(nu) + self._b3
         return -self._Q @ eta - (rho * rho / (rho * np.linalg.norm(eta) + self.params.epsilon)) * eta
 
-    def active_tensions(self, u, a_active) -> np.ndarray:
-        """T^a = A^a(q)⁻¹ (u0 − u) (eq 37); ``a_active`` is the 6×6 matrix of active columns of A(q)."""
-        return np.linalg.solve(a_active, self.u0 - u)
+    def active_tensions(self, u, a_active) -> tuple[np.ndarray, float]:
+        """T^a = A^a(q)⁻¹ (u0 − u) (eq 37) and the 1-norm condition number of A^a.
+
+        ``a_active`` is the 6×6 matrix of active columns of A(q). One inverse serves both the
+        tensions and the singularity monitor (cheaper than a solve plus an SVD per step).
+        """
+        inv = np.linalg.inv(a_active)
+        cond = float(np.abs(a_active).sum(axis=0).max() * np.abs(inv).sum(axis=0).max())
+        return inv @ (self.u0 - u), cond
 
     def rest_lengths(self, tensions, lengths) -> tuple[np.ndarray, np.ndarray]:
         """Eq 38: l_r = k l/(k + T), T clamped at 0 (l_r = l); returns (rest lengths, slack mask)."""

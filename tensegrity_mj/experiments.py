@@ -20,12 +20,12 @@ import time
 import numpy as np
 
 from . import aircraft as ac
-from .control import ACTIVE_SADDLES, ControllerParams, RobustTracker
+from .control import ACTIVE_SADDLES, ControllerParams, RobustTracker, spring_tensions
 from .design import Design
 from .errors import ControllerError, TensegrityError
 from .io import atomic_path, write_text_atomic
 from .motion import DesiredMotion
-from .simulation import CHANNELS, Domain, RunResult, run_closed_loop
+from .simulation import CHANNELS, SINGULAR_COND, Domain, RunResult, run_closed_loop
 
 EXPERIMENTS = {
     "elevator": ("elevator", 1.0),
@@ -110,12 +110,12 @@ def run_experiment(name: str, *, backend: str = "mujoco", variant: str = "rigid"
     rn = _equilibrium_reading(nominal_plant)
     rest0 = nominal.prestress.rest_lengths
     k = np.full(12, nominal.stiffness)
-    tension_g = np.maximum(k / rest0 * (rn.lengths - rest0), 0.0)
+    tension_g = spring_tensions(rn.lengths, rest0, k)
     idx = np.array(active) - 1
     a_act = rn.jacobian[:, idx]
-    if np.linalg.cond(a_act) > 1e8:
-        raise ControllerError(
-            f"active set {list(active)} is singular at the equilibrium (cond(A^a) = {np.linalg.cond(a_act):.3g})")
+    cond = np.linalg.cond(a_act)
+    if cond > SINGULAR_COND:
+        raise ControllerError(f"active set {list(active)} is singular at the equilibrium (cond(A^a) = {cond:.3g})")
     u0 = a_act @ tension_g[idx]
     tracker = RobustTracker(params, active, u0, k[idx])
 

@@ -21,13 +21,13 @@ import math
 
 import numpy as np
 
-from .control import RobustTracker
+from .control import RobustTracker, spring_tensions
 from .errors import SimulationError
 from .geometry import segment_distances
 
 ANGLE_HALF_WIDTH = math.radians(30.0)  #: D's half width in ψ, φ, θ (paper, after eq 52)
 CHANNELS = ("psi", "phi", "theta", "X", "Y", "Z")
-SINGULAR_COND = 1e8  #: cond(A^a) above which the active tensions are numerically meaningless
+SINGULAR_COND = 1e8  #: 1-norm cond(A^a) above which the active tensions are numerically meaningless
 
 
 @dataclasses.dataclass(frozen=True)
@@ -142,13 +142,12 @@ def run_closed_loop(plant, tracker: RobustTracker, desired, domain: Domain, *, p
         rec["q"][i], rec["qd"][i] = r.q, r.qd
         u = tracker.control(r.q, r.qd, q_des[i], qd_des[i], qdd_des[i])
         a_act = r.jacobian[:, active]
-        t_req = tracker.active_tensions(u, a_act)
+        t_req, cond = tracker.active_tensions(u, a_act)
         rest_act, slack_act = tracker.rest_lengths(t_req, r.lengths[active])
         rest[active] = rest_act
         rate = k / rest
         plant.set_tendons(rest, rate)
-        stretch = r.lengths - rest
-        tension = np.where(stretch > 0, rate * stretch, 0.0)
+        tension = spring_tensions(r.lengths, rest, k)
         slack = tension <= 0.0
         slack[active] |= slack_act
         dist = min_cross_bar_distance(r.bars)
@@ -165,7 +164,6 @@ def run_closed_loop(plant, tracker: RobustTracker, desired, domain: Domain, *, p
         if vq is not None and not flags["state_left_domain"]:
             new_faults.append(Fault(t, "state_left_domain", f"state left D in {CHANNELS[vq]}"))
         flags["state_left_domain"] = vq is not None
-        cond = np.linalg.cond(a_act)
         if cond > SINGULAR_COND and not flags["singular_active_set"]:
             new_faults.append(Fault(t, "singular_active_set", f"cond(A^a) = {cond:.3g}"))
         flags["singular_active_set"] = cond > SINGULAR_COND

@@ -52,12 +52,14 @@ class MujocoPlant:
         self._jac = np.zeros((self.model.ntendon, self.model.nv))
         self._psi_ref = float(design.prestress.q0[0])
         self._spring = self.model.tendon_lengthspring.copy()
+        self._state = None  # (q, q̇, Ω) of the current MuJoCo state, cleared whenever it changes
         self.reset_keyframe("equilibrium")
 
     # -- state ---------------------------------------------------------------------------
     def reset_keyframe(self, name: str) -> None:
         mujoco.mj_resetDataKeyframe(self.model, self.data, self.model.key(name).id)
         mujoco.mj_forward(self.model, self.data)
+        self._state = None
         self._psi_ref = float(q_from_qpos(self.data.qpos)[0])
 
     def reset(self, q, qd) -> None:
@@ -69,14 +71,19 @@ class MujocoPlant:
         self.data.qvel[3:] = om @ qd[:3]
         self._psi_ref = float(q[0])
         mujoco.mj_forward(self.model, self.data)
+        self._state = None
 
     def _q_qd(self):
+        """(q, q̇, Ω) of the current state, converted once per state (read and acceleration share it)."""
+        if self._state is not None:
+            return self._state
         q = q_from_qpos(self.data.qpos)
         q[0] += 2 * np.pi * np.round((self._psi_ref - q[0]) / (2 * np.pi))
         self._psi_ref = float(q[0])
         om = omega_matrix(q[1], q[2])
         qd = np.concatenate([np.linalg.solve(om, self.data.qvel[3:]), self.data.qvel[:3]])
-        return q, qd, om
+        self._state = (q, qd, om)
+        return self._state
 
     def read(self) -> PlantReadings:
         """Readings at the current state (mj_forward has run: after reset or step)."""
@@ -87,7 +94,7 @@ class MujocoPlant:
         a[:3] = (self._jac[:, 3:] @ om).T
         a[3:] = self._jac[:, :3].T
         bars = self.data.site_xpos[self._site]
-        return PlantReadings(q, qd, self.data.ten_length.copy(), a, bars.copy())
+        return PlantReadings(q.copy(), qd.copy(), self.data.ten_length.copy(), a, bars.copy())
 
     # -- actuation and stepping ------------------------------------------------------------
     def set_tendons(self, rest_lengths, spring_rates) -> None:
@@ -101,6 +108,7 @@ class MujocoPlant:
         if bad or not (np.all(np.isfinite(self.data.qpos)) and np.all(np.isfinite(self.data.qvel))):
             raise SimulationError(f"MuJoCo diverged at t = {self.data.time:.6g} s ({', '.join(bad) or 'non-finite state'})")
         mujoco.mj_forward(self.model, self.data)  # readings and accelerations at the new state
+        self._state = None
 
     def acceleration(self) -> np.ndarray:
         q, qd, om = self._q_qd()
