@@ -332,6 +332,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--surge", choices=("cabin", "paper"), default="cabin", help="surge axis (see simulate)")
     add_design_arguments(p)
     p.set_defaults(func=_cmd_robustness_figure)
+
+    import importlib
+
+    from .commands import COMMAND_MODULES
+
+    for name in COMMAND_MODULES:
+        importlib.import_module(f".commands.{name}", __package__).register(sub, add_design_arguments)
     return parser
 
 
