@@ -324,7 +324,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_design_arguments(p)
     p.set_defaults(func=_cmd_simulate)
 
-    p = sub.add_parser("robustness-figure", help="Fig. 11: nominal controller on the nominal and +/-50 % cabins",
+    p = sub.add_parser("robustness-figure", help="Fig. 11: nominal controller on the nominal and +/-50%% cabins",
                        description="Runs robust-nominal, robust-plus and robust-minus on MuJoCo and overlays their "
                                    "vertical accelerations on the desired one (Fig. 11).")
     p.add_argument("-o", "--output", required=True, metavar="FIG.png", help="figure to write")

@@ -65,3 +65,13 @@ def test_design_json():
     info = json.loads(r.stdout)
     assert info["prestress"]["h0"] == pytest.approx(1.25)
     assert info["design"]["alpha_deg"] == pytest.approx(60.0)
+
+
+def test_every_subcommand_has_working_help():
+    from tensegrity_mj.cli import build_parser
+
+    sub = next(a for a in build_parser()._actions if a.choices and isinstance(a.choices, dict))
+    assert run_cli("--help").returncode == 0
+    for name in sub.choices:
+        r = run_cli(name, "--help")
+        assert r.returncode == 0 and "Traceback" not in r.stderr, name
