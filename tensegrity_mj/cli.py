@@ -241,8 +241,9 @@ def _cmd_robustness_figure(args: argparse.Namespace) -> int:
     robustness(runs, out)
     for name, exp in runs.items():
         s = exp.summary()
+        rel = s["rms_accel_error_relative"]["Z"]
         print(f"{name}: max |q~| = {s['max_tracking_error']:.3g}, heave rms error / peak = "
-              f"{s['rms_accel_error_relative']['Z']:.3g}, min tension {s['min_tension']:.4g} N, "
+              f"{'n/a' if rel is None else f'{rel:.3g}'}, min tension {s['min_tension']:.4g} N, "
               f"slack events {len(s['slack_events'])}" + (f", stopped: {s['stop_reason']}" if s["stop_reason"] else ""))
     print(f"wrote {out}")
     return 0

@@ -7,12 +7,14 @@ from pathlib import Path
 
 
 def _run(args: argparse.Namespace) -> int:
+    import sys
+
     from tqdm import tqdm
 
     from validation import run_validation
 
     stages = ["equilibrium", "free_response", "modes", "slack", "closed_loop", "paper_vs_rigid"]
-    with tqdm(total=len(stages), desc="validate", unit="case", leave=False) as bar:
+    with tqdm(total=len(stages), desc="validate", unit="case", leave=False, disable=not sys.stderr.isatty()) as bar:
         metrics = run_validation(Path(args.output), quick=args.quick, progress=lambda name: bar.update(1))
     for case, ok in metrics["verdicts"].items():
         print(f"{case:15s} {'pass' if ok else 'FAIL'}")
