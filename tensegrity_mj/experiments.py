@@ -138,6 +138,8 @@ def _f(x):
 
 
 def summarize(exp: Experiment) -> dict:
+    """The run's summary (deterministic: identical inputs give an identical dict; wall time is kept
+    on :attr:`Experiment.wall_s`, not here)."""
     r = exp.result
     err = r.q - r.q_des
     err_norm = np.linalg.norm(err, axis=1)
@@ -167,7 +169,6 @@ def summarize(exp: Experiment) -> dict:
         "design": exp.design.as_dict(), "design_hash": exp.design.digest(),
         "controller": {"gamma": exp.params.gamma, "r": exp.params.r, "beta": list(exp.params.beta),
                        "epsilon": exp.params.epsilon, "c1": exp.params.c1, "c2": exp.params.c2},
-        "wall_s": exp.wall_s,
     }
 
 

@@ -8,6 +8,8 @@ from pathlib import Path
 
 from tensegrity_mj.design import Design
 
+from tensegrity_mj.experiments import provenance
+
 from . import cases
 from .harness import mujoco_factory
 
@@ -58,13 +60,15 @@ def run_validation(out_dir, quick: bool = False, factory=mujoco_factory, progres
                                                                dts=(2e-3, 1e-3, 5e-4) if quick else (2e-3, 1e-3, 5e-4, 2.5e-4)))
     metrics["closed_loop"] = stage("closed_loop", lambda: cases.closed_loop_case(duration=0.8 if quick else 1.5))
     metrics["paper_vs_rigid"] = stage("paper_vs_rigid", lambda: cases.paper_vs_rigid_case(out, duration=0.8 if quick else 1.5))
-    metrics["timings_s"] = timings
     verdicts = {k: metrics[k]["pass"] for k in ("equilibrium", "free_response", "energy", "modes", "slack", "closed_loop")}
     metrics["verdicts"] = verdicts
     metrics["all_pass"] = all(verdicts.values())
+    metrics["provenance"] = provenance()
     write_text_atomic(out / "metrics.json", json.dumps(metrics, indent=2, default=float) + "\n")
     write_text_atomic(out / "report.md", render_report(metrics))
-    return metrics
+    # wall times vary from run to run: kept apart so metrics.json and report.md are reproducible
+    write_text_atomic(out / "timings.json", json.dumps(timings, indent=2) + "\n")
+    return dict(metrics, timings_s=timings)
 
 
 def _v(ok: bool) -> str:
@@ -152,7 +156,6 @@ def render_report(m: dict) -> str:
               f"| max tension difference (N) | | | {pr['max_tension_diff_n']:.2f} |", "",
               f"![paper vs rigid]({Path(pr['figure']).name})", "",
               "*Figure: active rest lengths and tensions; solid rigid, dashed paper variant.*", "",
-              "## Timings (s)", "", "| stage | s |", "|---|---|"]
-    lines += [f"| {k} | {v} |" for k, v in m["timings_s"].items()]
-    lines.append("")
+              f"Produced by tensegrity-mj {m['provenance']['tensegrity_mj_version']} with MuJoCo "
+              f"{m['provenance']['mujoco_version']}; wall times per case are in `timings.json`.", ""]
     return "\n".join(lines)
