@@ -7,7 +7,6 @@ import time
 from pathlib import Path
 
 from tensegrity_mj.design import Design
-
 from tensegrity_mj.experiments import provenance
 
 from . import cases
