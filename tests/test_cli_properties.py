@@ -63,7 +63,10 @@ def argv_for(draw, name: str, sub: argparse.ArgumentParser, folder: str):
             continue
         opt = action.option_strings[0] if action.option_strings else None
         if opt is None:  # positional: a valid choice or junk
-            choices = list(action.choices or []) + ([] if clean else ["junk"])
+            if action.choices:
+                choices = list(action.choices) + ([] if clean else ["junk"])
+            else:  # a file argument: missing files of several kinds, or junk
+                choices = [os.path.join(folder, n) for n in ("run.npz", "model.xml", "x.bin")] + ["", "junk"]
             argv.append(draw(st.sampled_from(choices)))
             continue
         if opt in ("-o", "--output", "--summary-json", "--plot"):

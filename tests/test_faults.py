@@ -90,8 +90,10 @@ def test_divergence_always_stops_with_its_cause():
 def test_mujoco_divergence_is_detected_not_hidden():
     # RK4 at dt = 0.05 s with the paper's gains is unstable: MuJoCo warns (BADQVEL/BADQACC) and
     # would silently reset; the plant raises instead and the run records it
-    s = run_experiment("elevator", dt=0.05, duration=1.0).summary()
+    # (the error grows ×~10 a step; MuJoCo's own check fires after about a second of it)
+    s = run_experiment("elevator", dt=0.05, duration=2.0).summary()
     assert "MuJoCo diverged" in s["stop_reason"] and s["faults"][-1]["kind"] == "divergence"
+    assert s["faults"][-1]["time"] > 0.5 and s["max_tracking_error"] > 1.0
 
 
 def test_bars_closer_than_their_diameter_are_recorded_on_mujoco():

@@ -1,0 +1,85 @@
+"""Readers for files users hand back to the tool: run histories (npz) and models (MJCF).
+
+Both validate what they read and raise :class:`~tensegrity_mj.errors.TensegrityError` with a
+one-line message for a missing, corrupt or foreign file; nothing here trusts pickles
+(``allow_pickle=False``).
+"""
+
+from __future__ import annotations
+
+import json
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from .errors import TensegrityError
+from .geometry import BASE_NODES, CABIN_NODES
+
+#: arrays every run file carries, with their trailing shape
+RUN_ARRAYS = {"t": (), "q": (6,), "qd": (6,), "qdd": (6,), "q_des": (6,), "qd_des": (6,), "qdd_des": (6,),
+              "rest_lengths": (12,), "tensions": (12,), "slack": (12,), "min_bar_distance": ()}
+
+
+def _existing(path, kind: str) -> Path:
+    p = Path(path)
+    if not p.exists():
+        raise TensegrityError(f"{kind} {str(p)!r} does not exist")
+    if not p.is_file():
+        raise TensegrityError(f"{kind} {str(p)!r} is not a file")
+    return p
+
+
+def load_run(path) -> tuple[dict, dict]:
+    """(arrays, summary) of a run written by ``tensegrity-mj simulate``."""
+    p = _existing(path, "run file")
+    try:
+        with np.load(p, allow_pickle=False) as z:
+            data = {k: z[k] for k in z.files}
+    except (zipfile.BadZipFile, ValueError, OSError, EOFError) as exc:
+        raise TensegrityError(f"run file {str(p)!r} is not a readable npz archive ({type(exc).__name__})") from None
+    missing = [k for k in (*RUN_ARRAYS, "summary_json") if k not in data]
+    if missing:
+        raise TensegrityError(f"run file {str(p)!r} is not a tensegrity-mj run: missing {', '.join(missing)}")
+    n = len(data["t"])
+    for key, tail in RUN_ARRAYS.items():
+        if data[key].shape != (n, *tail):
+            raise TensegrityError(f"run file {str(p)!r}: array {key} has shape {data[key].shape}, expected {(n, *tail)}")
+    try:
+        summary = json.loads(str(data.pop("summary_json")))
+    except json.JSONDecodeError:
+        raise TensegrityError(f"run file {str(p)!r}: its summary is not valid JSON") from None
+    if not isinstance(summary, dict) or "experiment" not in summary:
+        raise TensegrityError(f"run file {str(p)!r}: its summary is not a tensegrity-mj run summary")
+    return data, summary
+
+
+def load_model(path):
+    """A compiled MuJoCo model from an MJCF file that has this project's structure.
+
+    Checks the names the project relies on: sites A11..B32, tendons t1..t12, body and free
+    joint ``cabin``, keyframes ``prestress`` and ``equilibrium``.
+    """
+    import mujoco
+
+    p = _existing(path, "model file")
+    try:
+        model = mujoco.MjModel.from_xml_path(str(p))
+    except ValueError as exc:
+        text = " ".join(str(exc).split()) or "unknown error"  # MuJoCo's message, on one line
+        raise TensegrityError(f"model file {str(p)!r} does not compile: {text}") from None
+
+    def names(kind, n):
+        return {getattr(model, kind)(i).name for i in range(n)}
+
+    need = {"site": (set(BASE_NODES + CABIN_NODES), names("site", model.nsite)),
+            "tendon": ({f"t{i}" for i in range(1, 13)}, names("tendon", model.ntendon)),
+            "body": ({"cabin"}, names("body", model.nbody)),
+            "keyframe": ({"prestress", "equilibrium"}, names("key", model.nkey))}
+    for kind, (want, have) in need.items():
+        if not want <= have:
+            raise TensegrityError(f"model file {str(p)!r} is not a tensegrity-mj model: missing {kind} "
+                                  f"{', '.join(sorted(want - have))}")
+    if "cabin" not in names("joint", model.njnt) or model.joint("cabin").type != mujoco.mjtJoint.mjJNT_FREE:
+        raise TensegrityError(f"model file {str(p)!r} is not a tensegrity-mj model: no free joint 'cabin'")
+    return model
