@@ -23,10 +23,40 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from math import sqrt
 
 import numpy as np
 
 from .errors import ControllerError
+
+try:  # numpy's own LAPACK gufuncs, without np.linalg's per-call checks and errstate (~5 µs)
+    from numpy.linalg import _umath_linalg as _ul
+
+    _inv_gufunc, _solve1_gufunc = _ul.inv, _ul.solve1
+except (ImportError, AttributeError):  # pragma: no cover - other numpy layouts
+    _inv_gufunc = _solve1_gufunc = None
+
+
+def inverse(a) -> np.ndarray:
+    """np.linalg.inv(a) (stacks too), bit-identical: the same gufunc np.linalg.inv calls.
+
+    Falls back to np.linalg.inv itself when the gufunc is unavailable or the result is not
+    finite (so a singular matrix raises LinAlgError as before, after numpy's RuntimeWarning).
+    """
+    if _inv_gufunc is not None:
+        out = _inv_gufunc(a, signature="d->d")  # no errstate context: it costs more than the 6×6 inverse
+        if np.isfinite(out).all():
+            return out
+    return np.linalg.inv(a)
+
+
+def solve_vector(a, b) -> np.ndarray:
+    """np.linalg.solve(a, b) for b a vector (or stacks of both), bit-identical likewise."""
+    if _solve1_gufunc is not None:
+        out = _solve1_gufunc(a, b, signature="dd->d")
+        if np.isfinite(out).all():
+            return out
+    return np.linalg.solve(a, b)
 
 ACTIVE_SADDLES = (1, 2, 3, 4, 5, 6)  #: the paper's active set (eq 38 onwards)
 
@@ -159,6 +189,7 @@ class RobustTracker:
         self._Q = params.Q_matrix
         self._L = params.Lambda_matrix
         self._b1, self._b2, self._b3 = params.beta[1:]
+        self._eps = params.epsilon
 
     def control(self, q, qd, q_des, qd_des, qdd_des) -> np.ndarray:
         """u of eq 41 (generalized force, paper coordinates)."""
@@ -167,8 +198,9 @@ class RobustTracker:
         nu = qd_des - self._L @ q_err
         nu_dot = qdd_des - self._L @ qd_err
         eta = qd_err + self._L @ q_err
-        rho = self._b1 * np.linalg.norm(nu_dot) + self._b2 * np.linalg.norm(qd) * np.linalg.norm(nu) + self._b3
-        return -self._Q @ eta - (rho * rho / (rho * np.linalg.norm(eta) + self.params.epsilon)) * eta
+        # ‖v‖ as sqrt(v·v): what np.linalg.norm computes for a vector, without its dispatch
+        rho = self._b1 * sqrt(nu_dot.dot(nu_dot)) + self._b2 * sqrt(qd.dot(qd)) * sqrt(nu.dot(nu)) + self._b3
+        return -self._Q @ eta - (rho * rho / (rho * sqrt(eta.dot(eta)) + self._eps)) * eta
 
     def active_tensions(self, u, a_active) -> tuple[np.ndarray, float]:
         """T^a = A^a(q)⁻¹ (u0 − u) (eq 37) and the 1-norm condition number of A^a.
@@ -176,7 +208,7 @@ class RobustTracker:
         ``a_active`` is the 6×6 matrix of active columns of A(q). One inverse serves both the
         tensions and the singularity monitor (cheaper than a solve plus an SVD per step).
         """
-        inv = np.linalg.inv(a_active)
+        inv = inverse(a_active)
         cond = float(np.abs(a_active).sum(axis=0).max() * np.abs(inv).sum(axis=0).max())
         return inv @ (self.u0 - u), cond
 

@@ -111,7 +111,132 @@ def run_closed_loop(plant, tracker: RobustTracker, desired, domain: Domain, *, p
     ``stiffness`` k (12,). ``on_fault='stop'`` stops at the first fault of any kind;
     ``'record'`` (default) records slack, touching bars and leaving D, and stops only on
     divergence or when the desired motion leaves D.
+
+    With ``'record'`` the monitors only observe, so they run after the loop, vectorized over
+    the recorded histories (:func:`_monitor`), and the desired motion's exit from D is found
+    once before it; the loop itself reads, controls, writes and steps. The result is
+    bit-identical to :func:`run_closed_loop_reference` (the plain per-step loop, which
+    ``'stop'`` uses; tests/test_batch.py compares the two).
     """
+    if on_fault not in ("stop", "record"):
+        raise ValueError(f"on_fault must be 'stop' or 'record', got {on_fault!r}")
+    if on_fault == "stop":
+        return run_closed_loop_reference(plant, tracker, desired, domain, passive_rest_lengths=passive_rest_lengths,
+                                         stiffness=stiffness, bar_diameter=bar_diameter, t_end=t_end, on_fault=on_fault)
+    t_grid, q_des, qd_des, qdd_des = desired
+    n = min(len(t_grid), int(round(t_end / plant.dt)) + 1)
+    k = np.broadcast_to(np.asarray(stiffness, dtype=float), (12,))
+    active = tracker.active_index
+    rest = np.array(passive_rest_lengths, dtype=float)
+    n_run, left = n, None
+    viol = first_violations(domain, q_des[:n])
+    hit = np.nonzero(viol >= 0)[0]
+    if hit.size:
+        n_run, left = int(hit[0]), int(hit[0])
+    rec = {name: np.full((n, w), np.nan) for name, w in
+           (("q", 6), ("qd", 6), ("qdd", 6), ("rest", 12), ("len", 12), ("req", 6), ("u", 6))}
+    slack_act_hist = np.zeros((n, 6), dtype=bool)
+    cond_hist = np.full(n, np.nan)
+    bars_hist = np.zeros((n, 6, 2, 3))
+    q_rec, qd_rec, qdd_rec, rest_rec, len_rec, req_rec, u_rec = (
+        rec[x] for x in ("q", "qd", "qdd", "rest", "len", "req", "u"))
+    control, active_tensions, rest_lengths = tracker.control, tracker.active_tensions, tracker.rest_lengths
+    read, set_tendons, step, acceleration = plant.read, plant.set_tendons, plant.step, plant.acceleration
+    divergence = None
+    last = n_run
+    qdd_rec[0] = acceleration()
+    for i in range(n_run):
+        r = read()
+        q_rec[i], qd_rec[i] = r.q, r.qd
+        u = control(r.q, r.qd, q_des[i], qd_des[i], qdd_des[i])
+        t_req, cond = active_tensions(u, r.jacobian[:, active])
+        rest_act, slack_act = rest_lengths(t_req, r.lengths[active])
+        rest[active] = rest_act
+        set_tendons(rest, k / rest)
+        rest_rec[i], len_rec[i], req_rec[i], u_rec[i] = rest, r.lengths, t_req, u
+        slack_act_hist[i], cond_hist[i], bars_hist[i] = slack_act, cond, r.bars
+        if i == n - 1:
+            break
+        try:
+            step()
+        except SimulationError as exc:
+            divergence = Fault(float(t_grid[i]), "divergence", str(exc))
+            last = i + 1
+            break
+        qdd_rec[i + 1] = acceleration()
+    sl = slice(0, last)
+    tension = spring_tensions(len_rec[sl], rest_rec[sl], k)
+    slack = tension <= 0.0
+    slack[:, active] |= slack_act_hist[sl]
+    dist = min_cross_bar_distances(bars_hist[sl])
+    faults = _monitor(t_grid, slack, dist, first_violations(domain, q_rec[sl]), cond_hist[sl], bar_diameter)
+    stop_reason = None
+    if divergence is not None:
+        faults.append(divergence)
+        stop_reason = divergence.detail
+    elif left is not None:
+        t = float(t_grid[left])
+        stop_reason = f"desired motion left the design domain D in {CHANNELS[viol[left]]} at t = {t:.4g} s"
+        faults.append(Fault(t, "desired_left_domain", stop_reason))
+    return RunResult(
+        t=np.asarray(t_grid[sl], dtype=float), q=q_rec[sl], qd=qd_rec[sl], qdd=qdd_rec[sl],
+        q_des=q_des[sl], qd_des=qd_des[sl], qdd_des=qdd_des[sl], rest_lengths=rest_rec[sl],
+        tensions=tension, requested_tensions=req_rec[sl], slack=slack, min_bar_distance=dist,
+        control=u_rec[sl], faults=faults, stop_reason=stop_reason, active=tracker.active, dt=plant.dt)
+
+
+def first_violations(domain: Domain, q) -> np.ndarray:
+    """Per row of ``q`` (..., 6), :meth:`Domain.violation` vectorized: first coordinate outside D, or −1."""
+    out = (q < domain.lower) | (q > domain.upper)
+    return np.where(out.any(axis=-1), np.argmax(out, axis=-1), -1)
+
+
+def min_cross_bar_distances(bars: np.ndarray) -> np.ndarray:
+    """:func:`min_cross_bar_distance` for a stack of bar sets (..., 6, 2, 3) at once."""
+    bars = np.asarray(bars, dtype=float)
+    lead = bars.shape[:-3]
+    if not np.prod(lead, dtype=int):
+        return np.zeros(lead)
+    i, j = _CROSS_PAIRS[:, 0], _CROSS_PAIRS[:, 1]
+    pi, pj = bars[..., i, :, :].reshape(-1, 2, 3), bars[..., j, :, :].reshape(-1, 2, 3)
+    d = segment_distances(pi[:, 0], pi[:, 1], pj[:, 0], pj[:, 1])
+    return d.reshape(*lead, len(_CROSS_PAIRS)).min(axis=-1)
+
+
+def _rising(flags: np.ndarray) -> np.ndarray:
+    """Rows (axis 0) where a flag is set and was not on the row before (the first row counts as rising)."""
+    prev = np.zeros_like(flags)
+    prev[1:] = flags[:-1]
+    return flags & ~prev
+
+
+def _monitor(t_grid, slack, dist, state_viol, cond, bar_diameter) -> list:
+    """The faults the per-step monitors of :func:`run_closed_loop_reference` record, in its order.
+
+    Per step: new slack tendons (ascending), bars touching, state leaving D, near-singular
+    A^a, each reported when it starts (a flag that stays on is reported once).
+    """
+    new_slack = _rising(slack)
+    touch = _rising(dist < bar_diameter)
+    left = _rising(state_viol >= 0)
+    singular = _rising(cond > SINGULAR_COND)
+    faults = []
+    for i in np.nonzero(new_slack.any(axis=1) | touch | left | singular)[0]:
+        t = float(t_grid[i])
+        for idx in np.nonzero(new_slack[i])[0]:
+            faults.append(Fault(t, "slack", f"tendon {idx + 1} slack (requested or actual tension <= 0)"))
+        if touch[i]:
+            faults.append(Fault(t, "bars_touch", f"bar axes {dist[i]:.4g} m apart < diameter {bar_diameter:.4g} m"))
+        if left[i]:
+            faults.append(Fault(t, "state_left_domain", f"state left D in {CHANNELS[state_viol[i]]}"))
+        if singular[i]:
+            faults.append(Fault(t, "singular_active_set", f"cond(A^a) = {cond[i]:.3g}"))
+    return faults
+
+
+def run_closed_loop_reference(plant, tracker: RobustTracker, desired, domain: Domain, *, passive_rest_lengths,
+                              stiffness, bar_diameter: float, t_end: float, on_fault: str = "record") -> RunResult:
+    """The closed loop step by step, every monitor inside the loop: the reference for the fast path."""
     if on_fault not in ("stop", "record"):
         raise ValueError(f"on_fault must be 'stop' or 'record', got {on_fault!r}")
     t_grid, q_des, qd_des, qdd_des = desired

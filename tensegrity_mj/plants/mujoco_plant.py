@@ -7,16 +7,23 @@ MuJoCo's own tendon Jacobian (ten_J), not from the analytic model.
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 
+from ..control import solve_vector
 from ..errors import SimulationError, TensegrityError
 from ..geometry import BARS
-from ..mjcf import GeneratedModel, generate, q_from_qpos, qpos_from_q
+from ..mjcf import PSI0, GeneratedModel, generate, q_from_qpos, qpos_from_q
 from ..rotations import omega_matrix
 from .base import PlantReadings
 
 _DIVERGENCE = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL)
+_BADQACC, _BADQPOS, _BADQVEL = (int(w) for w in _DIVERGENCE)
+_RK4 = mujoco.mjtIntegrator.mjINT_RK4
+_arcsin, _arctan2 = np.arcsin, np.arctan2
+_STAGE_POS = mujoco.mjtStage.mjSTAGE_POS
 
 
 def omega_dot_matrix(phi, theta, phid, thetad):
@@ -53,12 +60,24 @@ class MujocoPlant:
         self._psi_ref = float(design.prestress.q0[0])
         self._spring = self.model.tendon_lengthspring.copy()
         self._state = None  # (q, q̇, Ω) of the current MuJoCo state, cleared whenever it changes
+        # Live views, fetched once (each attribute access builds a new numpy view): the
+        # closed loop's fast path reads and writes through them every step.
+        self._qpos, self._qvel, self._qacc = self.data.qpos, self.data.qvel, self.data.qacc
+        self._ten_length, self._ten_J = self.data.ten_length, self.data.ten_J
+        self._lengthspring, self._stiffness = self.model.tendon_lengthspring, self.model.tendon_stiffness
+        self._warning_number = self.data.warning.number
+        #: qpos at our last mj_forward: step() skips the position stage only while data.qpos
+        #: still equals it (an outside write to qpos falls back to a plain mj_step)
+        self._qpos_forwarded = None
+        self._rk4 = self.model.opt.integrator == _RK4
+        self._site_flat = self._site.ravel()
         self.reset_keyframe("equilibrium")
 
     # -- state ---------------------------------------------------------------------------
     def reset_keyframe(self, name: str) -> None:
         mujoco.mj_resetDataKeyframe(self.model, self.data, self.model.key(name).id)
         mujoco.mj_forward(self.model, self.data)
+        self._qpos_forwarded = self._qpos.tolist()
         self._state = None
         self._psi_ref = float(q_from_qpos(self.data.qpos)[0])
 
@@ -71,23 +90,43 @@ class MujocoPlant:
         self.data.qvel[3:] = om @ qd[:3]
         self._psi_ref = float(q[0])
         mujoco.mj_forward(self.model, self.data)
+        self._qpos_forwarded = self._qpos.tolist()
         self._state = None
 
     def _q_qd(self):
-        """(q, q̇, Ω) of the current state, converted once per state (read and acceleration share it)."""
+        """(q, q̇, Ω) of the current state, converted once per state (read and acceleration share it).
+
+        The arithmetic is that of :func:`~tensegrity_mj.mjcf.q_from_qpos` (quat_to_matrix,
+        matrix_to_euler312) and :func:`~tensegrity_mj.rotations.omega_matrix`, operation by
+        operation on Python floats (IEEE doubles like numpy's scalars, so the results are
+        bit-identical) instead of through 3×3 temporaries; tests check it on random states.
+        """
         if self._state is not None:
             return self._state
-        q = q_from_qpos(self.data.qpos)
-        q[0] += 2 * np.pi * np.round((self._psi_ref - q[0]) / (2 * np.pi))
-        self._psi_ref = float(q[0])
-        om = omega_matrix(q[1], q[2])
-        qd = np.concatenate([np.linalg.solve(om, self.data.qvel[3:]), self.data.qvel[:3]])
-        self._state = (q, qd, om)
+        qpos = self._qpos
+        quat = qpos[3:7]
+        w, x, y, z = (quat / math.sqrt(quat.dot(quat))).tolist()  # np.linalg.norm is sqrt(x·x)
+        r21 = 2 * (y * z + x * w)
+        phi = float(_arcsin(min(max(r21, -1.0), 1.0)))
+        psi = float(_arctan2(-(2 * (x * y - z * w)), 1 - 2 * (x * x + z * z)))
+        theta = float(_arctan2(-(2 * (x * z - y * w)), 1 - 2 * (x * x + y * y)))
+        psi += 2 * math.pi * round((PSI0 - psi) / (2 * math.pi))
+        psi += 2 * math.pi * round((self._psi_ref - psi) / (2 * math.pi))
+        self._psi_ref = psi
+        q = np.array([psi, phi, theta, *qpos[:3].tolist()])
+        # math.cos/sin agree with np.cos/sin bit for bit here (checked in tests); arcsin and
+        # arctan2 do not, so those stay numpy's
+        cp, ct, sp, st = math.cos(phi), math.cos(theta), math.sin(phi), math.sin(theta)
+        om = np.array([[-cp * st, ct, 0.0], [sp, 0.0, 1.0], [cp * ct, st, 0.0]])
+        qd = np.empty(6)
+        qd[:3] = solve_vector(om, self._qvel[3:])
+        qd[3:] = self._qvel[:3]
+        self._state = (q, qd, om, (cp, sp, ct, st))
         return self._state
 
     def read(self) -> PlantReadings:
         """Readings at the current state (mj_forward has run: after reset or step)."""
-        q, qd, om = self._q_qd()
+        q, qd, om, _ = self._q_qd()
         mujoco.mju_sparse2dense(self._jac, self.data.ten_J, self.model.ten_J_rownnz, self.model.ten_J_rowadr,
                                 self.model.ten_J_colind)
         a = np.empty((6, 12))
@@ -99,23 +138,53 @@ class MujocoPlant:
     # -- actuation and stepping ------------------------------------------------------------
     def set_tendons(self, rest_lengths, spring_rates) -> None:
         self._spring[:, 1] = rest_lengths
-        self.model.tendon_lengthspring[:] = self._spring  # whole-array write (GUIDE §4)
-        self.model.tendon_stiffness[:] = spring_rates
+        self._lengthspring[:] = self._spring  # whole-array write (GUIDE §4)
+        self._stiffness[:] = spring_rates
 
     def step(self) -> None:
-        mujoco.mj_step(self.model, self.data)
-        bad = [w.name for w in _DIVERGENCE if self.data.warning[w].number]
-        if bad or not (np.all(np.isfinite(self.data.qpos)) and np.all(np.isfinite(self.data.qvel))):
+        """One RK4 period, then mj_forward at the new state (readings and left-limit accelerations).
+
+        ``mj_step`` is ``mj_checkPos; mj_checkVel; mj_forward; mj_checkAcc; mj_RungeKutta``
+        (engine_forward.c). Its mj_forward would redo the position stage that our own
+        mj_forward after the previous step already computed for this very qpos: the position
+        stage (kinematics, tendon lengths and Jacobian, mass matrix) reads qpos and the model's
+        geometry and inertia, never the tendon stiffness or springlength that set_tendons
+        changed. So we run the velocity and acceleration stages only (mj_forwardSkip from
+        mjSTAGE_POS), which recompute the passive tendon forces with the new values. The
+        result is bit-identical to mj_step (tests/test_batch.py checks it). Any external
+        write to qpos between steps (reset) is followed by mj_forward, which keeps this valid.
+        """
+        m, d = self.model, self.data
+        if self._rk4 and self._qpos.tolist() == self._qpos_forwarded:
+            mujoco.mj_checkPos(m, d)
+            mujoco.mj_checkVel(m, d)
+            mujoco.mj_forwardSkip(m, d, _STAGE_POS, 0)
+            mujoco.mj_checkAcc(m, d)
+            mujoco.mj_RungeKutta(m, d, 4)
+        else:
+            mujoco.mj_step(m, d)
+        num = self._warning_number
+        qpos, qvel = self._qpos, self._qvel
+        # finite state ⇔ finite sum of squares, unless a huge (> 1e154) entry overflows it: then check exactly
+        if num[_BADQACC] or num[_BADQPOS] or num[_BADQVEL] or (not math.isfinite(qpos.dot(qpos) + qvel.dot(qvel)) and not (
+                np.isfinite(qpos).all() and np.isfinite(qvel).all())):
+            bad = [w.name for w in _DIVERGENCE if num[int(w)]]
             raise SimulationError(f"MuJoCo diverged at t = {self.data.time:.6g} s ({', '.join(bad) or 'non-finite state'})")
-        mujoco.mj_forward(self.model, self.data)  # readings and accelerations at the new state
+        mujoco.mj_forward(m, d)  # readings and accelerations at the new state
+        self._qpos_forwarded = self._qpos.tolist()
         self._state = None
 
     def acceleration(self) -> np.ndarray:
-        q, qd, om = self._q_qd()
-        wdot = self.data.qacc[3:]
-        om_dot = omega_dot_matrix(q[1], q[2], qd[1], qd[2])
-        qdd_rot = np.linalg.solve(om, wdot - om_dot @ qd[:3])
-        return np.concatenate([qdd_rot, self.data.qacc[:3]])
+        q, qd, om, (cp, sp, ct, st) = self._q_qd()
+        wdot = self._qacc[3:]
+        phid, thetad = qd[1], qd[2]
+        om_dot = np.array([[sp * st * phid - cp * ct * thetad, -st * thetad, 0.0],  # omega_dot_matrix
+                           [cp * phid, 0.0, 0.0],
+                           [-sp * ct * phid - cp * st * thetad, ct * thetad, 0.0]])
+        out = np.empty(6)
+        out[:3] = solve_vector(om, wdot - om_dot @ qd[:3])
+        out[3:] = self._qacc[:3]
+        return out
 
     @property
     def time(self) -> float:

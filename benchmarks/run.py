@@ -1,0 +1,185 @@
+"""Benchmarks (``make bench``): prints ONE JSON object.
+
+Every figure is the median of ``repeats`` runs; every ratio compares figures measured side by
+side in this same run (interleaved, so machine load affects both alike).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import numpy as np  # noqa: E402
+
+
+def _median(f, repeats):
+    return statistics.median(f() for _ in range(repeats))
+
+
+def raw_and_closed_loop(steps=1000, repeats=5):
+    """(raw RK4 mj_step µs, closed-loop µs per step), interleaved."""
+    import mujoco
+
+    from tensegrity_mj import experiments as ex
+    from tensegrity_mj.design import Design
+    from tensegrity_mj.plants.mujoco_plant import MujocoPlant
+
+    plant = MujocoPlant(Design.paper())
+    m, d = plant.model, plant.data
+
+    def raw():
+        mujoco.mj_resetDataKeyframe(m, d, m.key("equilibrium").id)
+        t = time.perf_counter()
+        for _ in range(steps):
+            mujoco.mj_step(m, d)
+        return (time.perf_counter() - t) / steps * 1e6
+
+    def loop():
+        e = ex.run_experiment("elevator", duration=steps * 1e-3)
+        return e.wall_s / (len(e.result.t) - 1) * 1e6
+
+    raws, loops = [], []
+    for _ in range(repeats):
+        raws.append(raw())
+        loops.append(loop())
+    return statistics.median(raws), statistics.median(loops)
+
+
+def batch_throughput(ns=(1, 8, 64), duration=0.5, repeats=3, nthread=0):
+    """Closed-loop simulation-steps/s with N cabins in one mujoco.batch.Batch (record=False)."""
+    from tensegrity_mj.batch import run_batch
+    from tensegrity_mj.design import Design
+
+    d = Design.paper()
+    out = {}
+    for n in ns:
+        def one(n=n):
+            b = run_batch([d] * n, d, duration=duration, nthread=nthread, record=False)
+            return b.steps / b.wall_s
+        out[str(n)] = _median(one, repeats)
+    return out
+
+
+def bounds(sample=50, repeats=1, seed=0):
+    from analytic.bounds import BoundsGrid, controller_bounds, naive_point_values
+    from analytic.statics import equilibrium
+    from tensegrity_mj.design import Design
+
+    d = Design.paper()
+    q_g = equilibrium(d).q
+    grid = BoundsGrid.paper(q_g, d.base_side)
+    res = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        b = controller_bounds(d, q_g)
+        res.append((time.perf_counter() - t, b))
+    fast_s = statistics.median(r[0] for r in res)
+    b = res[0][1]
+    poses = grid.poses()
+    rng = np.random.default_rng(seed)
+    pick = rng.choice(len(poses), size=sample, replace=False)
+    masses = rng.choice(grid.masses, size=sample)
+    t = time.perf_counter()
+    vals = [naive_point_values(d, q_g, (1, 2, 3, 4, 5, 6), poses[i], mu) for i, mu in zip(pick, masses)]
+    per_point = (time.perf_counter() - t) / sample
+    # identical maxima: the naive evaluation at the argmax of beta3 and at the grid's extremes
+    q_arg, mu_arg = b.argmax_beta3
+    naive_at_arg = naive_point_values(d, q_g, (1, 2, 3, 4, 5, 6), q_arg, mu_arg)[3]
+    return {"bounds_grid_s": fast_s, "bounds_naive_extrapolated_s": per_point * b.n_points,
+            "bounds_ratio": per_point * b.n_points / fast_s, "bounds_n_points": b.n_points,
+            "bounds_beta3": b.beta3, "bounds_naive_beta3_at_argmax": naive_at_arg,
+            "bounds_beta3_rel_diff": abs(naive_at_arg - b.beta3) / b.beta3,
+            "bounds_sample_max_below_beta3": bool(max(v[3] for v in vals) <= b.beta3 * (1 + 1e-12))}
+
+
+def analytic_rhs(n=2000, duration=0.5, repeats=3):
+    from analytic.dynamics import AnalyticModel
+    from tensegrity_mj import experiments as ex
+    from tensegrity_mj.design import Design
+
+    model = AnalyticModel(Design.paper(), "rigid")
+    q = np.array(Design.paper().prestress.q0, float)
+    qd = np.zeros(6)
+    out = {}
+
+    def one():  # the analytic plant's ODE right-hand side: q̈ = M⁻¹(u − C q̇ − F) at one state
+        t = time.perf_counter()
+        for _ in range(n):
+            model.qdd(q, qd)
+        return n / (time.perf_counter() - t)
+
+    out["analytic_rhs_per_s"] = _median(one, repeats)
+    mj, an = [], []
+    for _ in range(repeats):
+        mj.append(ex.run_experiment("elevator", duration=duration).wall_s)
+        an.append(ex.run_experiment("elevator", backend="analytic", duration=duration).wall_s)
+    out["elevator_onset_mujoco_s"] = statistics.median(mj)
+    out["elevator_onset_analytic_s"] = statistics.median(an)
+    out["wall_ratio_mujoco_over_analytic"] = statistics.median(mj) / statistics.median(an)
+    return out
+
+
+def statics(repeats=3):
+    from analytic.dynamics import AnalyticModel
+    from analytic.statics import active_tendon_selection, continuation, equilibrium
+    from tensegrity_mj.design import Design
+
+    d = Design.paper()
+    q_g = equilibrium(d).q
+    a = AnalyticModel(d, "rigid").jacobian(q_g)
+
+    def act():
+        t = time.perf_counter()
+        active_tendon_selection(a)
+        return time.perf_counter() - t
+
+    def cont():
+        t = time.perf_counter()
+        continuation(d, 300.0, "rigid")
+        continuation(d, 300.0, "paper")
+        return time.perf_counter() - t
+
+    return {"active_set_s": _median(act, repeats), "continuation_s": _median(cont, repeats)}
+
+
+def sweep_scaling(workers=(1, 2), grid="40:80:4", delta="40:70:3"):
+    from tensegrity_mj import sweep as sw
+
+    pts = sw.grid_points(sw.parse_range(grid, "alpha"), sw.parse_range(delta, "delta"))
+    out = {}
+    for w in workers:
+        t = time.perf_counter()
+        sw.run_points(pts, "local", workers=w)
+        out[str(w)] = len(pts) / (time.perf_counter() - t)
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true", help="tiny sizes (smoke test)")
+    args = ap.parse_args(argv)
+    q = args.quick
+    res = {"cpus": os.cpu_count()}
+    raw, loop = raw_and_closed_loop(steps=50 if q else 1000, repeats=1 if q else 5)
+    res.update(raw_step_us=raw, closed_loop_step_us=loop, closed_loop_over_raw=loop / raw)
+    res["batch_steps_per_s"] = batch_throughput(ns=(1, 2) if q else (1, 8, 64), duration=0.02 if q else 0.5,
+                                                repeats=1 if q else 3)
+    res.update(bounds(sample=3 if q else 50))
+    res.update(analytic_rhs(n=20 if q else 2000, duration=0.02 if q else 0.5, repeats=1 if q else 3))
+    res.update(statics(repeats=1 if q else 3))
+    res["sweep_designs_per_s_by_workers"] = sweep_scaling(workers=(1,) if q else (1, 2),
+                                                          grid="60:60:1" if q else "40:80:4",
+                                                          delta="60:60:1" if q else "40:70:3")
+    print(json.dumps(res, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,145 @@
+"""``tensegrity-mj robustness``: the nominal controller on N random cabins, all in one MuJoCo batch.
+
+Each sample scales the cabin mass by f_m and the three principal moments of inertia by one
+common f_J, drawn independently and uniformly in [0.5, 1.5] (±50 %) from a seeded generator
+(numpy default_rng(seed)). One common inertia factor keeps J a rigid body's (the triangle
+inequality J1 + J2 ≥ J3 can fail when the three are drawn separately). The controller is the
+one designed for the nominal cabin (u0, bounds, gains unchanged), as in Fig. 11; the desired
+motion is the 'robust-nominal' scenario (δ_e^A = 5°, the paper's robustness manoeuvre) unless
+--scenario elevator (2°) is given. Samples that cannot carry their mass are reported as such.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+SCENARIOS = ("robust-nominal", "elevator")
+COLUMNS = ("sample", "mass_factor", "inertia_factor", "mass", "steps", "max_tracking_error", "guarantee_holds",
+           "min_tension", "slack_events", "first_slack_time", "min_bar_distance", "stop_reason")
+
+
+def draw_samples(nominal, samples: int, seed: int):
+    import dataclasses
+
+    from ..experiments import perturbed  # noqa: F401 (the same scaling, with separate factors)
+
+    rng = np.random.default_rng(seed)
+    f = rng.uniform(0.5, 1.5, size=(samples, 2))
+    designs = [dataclasses.replace(nominal, mass=nominal.mass * fm, inertia=tuple(j * fj for j in nominal.inertia))
+               for fm, fj in f]
+    return f, designs
+
+
+def summarize_run(result, params) -> dict:
+    err = np.linalg.norm(result.q - result.q_des, axis=1)
+    derr0 = float(np.linalg.norm(result.qd[0] - result.qd_des[0]))
+    bound = params.guarantee(result.t - result.t[0], float(err[0]), derr0)
+    slack = [f for f in result.faults if f.kind == "slack"]
+    return {"steps": int(len(result.t)), "max_tracking_error": float(err.max()),
+            "guarantee_holds": bool(np.all(err <= bound)), "min_tension": float(np.nanmin(result.tensions)),
+            "slack_events": len(slack), "first_slack_time": slack[0].time if slack else None,
+            "min_bar_distance": float(np.nanmin(result.min_bar_distance)), "stop_reason": result.stop_reason}
+
+
+def _plot(rows, path, scenario):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..io import atomic_path
+
+    ok = [r for r in rows if r["steps"]]
+    fm = np.array([r["mass_factor"] for r in ok])
+    fj = np.array([r["inertia_factor"] for r in ok])
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4), constrained_layout=True)
+    for ax, key, label in zip(axes, ("max_tracking_error", "min_tension", "slack_events"),
+                              ("max ‖q̃‖", "min tendon tension (N)", "slack events")):
+        v = np.array([r[key] for r in ok], dtype=float)
+        sc = ax.scatter(fm, v, c=fj, cmap="viridis", vmin=0.5, vmax=1.5)
+        ax.set_xlabel("mass factor f_m")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    fig.colorbar(sc, ax=axes[-1], label="inertia factor f_J")
+    fig.suptitle(f"nominal controller on {len(rows)} cabins (±50 % mass and inertia), {scenario}")
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=110)
+    plt.close(fig)
+
+
+def _cmd(args: argparse.Namespace) -> int:
+    import csv
+    import io
+
+    from ..batch import run_batch
+    from ..cli import design_from_args
+    from ..errors import TensegrityError
+    from ..io import check_writable, write_text_atomic
+
+    if not isinstance(args.samples, int) or args.samples < 1:
+        raise TensegrityError(f"--samples must be an integer >= 1, got {args.samples!r}")
+    if not (math.isfinite(args.duration) and args.duration > 0):
+        raise TensegrityError(f"--duration must be positive (s), got {args.duration:g}")
+    if args.scenario not in SCENARIOS:
+        raise TensegrityError(f"--scenario must be one of {', '.join(SCENARIOS)}, got {args.scenario!r}")
+    out = Path(args.output)
+    if out.exists() and not out.is_dir():
+        raise TensegrityError(f"output {str(out)!r} must be a folder")
+    for name in ("robustness.json", "robustness.csv", "robustness.png"):
+        check_writable(out / name)
+    nominal = design_from_args(args)
+    factors, designs = draw_samples(nominal, args.samples, args.seed)
+    run = run_batch(designs, nominal, scenario=args.scenario, duration=args.duration, nthread=args.threads)
+    rows = []
+    for s, (res, (fm, fj), d) in enumerate(zip(run.results, factors, designs)):
+        rows.append({"sample": s, "mass_factor": float(fm), "inertia_factor": float(fj), "mass": d.mass,
+                     **summarize_run(res, run.params)})
+    err = np.array([r["max_tracking_error"] for r in rows])
+    tmin = np.array([r["min_tension"] for r in rows])
+    nslack = np.array([r["slack_events"] for r in rows])
+    pct = lambda v: {p: float(np.percentile(v, p)) for p in (0, 5, 50, 95, 100)}  # noqa: E731
+    summary = {
+        "scenario": args.scenario, "samples": args.samples, "seed": args.seed, "duration": args.duration,
+        "draw": "mass x f_m, inertia x f_J, f_m, f_J ~ U[0.5, 1.5] independent (numpy default_rng(seed))",
+        "controller": {"designed_for": nominal.as_dict(), "active": list(run.active), "r": run.params.r},
+        "max_tracking_error": pct(err), "min_tension": pct(tmin),
+        "samples_with_slack": int((nslack > 0).sum()), "slack_events_total": int(nslack.sum()),
+        "guarantee_holds_all": bool(all(r["guarantee_holds"] for r in rows)),
+        "within_r_all": bool(np.all(err <= run.params.r)),
+        "wall_s": run.wall_s, "steps_per_s": run.steps / run.wall_s if run.wall_s > 0 else None,
+        "rows": rows,
+    }
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=COLUMNS, lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: ("" if r[k] is None else r[k]) for k in COLUMNS})
+    write_text_atomic(out / "robustness.csv", buf.getvalue())
+    write_text_atomic(out / "robustness.json", json.dumps(summary, indent=1) + "\n")
+    _plot(rows, out / "robustness.png", args.scenario)
+    print(f"{args.samples} cabins, {args.scenario}, {args.duration:g} s: max |q~| median {summary['max_tracking_error'][50]:.3g} "
+          f"(max {err.max():.3g}, r = {run.params.r:g}), min tension min {tmin.min():.4g} N, "
+          f"{summary['samples_with_slack']} with slack; {run.steps} steps in {run.wall_s:.2f} s; wrote {out}")
+    return 0
+
+
+def register(sub, add_design_arguments) -> None:
+    p = sub.add_parser("robustness", help="the nominal controller on N random cabins (+/-50%% mass, inertia), batched",
+                       description="Draws N cabins with mass and inertia within +/-50%% of the design's (seeded), flies "
+                                   "them all at once in a MuJoCo batch with the controller designed for the nominal "
+                                   "cabin, and reports the tracking error, minimum tension and slack events "
+                                   "(robustness.json, robustness.csv, robustness.png).")
+    p.add_argument("--samples", type=int, required=True, metavar="N", help="number of cabins")
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed")
+    p.add_argument("--duration", type=float, default=3.0, metavar="S", help="seconds to fly")
+    p.add_argument("--scenario", default="robust-nominal", metavar="|".join(SCENARIOS),
+                   help="desired motion (default robust-nominal: the 5 deg elevator of Fig. 11)")
+    p.add_argument("--threads", type=int, default=0, metavar="N", help="batch threads (0: all CPUs)")
+    p.add_argument("-o", "--output", required=True, metavar="DIR", help="folder for the outputs")
+    add_design_arguments(p)
+    p.set_defaults(func=_cmd)

@@ -1,0 +1,62 @@
+"""``tensegrity-mj sweep``: feasibility, clearance, largest mass and best active set over (α, δ)."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+
+def _cmd(args: argparse.Namespace) -> int:
+    from .. import sweep as sw
+    from ..errors import TensegrityError
+    from ..io import check_writable, write_text_atomic
+
+    alpha = sw.parse_range(args.alpha, "--alpha")
+    delta = sw.parse_range(args.delta, "--delta")
+    bar_length = sw.parse_range(args.bar_length, "--bar-length")
+    base_side = sw.parse_range(args.base_side, "--base-side")
+    if not args.duration > 0:
+        raise TensegrityError(f"--duration must be positive (s), got {args.duration:g}")
+    sw.check_executor(args.executor, args.workers, args.scheduler)
+    out = Path(args.output)
+    if out.exists() and not out.is_dir():
+        raise TensegrityError(f"output {str(out)!r} must be a folder")
+    for name in ("sweep.csv", "sweep.json", "sweep_maps.png"):
+        check_writable(out / name)
+    overrides = (("stiffness", args.stiffness), ("pretension", args.pretension), ("mass", args.mass),
+                 ("inertia", tuple(args.inertia)), ("gravity", args.gravity), ("bar_radius", args.bar_radius))
+    points = sw.grid_points(alpha, delta, bar_length, base_side, overrides=overrides, closed_loop=args.closed_loop,
+                            duration=args.duration)
+    start = time.perf_counter()
+    rows = sw.run_points(points, args.executor, workers=args.workers, scheduler=args.scheduler)
+    wall = time.perf_counter() - start
+    write_text_atomic(out / "sweep.csv", sw.table_csv(rows))
+    write_text_atomic(out / "sweep.json", sw.summary_json(rows))
+    sw.plot_maps(rows, alpha, delta, out / "sweep_maps.png")
+    feas = sum(bool(r["feasible"]) for r in rows)
+    print(f"{len(rows)} designs ({feas} feasible) on {args.executor} in {wall:.2f} s; wrote {out}/sweep.csv, "
+          f"sweep.json, sweep_maps.png")
+    return 0
+
+
+def register(sub, add_design_arguments) -> None:
+    p = sub.add_parser("sweep", help="design-space sweep over alpha, delta (statics, optional closed loop)",
+                       description="For every (alpha, delta[, bar length, base side]): feasibility (with the reason), "
+                                   "clearance at q0, the largest cabin mass before a tendon slackens or bars touch, "
+                                   "the best active set and its sigma_min at q_g; maps (PNG) and a CSV/JSON table. "
+                                   "Ranges are START:STOP:N (inclusive) or one number.")
+    p.add_argument("--closed-loop", action="store_true", help="also fly the elevator onset on MuJoCo per design")
+    p.add_argument("--duration", type=float, default=1.5, metavar="S", help="closed-loop seconds")
+    p.add_argument("--executor", default="local", metavar="local|dask", help="process pool or a Dask cluster")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="Dask scheduler (tcp://host:port)")
+    p.add_argument("--workers", type=int, default=None, metavar="N", help="worker processes (local or new Dask cluster)")
+    p.add_argument("-o", "--output", required=True, metavar="DIR", help="folder for sweep.csv, sweep.json, sweep_maps.png")
+    add_design_arguments(p)
+    # --alpha, --delta, --bar-length and --base-side take ranges here (START:STOP:N or one number)
+    for action in p._actions:
+        if action.dest in ("alpha", "delta", "bar_length", "base_side"):
+            action.type, action.metavar = str, "START:STOP:N"
+            action.default = f"{action.default:g}"
+            action.help = f"{action.dest.replace('_', ' ')} range (default %(default)s)"
+    p.set_defaults(func=_cmd)
