@@ -25,6 +25,19 @@ _RK4 = mujoco.mjtIntegrator.mjINT_RK4
 _arcsin, _arctan2 = np.arcsin, np.arctan2
 _STAGE_POS = mujoco.mjtStage.mjSTAGE_POS
 
+#: MuJoCo's last warning text. MuJoCo would print warnings to stderr and append them to
+#: MUJOCO_LOG.TXT in the working folder; the plant reports divergence itself (SimulationError
+#: with the cause), so warnings are captured here instead — unless the user set a handler.
+LAST_WARNING: list[str] = []
+
+
+def _capture_warning(message: str) -> None:
+    LAST_WARNING[:] = [" ".join(str(message).split())]
+
+
+if mujoco.get_mju_user_warning() is None:
+    mujoco.set_mju_user_warning(_capture_warning)
+
 
 def omega_dot_matrix(phi, theta, phid, thetad):
     """dΩ/dt for Ω(φ, θ) of eq 3."""
@@ -155,6 +168,7 @@ class MujocoPlant:
         write to qpos between steps (reset) is followed by mj_forward, which keeps this valid.
         """
         m, d = self.model, self.data
+        t_end = d.time + m.opt.timestep  # MuJoCo resets data (time included) when it diverges
         if self._rk4 and self._qpos.tolist() == self._qpos_forwarded:
             mujoco.mj_checkPos(m, d)
             mujoco.mj_checkVel(m, d)
@@ -169,7 +183,9 @@ class MujocoPlant:
         if num[_BADQACC] or num[_BADQPOS] or num[_BADQVEL] or (not math.isfinite(qpos.dot(qpos) + qvel.dot(qvel)) and not (
                 np.isfinite(qpos).all() and np.isfinite(qvel).all())):
             bad = [w.name for w in _DIVERGENCE if num[int(w)]]
-            raise SimulationError(f"MuJoCo diverged at t = {self.data.time:.6g} s ({', '.join(bad) or 'non-finite state'})")
+            said = f"; MuJoCo: {LAST_WARNING[0]}" if LAST_WARNING else ""
+            raise SimulationError(f"MuJoCo diverged in the step ending at t = {t_end:.6g} s "
+                                  f"({', '.join(bad) or 'non-finite state'}){said}")
         mujoco.mj_forward(m, d)  # readings and accelerations at the new state
         self._qpos_forwarded = self._qpos.tolist()
         self._state = None
