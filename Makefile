@@ -18,25 +18,15 @@ venv: $(BIN)/tensegrity-mj
 system-deps:
 	@bash .ci/system-deps.sh
 
-# The main job on the paper's defaults, with what exists so far: model, statics (both
-# variants, Fig. 3), controller bounds, and the six experiments on MuJoCo with their plots.
-EXPERIMENTS := elevator flap throttle robust-nominal robust-plus robust-minus
+# The main job on the paper's defaults: models, statics (both variants, Fig. 3), controller
+# bounds, trims, the experiments on MuJoCo (Figs 4-11), the validation report, a video and
+# $(OUT)/index.md (the paper's claims beside our numbers). Exit status 1 if a check fails.
 run: venv
-	mkdir -p $(OUT)/runs $(OUT)/figures
-	$(BIN)/tensegrity-mj generate -o $(OUT)/tensegrity_simulator.xml --scene
-	$(BIN)/tensegrity-mj design
-	$(BIN)/tensegrity-mj statics --model paper --json > $(OUT)/statics_paper.json
-	$(BIN)/tensegrity-mj statics --model rigid --json > $(OUT)/statics_rigid.json
-	$(BIN)/tensegrity-mj continuation --mass-max 300 -o $(OUT)/figures/fig3_continuation.png
-	$(BIN)/tensegrity-mj bounds
-	$(BIN)/tensegrity-mj bounds --json > $(OUT)/bounds.json
-	for e in $(EXPERIMENTS); do \
-	  $(BIN)/tensegrity-mj simulate $$e -o $(OUT)/runs/$$e.npz --summary-json $(OUT)/runs/$$e.json \
-	    --plot $(OUT)/figures || exit 1; \
-	done
-	$(BIN)/tensegrity-mj robustness-figure -o $(OUT)/figures/fig11_robustness.png
+	@bash .ci/system-deps.sh
+	$(BIN)/tensegrity-mj reproduce -o $(OUT)
 
 test: venv
+	@bash .ci/system-deps.sh
 	$(BIN)/python -m pytest
 
 models: venv

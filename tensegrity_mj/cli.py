@@ -97,6 +97,11 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     model = generate(design, command=default_command(design, args.scene, str(args.output)))
     write_text_atomic(out, model.xml)
     written = [str(out)]
+    # The XML inlines its meshes (it loads alone, from any folder); the same meshes go to
+    # assets/ beside it as STL for CAD and inspection.
+    from .assets import write_assets
+
+    written.append(f"{out.parent / 'assets'}/*.stl ({len(write_assets(out.parent / 'assets', design))} meshes)")
     if args.scene:
         scene = out.with_name("scene.xml")
         write_text_atomic(scene, model.scene_xml(out.name))

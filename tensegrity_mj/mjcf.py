@@ -27,7 +27,7 @@ from importlib import metadata
 import mujoco
 import numpy as np
 
-from . import geometry
+from . import assets, geometry
 from .design import Design
 from .equilibrium import find_equilibrium, oscillation_frequencies
 from .errors import InfeasibleError
@@ -93,11 +93,6 @@ def _version() -> str:
         return "dev"
 
 
-def _prism_vertices(radius: float, z_lo: float, z_hi: float, angles) -> str:
-    pts = [(radius * math.cos(a), radius * math.sin(a), z) for z in (z_lo, z_hi) for a in angles]
-    return " ".join(_v(p) for p in pts)
-
-
 def _model_xml(design: Design, timestep: float, qpos_prestress, qpos_equilibrium, omega_max: float,
                command: str) -> str:
     ps = design.prestress
@@ -106,7 +101,6 @@ def _model_xml(design: Design, timestep: float, qpos_prestress, qpos_equilibrium
     cabin = geometry.cabin_nodes(design)
     circum = b / math.sqrt(3.0)
     scale = 2 * l * math.cos(design.delta) + l  # overall height scale for cameras and the cockpit
-    tri = geometry.STAGE_ANGLES
     j1, j2, j3 = design.inertia
     lines = []
     add = lines.append
@@ -148,10 +142,13 @@ def _model_xml(design: Design, timestep: float, qpos_prestress, qpos_equilibrium
     add('    <material name="deck" rgba="0.55 0.57 0.60 1" specular="0.3"/>')
     add('    <material name="fuselage" rgba="0.93 0.93 0.95 1" specular="0.5" shininess="0.6"/>')
     add('    <material name="canopy" rgba="0.15 0.25 0.40 0.85" specular="1" shininess="1"/>')
-    plate_r = 1.25 * circum
-    add(f'    <mesh name="base_plate" vertex="{_prism_vertices(plate_r, -0.04 * l, 0.0, tri)}"/>'
-        f"  <!-- triangle 1.25x the base circumradius b/sqrt(3) = {_f(circum)} m -->")
-    add(f'    <mesh name="cabin_deck" vertex="{_prism_vertices(1.1 * circum, 0.0, 0.02 * l, tri)}"/>')
+    # Meshes generated with trimesh (tensegrity_mj.assets; the same shapes are saved as STL in
+    # assets/ beside the model). Inlined so that the model compiles from its text alone.
+    add(f"    <!-- base_plate: truncated triangle 1.25x the base circumradius b/sqrt(3) = {_f(circum)} m, "
+        f"{_f(0.04 * l)} m thick; cabin_deck 1.1x, {_f(0.02 * l)} m thick; cabin_fuselage: body of revolution "
+        "about s1 (nose at +s1); cabin_canopy: glass. Visual only: the cabin's inertia is the design's. -->")
+    for name, mesh in assets.meshes(design).items():
+        add(f'    <mesh name="{name}" {assets.mjcf_mesh_attributes(mesh)}/>')
     add("  </asset>")
     add("  <worldbody>")
     cam_d = 0.75 * scale
@@ -171,13 +168,10 @@ def _model_xml(design: Design, timestep: float, qpos_prestress, qpos_equilibrium
     add('      <freejoint name="cabin"/>')
     add(f'      <inertial pos="0 0 0" mass="{_f(design.mass)}" diaginertia="{_v((j1, j2, j3))}"/>'
         "  <!-- M_t and J (eq 51): mass centre at the centre of B12B22B32 -->")
+    # A cockpit on the deck (fuselage along s1, canopy); visual only (inertia above).
     add('      <geom name="cabin_deck" type="mesh" mesh="cabin_deck" material="deck"/>')
-    # A cockpit on the deck: fuselage capsule along s1 and a canopy; visual only (inertia above).
-    fl, fr = 0.9 * circum, 0.22 * circum
-    add(f'      <geom name="fuselage" type="capsule" size="{_f(fr)}" fromto="{_v((-fl / 2, 0, 0.02 * l + fr))} '
-        f'{_v((fl / 2, 0, 0.02 * l + fr))}" material="fuselage"/>')
-    add(f'      <geom name="canopy" type="ellipsoid" size="{_v((0.3 * fl, 0.8 * fr, 0.7 * fr))}" '
-        f'pos="{_v((0.2 * fl, 0, 0.02 * l + 1.75 * fr))}" material="canopy"/>')
+    add('      <geom name="fuselage" type="mesh" mesh="cabin_fuselage" material="fuselage"/>')
+    add('      <geom name="canopy" type="mesh" mesh="cabin_canopy" material="canopy"/>')
     for i in range(3):
         a_, b_ = f"A{i + 1}2", f"B{i + 1}2"
         add(f'      <geom name="bar_{a_}{b_}" class="bar" fromto="{_v(cabin[a_])} {_v(cabin[b_])}"/>')

@@ -75,3 +75,13 @@ def test_every_subcommand_has_working_help():
     for name in sub.choices:
         r = run_cli(name, "--help")
         assert r.returncode == 0 and "Traceback" not in r.stderr, name
+
+
+def test_outputs_get_ordinary_file_permissions(tmp_path):
+    import os
+
+    out = tmp_path / "m.xml"
+    assert main(["generate", "-o", str(out)]) == 0
+    umask = os.umask(0)
+    os.umask(umask)
+    assert out.stat().st_mode & 0o777 == 0o666 & ~umask  # as open() would make it, not mkstemp's 0600

@@ -1,0 +1,47 @@
+"""``tensegrity-mj render``: fly a manoeuvre on MuJoCo and render it headless to MP4 (and GIF)."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def _cmd_render(args: argparse.Namespace) -> int:
+    from ..cli import design_from_args
+    from ..experiments import experiment, run_experiment
+    from ..render import check_options, render_experiment
+
+    experiment(args.scenario)
+    check_options(args.output, width=args.width, height=args.height, fps=args.fps, camera=args.camera,
+                  duration=args.duration)
+    design = design_from_args(args)
+    exp = run_experiment(args.scenario, design=design, duration=args.duration)
+    stats = render_experiment(exp, args.output, width=args.width, height=args.height, fps=args.fps, camera=args.camera,
+                              duration=args.duration, gif=args.gif, panel=not args.no_panel)
+    stop = exp.result.stop_reason
+    print(f"{args.scenario}: {stats.line()}" + (f"; the run stopped early: {stop}" if stop else ""))
+    print("wrote " + ", ".join(str(p) for p in stats.outputs))
+    return 0
+
+
+def register(sub, add_design_arguments) -> None:
+    from ..experiments import EXPERIMENTS
+    from ..render import CAMERAS
+
+    p = sub.add_parser("render", help="fly a manoeuvre and render it headless to MP4/GIF",
+                       description="Runs the experiment on MuJoCo, then replays the recorded states at the video "
+                                   "frame rate (EGL, or OSMesa): tendons coloured by tension (red and thin when "
+                                   "slack), a green ghost at the desired cabin pose, and a panel of desired vs "
+                                   "simulated accelerations. Output .mp4 (H.264) or .gif.")
+    p.add_argument("scenario", metavar="SCENARIO", help=", ".join(EXPERIMENTS))
+    p.add_argument("-o", "--output", required=True, metavar="FILE.mp4", help="video to write (.mp4 or .gif)")
+    p.add_argument("--width", type=int, default=640, metavar="W", help="frame width in pixels, even")
+    p.add_argument("--height", type=int, default=360, metavar="H", help="frame height in pixels, even")
+    p.add_argument("--fps", type=float, default=30.0, metavar="F", help="frames per second")
+    p.add_argument("--camera", default="auto", metavar="NAME",
+                   help=f"{', '.join(CAMERAS)} (auto: a fixed view that frames the whole run)")
+    p.add_argument("--duration", type=float, default=2.5, metavar="S",
+                   help="seconds of flight to fly and render (the video ends earlier if the run stops)")
+    p.add_argument("--gif", action="store_true", help="also write a small GIF beside the MP4")
+    p.add_argument("--no-panel", action="store_true", help="3-D view only, no acceleration panel")
+    add_design_arguments(p)
+    p.set_defaults(func=_cmd_render)

@@ -1,0 +1,493 @@
+"""Offscreen rendering of a flown manoeuvre: MP4 (imageio-ffmpeg) and GIF (pillow), headless.
+
+The experiment is run first (:func:`tensegrity_mj.experiments.run_experiment`); its recorded
+states are then replayed at the video frame rate on a *render model*: the standalone scene
+(model + floor and lights) plus a mocap body ``ghost`` with translucent copies of the cabin
+geoms, placed at the desired pose q^d(t). Nothing is simulated while rendering: each frame
+sets qpos from the recorded q (:func:`~tensegrity_mj.mjcf.qpos_from_q`), the ghost from q^d,
+the tendon colours from the recorded tensions, and calls ``mj_forward``.
+
+What a frame shows:
+
+* tendons coloured by tension (viridis, 0 → the run's largest tension; the colour bar is in
+  the side panel); a slack tendon is drawn red and thin;
+* the green translucent ghost: where the controller is asked to put the cabin;
+* a side panel (matplotlib, drawn once; only the time cursor changes per frame): desired
+  (black) and simulated (red, dashed) heave, pitch and surge accelerations.
+
+OpenGL: ``MUJOCO_GL=egl`` or ``osmesa`` picks the backend; when it is unset, EGL is probed
+in a subprocess and OSMesa is the fallback (``make system-deps`` installs either). Shadows
+and reflections are off and multisampling is off (``offsamples = 0``), which keeps a CPU
+(Mesa llvmpipe) renderer at a few hundred frames per second at 640×360.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import math
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .errors import TensegrityError
+from .io import atomic_path, check_writable
+
+CAMERAS = ("auto", "track", "side")  #: 'auto' frames the whole run from a fixed free camera
+VIDEO_SUFFIXES = (".mp4", ".gif")
+MAX_SIZE = (3840, 2160)
+MIN_SIZE = (160, 120)
+MAX_FPS = 120.0
+PANEL_FRACTION = 0.36  #: share of the frame width given to the acceleration panel
+GHOST_RGBA = "0.2 0.85 0.35 0.28"
+SLACK_RGBA = (0.95, 0.08, 0.08, 1.0)
+SLACK_WIDTH = 0.45  #: slack tendons drawn at this fraction of the normal width
+TAUT_WIDTH = 1.3  #: taut tendons drawn at this multiple of the model's width (readable colours)
+GIF_MAX_WIDTH = 480
+GIF_MAX_FPS = 15.0
+
+_BACKEND: str | None = None
+
+
+# ------------------------------------------------------------------------------------- checks
+def check_options(output, *, width: int, height: int, fps: float, camera: str, duration: float | None) -> Path:
+    """Validate the rendering options (one-line :class:`TensegrityError`); returns the output path."""
+    out = Path(output)
+    if out.suffix.lower() not in VIDEO_SUFFIXES:
+        raise TensegrityError(f"video output {str(out)!r} must end in .mp4 or .gif")
+    for name, value, lo, hi in (("width", width, MIN_SIZE[0], MAX_SIZE[0]), ("height", height, MIN_SIZE[1], MAX_SIZE[1])):
+        if not isinstance(value, (int, np.integer)) or isinstance(value, bool):
+            raise TensegrityError(f"--{name} must be a whole number of pixels, got {value!r}")
+        if not lo <= value <= hi or value % 2:
+            raise TensegrityError(f"--{name} must be an even number of pixels in [{lo}, {hi}] (H.264 needs even sizes), "
+                                  f"got {value}")
+    if not (isinstance(fps, (int, float)) and math.isfinite(fps) and 1.0 <= fps <= MAX_FPS):
+        raise TensegrityError(f"--fps must be in [1, {MAX_FPS:g}] frames per second, got {fps!r}")
+    if camera not in CAMERAS:
+        raise TensegrityError(f"unknown camera {camera!r}: choose one of {', '.join(CAMERAS)}")
+    if duration is not None and not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
+        raise TensegrityError(f"--duration must be positive (s), got {duration!r}")
+    return check_writable(out)
+
+
+# ------------------------------------------------------------------------------------- OpenGL
+def _probe(backend: str) -> bool:
+    code = (f"from mujoco.{backend} import GLContext\n"
+            "c = GLContext(16, 16)\nc.make_current()\nc.free()\n")
+    env = dict(os.environ, MUJOCO_GL=backend, PYOPENGL_PLATFORM=backend)
+    try:
+        return subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, timeout=120).returncode == 0
+    except (OSError, subprocess.TimeoutExpired):
+        return False
+
+
+def gl_backend() -> str:
+    """The headless OpenGL backend: ``MUJOCO_GL`` if set to egl/osmesa, else EGL if it works, else OSMesa."""
+    global _BACKEND
+    if _BACKEND:
+        return _BACKEND
+    env = os.environ.get("MUJOCO_GL", "").strip().lower()
+    if env in ("egl", "osmesa"):
+        _BACKEND = env
+    elif env:
+        raise TensegrityError(f"offscreen rendering needs MUJOCO_GL=egl or MUJOCO_GL=osmesa, got MUJOCO_GL={env!r}")
+    else:
+        for backend in ("egl", "osmesa"):
+            if _probe(backend):
+                _BACKEND = backend
+                break
+        else:
+            raise TensegrityError("no headless OpenGL: neither EGL nor OSMesa works here; install libegl1 and "
+                                  "libgl1-mesa-dri, or libosmesa6 (`make system-deps`)")
+        os.environ["MUJOCO_GL"] = _BACKEND
+    os.environ.setdefault("PYOPENGL_PLATFORM", _BACKEND)
+    return _BACKEND
+
+
+def _gl_context(width: int, height: int):
+    backend = gl_backend()
+    try:
+        if backend == "egl":
+            from mujoco.egl import GLContext
+        else:
+            from mujoco.osmesa import GLContext
+        ctx = GLContext(width, height)
+        ctx.make_current()
+    except Exception as exc:  # ImportError, OSError, OpenGL errors: all mean "no GL here"
+        raise TensegrityError(f"cannot create a headless OpenGL context with MUJOCO_GL={backend}: "
+                              f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__} "
+                              "(install libegl1 + libgl1-mesa-dri or libosmesa6: `make system-deps`)") from None
+    return ctx
+
+
+# ------------------------------------------------------------------------------------- model
+def render_model_xml(generated) -> str:
+    """The standalone scene of ``generated`` plus the mocap ``ghost`` (desired cabin pose), for rendering only."""
+    xml = generated.standalone_scene_xml()
+    ghost = ['    <body name="ghost" mocap="true">  <!-- desired cabin pose q^d (rendering only) -->']
+    for mesh in ("cabin_deck", "cabin_fuselage"):
+        ghost.append(f'      <geom name="ghost_{mesh}" type="mesh" mesh="{mesh}" rgba="{GHOST_RGBA}" '
+                     'contype="0" conaffinity="0" density="0" group="1"/>')
+    from . import geometry
+
+    cabin = geometry.cabin_nodes(generated.design)
+    r = generated.design.bar_radius
+    for a, b in geometry.BARS[3:]:
+        pa, pb = cabin[a], cabin[b]
+        ghost.append(f'      <geom name="ghost_bar_{a}{b}" type="capsule" size="{1.4 * r:.6g}" fromto="'
+                     + " ".join(f"{x:.9g}" for x in (*pa, *pb))
+                     + f'" rgba="{GHOST_RGBA}" contype="0" conaffinity="0" density="0" group="1"/>')
+    ghost.append("    </body>")
+    head, tail = xml.rsplit("  </worldbody>", 1)
+    return head + "\n".join(ghost) + "\n  </worldbody>" + tail
+
+
+@dataclasses.dataclass
+class RenderStats:
+    frames: int
+    width: int
+    height: int
+    fps: float
+    video_seconds: float  #: length of the video (s of simulated time)
+    render_s: float  #: wall time in MuJoCo's renderer (scene update, draw, read back)
+    total_s: float  #: wall time of the whole rendering (model, panel, compositing, encoding)
+    backend: str
+    outputs: list
+
+    @property
+    def render_fps(self) -> float:
+        return self.frames / self.render_s if self.render_s > 0 else math.inf
+
+    @property
+    def total_fps(self) -> float:
+        return self.frames / self.total_s if self.total_s > 0 else math.inf
+
+    def as_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d.update(render_fps=self.render_fps, total_fps=self.total_fps, outputs=[str(p) for p in self.outputs])
+        return d
+
+    def line(self) -> str:
+        return (f"{self.frames} frames {self.width}x{self.height} at {self.fps:g} fps ({self.video_seconds:.2f} s of flight) "
+                f"in {self.total_s:.2f} s: MuJoCo renderer {self.render_fps:.0f} frames/s, end to end "
+                f"{self.total_fps:.0f} frames/s ({self.backend})")
+
+
+class FrameRenderer:
+    """MuJoCo's classic renderer on an offscreen buffer, shadows/reflections/multisampling off."""
+
+    def __init__(self, model, width: int, height: int):
+        import mujoco
+
+        self.mujoco = mujoco
+        model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), width)
+        model.vis.global_.offheight = max(int(model.vis.global_.offheight), height)
+        model.vis.quality.offsamples = 0
+        model.vis.quality.shadowsize = 0
+        self.model, self.width, self.height = model, width, height
+        self._ctx = _gl_context(width, height)
+        scale = mujoco.mjtFontScale.mjFONTSCALE_50 if height < 500 else mujoco.mjtFontScale.mjFONTSCALE_100
+        self.con = mujoco.MjrContext(model, scale)
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self.con)
+        self.scn = mujoco.MjvScene(model, maxgeom=2000)
+        self.scn.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+        self.scn.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
+        self.opt = mujoco.MjvOption()
+        self.pert = mujoco.MjvPerturb()
+        self.cam = mujoco.MjvCamera()
+        self.rect = mujoco.MjrRect(0, 0, width, height)
+        self._rgb = np.empty((height, width, 3), dtype=np.uint8)
+
+    def set_camera(self, name: str, lookat=None, distance=None, azimuth=135.0, elevation=-18.0):
+        m = self.mujoco
+        if name == "auto":
+            self.cam.type = m.mjtCamera.mjCAMERA_FREE
+            self.cam.lookat[:] = lookat
+            self.cam.distance, self.cam.azimuth, self.cam.elevation = distance, azimuth, elevation
+        else:
+            cid = m.mj_name2id(self.model, m.mjtObj.mjOBJ_CAMERA, name)
+            if cid < 0:
+                raise TensegrityError(f"unknown camera {name!r}: choose one of {', '.join(CAMERAS)}")
+            self.cam.type, self.cam.fixedcamid = m.mjtCamera.mjCAMERA_FIXED, cid
+
+    def render(self, data, top: str | None = None, bottom: str | None = None) -> np.ndarray:
+        m = self.mujoco
+        m.mjv_updateScene(self.model, data, self.opt, self.pert, self.cam, m.mjtCatBit.mjCAT_ALL, self.scn)
+        m.mjr_render(self.rect, self.scn, self.con)
+        if top:
+            m.mjr_overlay(m.mjtFont.mjFONT_NORMAL, m.mjtGridPos.mjGRID_TOPLEFT, self.rect, top, "", self.con)
+        if bottom:
+            m.mjr_overlay(m.mjtFont.mjFONT_NORMAL, m.mjtGridPos.mjGRID_BOTTOMLEFT, self.rect, bottom, "", self.con)
+        m.mjr_readPixels(self._rgb, None, self.rect, self.con)
+        return self._rgb[::-1]
+
+    def close(self):
+        with contextlib.suppress(Exception):
+            self.con.free()
+        with contextlib.suppress(Exception):
+            self._ctx.free()
+
+
+# ------------------------------------------------------------------------------------- panel
+class Panel:
+    """Acceleration traces drawn once with matplotlib; a time cursor and a fade of the future per frame."""
+
+    def __init__(self, exp, width: int, height: int, t_end: float, t_max_tension: float):
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        from matplotlib import cm, colors
+
+        from .plots import surge_axis
+
+        r = exp.result
+        n = int(np.searchsorted(r.t, t_end + 1e-9))
+        t = r.t[:n]
+        axis = surge_axis(exp.q_g[0], exp.surge)
+        rows = (("heave Z̈ (m/s²)", r.qdd_des[:n, 5], r.qdd[:n, 5]),
+                ("pitch θ̈ (deg/s²)", np.degrees(r.qdd_des[:n, 2]), np.degrees(r.qdd[:n, 2])),
+                ("surge (m/s²)", r.qdd_des[:n, 3:5] @ axis, r.qdd[:n, 3:5] @ axis))
+        dpi = 100
+        small = 6 if height < 300 else 6.5 if height < 400 else 8
+        fig = plt.figure(figsize=(width / dpi, height / dpi), dpi=dpi)
+        gs = fig.add_gridspec(4, 1, height_ratios=[1, 1, 1, 0.12], hspace=0.7, left=0.24, right=0.96, top=0.93,
+                              bottom=0.07)
+        self.axes = []
+        for i, (label, want, got) in enumerate(rows):
+            ax = fig.add_subplot(gs[i])
+            ax.plot(t, want, "k-", lw=1.2, label="desired")
+            ax.plot(t, got, "r--", lw=1.0, label="MuJoCo")
+            ax.set_xlim(0, t_end)
+            ax.set_ylabel(label, fontsize=small)
+            ax.tick_params(labelsize=small - 1)
+            ax.grid(alpha=0.3)
+            self.axes.append(ax)
+        self.axes[0].legend(fontsize=small - 1, loc="upper right", ncol=2)
+        title = f"{exp.name}: desired vs MuJoCo (t in s)" if width >= 300 else f"{exp.name} (t in s)"
+        self.axes[0].set_title(title, fontsize=small + 0.5)
+        cax = fig.add_subplot(gs[3])
+        fig.colorbar(cm.ScalarMappable(colors.Normalize(0, t_max_tension), "viridis"), cax=cax, orientation="horizontal")
+        cax.tick_params(labelsize=small - 1)
+        cax.set_title("tension (N); red = slack", fontsize=small)
+        fig.canvas.draw()
+        self.background = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+        h = self.background.shape[0]
+        self.spans = []  # (row0, row1, col0, col1) of each axes, and its t → column map
+        for ax in self.axes:
+            x0, y0, x1, y1 = ax.get_window_extent().extents
+            self.spans.append((int(h - y1), int(h - y0), int(x0), int(x1)))
+        self.x_of = lambda tt: float(self.axes[0].transData.transform((tt, 0.0))[0])
+        plt.close(fig)
+        self.frame = np.empty_like(self.background)
+
+    def at(self, t: float) -> np.ndarray:
+        f = self.frame
+        f[:] = self.background
+        x = int(round(self.x_of(t)))
+        for r0, r1, c0, c1 in self.spans:
+            if x + 1 < c1:
+                region = f[r0:r1, x + 1:c1]
+                region[:] = (0.35 * region + 0.65 * 255).astype(np.uint8)
+            f[r0:r1, max(c0, x - 1):x + 1] = (40, 40, 40)
+        return f
+
+
+# ------------------------------------------------------------------------------------- rendering
+def _frame_indices(result, fps: float, duration: float | None):
+    valid = np.nonzero(np.all(np.isfinite(result.q), axis=1))[0]
+    if valid.size == 0:
+        raise TensegrityError("the run recorded no state to render")
+    t0 = float(result.t[0])
+    t_last = float(result.t[valid[-1]]) - t0
+    t_video = t_last if duration is None else min(duration, t_last)
+    n = int(math.floor(t_video * fps + 1e-9)) + 1
+    times = np.arange(n) / fps
+    idx = np.clip(np.rint(times / result.dt).astype(int), 0, valid[-1])
+    return times, idx, t_video
+
+
+def _auto_camera(model, data, frames_q, fovy_deg: float, aspect: float):
+    """Lookat and distance of a fixed free camera that keeps every node of every frame in view."""
+    import mujoco
+
+    from .mjcf import qpos_from_q
+
+    pts = []
+    for q in frames_q[:: max(1, len(frames_q) // 40)]:
+        data.qpos[:] = qpos_from_q(q)
+        mujoco.mj_kinematics(model, data)
+        pts.append(data.site_xpos.copy())
+    pts = np.concatenate(pts)
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    centre = 0.5 * (lo + hi)
+    radius = 0.5 * float(np.linalg.norm(hi - lo))
+    half = math.radians(fovy_deg) / 2
+    half = min(half, math.atan(math.tan(half) * aspect))
+    return centre, 1.02 * radius / math.sin(half)
+
+
+def side_azimuth(psi: float) -> float:
+    """Free-camera azimuth (deg) that looks at the cabin from its side, 25° towards its nose:
+    the camera's forward direction is s2 = (−sin ψ, cos ψ) turned by 25°, so pitch (a rotation
+    about s2) is seen nearly in the image plane."""
+    return (math.degrees(psi) + 90.0 + 25.0) % 360.0
+
+
+def _gif_frames(frames: list, fps: float):
+    from PIL import Image
+
+    step = max(1, int(math.ceil(fps / GIF_MAX_FPS)))
+    out = []
+    for f in frames[::step]:
+        img = Image.fromarray(f)
+        if img.width > GIF_MAX_WIDTH:
+            img = img.resize((GIF_MAX_WIDTH, int(round(img.height * GIF_MAX_WIDTH / img.width))), Image.LANCZOS)
+        out.append(np.asarray(img.quantize(colors=128, method=Image.Quantize.MEDIANCUT).convert("RGB")))
+    return out, fps / step
+
+
+def render_experiment(exp, output, *, width: int = 640, height: int = 360, fps: float = 30.0, camera: str = "auto",
+                      duration: float | None = None, gif: bool = False, panel: bool = True,
+                      generated=None) -> RenderStats:
+    """Replay ``exp`` (an :class:`~tensegrity_mj.experiments.Experiment`) into ``output`` (.mp4 or .gif).
+
+    ``gif=True`` with an .mp4 output also writes the same stem as .gif (at most
+    :data:`GIF_MAX_WIDTH` wide and :data:`GIF_MAX_FPS`). Every file is written atomically.
+    """
+    out = check_options(output, width=width, height=height, fps=fps, camera=camera, duration=duration)
+    start = time.perf_counter()
+    import imageio.v2 as imageio
+    import mujoco
+
+    from .mjcf import generate, qpos_from_q
+    from .rotations import euler312_to_quat
+
+    r = exp.result
+    times, idx, t_video = _frame_indices(r, fps, duration)
+    gen = generated or generate(exp.design)
+    model = mujoco.MjModel.from_xml_string(render_model_xml(gen))
+    data = mujoco.MjData(model)
+    ghost = model.body("ghost").mocapid[0]
+    tension_max = float(np.nanmax(r.tensions[: idx[-1] + 1])) if np.isfinite(r.tensions[: idx[-1] + 1]).any() else 1.0
+    tension_max = max(tension_max, 1e-9)
+    from matplotlib import colormaps
+
+    lut = colormaps["viridis"](np.linspace(0.0, 1.0, 256))
+    width0 = model.tendon_width.copy()
+    panel_w = 2 * int(round(PANEL_FRACTION * width / 2)) if panel else 0
+    view_w = width - panel_w
+    pan = Panel(exp, panel_w, height, t_video, tension_max) if panel else None
+
+    renderer = FrameRenderer(model, view_w, height)
+    render_s = 0.0
+    try:
+        if camera == "auto":
+            lookat, dist = _auto_camera(model, data, r.q[idx], model.vis.global_.fovy, view_w / height)
+            renderer.set_camera("auto", lookat, dist, azimuth=side_azimuth(exp.q_g[0]))
+        else:
+            renderer.set_camera(camera)
+        frames = []
+        for tk, i in zip(times, idx):
+            data.qpos[:] = qpos_from_q(r.q[i])
+            qd = r.q_des[i] if np.all(np.isfinite(r.q_des[i])) else r.q[i]
+            data.mocap_pos[ghost] = qd[3:6]
+            data.mocap_quat[ghost] = euler312_to_quat(*qd[:3])
+            tens = np.nan_to_num(r.tensions[i], nan=0.0)
+            slack = r.slack[i] | (tens <= 0.0)
+            rgba = lut[np.clip((tens / tension_max * 255).astype(int), 0, 255)]
+            rgba[slack] = SLACK_RGBA
+            model.tendon_rgba[:] = rgba
+            model.tendon_width[:] = np.where(slack, SLACK_WIDTH, TAUT_WIDTH) * width0
+            mujoco.mj_forward(model, data)
+            t0 = time.perf_counter()
+            view = renderer.render(data, f"{exp.name}   t = {tk:4.2f} s",
+                                   f"green ghost: desired cabin pose\nslack tendons (red): {int(slack.sum())}")
+            render_s += time.perf_counter() - t0
+            frames.append(np.concatenate([view, pan.at(tk)], axis=1) if pan else view.copy())
+    finally:
+        renderer.close()
+
+    outputs = []
+    with contextlib.ExitStack() as stack:
+        if out.suffix.lower() == ".mp4":
+            tmp = stack.enter_context(atomic_path(out))
+            writer = imageio.get_writer(str(tmp), format="FFMPEG", mode="I", fps=fps, codec="libx264",
+                                        pixelformat="yuv420p", macro_block_size=1, quality=7,
+                                        ffmpeg_log_level="error")
+            try:
+                for f in frames:
+                    writer.append_data(f)
+            finally:
+                writer.close()
+            outputs.append(out)
+        if out.suffix.lower() == ".gif" or gif:
+            gif_path = out.with_suffix(".gif")
+            tmp = stack.enter_context(atomic_path(gif_path))
+            small, gif_fps = _gif_frames(frames, fps)
+            import imageio.v3 as iio
+
+            iio.imwrite(tmp, small, extension=".gif", duration=1000.0 / gif_fps, loop=0)
+            outputs.append(gif_path)
+    return RenderStats(len(frames), width, height, float(fps), float(t_video), render_s, time.perf_counter() - start,
+                       gl_backend(), outputs)
+
+
+def render_scenario(scenario: str, output, *, design=None, duration: float | None = 2.0, width: int = 640,
+                    height: int = 360, fps: float = 30.0, camera: str = "auto", gif: bool = False,
+                    panel: bool = True, flight_duration: float | None = None):
+    """Fly ``scenario`` on MuJoCo and render it; returns (experiment, :class:`RenderStats`)."""
+    from .experiments import experiment, run_experiment
+
+    experiment(scenario)
+    check_options(output, width=width, height=height, fps=fps, camera=camera, duration=duration)
+    exp = run_experiment(scenario, design=design, duration=flight_duration or duration or 3.0)
+    return exp, render_experiment(exp, output, width=width, height=height, fps=fps, camera=camera,
+                                  duration=duration, gif=gif, panel=panel)
+
+
+def render_still(output, *, design=None, key: str = "equilibrium", width: int = 960, height: int = 600,
+                 camera: str = "auto") -> Path:
+    """A PNG of the model at a keyframe (the README picture)."""
+    import imageio.v3 as iio
+    import mujoco
+
+    from .mjcf import generate
+
+    out = Path(output)
+    if out.suffix.lower() != ".png":
+        raise TensegrityError(f"still output {str(out)!r} must end in .png")
+    check_options(out.with_suffix(".mp4"), width=width, height=height, fps=30, camera=camera, duration=None)
+    check_writable(out)
+    gen = generate(design)
+    model = mujoco.MjModel.from_xml_string(render_model_xml(gen))
+    model.geom_rgba[[model.geom(f"ghost_{n}").id for n in ("cabin_deck", "cabin_fuselage")]] = 0.0
+    for i in range(model.ngeom):
+        if model.geom(i).name.startswith("ghost_"):
+            model.geom_rgba[i] = 0.0
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key(key).id)
+    mujoco.mj_forward(model, data)
+    renderer = FrameRenderer(model, width, height)
+    try:
+        if camera == "auto":
+            from .mjcf import q_from_qpos
+
+            lookat, dist = _auto_camera(model, data, [q_from_qpos(data.qpos)], model.vis.global_.fovy, width / height)
+            renderer.set_camera("auto", lookat, 0.9 * dist, azimuth=side_azimuth(gen.design.prestress.q0[0]),
+                                elevation=-15.0)
+            mujoco.mj_forward(model, data)
+        else:
+            renderer.set_camera(camera)
+        mujoco.mj_resetDataKeyframe(model, data, model.key(key).id)
+        mujoco.mj_forward(model, data)
+        img = renderer.render(data).copy()
+    finally:
+        renderer.close()
+    with atomic_path(out) as tmp:
+        iio.imwrite(tmp, img, extension=".png")
+    return out
