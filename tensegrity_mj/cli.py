@@ -159,7 +159,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     design = design_from_args(args)
     exp = ex.run_experiment(args.scenario, backend=args.backend, variant=args.model, design=design,
                             duration=args.duration, active=active, surge=args.surge, on_fault=args.on_fault)
-    summary = ex.save(exp, out, args.summary_json, command=["tensegrity-mj", *sys.argv[1:]])
+    summary = ex.save(exp, out, args.summary_json)
     if args.plot:
         from .plots import experiment_figures
 
@@ -349,6 +349,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from .provenance import set_command
+
+    argv = sys.argv[1:] if argv is None else list(argv)
+    set_command(argv)
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

@@ -14,7 +14,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import sys
 import time
 
 import numpy as np
@@ -25,6 +24,7 @@ from .design import Design
 from .errors import ControllerError, TensegrityError
 from .io import atomic_path, write_text_atomic
 from .motion import DesiredMotion
+from .provenance import provenance
 from .simulation import CHANNELS, SINGULAR_COND, Domain, RunResult, run_closed_loop
 
 EXPERIMENTS = {
@@ -172,18 +172,9 @@ def summarize(exp: Experiment) -> dict:
     }
 
 
-def provenance(command: list[str] | None = None) -> dict:
-    import mujoco
-
-    from . import __version__
-
-    return {"tensegrity_mj_version": __version__, "mujoco_version": mujoco.__version__,
-            "command": " ".join(command if command is not None else sys.argv)}
-
-
 def save(exp: Experiment, npz_path, summary_path=None, command=None) -> dict:
     summary = summarize(exp)
-    summary["provenance"] = provenance(command)
+    summary["provenance"] = provenance(exp.design, command)
     with atomic_path(npz_path) as tmp:
         with open(tmp, "wb") as fh:
             np.savez_compressed(fh, **exp.result.arrays(), active=np.array(exp.active), q_g=exp.q_g,

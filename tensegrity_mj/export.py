@@ -18,6 +18,7 @@ distance minus 2r by at most 2r(1 − cos(π/n)).
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -28,6 +29,7 @@ from . import assets, geometry
 from .design import Design
 from .errors import TensegrityError
 from .io import atomic_path, check_writable
+from .provenance import one_line, provenance
 from .rotations import euler312_to_matrix
 
 POSES = ("prestress", "equilibrium")
@@ -124,9 +126,15 @@ def export_structure(output, design: Design | None = None, pose: str = "equilibr
                 mesh = mesh.copy()
                 mesh.visual = trimesh.visual.ColorVisuals(mesh, face_colors=_colour(name))
                 scene.add_geometry(mesh, geom_name=name, node_name=name)
+            scene.metadata["provenance"] = provenance(design)  # glTF "extras"
             tmp.write_bytes(scene.export(file_type="glb"))
-        else:
-            merged.export(tmp, file_type=fmt[1:])
+        elif fmt == ".stl":  # binary STL: the 80-byte header carries the provenance
+            data = bytearray(merged.export(file_type="stl"))
+            data[:80] = one_line(design).encode("ascii")[:80].ljust(80)
+            tmp.write_bytes(bytes(data))
+        else:  # OBJ: a comment line
+            body = merged.export(file_type="obj")
+            tmp.write_text(f"# {json.dumps(provenance(design), sort_keys=True)}\n{body}")
     return {"output": str(out), "pose": pose, "q": pose_q(design, pose).tolist(), "parts": len(parts),
             "faces": int(len(merged.faces)), "bounds": merged.bounds.tolist(),
             "all_parts_watertight": all(m.is_watertight for m in parts.values())}

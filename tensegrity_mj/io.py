@@ -47,3 +47,15 @@ def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
     with atomic_path(path) as tmp:
         tmp.write_text(text)
     return Path(path)
+
+
+def save_figure(fig, path, *, design=None, dpi: int = 120):
+    """Write a matplotlib figure as PNG atomically, with provenance in its text chunks; closes it."""
+    import matplotlib.pyplot as plt
+
+    from .provenance import png_metadata
+
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, format="png", metadata=png_metadata(design))
+    plt.close(fig)
+    return path

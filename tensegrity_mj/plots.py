@@ -10,14 +10,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .io import atomic_path  # noqa: E402
-
-
-def _save(fig, path):
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=120, format="png")
-    plt.close(fig)
-    return path
+from .io import save_figure  # noqa: E402
 
 
 def surge_axis(psi_g: float, surge: str) -> np.ndarray:
@@ -44,7 +37,7 @@ def accelerations(exp, path):
     axes[-1].set_xlabel("t (s)")
     fig.suptitle(f"{exp.name}: desired vs simulator accelerations", fontsize=10)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path, design=exp.design)
 
 
 def controls(exp, path):
@@ -59,7 +52,7 @@ def controls(exp, path):
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, ncol=3)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path, design=exp.design)
 
 
 def forces(exp, path):
@@ -76,7 +69,7 @@ def forces(exp, path):
     ax.grid(alpha=0.3)
     ax.legend(fontsize=6, ncol=6)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path, design=exp.design)
 
 
 def robustness(experiments: dict, path):
@@ -99,7 +92,7 @@ def robustness(experiments: dict, path):
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path, design=first.nominal)
 
 
 def experiment_figures(exp, folder) -> list:

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import json
 import math
 import os
 import subprocess
@@ -36,6 +37,7 @@ import numpy as np
 
 from .errors import TensegrityError
 from .io import atomic_path, check_writable
+from .provenance import provenance
 
 CAMERAS = ("auto", "track", "side")  #: 'auto' frames the whole run from a fixed free camera
 VIDEO_SUFFIXES = (".mp4", ".gif")
@@ -418,7 +420,8 @@ def render_experiment(exp, output, *, width: int = 640, height: int = 360, fps: 
             tmp = stack.enter_context(atomic_path(out))
             writer = imageio.get_writer(str(tmp), format="FFMPEG", mode="I", fps=fps, codec="libx264",
                                         pixelformat="yuv420p", macro_block_size=1, quality=7,
-                                        ffmpeg_log_level="error")
+                                        ffmpeg_log_level="error",
+                                        output_params=["-metadata", f"comment={json.dumps(provenance(exp.design))}"])
             try:
                 for f in frames:
                     writer.append_data(f)

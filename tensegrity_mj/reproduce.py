@@ -38,6 +38,7 @@ import numpy as np
 
 from .errors import TensegrityError
 from .io import check_writable, write_text_atomic
+from .provenance import provenance
 
 PAPER = {
     "psi_g_deg": 302.2, "z_g": 3.46, "clearance_q0": 1.2, "min_bar_distance": 0.7, "active": [1, 2, 3, 4, 5, 6],
@@ -198,8 +199,7 @@ class Job:
         self.results["validation"] = {"verdicts": metrics.get("verdicts", {}), "all_pass": metrics.get("all_pass"),
                                       "closed_loop": metrics.get("closed_loop"),
                                       "paper_vs_rigid": {k: v for k, v in (metrics.get("paper_vs_rigid") or {}).items()
-                                                         if k != "figure"},
-                                      "timings_s": metrics.get("timings_s")}
+                                                         if k != "figure"}}
         verdicts = metrics.get("verdicts", {})
         self.check("validation verdicts", bool(metrics.get("all_pass")) and bool(verdicts),
                    ", ".join(f"{k} {'pass' if v else 'FAIL'}" for k, v in verdicts.items()) or "no verdicts")
@@ -249,11 +249,13 @@ class Job:
                 bar.update(1)
         self.timings["total"] = time.perf_counter() - start
         record = {"quick": self.quick, "passed": all(c.passed for c in self.checks),
-                  "checks": [dataclasses.asdict(c) for c in self.checks], "timings_s": self.timings,
-                  "results": self.results}
+                  "checks": [dataclasses.asdict(c) for c in self.checks], "results": self.results,
+                  "provenance": provenance(self.design)}
         write_text_atomic(self.out / "reproduce.json", json.dumps(record, indent=2, default=_json_default) + "\n")
+        # wall times vary between runs: apart, so reproduce.json and index.md are reproducible
+        write_text_atomic(self.out / "timings.json", json.dumps(self.timings, indent=2) + "\n")
         self._rewrite_index_timings()
-        return record
+        return dict(record, timings_s=self.timings)
 
     # ---------------------------------------------------------------------------- index.md
     def index(self):
@@ -351,11 +353,9 @@ class Job:
             "(the mesh is visual):\n")
         add(m["cabin_mass_table"])
         add("")
-        add("## Time per stage\n")
-        add("| stage | seconds |")
-        add("|---|---|")
-        for k, v in self.timings.items():
-            add(f"| {k} | {v:.1f} |")
+        prov = provenance(self.design)
+        add(f"Made by tensegrity-mj {prov['tensegrity_mj_version']} with MuJoCo {prov['mujoco_version']} "
+            f"(design hash {prov['design_hash']}); wall time per stage: [timings.json](timings.json).")
         add("")
         return "\n".join(L) + "\n"
 

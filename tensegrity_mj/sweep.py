@@ -34,7 +34,9 @@ from .errors import TensegrityError
 EXECUTORS = ("local", "dask")
 COLUMNS = ("alpha_deg", "delta_deg", "bar_length", "base_side", "feasible", "reason", "clearance_q0", "max_mass",
            "branch_end", "slack_tendon", "mass_ok", "psi_g_deg", "z_g", "active_set", "sigma_min",
-           "max_tracking_error", "min_tension", "slack_events", "seconds")
+           "max_tracking_error", "min_tension", "slack_events")
+#: per-row wall time (s): kept in memory for the scaling figure, never written (files stay reproducible)
+TIMING = "seconds"
 
 
 def parse_range(text: str, name: str) -> np.ndarray:
@@ -211,12 +213,14 @@ def plot_maps(rows, alpha, delta, path) -> None:
         ax.set_ylabel("δ (deg)")
         ax.set_title(label)
     fig.suptitle(f"design sweep (l = {lb:g} m, b = {bs:g} m); blank = infeasible")
-    from .io import atomic_path
+    from .io import save_figure
 
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)
 
 
 def summary_json(rows) -> str:
-    return json.dumps({"rows": rows, "n": len(rows), "feasible": sum(bool(r["feasible"]) for r in rows)}, indent=1)
+    from .provenance import provenance
+
+    rows = [{k: v for k, v in r.items() if k != TIMING} for r in rows]
+    return json.dumps({"rows": rows, "n": len(rows), "feasible": sum(bool(r["feasible"]) for r in rows),
+                       "provenance": provenance()}, indent=1)

@@ -131,3 +131,24 @@ def test_ctrl_c_leaves_no_partial_output_and_says_so(tmp_path):
     assert proc.returncode == 130
     assert "interrupted; no partial output was written" in err and "Traceback" not in err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_every_output_records_its_provenance(tmp_path):
+    import json
+
+    import mujoco
+    from PIL import Image
+
+    from tensegrity_mj import __version__
+    from tensegrity_mj.cli import main
+
+    assert main(["simulate", "throttle", "--duration", "0.05", "-o", str(tmp_path / "r.npz"), "--summary-json",
+                 str(tmp_path / "r.json"), "--plot", str(tmp_path / "fig")]) == 0
+    prov = json.loads((tmp_path / "r.json").read_text())["provenance"]
+    assert prov["mujoco_version"] == mujoco.__version__ and prov["tensegrity_mj_version"] == __version__
+    assert prov["design_hash"] == Design.paper().digest() and prov["command"].startswith("tensegrity-mj simulate")
+    png = json.loads(Image.open(tmp_path / "fig" / "throttle_forces.png").text["Description"])
+    assert png["design_hash"] == prov["design_hash"]
+    assert main(["generate", "-o", str(tmp_path / "m.xml")]) == 0
+    head = (tmp_path / "m.xml").read_text()[:600]
+    assert f"tensegrity-mj {__version__} with MuJoCo {mujoco.__version__}" in head and Design.paper().digest() in head

@@ -28,7 +28,7 @@ def test_quick_reproduce_passes_and_links_every_figure(quick_run):
     for claim in ("| ψ_g at 140 kg | 302.2° | 302.17", "| Z_g at 140 kg | 3.46 m | 3.460", "| β3 (eq 52) | 40000 |"):
         assert claim in index
     assert (out / "validation" / "report.md").exists() and (out / "video" / "elevator.mp4").exists()
-    assert set(record["timings_s"]) >= {"models", "video", "total"}
+    assert set(json.loads((out / "timings.json").read_text())) >= {"models", "video", "total"}
 
 
 def test_failed_check_gives_exit_1(monkeypatch, tmp_path, capsys):

@@ -34,12 +34,9 @@ def _plt():
 
 
 def _save(fig, path):
-    from tensegrity_mj.io import atomic_path
+    from tensegrity_mj.io import save_figure
 
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    _plt().close(fig)
-    return str(path)
+    return str(save_figure(fig, path, dpi=110))
 
 
 def _mujoco_equilibrium_q(plant):

@@ -7,7 +7,7 @@ import time
 from pathlib import Path
 
 from tensegrity_mj.design import Design
-from tensegrity_mj.experiments import provenance
+from tensegrity_mj.provenance import provenance
 
 from . import cases
 from .harness import mujoco_factory

@@ -52,8 +52,6 @@ def _plot(rows, path, scenario):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ..io import atomic_path
-
     ok = [r for r in rows if r["steps"]]
     fm = np.array([r["mass_factor"] for r in ok])
     fj = np.array([r["inertia_factor"] for r in ok])
@@ -67,9 +65,9 @@ def _plot(rows, path, scenario):
         ax.grid(alpha=0.3)
     fig.colorbar(sc, ax=axes[-1], label="inertia factor f_J")
     fig.suptitle(f"nominal controller on {len(rows)} cabins (±50 % mass and inertia), {scenario}")
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=110)
-    plt.close(fig)
+    from ..io import save_figure
+
+    save_figure(fig, path, dpi=110)
 
 
 def _cmd(args: argparse.Namespace) -> int:
@@ -80,6 +78,7 @@ def _cmd(args: argparse.Namespace) -> int:
     from ..cli import design_from_args
     from ..errors import TensegrityError
     from ..io import check_writable, write_text_atomic
+    from ..provenance import provenance
 
     if not isinstance(args.samples, int) or args.samples < 1:
         raise TensegrityError(f"--samples must be an integer >= 1, got {args.samples!r}")
@@ -111,8 +110,7 @@ def _cmd(args: argparse.Namespace) -> int:
         "samples_with_slack": int((nslack > 0).sum()), "slack_events_total": int(nslack.sum()),
         "guarantee_holds_all": bool(all(r["guarantee_holds"] for r in rows)),
         "within_r_all": bool(np.all(err <= run.params.r)),
-        "wall_s": run.wall_s, "steps_per_s": run.steps / run.wall_s if run.wall_s > 0 else None,
-        "rows": rows,
+        "rows": rows, "provenance": provenance(nominal),
     }
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=COLUMNS, lineterminator="\n")
