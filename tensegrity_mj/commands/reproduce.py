@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
@@ -10,7 +11,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
     from ..reproduce import reproduce
 
-    record = reproduce(args.output, quick=args.quick, show_progress=not args.no_progress)
+    record = reproduce(args.output, quick=args.quick, show_progress=not args.no_progress and sys.stderr.isatty())
     out = Path(args.output)
     width = max(len(c["name"]) for c in record["checks"])
     print(f"\nreproduce{' --quick' if args.quick else ''}: {out / 'index.md'}")
@@ -31,5 +32,5 @@ def register(sub, add_design_arguments) -> None:
                                    "a check fails.")
     p.add_argument("-o", "--output", required=True, metavar="DIR", help="folder to write into")
     p.add_argument("--quick", action="store_true", help="shortened runs and a small video (under a minute)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (it is off anyway when stderr is not a terminal)")
     p.set_defaults(func=_cmd_reproduce)
