@@ -45,6 +45,7 @@ def raw_and_closed_loop(steps=1000, repeats=5):
         e = ex.run_experiment("elevator", duration=steps * 1e-3)
         return e.wall_s / (len(e.result.t) - 1) * 1e6
 
+    ex.run_experiment("elevator", duration=0.01)  # warm-up: loads (or compiles) the numba kernels outside the timing
     raws, loops = [], []
     for _ in range(repeats):
         raws.append(raw())
@@ -53,18 +54,41 @@ def raw_and_closed_loop(steps=1000, repeats=5):
 
 
 def batch_throughput(ns=(1, 8, 64), duration=0.5, repeats=3, nthread=0):
-    """Closed-loop simulation-steps/s with N cabins in one mujoco.batch.Batch (record=False)."""
-    from tensegrity_mj.batch import run_batch
+    """Closed-loop simulation-steps/s with N cabins in one mujoco.batch.Batch (record=False), and the
+    floor: Batch.step(stage=mjSTAGE_ACC) alone on the same batch set-up, interleaved with it."""
+    import mujoco
+    from mujoco import batch as mjbatch
+
+    from tensegrity_mj.batch import nominal_tracker, run_batch
     from tensegrity_mj.design import Design
 
     d = Design.paper()
-    out = {}
+    run_batch([d, d], d, duration=0.01, nthread=nthread, record=False)  # warm-up: numba kernels, batch threads
+    model = nominal_tracker(d)[1].model
+    steps = int(round(duration / model.opt.timestep))
+    out, floor = {}, {}
     for n in ns:
         def one(n=n):
             b = run_batch([d] * n, d, duration=duration, nthread=nthread, record=False)
             return b.steps / b.wall_s
-        out[str(n)] = _median(one, repeats)
-    return out
+
+        def bare(n=n):
+            b = mjbatch.Batch(model, n, nthread)
+            b.expand("body_mass"), b.expand("body_inertia"), b.set_const()
+            b.expand("tendon_lengthspring"), b.expand("tendon_stiffness")
+            for f in ("qpos", "qvel", "qacc", "ten_length", "ten_J", "site_xpos"):
+                b.bind(f)
+            b.reset(keyframe=model.key("equilibrium").id)
+            t = time.perf_counter()
+            for _ in range(steps):
+                b.step(stage=mujoco.mjtStage.mjSTAGE_ACC)
+            return n * steps / (time.perf_counter() - t)
+        loops, bares = [], []
+        for _ in range(repeats):
+            loops.append(one())
+            bares.append(bare())
+        out[str(n)], floor[str(n)] = statistics.median(loops), statistics.median(bares)
+    return out, floor
 
 
 def bounds(sample=50, repeats=1, seed=0):
@@ -166,11 +190,13 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="tiny sizes (smoke test)")
     args = ap.parse_args(argv)
     q = args.quick
-    res = {"cpus": os.cpu_count()}
+    from tensegrity_mj import kernels
+
+    res = {"cpus": os.cpu_count(), "numba_kernels": kernels.enabled()}
     raw, loop = raw_and_closed_loop(steps=50 if q else 1000, repeats=1 if q else 5)
     res.update(raw_step_us=raw, closed_loop_step_us=loop, closed_loop_over_raw=loop / raw)
-    res["batch_steps_per_s"] = batch_throughput(ns=(1, 2) if q else (1, 8, 64), duration=0.02 if q else 0.5,
-                                                repeats=1 if q else 3)
+    res["batch_steps_per_s"], res["batch_step_floor_per_s"] = batch_throughput(
+        ns=(1, 2) if q else (1, 8, 64), duration=0.02 if q else 0.5, repeats=1 if q else 3)
     res.update(bounds(sample=3 if q else 50))
     res.update(analytic_rhs(n=20 if q else 2000, duration=0.02 if q else 0.5, repeats=1 if q else 3))
     res.update(statics(repeats=1 if q else 3))

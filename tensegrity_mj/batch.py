@@ -20,6 +20,11 @@ simulation the result equals ``run_closed_loop`` on a ``MujocoPlant`` of that ca
 bit (tests/test_batch.py): each stacked operation is the per-simulation operation of the
 single loop (LAPACK gufuncs and matmul loop over the stack; the rest is elementwise). A
 simulation that diverges stops there with a 'divergence' fault; the others go on.
+
+With numba installed, steps 1–3 are one compiled call per control period over all live
+simulations (:func:`tensegrity_mj.kernels.step_batch`, the same per-simulation kernel as the
+single loop's, so the bit-for-bit equality with ``run_closed_loop`` holds there too); without
+it, or with ``TENSEGRITY_MJ_NO_NUMBA=1``, the numpy code above runs.
 """
 
 from __future__ import annotations
@@ -32,6 +37,7 @@ import numpy as np
 from mujoco import batch as mjbatch
 
 from . import aircraft as ac
+from . import kernels
 from .control import ACTIVE_SADDLES, ControllerParams, RobustTracker, inverse, solve_vector, spring_tensions
 from .design import Design
 from .errors import ControllerError, SimulationError, TensegrityError
@@ -163,6 +169,49 @@ def _control(tracker: RobustTracker, q, qd, q_des, qd_des, qdd_des):
     return -(Q @ eta[..., None])[..., 0] - (rho * rho / (rho * norm(eta) + tracker._eps))[:, None] * eta
 
 
+def _loop_kernel(batch, v, tracker, k, site, des, n, n_run, last, rest, psi_ref, record, t_grid, divergence):
+    """run_batch's loop with the compiled kernel: per step one call for every live simulation
+    (divergence check of the last step, state, control, tendon writes, history row), then
+    Batch.step. Returns (simulation-steps, wall seconds, history (nsim, n or 1, WIDTH))."""
+    import time
+
+    n_sim = batch.nsim
+    fp, ip = kernels.pack(tracker, k, PSI0, site, batch.model)
+    hist = np.full((n_sim, n if record else 1, kernels.WIDTH), np.nan)
+    st = np.empty((n_sim, 13))
+    st[:, :12], st[:, 12] = rest, psi_ref
+    wk = np.zeros(kernels.SCRATCH)
+    alive = (n_run > 0).astype(np.uint8)
+    stepped = np.zeros(n_sim, dtype=np.uint8)
+    bad_out, go_out = np.empty(n_sim, dtype=np.int64), np.empty(n_sim, dtype=np.int64)
+    warn_cols = np.array([int(w) for w in _DIVERGENCE], dtype=np.int64)
+    kern, acc, warning = kernels.step_batch, mujoco.mjtStage.mjSTAGE_ACC, batch.warning
+    args = (v.qpos, v.qvel, v.qacc, v.ten_J, v.ten_length, v.site_xpos, warning, warn_cols, batch.expand("tendon_lengthspring"),
+            batch.expand("tendon_stiffness"), des, fp, ip, st, hist, wk, bad_out, go_out)
+    steps = 0
+    start = time.perf_counter()
+    for i in range(n):
+        nbad, ngo, singular = kern(i, i if record else 0, n, alive, stepped, n_run, *args)
+        for s in bad_out[:nbad]:  # diverged in the step of period i − 1
+            names = [w.name for w in _DIVERGENCE if warning[s, int(w), 1]]
+            msg = f"MuJoCo diverged at t = {float(batch.bind('time')[s]):.6g} s ({', '.join(names) or 'non-finite state'})"
+            divergence[int(s)] = Fault(float(t_grid[i - 1]), "divergence", str(SimulationError(msg)))
+            n_run[s] = last[s] = i
+        if singular >= 0:
+            raise np.linalg.LinAlgError("Singular matrix")
+        if ngo == 0:
+            break
+        try:
+            batch.step(None if ngo == n_sim else go_out[:ngo], stage=acc)
+        except mjbatch.SimulationError as exc:
+            stepped[np.asarray(exc.ids)] = 2
+        steps += ngo
+    wall = time.perf_counter() - start
+    rest[:] = st[:, :12]
+    return steps, wall, hist
+
+
+
 def run_batch(designs, nominal: Design | None = None, *, scenario: str = "robust-nominal", duration: float = 3.0,
               active=ACTIVE_SADDLES, params: ControllerParams | None = None, nthread: int = 0,
               surge: str = "cabin", record: bool = True) -> BatchRun:
@@ -247,69 +296,79 @@ def run_batch(designs, nominal: Design | None = None, *, scenario: str = "robust
     kk = tracker.k
     u0 = tracker.u0
 
-    q, qd, om, trig = _euler_state(v.qpos, v.qvel, psi_ref)
-    if record:
-        rec["qdd"][:, 0] = _acceleration(v.qacc, qd, om, trig)
-    warn_cols = [int(w) for w in _DIVERGENCE]
-    steps = 0
-    start = time.perf_counter()
-    ids = ids_all[n_run > 0]
-    for i in range(n):
-        if ids.size == 0:
-            break
-        sel = slice(None) if ids.size == n_sim else ids  # a view, not a copy, while all run
-        # q, qd, om, trig hold the state of the simulations ``ids`` (converted after the last step)
-        psi_ref[sel] = q[:, 0]
-        jac = v.jacobian_dense(sel)
-        a = np.empty((len(ids), 6, 12))
-        a[:, :3] = np.swapaxes(jac[:, :, 3:] @ om, 1, 2)
-        a[:, 3:] = np.swapaxes(jac[:, :, :3], 1, 2)
-        lengths = v.ten_length[sel]
-        u = _control(tracker, q, qd, q_des[sel, i], qd_des[sel, i], qdd_des[sel, i])
-        a_act = a[:, :, act]
-        inv = inverse(a_act)
-        cond = np.abs(a_act).sum(axis=1).max(axis=1) * np.abs(inv).sum(axis=1).max(axis=1)
-        t_req = (inv @ (u0 - u)[..., None])[..., 0]
-        slack_act = t_req <= 0.0
-        tt = np.where(slack_act, 0.0, t_req)
-        r_act = rest[sel]
-        r_act[:, act] = kk * lengths[:, act] / (kk + tt)
-        rest[sel] = r_act
-        spring[sel, :, 1] = r_act
-        stiff[sel] = k / r_act
+    if kernels.enabled() and kernels.supports(model):
+        steps, wall, hist = _loop_kernel(batch, v, tracker, k, site, kernels.desired_rows(q_des, qd_des, qdd_des), n,
+                                         n_run, last, rest, psi_ref, record, t_grid, divergence)
+        slack_act_hist, cond_hist = hist[..., kernels.SLACK:kernels.SLACK + 6] > 0.5, hist[..., kernels.COND]
         if record:
-            rec["q"][sel, i], rec["qd"][sel, i], rec["rest"][sel, i] = q, qd, r_act
-            rec["len"][sel, i], rec["req"][sel, i], rec["u"][sel, i] = lengths, t_req, u
-            bars_hist[sel, i] = v.site_xpos[sel][:, site].reshape(len(ids), 6, 2, 3)
-        slack_act_hist[sel, i], cond_hist[sel, i] = slack_act, cond
-        go = ids[n_run[ids] > i + 1] if i < n - 1 else ids[:0]
-        if go.size == 0:
-            break
-        try:
-            batch.step(None if go.size == n_sim else go, stage=mujoco.mjtStage.mjSTAGE_ACC)
-            failed = np.zeros(0, dtype=int)
-        except mjbatch.SimulationError as exc:
-            failed = np.asarray(exc.ids)
-        steps += go.size
-        gsel = slice(None) if go.size == n_sim else go
-        qpos, qvel = v.qpos[gsel], v.qvel[gsel]
-        bad = batch.warning[gsel][:, warn_cols, 1].any(axis=1) | ~(
-            np.isfinite(qpos).all(axis=1) & np.isfinite(qvel).all(axis=1))
-        if failed.size:
-            bad |= np.isin(go, failed)
-        for s in go[bad]:
-            names = [w.name for w in _DIVERGENCE if batch.warning[s, int(w), 1]]
-            msg = f"MuJoCo diverged at t = {float(batch.bind('time')[s]):.6g} s ({', '.join(names) or 'non-finite state'})"
-            divergence[int(s)] = Fault(float(t_grid[i]), "divergence", str(SimulationError(msg)))
-            n_run[s] = last[s] = i + 1
-        ids = go[~bad]
-        if bad.any():
-            qpos, qvel = qpos[~bad], qvel[~bad]
-        q, qd, om, trig = _euler_state(qpos, qvel, psi_ref[ids])
+            offsets = {"q": kernels.Q, "qd": kernels.QD, "qdd": kernels.QDD, "rest": kernels.REST, "len": kernels.LEN,
+                       "req": kernels.REQ, "u": kernels.U}
+            rec = {name: np.ascontiguousarray(hist[..., offsets[name]:offsets[name] + w]) for name, w in shape.items()}
+            bars_hist = hist[..., kernels.BARS:kernels.BARS + 36].reshape(n_sim, n, 6, 2, 3)
+    else:
+        q, qd, om, trig = _euler_state(v.qpos, v.qvel, psi_ref)
         if record:
-            asel = slice(None) if ids.size == n_sim else ids
-            rec["qdd"][asel, i + 1] = _acceleration(v.qacc[asel], qd, om, trig)
-    wall = time.perf_counter() - start
+            rec["qdd"][:, 0] = _acceleration(v.qacc, qd, om, trig)
+        warn_cols = [int(w) for w in _DIVERGENCE]
+        steps = 0
+        start = time.perf_counter()
+        ids = ids_all[n_run > 0]
+        for i in range(n):
+            if ids.size == 0:
+                break
+            sel = slice(None) if ids.size == n_sim else ids  # a view, not a copy, while all run
+            # q, qd, om, trig hold the state of the simulations ``ids`` (converted after the last step)
+            psi_ref[sel] = q[:, 0]
+            jac = v.jacobian_dense(sel)
+            a = np.empty((len(ids), 6, 12))
+            a[:, :3] = np.swapaxes(jac[:, :, 3:] @ om, 1, 2)
+            a[:, 3:] = np.swapaxes(jac[:, :, :3], 1, 2)
+            lengths = v.ten_length[sel]
+            u = _control(tracker, q, qd, q_des[sel, i], qd_des[sel, i], qdd_des[sel, i])
+            a_act = a[:, :, act]
+            inv = inverse(a_act)
+            cond = np.abs(a_act).sum(axis=1).max(axis=1) * np.abs(inv).sum(axis=1).max(axis=1)
+            t_req = (inv @ (u0 - u)[..., None])[..., 0]
+            slack_act = t_req <= 0.0
+            tt = np.where(slack_act, 0.0, t_req)
+            r_act = rest[sel]
+            r_act[:, act] = kk * lengths[:, act] / (kk + tt)
+            rest[sel] = r_act
+            spring[sel, :, 1] = r_act
+            stiff[sel] = k / r_act
+            if record:
+                rec["q"][sel, i], rec["qd"][sel, i], rec["rest"][sel, i] = q, qd, r_act
+                rec["len"][sel, i], rec["req"][sel, i], rec["u"][sel, i] = lengths, t_req, u
+                bars_hist[sel, i] = v.site_xpos[sel][:, site].reshape(len(ids), 6, 2, 3)
+            slack_act_hist[sel, i], cond_hist[sel, i] = slack_act, cond
+            go = ids[n_run[ids] > i + 1] if i < n - 1 else ids[:0]
+            if go.size == 0:
+                break
+            try:
+                batch.step(None if go.size == n_sim else go, stage=mujoco.mjtStage.mjSTAGE_ACC)
+                failed = np.zeros(0, dtype=int)
+            except mjbatch.SimulationError as exc:
+                failed = np.asarray(exc.ids)
+            steps += go.size
+            gsel = slice(None) if go.size == n_sim else go
+            qpos, qvel = v.qpos[gsel], v.qvel[gsel]
+            bad = batch.warning[gsel][:, warn_cols, 1].any(axis=1) | ~(
+                np.isfinite(qpos).all(axis=1) & np.isfinite(qvel).all(axis=1))
+            if failed.size:
+                bad |= np.isin(go, failed)
+            for s in go[bad]:
+                names = [w.name for w in _DIVERGENCE if batch.warning[s, int(w), 1]]
+                msg = f"MuJoCo diverged at t = {float(batch.bind('time')[s]):.6g} s ({', '.join(names) or 'non-finite state'})"
+                divergence[int(s)] = Fault(float(t_grid[i]), "divergence", str(SimulationError(msg)))
+                n_run[s] = last[s] = i + 1
+            ids = go[~bad]
+            if bad.any():
+                qpos, qvel = qpos[~bad], qvel[~bad]
+            q, qd, om, trig = _euler_state(qpos, qvel, psi_ref[ids])
+            if record:
+                asel = slice(None) if ids.size == n_sim else ids
+                rec["qdd"][asel, i + 1] = _acceleration(v.qacc[asel], qd, om, trig)
+        wall = time.perf_counter() - start
 
     results = []
     if record:

@@ -114,9 +114,12 @@ def run_closed_loop(plant, tracker: RobustTracker, desired, domain: Domain, *, p
 
     With ``'record'`` the monitors only observe, so they run after the loop, vectorized over
     the recorded histories (:func:`_monitor`), and the desired motion's exit from D is found
-    once before it; the loop itself reads, controls, writes and steps. The result is
-    bit-identical to :func:`run_closed_loop_reference` (the plain per-step loop, which
-    ``'stop'`` uses; tests/test_batch.py compares the two).
+    once before it; the loop itself reads, controls, writes and steps. On a MujocoPlant with
+    numba installed the work between MuJoCo calls is one compiled kernel per step
+    (:mod:`tensegrity_mj.kernels`), which agrees with :func:`run_closed_loop_reference` (the
+    plain per-step loop, which ``'stop'`` uses) to round-off; otherwise (or with
+    ``TENSEGRITY_MJ_NO_NUMBA=1``) the numpy loop runs, bit-identical to it. tests/test_batch.py
+    compares them.
     """
     if on_fault not in ("stop", "record"):
         raise ValueError(f"on_fault must be 'stop' or 'record', got {on_fault!r}")
@@ -133,6 +136,36 @@ def run_closed_loop(plant, tracker: RobustTracker, desired, domain: Domain, *, p
     hit = np.nonzero(viol >= 0)[0]
     if hit.size:
         n_run, left = int(hit[0]), int(hit[0])
+    if _use_kernel(plant):
+        (q_rec, qd_rec, qdd_rec, rest_rec, len_rec, req_rec, u_rec, slack_act_hist, cond_hist, bars_hist, divergence,
+         last) = _loop_kernel(plant, tracker, t_grid, q_des, qd_des, qdd_des, n, n_run, k, rest)
+    else:
+        (q_rec, qd_rec, qdd_rec, rest_rec, len_rec, req_rec, u_rec, slack_act_hist, cond_hist, bars_hist, divergence,
+         last) = _loop_numpy(plant, tracker, t_grid, q_des, qd_des, qdd_des, n, n_run, k, rest)
+    sl = slice(0, last)
+    tension = spring_tensions(len_rec[sl], rest_rec[sl], k)
+    slack = tension <= 0.0
+    slack[:, active] |= slack_act_hist[sl]
+    dist = min_cross_bar_distances(bars_hist[sl])
+    faults = _monitor(t_grid, slack, dist, first_violations(domain, q_rec[sl]), cond_hist[sl], bar_diameter)
+    stop_reason = None
+    if divergence is not None:
+        faults.append(divergence)
+        stop_reason = divergence.detail
+    elif left is not None:
+        t = float(t_grid[left])
+        stop_reason = f"desired motion left the design domain D in {CHANNELS[viol[left]]} at t = {t:.4g} s"
+        faults.append(Fault(t, "desired_left_domain", stop_reason))
+    return RunResult(
+        t=np.asarray(t_grid[sl], dtype=float), q=q_rec[sl], qd=qd_rec[sl], qdd=qdd_rec[sl],
+        q_des=q_des[sl], qd_des=qd_des[sl], qdd_des=qdd_des[sl], rest_lengths=rest_rec[sl],
+        tensions=tension, requested_tensions=req_rec[sl], slack=slack, min_bar_distance=dist,
+        control=u_rec[sl], faults=faults, stop_reason=stop_reason, active=tracker.active, dt=plant.dt)
+
+
+def _loop_numpy(plant, tracker, t_grid, q_des, qd_des, qdd_des, n, n_run, k, rest):
+    """run_closed_loop's loop on any plant, through its interface (bit-identical to the reference)."""
+    active = tracker.active_index
     rec = {name: np.full((n, w), np.nan) for name, w in
            (("q", 6), ("qd", 6), ("qdd", 6), ("rest", 12), ("len", 12), ("req", 6), ("u", 6))}
     slack_act_hist = np.zeros((n, 6), dtype=bool)
@@ -164,25 +197,77 @@ def run_closed_loop(plant, tracker: RobustTracker, desired, domain: Domain, *, p
             last = i + 1
             break
         qdd_rec[i + 1] = acceleration()
-    sl = slice(0, last)
-    tension = spring_tensions(len_rec[sl], rest_rec[sl], k)
-    slack = tension <= 0.0
-    slack[:, active] |= slack_act_hist[sl]
-    dist = min_cross_bar_distances(bars_hist[sl])
-    faults = _monitor(t_grid, slack, dist, first_violations(domain, q_rec[sl]), cond_hist[sl], bar_diameter)
-    stop_reason = None
-    if divergence is not None:
-        faults.append(divergence)
-        stop_reason = divergence.detail
-    elif left is not None:
-        t = float(t_grid[left])
-        stop_reason = f"desired motion left the design domain D in {CHANNELS[viol[left]]} at t = {t:.4g} s"
-        faults.append(Fault(t, "desired_left_domain", stop_reason))
-    return RunResult(
-        t=np.asarray(t_grid[sl], dtype=float), q=q_rec[sl], qd=qd_rec[sl], qdd=qdd_rec[sl],
-        q_des=q_des[sl], qd_des=qd_des[sl], qdd_des=qdd_des[sl], rest_lengths=rest_rec[sl],
-        tensions=tension, requested_tensions=req_rec[sl], slack=slack, min_bar_distance=dist,
-        control=u_rec[sl], faults=faults, stop_reason=stop_reason, active=tracker.active, dt=plant.dt)
+    return (q_rec, qd_rec, qdd_rec, rest_rec, len_rec, req_rec, u_rec, slack_act_hist, cond_hist, bars_hist, divergence,
+            last)
+
+
+def _use_kernel(plant) -> bool:
+    from . import kernels
+
+    if not kernels.enabled():
+        return False
+    from .plants.mujoco_plant import MujocoPlant
+
+    return type(plant) is MujocoPlant and kernels.supports(plant.model) and plant.kernel_ready()
+
+
+def _loop_kernel(plant, tracker, t_grid, q_des, qd_des, qdd_des, n, n_run, k, rest):
+    """The same loop on a MujocoPlant with the compiled kernel (:mod:`tensegrity_mj.kernels`).
+
+    Per step: one kernel call (state conversion, q̈ of this row, control, T^a, rest lengths,
+    tendon writes, history row), then exactly what MujocoPlant.step does (mj_checkPos,
+    mj_checkVel, mj_forwardSkip from the position stage, mj_checkAcc, mj_RungeKutta, the
+    divergence check, mj_forward). Agrees with the numpy loop to round-off (tests/test_batch.py).
+    """
+    import mujoco
+
+    from . import kernels as kn
+    from .mjcf import PSI0
+
+    m, d = plant.model, plant.data
+    fp, ip = kn.pack(tracker, k, PSI0, plant._site_flat, m)
+    des = kn.desired_rows(q_des[:n_run], qd_des[:n_run], qdd_des[:n_run])
+    hist = np.full((n, kn.WIDTH), np.nan)
+    st = np.empty(13)
+    st[:12], st[12] = rest, plant._psi_ref
+    wk = np.zeros(kn.SCRATCH)
+    qpos, qvel, qacc, tenj, tenlen = plant._qpos, plant._qvel, plant._qacc, plant._ten_J, plant._ten_length
+    xpos, spring, stiff = d.site_xpos, plant._lengthspring, plant._stiffness
+    kern, check, dt = kn.step_one, plant._raise_if_diverged, float(m.opt.timestep)
+    check_pos, check_vel, check_acc = mujoco.mj_checkPos, mujoco.mj_checkVel, mujoco.mj_checkAcc
+    forward_skip, runge_kutta, forward, stage_pos = mujoco.mj_forwardSkip, mujoco.mj_RungeKutta, mujoco.mj_forward, \
+        mujoco.mjtStage.mjSTAGE_POS
+    divergence = None
+    last = n_run
+    try:
+        for i in range(n_run):
+            if kern(i, qpos, qvel, qacc, tenj, tenlen, xpos, spring, stiff, des, fp, ip, st, hist, wk):
+                raise np.linalg.LinAlgError("Singular matrix")
+            if i == n - 1:
+                break
+            t_end = d.time + dt  # MuJoCo resets data (time included) when it diverges
+            check_pos(m, d)
+            check_vel(m, d)
+            forward_skip(m, d, stage_pos, 0)
+            check_acc(m, d)
+            runge_kutta(m, d, 4)
+            try:
+                check(t_end)
+            except SimulationError as exc:
+                divergence = Fault(float(t_grid[i]), "divergence", str(exc))
+                last = i + 1
+                break
+            forward(m, d)
+    finally:
+        plant._psi_ref = float(st[12])
+        plant._spring[:, 1] = st[:12]
+        plant._state = None
+        if divergence is None:
+            plant._qpos_forwarded = qpos.tolist()
+    rest[:] = st[:12]
+    col = lambda a, w: np.ascontiguousarray(hist[:, a:a + w])  # noqa: E731
+    return (col(kn.Q, 6), col(kn.QD, 6), col(kn.QDD, 6), col(kn.REST, 12), col(kn.LEN, 12), col(kn.REQ, 6),
+            col(kn.U, 6), col(kn.SLACK, 6) > 0.5, hist[:, kn.COND], col(kn.BARS, 36).reshape(n, 6, 2, 3), divergence, last)
 
 
 def first_violations(domain: Domain, q) -> np.ndarray:

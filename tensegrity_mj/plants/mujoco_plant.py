@@ -177,6 +177,13 @@ class MujocoPlant:
             mujoco.mj_RungeKutta(m, d, 4)
         else:
             mujoco.mj_step(m, d)
+        self._raise_if_diverged(t_end)
+        mujoco.mj_forward(m, d)  # readings and accelerations at the new state
+        self._qpos_forwarded = self._qpos.tolist()
+        self._state = None
+
+    def _raise_if_diverged(self, t_end: float) -> None:
+        """SimulationError with the cause if the step just taken diverged (MuJoCo's warning or a non-finite state)."""
         num = self._warning_number
         qpos, qvel = self._qpos, self._qvel
         # finite state ⇔ finite sum of squares, unless a huge (> 1e154) entry overflows it: then check exactly
@@ -186,9 +193,11 @@ class MujocoPlant:
             said = f"; MuJoCo: {LAST_WARNING[0]}" if LAST_WARNING else ""
             raise SimulationError(f"MuJoCo diverged in the step ending at t = {t_end:.6g} s "
                                   f"({', '.join(bad) or 'non-finite state'}){said}")
-        mujoco.mj_forward(m, d)  # readings and accelerations at the new state
-        self._qpos_forwarded = self._qpos.tolist()
-        self._state = None
+
+    def kernel_ready(self) -> bool:
+        """Whether the closed loop's compiled path may drive this plant: RK4, and our own mj_forward
+        at the current qpos (step() would take the same skip-position path)."""
+        return self._rk4 and self._qpos.tolist() == self._qpos_forwarded
 
     def acceleration(self) -> np.ndarray:
         q, qd, om, (cp, sp, ct, st) = self._q_qd()
