@@ -40,12 +40,12 @@ from . import aircraft as ac
 from . import kernels
 from .control import ACTIVE_SADDLES, ControllerParams, RobustTracker, inverse, solve_vector, spring_tensions
 from .design import Design
-from .errors import ControllerError, SimulationError, TensegrityError
-from .experiments import EXPERIMENTS, experiment
+from .errors import SimulationError, TensegrityError
+from .experiments import EXPERIMENTS, design_tracker, experiment
 from .geometry import BARS
 from .mjcf import PSI0, generate
 from .motion import DesiredMotion
-from .simulation import CHANNELS, SINGULAR_COND, Domain, Fault, RunResult, _monitor, first_violations, min_cross_bar_distances
+from .simulation import CHANNELS, Domain, Fault, RunResult, _monitor, first_violations, min_cross_bar_distances
 
 _DIVERGENCE = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL)
 
@@ -70,19 +70,8 @@ def nominal_tracker(nominal: Design, active=ACTIVE_SADDLES, params: ControllerPa
     """The controller designed on the nominal plant (as run_experiment builds it) and its MujocoPlant."""
     from .plants.mujoco_plant import MujocoPlant
 
-    params = params or ControllerParams.paper()
     plant = MujocoPlant(nominal, dt=dt, generated=generated)
-    plant.reset_keyframe("equilibrium")
-    rn = plant.read()
-    rest0 = nominal.prestress.rest_lengths
-    k = np.full(12, nominal.stiffness)
-    tension_g = spring_tensions(rn.lengths, rest0, k)
-    idx = np.array(active) - 1
-    a_act = rn.jacobian[:, idx]
-    cond = np.linalg.cond(a_act)
-    if cond > SINGULAR_COND:
-        raise ControllerError(f"active set {list(active)} is singular at the equilibrium (cond(A^a) = {cond:.3g})")
-    return RobustTracker(params, tuple(active), a_act @ tension_g[idx], k[idx]), plant
+    return design_tracker(plant, nominal, active, params or ControllerParams.paper()), plant
 
 
 class _Views:

@@ -91,6 +91,22 @@ def _equilibrium_reading(plant):
     return plant.read()
 
 
+def design_tracker(nominal_plant, nominal: Design, active, params: ControllerParams) -> RobustTracker:
+    """The controller designed on the nominal plant: u0 = A^a(q_g) T^a(q_g) at its equilibrium.
+
+    Leaves ``nominal_plant`` at rest in that equilibrium. Refuses an active set that is singular there.
+    """
+    rn = _equilibrium_reading(nominal_plant)
+    k = np.full(12, nominal.stiffness)
+    tension_g = spring_tensions(rn.lengths, nominal.prestress.rest_lengths, k)
+    idx = np.array(active) - 1
+    a_act = rn.jacobian[:, idx]
+    cond = np.linalg.cond(a_act)
+    if cond > SINGULAR_COND:
+        raise ControllerError(f"active set {list(active)} is singular at the equilibrium (cond(A^a) = {cond:.3g})")
+    return RobustTracker(params, tuple(active), a_act @ tension_g[idx], k[idx])
+
+
 def run_experiment(name: str, *, backend: str = "mujoco", variant: str = "rigid", design: Design | None = None,
                    duration: float = DEFAULT_DURATION, active=None, params: ControllerParams | None = None,
                    dt: float | None = None, surge: str = "cabin", on_fault: str = "record", progress=None) -> Experiment:
@@ -105,19 +121,10 @@ def run_experiment(name: str, *, backend: str = "mujoco", variant: str = "rigid"
     active = parse_active(active) if not isinstance(active, tuple) else active
     params = params or ControllerParams.paper()
 
-    # The controller is designed on the nominal plant: u0 = A^a(q_g) T^a(q_g) there.
     nominal_plant = make_plant(backend, nominal, variant=variant, dt=dt)
-    rn = _equilibrium_reading(nominal_plant)
+    tracker = design_tracker(nominal_plant, nominal, active, params)
     rest0 = nominal.prestress.rest_lengths
     k = np.full(12, nominal.stiffness)
-    tension_g = spring_tensions(rn.lengths, rest0, k)
-    idx = np.array(active) - 1
-    a_act = rn.jacobian[:, idx]
-    cond = np.linalg.cond(a_act)
-    if cond > SINGULAR_COND:
-        raise ControllerError(f"active set {list(active)} is singular at the equilibrium (cond(A^a) = {cond:.3g})")
-    u0 = a_act @ tension_g[idx]
-    tracker = RobustTracker(params, active, u0, k[idx])
 
     plant = nominal_plant if factor == 1.0 else make_plant(backend, plant_design, variant=variant, dt=dt)
     r0 = _equilibrium_reading(plant)
