@@ -1,6 +1,6 @@
 """Independent analytic model of the tensegrity flight simulator (paper coordinates).
 
-Shares only the :class:`~tensegrity_mj.design.Design` and its prestress (rest lengths, q0)
+Shares only the :class:`~tensegrity_mj.model.design.Design` and its prestress (rest lengths, q0)
 with the MuJoCo side; node positions, tendon lengths, Jacobians and dynamics are computed
 here from the paper's definitions (GUIDE §2). Two variants:
 

@@ -46,7 +46,7 @@ class AnalyticModel:
 
     Parameters
     ----------
-    design : tensegrity_mj.design.Design
+    design : tensegrity_mj.model.design.Design
     variant : {'rigid', 'paper'}
         ``'rigid'``: the cabin bars are rigidly attached to the cabin (what MuJoCo simulates).
         ``'paper'``: Appendix A exactly (cabin-bar offsets fixed in the inertial frame).

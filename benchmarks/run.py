@@ -27,8 +27,8 @@ def raw_and_closed_loop(steps=1000, repeats=5):
     """(raw RK4 mj_step µs, closed-loop µs per step), interleaved."""
     import mujoco
 
-    from tensegrity_mj import experiments as ex
-    from tensegrity_mj.design import Design
+    from tensegrity_mj.loop import experiments as ex
+    from tensegrity_mj.model.design import Design
     from tensegrity_mj.plants.mujoco_plant import MujocoPlant
 
     plant = MujocoPlant(Design.paper())
@@ -59,8 +59,8 @@ def batch_throughput(ns=(1, 8, 64), duration=0.5, repeats=3, nthread=0):
     import mujoco
     from mujoco import batch as mjbatch
 
-    from tensegrity_mj.batch import nominal_tracker, run_batch
-    from tensegrity_mj.design import Design
+    from tensegrity_mj.loop.batch import nominal_tracker, run_batch
+    from tensegrity_mj.model.design import Design
 
     d = Design.paper()
     run_batch([d, d], d, duration=0.01, nthread=nthread, record=False)  # warm-up: numba kernels, batch threads
@@ -94,7 +94,7 @@ def batch_throughput(ns=(1, 8, 64), duration=0.5, repeats=3, nthread=0):
 def bounds(sample=50, repeats=1, seed=0):
     from analytic.bounds import BoundsGrid, controller_bounds, naive_point_values
     from analytic.statics import equilibrium
-    from tensegrity_mj.design import Design
+    from tensegrity_mj.model.design import Design
 
     d = Design.paper()
     q_g = equilibrium(d).q
@@ -125,8 +125,8 @@ def bounds(sample=50, repeats=1, seed=0):
 
 def analytic_rhs(n=2000, duration=0.5, repeats=3):
     from analytic.dynamics import AnalyticModel
-    from tensegrity_mj import experiments as ex
-    from tensegrity_mj.design import Design
+    from tensegrity_mj.loop import experiments as ex
+    from tensegrity_mj.model.design import Design
 
     model = AnalyticModel(Design.paper(), "rigid")
     q = np.array(Design.paper().prestress.q0, float)
@@ -153,7 +153,7 @@ def analytic_rhs(n=2000, duration=0.5, repeats=3):
 def statics(repeats=3):
     from analytic.dynamics import AnalyticModel
     from analytic.statics import active_tendon_selection, continuation, equilibrium
-    from tensegrity_mj.design import Design
+    from tensegrity_mj.model.design import Design
 
     d = Design.paper()
     q_g = equilibrium(d).q
@@ -174,7 +174,7 @@ def statics(repeats=3):
 
 
 def sweep_scaling(workers=(1, 2), grid="40:80:4", delta="40:70:3"):
-    from tensegrity_mj import sweep as sw
+    from tensegrity_mj.loop import sweep as sw
 
     pts = sw.grid_points(sw.parse_range(grid, "alpha"), sw.parse_range(delta, "delta"))
     out = {}
@@ -190,7 +190,7 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="tiny sizes (smoke test)")
     args = ap.parse_args(argv)
     q = args.quick
-    from tensegrity_mj import kernels
+    from tensegrity_mj.loop import kernels
 
     res = {"cpus": os.cpu_count(), "numba_kernels": kernels.enabled()}
     raw, loop = raw_and_closed_loop(steps=50 if q else 1000, repeats=1 if q else 5)

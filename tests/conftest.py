@@ -7,8 +7,8 @@ import pytest
 from hypothesis import HealthCheck, assume, settings
 from hypothesis import strategies as st
 
-from tensegrity_mj.design import Design
 from tensegrity_mj.errors import DesignError
+from tensegrity_mj.model.design import Design
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 settings.register_profile("ci", deadline=None, suppress_health_check=[HealthCheck.too_slow], derandomize=True)
@@ -46,7 +46,7 @@ def paper_design():
 
 @pytest.fixture(scope="session")
 def paper_model():
-    from tensegrity_mj.mjcf import generate
+    from tensegrity_mj.model.mjcf import generate
 
     return generate(Design.paper())
 

@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from tensegrity_mj.aircraft import (
+from tensegrity_mj.errors import InfeasibleError, TensegrityError
+from tensegrity_mj.flight.aircraft import (
     ALPHA_STALL,
     SCENARIOS,
     Aircraft,
@@ -15,7 +16,6 @@ from tensegrity_mj.aircraft import (
     scenario,
     simulate,
 )
-from tensegrity_mj.errors import InfeasibleError, TensegrityError
 
 AC = Aircraft()
 W = AC.mass * AC.gravity

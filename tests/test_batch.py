@@ -3,7 +3,7 @@ loop, and the batched loop (mujoco.batch, vectorized controller) against run_clo
 MujocoPlant of the same cabin.
 
 Each runs twice: on the numpy path (numba's kernels off), which must equal its reference bit
-for bit, and on the compiled kernels (tensegrity_mj/kernels.py), which compute the same maths
+for bit, and on the compiled kernels (tensegrity_mj/loop/kernels.py), which compute the same maths
 in another operation order. The batch of one against the single loop stays bit for bit on the
 kernels too (the same kernel code on the same MuJoCo state); the kernel loop against the numpy
 reference agrees to round-off, with the bound derived in
@@ -16,15 +16,15 @@ import math
 import numpy as np
 import pytest
 
-from tensegrity_mj import experiments as ex
-from tensegrity_mj import kernels
-from tensegrity_mj.batch import run_batch
-from tensegrity_mj.design import Design
 from tensegrity_mj.errors import TensegrityError
-from tensegrity_mj.mjcf import q_from_qpos
+from tensegrity_mj.loop import experiments as ex
+from tensegrity_mj.loop import kernels
+from tensegrity_mj.loop.batch import run_batch
+from tensegrity_mj.loop.closed_loop import run_closed_loop_reference
+from tensegrity_mj.model.design import Design
+from tensegrity_mj.model.mjcf import q_from_qpos
+from tensegrity_mj.model.rotations import omega_matrix
 from tensegrity_mj.plants.mujoco_plant import MujocoPlant
-from tensegrity_mj.rotations import omega_matrix
-from tensegrity_mj.simulation import run_closed_loop_reference
 
 
 def _same(a, b):
@@ -130,8 +130,8 @@ def test_kernel_state_control_and_tensions_match_the_numpy_formulas_on_random_st
     # (angles up to ±0.5 rad, ψ near 300°): the same quantities to a few hundred ε
     if not kernels.enabled():
         pytest.skip("numba not installed")
-    from tensegrity_mj.batch import nominal_tracker
-    from tensegrity_mj.mjcf import PSI0
+    from tensegrity_mj.loop.batch import nominal_tracker
+    from tensegrity_mj.model.mjcf import PSI0
 
     d = Design.paper()
     tracker, plant = nominal_tracker(d)
@@ -170,7 +170,7 @@ def test_no_numba_environment_variable_forces_the_numpy_path():
     import subprocess
     import sys
 
-    code = "from tensegrity_mj import kernels; print(kernels.enabled())"
+    code = "from tensegrity_mj.loop import kernels; print(kernels.enabled())"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                          env={**__import__("os").environ, "TENSEGRITY_MJ_NO_NUMBA": "1"})
     assert out.stdout.strip() == "False"

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from analytic.bounds import BoundsGrid, controller_bounds, naive_point_values
-from tensegrity_mj.design import Design
+from tensegrity_mj.model.design import Design
 
 EPS = np.finfo(float).eps
 Q_G_PAPER = np.array([math.radians(302.1743), 0, 0, 0, 0, 3.46031])  # paper variant's q_g at 140 kg

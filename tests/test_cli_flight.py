@@ -9,7 +9,7 @@ import pytest
 
 
 def run_cli(*args):
-    return subprocess.run([sys.executable, "-m", "tensegrity_mj.cli", *args], capture_output=True, text=True)
+    return subprocess.run([sys.executable, "-m", "tensegrity_mj", *args], capture_output=True, text=True)
 
 
 def test_trim_json_reproduces_the_papers_trim():
@@ -49,7 +49,7 @@ def test_simulate_writes_npz_summary_and_plots(tmp_path):
     (["continuation", "-o", "f.pdf"], "must end in .png"),
 ])
 def test_bad_input_exit_2_one_line(tmp_path, args, message):
-    r = subprocess.run([sys.executable, "-m", "tensegrity_mj.cli", *args], capture_output=True, text=True, cwd=tmp_path)
+    r = subprocess.run([sys.executable, "-m", "tensegrity_mj", *args], capture_output=True, text=True, cwd=tmp_path)
     assert r.returncode == 2, r.stderr
     assert r.stderr.count("\n") == 1 and message in r.stderr and "Traceback" not in r.stderr
     assert list(tmp_path.iterdir()) == []

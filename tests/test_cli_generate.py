@@ -11,7 +11,7 @@ from tensegrity_mj.cli import main
 
 
 def run_cli(*args):
-    return subprocess.run([sys.executable, "-m", "tensegrity_mj.cli", *args], capture_output=True, text=True)
+    return subprocess.run([sys.executable, "-m", "tensegrity_mj", *args], capture_output=True, text=True)
 
 
 def test_generate_writes_a_loadable_model_and_scene(tmp_path):

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from hypothesis import given
 
-from tensegrity_mj import geometry
-from tensegrity_mj.design import Design
 from tensegrity_mj.errors import DesignError
+from tensegrity_mj.model import geometry
+from tensegrity_mj.model.design import Design
 
 from .conftest import designs
 

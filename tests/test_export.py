@@ -9,10 +9,11 @@ import numpy as np
 import pytest
 import trimesh
 
-from tensegrity_mj import assets, export, geometry
 from tensegrity_mj.cli import main
-from tensegrity_mj.design import Design
 from tensegrity_mj.errors import TensegrityError
+from tensegrity_mj.model import assets, geometry
+from tensegrity_mj.model.design import Design
+from tensegrity_mj.outputs import export
 
 REPO = Path(__file__).resolve().parents[1]
 STL_FLOAT32 = 1e-6  #: STL stores float32: ~6e-8 relative at these sizes (≤ 5 m)

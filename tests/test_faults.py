@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 from tensegrity_mj.control import ControllerParams, RobustTracker
-from tensegrity_mj.design import Design
 from tensegrity_mj.errors import ControllerError, SimulationError
-from tensegrity_mj.experiments import run_experiment, save
+from tensegrity_mj.loop.closed_loop import Domain, run_closed_loop
+from tensegrity_mj.loop.experiments import run_experiment, save
+from tensegrity_mj.model.design import Design
 from tensegrity_mj.plants.base import PlantReadings
-from tensegrity_mj.simulation import Domain, run_closed_loop
 
 Q_G = np.array([math.radians(300.0), 0, 0, 0, 0, 3.5])
 
@@ -123,7 +123,7 @@ def test_identical_inputs_give_bit_identical_outputs(tmp_path):
 
 def test_ctrl_c_leaves_no_partial_output_and_says_so(tmp_path):
     out = tmp_path / "run.npz"
-    proc = subprocess.Popen([sys.executable, "-m", "tensegrity_mj.cli", "simulate", "throttle", "--backend", "analytic",
+    proc = subprocess.Popen([sys.executable, "-m", "tensegrity_mj", "simulate", "throttle", "--backend", "analytic",
                              "--duration", "3", "-o", str(out)], stderr=subprocess.PIPE, text=True)
     time.sleep(4.0)  # imports, model and trim done; the analytic loop is running
     proc.send_signal(signal.SIGINT)

@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 
-from tensegrity_mj import geometry
-from tensegrity_mj.design import Design
-from tensegrity_mj.equilibrium import generalized_force, oscillation_frequencies
 from tensegrity_mj.errors import InfeasibleError
-from tensegrity_mj.mjcf import generate
+from tensegrity_mj.model import geometry
+from tensegrity_mj.model.design import Design
+from tensegrity_mj.model.equilibrium import generalized_force, oscillation_frequencies
+from tensegrity_mj.model.mjcf import generate
 
 from .conftest import designs
 

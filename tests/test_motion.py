@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from tensegrity_mj.aircraft import Aircraft, Command, run_scenario, simulate
 from tensegrity_mj.errors import TensegrityError
-from tensegrity_mj.motion import DesiredMotion, felt_motion
-from tensegrity_mj.rotations import euler312_to_matrix
+from tensegrity_mj.flight.aircraft import Aircraft, Command, run_scenario, simulate
+from tensegrity_mj.flight.motion import DesiredMotion, felt_motion
+from tensegrity_mj.model.rotations import euler312_to_matrix
 
 PSI_G = math.radians(302.2)          # eq 54
 Q_G = np.array([PSI_G, 0.0, 0.0, 0.0, 0.0, 3.46])

@@ -4,9 +4,9 @@ import imageio.v2 as imageio
 import numpy as np
 import pytest
 
-from tensegrity_mj import render
 from tensegrity_mj.cli import main
 from tensegrity_mj.errors import TensegrityError
+from tensegrity_mj.outputs import render
 
 
 @pytest.fixture(scope="module")
@@ -14,7 +14,7 @@ def gl():
     """A headless GL context, or a skip that says why (install with `make system-deps`)."""
     import mujoco
 
-    from tensegrity_mj.mjcf import generate
+    from tensegrity_mj.model.mjcf import generate
 
     try:
         fr = render.FrameRenderer(mujoco.MjModel.from_xml_string(generate().xml), 160, 120)
@@ -26,7 +26,7 @@ def gl():
 
 @pytest.fixture(scope="module")
 def flight():
-    from tensegrity_mj.experiments import run_experiment
+    from tensegrity_mj.loop.experiments import run_experiment
 
     return run_experiment("elevator", duration=1.2)  # the command comes at 0.5 s: the cabin moves after it
 
@@ -61,7 +61,7 @@ def test_video_has_the_expected_frames_size_and_motion(gl, flight, tmp_path):
 def test_tendon_colours_follow_tension_and_slack_is_red(gl, flight, tmp_path):
     import mujoco
 
-    from tensegrity_mj.mjcf import generate, qpos_from_q
+    from tensegrity_mj.model.mjcf import generate, qpos_from_q
 
     gen = generate()
     model = mujoco.MjModel.from_xml_string(render.render_model_xml(gen))
@@ -71,7 +71,7 @@ def test_tendon_colours_follow_tension_and_slack_is_red(gl, flight, tmp_path):
     mujoco.mj_forward(model, data)
     fr = render.FrameRenderer(model, 320, 240)
     try:
-        from tensegrity_mj.mjcf import q_from_qpos
+        from tensegrity_mj.model.mjcf import q_from_qpos
 
         lookat, dist = render._auto_camera(model, data, [q_from_qpos(data.qpos)], model.vis.global_.fovy, 320 / 240)
         fr.set_camera("auto", lookat, dist)

@@ -32,7 +32,7 @@ def test_quick_reproduce_passes_and_links_every_figure(quick_run):
 
 
 def test_failed_check_gives_exit_1(monkeypatch, tmp_path, capsys):
-    import tensegrity_mj.reproduce as rp
+    import tensegrity_mj.cli.reproduce as rp
 
     fake = {"checks": [{"name": "ok", "passed": True, "detail": ""}, {"name": "bad", "passed": False, "detail": "x"}],
             "timings_s": {"total": 0.0}}

@@ -3,7 +3,7 @@
 import pytest
 
 from tensegrity_mj import errors
-from tensegrity_mj.robustness_cases import CLI_CASES, api_cases, run_cli_case
+from tests.robustness_cases import CLI_CASES, api_cases, run_cli_case
 
 
 @pytest.mark.parametrize("argv,expected", CLI_CASES, ids=[" ".join(c[0])[:60] for c in CLI_CASES])
@@ -24,7 +24,7 @@ def test_api_bad_input_raises_the_typed_error(case):
 
 def test_inputs_accept_what_the_tool_wrote(tmp_path):
     from tensegrity_mj.cli import main
-    from tensegrity_mj.inputs import load_model, load_run
+    from tensegrity_mj.outputs.inputs import load_model, load_run
 
     assert load_model("models/scene.xml").ntendon == 12
     out = tmp_path / "run.npz"

@@ -62,7 +62,7 @@ def test_energy_modes_slack_closed_loop(quick):
 
 def test_another_plant_plugs_into_the_harness():
     # the analytic plant stands in for "another engine": the equilibrium case runs on it unchanged
-    from tensegrity_mj.design import Design
+    from tensegrity_mj.model.design import Design
     from tensegrity_mj.plants.analytic_plant import AnalyticPlant
 
     r = cases.equilibrium_case({"paper": Design.paper()}, lambda d, dt, integ: AnalyticPlant(d, dt=dt))

@@ -260,7 +260,7 @@ def closed_loop_case(factory_backend: str = "mujoco", *, duration: float = 1.5) 
     of the excursion and the analytic plant by its rtol 1e-10, so the trajectories should agree
     to ≲ 1e-8 (threshold).
     """
-    from tensegrity_mj.experiments import run_experiment
+    from tensegrity_mj.loop.experiments import run_experiment
 
     mj = run_experiment("elevator", backend=factory_backend, duration=duration)
     an = run_experiment("elevator", backend="analytic", variant="rigid", duration=duration)
@@ -278,8 +278,8 @@ def closed_loop_case(factory_backend: str = "mujoco", *, duration: float = 1.5) 
 # ------------------------------------------------------------------------------------------ 7
 def paper_vs_rigid_case(out: Path, *, duration: float = 1.5) -> dict:
     """The elevator onset on the analytic `paper` and `rigid` variants: what Appendix A changes."""
-    from tensegrity_mj.design import Design
-    from tensegrity_mj.experiments import run_experiment
+    from tensegrity_mj.loop.experiments import run_experiment
+    from tensegrity_mj.model.design import Design
 
     plt = _plt()
     d = Design.paper()

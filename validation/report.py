@@ -6,7 +6,7 @@ import json
 import time
 from pathlib import Path
 
-from tensegrity_mj.design import Design
+from tensegrity_mj.model.design import Design
 from tensegrity_mj.provenance import provenance
 
 from . import cases

@@ -14,9 +14,9 @@ import numpy as np
 
 from ..control import solve_vector
 from ..errors import SimulationError, TensegrityError
-from ..geometry import BARS
-from ..mjcf import PSI0, GeneratedModel, generate, q_from_qpos, qpos_from_q
-from ..rotations import omega_matrix
+from ..model.geometry import BARS
+from ..model.mjcf import PSI0, GeneratedModel, generate, q_from_qpos, qpos_from_q
+from ..model.rotations import omega_matrix
 from .base import PlantReadings
 
 _DIVERGENCE = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL)
@@ -109,8 +109,8 @@ class MujocoPlant:
     def _q_qd(self):
         """(q, q̇, Ω) of the current state, converted once per state (read and acceleration share it).
 
-        The arithmetic is that of :func:`~tensegrity_mj.mjcf.q_from_qpos` (quat_to_matrix,
-        matrix_to_euler312) and :func:`~tensegrity_mj.rotations.omega_matrix`, operation by
+        The arithmetic is that of :func:`~tensegrity_mj.model.mjcf.q_from_qpos` (quat_to_matrix,
+        matrix_to_euler312) and :func:`~tensegrity_mj.model.rotations.omega_matrix`, operation by
         operation on Python floats (IEEE doubles like numpy's scalars, so the results are
         bit-identical) instead of through 3×3 temporaries; tests check it on random states.
         """

@@ -7,7 +7,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-from tensegrity_mj.design import Design  # noqa: E402
+from tensegrity_mj.model.design import Design  # noqa: E402
 
 
 @pytest.fixture(scope="session")

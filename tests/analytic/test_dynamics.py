@@ -9,8 +9,8 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from analytic import AnalyticModel, omega_matrix, rotation, simulate
-from tensegrity_mj.design import Design
 from tensegrity_mj.errors import DesignError, TensegrityError
+from tensegrity_mj.model.design import Design
 
 
 def _skew_to_vec(S):

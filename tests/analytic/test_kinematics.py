@@ -10,8 +10,8 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from analytic import AnalyticModel, Kinematics
-from tensegrity_mj.design import Design
 from tensegrity_mj.errors import DesignError, TensegrityError
+from tensegrity_mj.model.design import Design
 
 # Lengths are O(1–10 m) sums of O(10) double-precision terms: round-off ≲ 1e-14 m, so 1e-10 m
 # separates "same formula" from "different formula" by many orders of magnitude.

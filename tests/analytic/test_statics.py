@@ -26,7 +26,7 @@ from tensegrity_mj.errors import InfeasibleError, TensegrityError
 
 @pytest.fixture(scope="module")
 def reports(request):
-    from tensegrity_mj.design import Design
+    from tensegrity_mj.model.design import Design
 
     d = Design.paper()
     return {v: statics_report(d, 140.0, v) for v in ("paper", "rigid")}
@@ -34,7 +34,7 @@ def reports(request):
 
 @pytest.fixture(scope="module")
 def branches():
-    from tensegrity_mj.design import Design
+    from tensegrity_mj.model.design import Design
 
     d = Design.paper()
     return {v: continuation(d, 140.0, v, n_steps=28) for v in ("paper", "rigid")}

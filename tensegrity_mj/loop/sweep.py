@@ -2,7 +2,7 @@
 
 Per design point (every combination of the ranges):
 
-* feasibility: :class:`~tensegrity_mj.design.Design` raises DesignError for designs without
+* feasibility: :class:`~tensegrity_mj.model.design.Design` raises DesignError for designs without
   a prestressable configuration or with touching bars at q0 — the reason is recorded;
 * ``clearance_q0``: least bar axis distance at q0 (analytic rigid model);
 * ``max_mass``: the end of the feasible equilibrium branch in M_t (analytic.statics.continuation
@@ -29,7 +29,7 @@ import time
 
 import numpy as np
 
-from .errors import TensegrityError
+from ..errors import TensegrityError
 
 EXECUTORS = ("local", "dask")
 COLUMNS = ("alpha_deg", "delta_deg", "bar_length", "base_side", "feasible", "reason", "clearance_q0", "max_mass",
@@ -82,8 +82,8 @@ def evaluate(p: Point) -> dict:
     from analytic.dynamics import AnalyticModel
     from analytic.statics import active_tendon_selection, continuation, min_bar_distance
 
-    from .design import Design
-    from .errors import DesignError
+    from ..errors import DesignError
+    from ..model.design import Design
 
     start = time.perf_counter()
     row = {c: None for c in COLUMNS}
@@ -213,13 +213,13 @@ def plot_maps(rows, alpha, delta, path) -> None:
         ax.set_ylabel("δ (deg)")
         ax.set_title(label)
     fig.suptitle(f"design sweep (l = {lb:g} m, b = {bs:g} m); blank = infeasible")
-    from .io import save_figure
+    from ..io import save_figure
 
     save_figure(fig, path, dpi=110)
 
 
 def summary_json(rows) -> str:
-    from .provenance import provenance
+    from ..provenance import provenance
 
     rows = [{k: v for k, v in r.items() if k != TIMING} for r in rows]
     return json.dumps({"rows": rows, "n": len(rows), "feasible": sum(bool(r["feasible"]) for r in rows),

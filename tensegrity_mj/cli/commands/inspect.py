@@ -6,11 +6,11 @@ import argparse
 import json
 from pathlib import Path
 
-from ..errors import TensegrityError
+from ...errors import TensegrityError
 
 
 def _run(args: argparse.Namespace) -> int:
-    from ..inputs import load_model, load_run
+    from ...outputs.inputs import load_model, load_run
 
     path = Path(args.file)
     if path.suffix == ".npz":

@@ -6,9 +6,9 @@ import argparse
 
 
 def _cmd_render(args: argparse.Namespace) -> int:
-    from ..cli import design_from_args
-    from ..experiments import experiment, run_experiment
-    from ..render import check_options, render_experiment
+    from ...loop.experiments import experiment, run_experiment
+    from ...outputs.render import check_options, render_experiment
+    from ..main import design_from_args
 
     experiment(args.scenario)
     check_options(args.output, width=args.width, height=args.height, fps=args.fps, camera=args.camera,
@@ -24,8 +24,8 @@ def _cmd_render(args: argparse.Namespace) -> int:
 
 
 def register(sub, add_design_arguments) -> None:
-    from ..experiments import EXPERIMENTS
-    from ..render import CAMERAS
+    from ...loop.experiments import EXPERIMENTS
+    from ...outputs.render import CAMERAS
 
     p = sub.add_parser("render", help="fly a manoeuvre and render it headless to MP4/GIF",
                        description="Runs the experiment on MuJoCo, then replays the recorded states at the video "

@@ -6,9 +6,9 @@ import argparse
 
 
 def _cmd_export(args: argparse.Namespace) -> int:
-    from ..assets import cabin_mass_properties
-    from ..cli import design_from_args
-    from ..export import export_structure
+    from ...model.assets import cabin_mass_properties
+    from ...outputs.export import export_structure
+    from ..main import design_from_args
 
     design = design_from_args(args)
     info = export_structure(args.output, design, args.pose)
@@ -25,7 +25,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
 
 
 def register(sub, add_design_arguments) -> None:
-    from ..export import POSES
+    from ...outputs.export import POSES
 
     p = sub.add_parser("export", help="export the whole structure at a pose as GLB, STL or OBJ",
                        description="Bars as capsules, tendons as thin cylinders, base plate and cabin meshes, at "

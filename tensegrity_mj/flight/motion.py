@@ -31,8 +31,8 @@ import math
 
 import numpy as np
 
+from ..errors import TensegrityError
 from .aircraft import AircraftTrajectory
-from .errors import TensegrityError
 
 SURGE_MODES = ("paper", "cabin")
 

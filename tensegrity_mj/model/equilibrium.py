@@ -11,7 +11,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from .errors import InfeasibleError
+from ..errors import InfeasibleError
 
 _FD_STEP = 1e-6  # central differences: truncation h²·f''' ≪ rounding ε·|f|/h ≈ 1e-10·|f| at h = 1e-6 m/rad
 

@@ -43,7 +43,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.optimize import least_squares
 
-from .errors import InfeasibleError, SimulationError, TensegrityError
+from ..errors import InfeasibleError, SimulationError, TensegrityError
 
 #: Altitude at which the eq-47 density vanishes (m); valid altitudes are [0, this).
 ATMOSPHERE_CEILING = 44300.0

@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 
-from .errors import DesignError
+from ..errors import DesignError
 
 PSI0 = math.radians(300.0)  #: ψ at the prestressable configuration (eq 16)
 
@@ -58,7 +58,7 @@ class Prestress:
 
 
 def compute_prestress(design) -> Prestress:
-    """Eqs 17–25 for ``design`` (a :class:`~tensegrity_mj.design.Design`)."""
+    """Eqs 17–25 for ``design`` (a :class:`~tensegrity_mj.model.design.Design`)."""
     a, d, l, b = design.alpha, design.delta, design.bar_length, design.base_side
     k, p = design.stiffness, design.pretension
     lc = l * math.cos(d)

@@ -26,7 +26,7 @@ COLUMNS = ("sample", "mass_factor", "inertia_factor", "mass", "steps", "max_trac
 def draw_samples(nominal, samples: int, seed: int):
     import dataclasses
 
-    from ..experiments import perturbed  # noqa: F401 (the same scaling, with separate factors)
+    from ...loop.experiments import perturbed  # noqa: F401 (the same scaling, with separate factors)
 
     rng = np.random.default_rng(seed)
     f = rng.uniform(0.5, 1.5, size=(samples, 2))
@@ -65,7 +65,7 @@ def _plot(rows, path, scenario):
         ax.grid(alpha=0.3)
     fig.colorbar(sc, ax=axes[-1], label="inertia factor f_J")
     fig.suptitle(f"nominal controller on {len(rows)} cabins (±50 % mass and inertia), {scenario}")
-    from ..io import save_figure
+    from ...io import save_figure
 
     save_figure(fig, path, dpi=110)
 
@@ -74,11 +74,11 @@ def _cmd(args: argparse.Namespace) -> int:
     import csv
     import io
 
-    from ..batch import run_batch
-    from ..cli import design_from_args
-    from ..errors import TensegrityError
-    from ..io import check_writable, write_text_atomic
-    from ..provenance import provenance
+    from ...errors import TensegrityError
+    from ...io import check_writable, write_text_atomic
+    from ...loop.batch import run_batch
+    from ...provenance import provenance
+    from ..main import design_from_args
 
     if not isinstance(args.samples, int) or args.samples < 1:
         raise TensegrityError(f"--samples must be an integer >= 1, got {args.samples!r}")

@@ -36,9 +36,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import TensegrityError
-from .io import check_writable, write_text_atomic
-from .provenance import provenance
+from ..errors import TensegrityError
+from ..io import check_writable, write_text_atomic
+from ..provenance import provenance
 
 PAPER = {
     "psi_g_deg": 302.2, "z_g": 3.46, "clearance_q0": 1.2, "min_bar_distance": 0.7, "active": [1, 2, 3, 4, 5, 6],
@@ -74,7 +74,7 @@ class Job:
         self.checks: list[Check] = []
         self.timings: dict[str, float] = {}
         self.experiments: dict = {}
-        from .design import Design
+        from ..model.design import Design
 
         self.design = Design.paper()
 
@@ -85,8 +85,8 @@ class Job:
     def models(self):
         import mujoco
 
-        from .assets import cabin_mass_properties, write_assets
-        from .mjcf import default_command, generate, q_from_qpos
+        from ..model.assets import cabin_mass_properties, write_assets
+        from ..model.mjcf import default_command, generate, q_from_qpos
 
         folder = self.out / "models"
         model_path = folder / "tensegrity_simulator.xml"
@@ -129,7 +129,7 @@ class Job:
     def bounds(self):
         from analytic.bounds import controller_bounds
 
-        from .control import ACTIVE_SADDLES
+        from ..control import ACTIVE_SADDLES
 
         out = {"paper_eq52": PAPER["beta"]}
         for v in ("paper", "rigid"):
@@ -147,7 +147,7 @@ class Job:
                              f"β3 {out[v]['beta3']:.6g}" for v in ("paper", "rigid")))
 
     def trims(self):
-        from .aircraft import Aircraft
+        from ..flight.aircraft import Aircraft
 
         ac = Aircraft()
         rows = []
@@ -163,8 +163,8 @@ class Job:
                        f"δ_e0 = {r['delta_e_deg']:.4f}° (−1.34 ± 0.005), T_r0 = {r['thrust']:.2f} N (1479 ± 0.5)")
 
     def experiments_stage(self, progress=None):
-        from . import experiments as ex
-        from .plots import experiment_figures, robustness
+        from ..loop import experiments as ex
+        from ..outputs.plots import experiment_figures, robustness
 
         duration = 1.0 if self.quick else ex.DEFAULT_DURATION
         figs = self.out / "figures"
@@ -205,7 +205,7 @@ class Job:
                    ", ".join(f"{k} {'pass' if v else 'FAIL'}" for k, v in verdicts.items()) or "no verdicts")
 
     def video(self):
-        from .render import render_experiment, render_still
+        from ..outputs.render import render_experiment, render_still
 
         exp = self.experiments["elevator"]
         path = self.out / "video" / "elevator.mp4"

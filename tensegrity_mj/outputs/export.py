@@ -4,7 +4,7 @@ Parts, all closed triangle meshes in the inertial frame e (m):
 
 * bars: capsules of the design's bar radius r between their end nodes (as the MJCF draws them);
 * tendons: cylinders of radius r/2 (the MJCF's tendon width) between their end nodes;
-* the base plate and the cabin deck, fuselage and canopy of :mod:`tensegrity_mj.assets`,
+* the base plate and the cabin deck, fuselage and canopy of :mod:`tensegrity_mj.model.assets`,
   the cabin parts placed at the pose.
 
 Poses: ``prestress`` (q0, eqs 16–25) or ``equilibrium`` (the rigid structure under gravity
@@ -25,12 +25,12 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from . import assets, geometry
-from .design import Design
-from .errors import TensegrityError
-from .io import atomic_path, check_writable
-from .provenance import one_line, provenance
-from .rotations import euler312_to_matrix
+from ..errors import TensegrityError
+from ..io import atomic_path, check_writable
+from ..model import assets, geometry
+from ..model.design import Design
+from ..model.rotations import euler312_to_matrix
+from ..provenance import one_line, provenance
 
 POSES = ("prestress", "equilibrium")
 FORMATS = (".glb", ".stl", ".obj")
@@ -46,7 +46,7 @@ def pose_q(design: Design, pose: str) -> np.ndarray:
     if pose == "prestress":
         return np.array(design.prestress.q0, dtype=float)
     if pose == "equilibrium":
-        from .mjcf import generate, q_from_qpos
+        from ..model.mjcf import generate, q_from_qpos
 
         return q_from_qpos(generate(design).qpos_equilibrium)
     raise TensegrityError(f"unknown pose {pose!r}: choose one of {', '.join(POSES)}")

@@ -30,7 +30,7 @@ import json
 import math
 from functools import cached_property
 
-from .errors import DesignError
+from ..errors import DesignError
 
 #: α ranges (rad) that admit a prestressable configuration: eqs 20–21 give 0 < h0 < l cos δ
 #: exactly for 30° < α < 90° or 210° < α < 270° (α taken modulo 360°).

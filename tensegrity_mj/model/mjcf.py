@@ -27,10 +27,10 @@ from importlib import metadata
 import mujoco
 import numpy as np
 
+from ..errors import InfeasibleError
 from . import assets, geometry
 from .design import Design
 from .equilibrium import find_equilibrium, oscillation_frequencies
-from .errors import InfeasibleError
 from .prestress import PSI0
 from .rotations import euler312_to_quat, matrix_to_euler312, quat_to_matrix
 
@@ -143,7 +143,7 @@ def _model_xml(design: Design, timestep: float, qpos_prestress, qpos_equilibrium
     add('    <material name="deck" rgba="0.55 0.57 0.60 1" specular="0.3"/>')
     add('    <material name="fuselage" rgba="0.93 0.93 0.95 1" specular="0.5" shininess="0.6"/>')
     add('    <material name="canopy" rgba="0.15 0.25 0.40 0.85" specular="1" shininess="1"/>')
-    # Meshes generated with trimesh (tensegrity_mj.assets; the same shapes are saved as STL in
+    # Meshes generated with trimesh (tensegrity_mj.model.assets; the same shapes are saved as STL in
     # assets/ beside the model). Inlined so that the model compiles from its text alone.
     add(f"    <!-- base_plate: truncated triangle 1.25x the base circumradius b/sqrt(3) = {_f(circum)} m, "
         f"{_f(0.04 * l)} m thick; cabin_deck 1.1x, {_f(0.02 * l)} m thick; cabin_fuselage: body of revolution "
@@ -282,7 +282,7 @@ def generate(design: Design | None = None, *, command: str | None = None) -> Gen
     """Build, compile and return the MJCF model of ``design`` (the paper's by default).
 
     The equilibrium keyframe is found with MuJoCo on the compiled model (Newton with
-    continuation in gravity, :func:`~tensegrity_mj.equilibrium.find_equilibrium`); a design
+    continuation in gravity, :func:`~tensegrity_mj.model.equilibrium.find_equilibrium`); a design
     that cannot carry its mass raises :class:`~tensegrity_mj.errors.InfeasibleError`.
     """
     design = design or Design.paper()

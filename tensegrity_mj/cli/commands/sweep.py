@@ -8,9 +8,9 @@ from pathlib import Path
 
 
 def _cmd(args: argparse.Namespace) -> int:
-    from .. import sweep as sw
-    from ..errors import TensegrityError
-    from ..io import check_writable, write_text_atomic
+    from ...errors import TensegrityError
+    from ...io import check_writable, write_text_atomic
+    from ...loop import sweep as sw
 
     alpha = sw.parse_range(args.alpha, "--alpha")
     delta = sw.parse_range(args.delta, "--delta")

@@ -15,14 +15,14 @@ experiments do. Per control period, for all simulations together:
    does, so readings and the recorded left-limit q̈ are the same quantities.
 
 The monitors (slack, bars touching, leaving D, near-singular A^a) run after the loop on the
-histories, with the code of :func:`tensegrity_mj.simulation.run_closed_loop`. For a single
+histories, with the code of :func:`tensegrity_mj.loop.closed_loop.run_closed_loop`. For a single
 simulation the result equals ``run_closed_loop`` on a ``MujocoPlant`` of that cabin bit for
 bit (tests/test_batch.py): each stacked operation is the per-simulation operation of the
 single loop (LAPACK gufuncs and matmul loop over the stack; the rest is elementwise). A
 simulation that diverges stops there with a 'divergence' fault; the others go on.
 
 With numba installed, steps 1–3 are one compiled call per control period over all live
-simulations (:func:`tensegrity_mj.kernels.step_batch`, the same per-simulation kernel as the
+simulations (:func:`tensegrity_mj.loop.kernels.step_batch`, the same per-simulation kernel as the
 single loop's, so the bit-for-bit equality with ``run_closed_loop`` holds there too); without
 it, or with ``TENSEGRITY_MJ_NO_NUMBA=1``, the numpy code above runs.
 """
@@ -36,16 +36,16 @@ import mujoco
 import numpy as np
 from mujoco import batch as mjbatch
 
-from . import aircraft as ac
+from ..control import ACTIVE_SADDLES, ControllerParams, RobustTracker, inverse, solve_vector, spring_tensions
+from ..errors import SimulationError, TensegrityError
+from ..flight import aircraft as ac
+from ..flight.motion import DesiredMotion
+from ..model.design import Design
+from ..model.geometry import BARS
+from ..model.mjcf import PSI0, generate
 from . import kernels
-from .control import ACTIVE_SADDLES, ControllerParams, RobustTracker, inverse, solve_vector, spring_tensions
-from .design import Design
-from .errors import SimulationError, TensegrityError
+from .closed_loop import CHANNELS, Domain, Fault, RunResult, _monitor, first_violations, min_cross_bar_distances
 from .experiments import EXPERIMENTS, design_tracker, experiment
-from .geometry import BARS
-from .mjcf import PSI0, generate
-from .motion import DesiredMotion
-from .simulation import CHANNELS, Domain, Fault, RunResult, _monitor, first_violations, min_cross_bar_distances
 
 _DIVERGENCE = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL)
 
@@ -68,7 +68,7 @@ class BatchRun:
 def nominal_tracker(nominal: Design, active=ACTIVE_SADDLES, params: ControllerParams | None = None,
                     generated=None, dt=None):
     """The controller designed on the nominal plant (as run_experiment builds it) and its MujocoPlant."""
-    from .plants.mujoco_plant import MujocoPlant
+    from ..plants.mujoco_plant import MujocoPlant
 
     plant = MujocoPlant(nominal, dt=dt, generated=generated)
     return design_tracker(plant, nominal, active, params or ControllerParams.paper()), plant
@@ -206,7 +206,7 @@ def run_batch(designs, nominal: Design | None = None, *, scenario: str = "robust
               surge: str = "cabin", record: bool = True) -> BatchRun:
     """Fly every cabin of ``designs`` (they may differ from ``nominal`` only in mass and inertia).
 
-    ``scenario`` names the desired motion as in :data:`~tensegrity_mj.experiments.EXPERIMENTS`
+    ``scenario`` names the desired motion as in :data:`~tensegrity_mj.loop.experiments.EXPERIMENTS`
     ('robust-nominal': δ_e^A = 5°, Fig. 11; 'elevator': 2°); its mass factor is ignored, the
     cabins are those given. ``record=False`` keeps only what the loop needs (for timing).
     """

@@ -12,8 +12,8 @@ import math
 import sys
 from pathlib import Path
 
-from .design import Design
-from .errors import TensegrityError
+from ..errors import TensegrityError
+from ..model.design import Design
 
 
 class _Parser(argparse.ArgumentParser):
@@ -71,7 +71,7 @@ def design_from_args(args: argparse.Namespace) -> Design:
 
 def _output(path: str, suffix: str) -> Path:
     """``path`` as an output file with ``suffix``, checked writable (parents created)."""
-    from .io import check_writable
+    from ..io import check_writable
 
     out = Path(path)
     if out.suffix.lower() != suffix:
@@ -87,8 +87,8 @@ def _positive_duration(value: float) -> float:
 
 # ---------------------------------------------------------------------------------------- generate
 def _cmd_generate(args: argparse.Namespace) -> int:
-    from .io import write_text_atomic
-    from .mjcf import default_command, generate
+    from ..io import write_text_atomic
+    from ..model.mjcf import default_command, generate
 
     if args.scene and Path(args.output).name == "scene.xml":
         raise TensegrityError("with --scene the model cannot be named scene.xml (the scene is written beside it)")
@@ -99,7 +99,7 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     written = [str(out)]
     # The XML inlines its meshes (it loads alone, from any folder); the same meshes go to
     # assets/ beside it as STL for CAD and inspection.
-    from .assets import write_assets
+    from ..model.assets import write_assets
 
     written.append(f"{out.parent / 'assets'}/*.stl ({len(write_assets(out.parent / 'assets', design))} meshes)")
     if args.scene:
@@ -131,7 +131,7 @@ def _cmd_design(args: argparse.Namespace) -> int:
 
 # ---------------------------------------------------------------------------------------- trim
 def _cmd_trim(args: argparse.Namespace) -> int:
-    from .aircraft import Aircraft
+    from ..flight.aircraft import Aircraft
 
     trim = Aircraft().trim(args.altitude, args.speed, math.radians(args.flap))
     out = {"altitude": trim.altitude, "speed": trim.speed, "alpha_deg": math.degrees(trim.alpha),
@@ -147,8 +147,8 @@ def _cmd_trim(args: argparse.Namespace) -> int:
 
 # ---------------------------------------------------------------------------------------- simulate
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from . import experiments as ex
-    from .io import check_writable
+    from ..io import check_writable
+    from ..loop import experiments as ex
 
     ex.experiment(args.scenario)
     active = ex.parse_active(args.active)
@@ -161,7 +161,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                             duration=args.duration, active=active, surge=args.surge, on_fault=args.on_fault)
     summary = ex.save(exp, out, args.summary_json)
     if args.plot:
-        from .plots import experiment_figures
+        from ..outputs.plots import experiment_figures
 
         experiment_figures(exp, args.plot)
     print(f"{args.scenario} on {args.backend}/{args.model}: {summary['steps']} steps, "
@@ -212,7 +212,7 @@ def _cmd_bounds(args: argparse.Namespace) -> int:
     from analytic.bounds import controller_bounds
     from analytic.statics import equilibrium
 
-    from .experiments import parse_active
+    from ..loop.experiments import parse_active
 
     design = design_from_args(args)
     active = parse_active(args.active)
@@ -235,8 +235,8 @@ def _cmd_bounds(args: argparse.Namespace) -> int:
 
 
 def _cmd_robustness_figure(args: argparse.Namespace) -> int:
-    from . import experiments as ex
-    from .plots import robustness
+    from ..loop import experiments as ex
+    from ..outputs.plots import robustness
 
     _positive_duration(args.duration)
     out = _output(args.output, ".png")
@@ -310,7 +310,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_design_arguments(p)
     p.set_defaults(func=_cmd_bounds)
 
-    from .experiments import DEFAULT_DURATION, EXPERIMENTS
+    from ..loop.experiments import DEFAULT_DURATION, EXPERIMENTS
 
     p = sub.add_parser("simulate", help="fly one of the paper's experiments in closed loop",
                        description="Closed-loop flight of an experiment: the robust controller writes rest lengths "
@@ -349,7 +349,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from .provenance import set_command
+    from ..provenance import set_command
 
     argv = sys.argv[1:] if argv is None else list(argv)
     set_command(argv)

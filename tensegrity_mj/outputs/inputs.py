@@ -13,8 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import TensegrityError
-from .geometry import BASE_NODES, CABIN_NODES
+from ..errors import TensegrityError
+from ..model.geometry import BASE_NODES, CABIN_NODES
 
 #: arrays every run file carries, with their trailing shape
 RUN_ARRAYS = {"t": (), "q": (6,), "qd": (6,), "qdd": (6,), "q_des": (6,), "qd_des": (6,), "qdd_des": (6,),

@@ -28,9 +28,9 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from ..errors import TensegrityError
+from ..io import atomic_path
 from .design import Design
-from .errors import TensegrityError
-from .io import atomic_path
 
 DIGITS = 6  #: significant digits of a mesh vertex coordinate (visual geometry; the model's numbers keep 12)
 SECTIONS = 24  #: facets around the fuselage axis

@@ -18,14 +18,14 @@ import time
 
 import numpy as np
 
-from . import aircraft as ac
-from .control import ACTIVE_SADDLES, ControllerParams, RobustTracker, spring_tensions
-from .design import Design
-from .errors import ControllerError, TensegrityError
-from .io import atomic_path, write_text_atomic
-from .motion import DesiredMotion
-from .provenance import provenance
-from .simulation import CHANNELS, SINGULAR_COND, Domain, RunResult, run_closed_loop
+from ..control import ACTIVE_SADDLES, ControllerParams, RobustTracker, spring_tensions
+from ..errors import ControllerError, TensegrityError
+from ..flight import aircraft as ac
+from ..flight.motion import DesiredMotion
+from ..io import atomic_path, write_text_atomic
+from ..model.design import Design
+from ..provenance import provenance
+from .closed_loop import CHANNELS, SINGULAR_COND, Domain, RunResult, run_closed_loop
 
 EXPERIMENTS = {
     "elevator": ("elevator", 1.0),
@@ -111,7 +111,7 @@ def run_experiment(name: str, *, backend: str = "mujoco", variant: str = "rigid"
                    duration: float = DEFAULT_DURATION, active=None, params: ControllerParams | None = None,
                    dt: float | None = None, surge: str = "cabin", on_fault: str = "record", progress=None) -> Experiment:
     """Run one experiment end to end and return its histories."""
-    from .plants import make_plant
+    from ..plants import make_plant
 
     scenario_name, factor = experiment(name)
     if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):

@@ -1,8 +1,8 @@
 """Optional compiled kernels (numba) for the closed loop's work between MuJoCo calls.
 
 One call does, for one simulation at one step (or for each live simulation of a batch), what
-the numpy path of :func:`~tensegrity_mj.simulation.run_closed_loop` and
-:func:`~tensegrity_mj.batch.run_batch` does between ``mj_forward`` and the next step:
+the numpy path of :func:`~tensegrity_mj.loop.closed_loop.run_closed_loop` and
+:func:`~tensegrity_mj.loop.batch.run_batch` does between ``mj_forward`` and the next step:
 
 1. paper coordinates from MuJoCo's state: q (3-1-2 Euler angles of the quaternion, ψ
    unwrapped next to the previous ψ), q̇_rot = Ω⁻¹ω, q̈_rot = Ω⁻¹(ω̇ − Ω̇ q̇_rot) (the

@@ -21,9 +21,9 @@ import math
 
 import numpy as np
 
-from .control import RobustTracker, spring_tensions
-from .errors import SimulationError
-from .geometry import segment_distances
+from ..control import RobustTracker, spring_tensions
+from ..errors import SimulationError
+from ..model.geometry import segment_distances
 
 ANGLE_HALF_WIDTH = math.radians(30.0)  #: D's half width in ψ, φ, θ (paper, after eq 52)
 CHANNELS = ("psi", "phi", "theta", "X", "Y", "Z")
@@ -116,7 +116,7 @@ def run_closed_loop(plant, tracker: RobustTracker, desired, domain: Domain, *, p
     the recorded histories (:func:`_monitor`), and the desired motion's exit from D is found
     once before it; the loop itself reads, controls, writes and steps. On a MujocoPlant with
     numba installed the work between MuJoCo calls is one compiled kernel per step
-    (:mod:`tensegrity_mj.kernels`), which agrees with :func:`run_closed_loop_reference` (the
+    (:mod:`tensegrity_mj.loop.kernels`), which agrees with :func:`run_closed_loop_reference` (the
     plain per-step loop, which ``'stop'`` uses) to round-off; otherwise (or with
     ``TENSEGRITY_MJ_NO_NUMBA=1``) the numpy loop runs, bit-identical to it. tests/test_batch.py
     compares them.
@@ -206,13 +206,13 @@ def _use_kernel(plant) -> bool:
 
     if not kernels.enabled():
         return False
-    from .plants.mujoco_plant import MujocoPlant
+    from ..plants.mujoco_plant import MujocoPlant
 
     return type(plant) is MujocoPlant and kernels.supports(plant.model) and plant.kernel_ready()
 
 
 def _loop_kernel(plant, tracker, t_grid, q_des, qd_des, qdd_des, n, n_run, k, rest):
-    """The same loop on a MujocoPlant with the compiled kernel (:mod:`tensegrity_mj.kernels`).
+    """The same loop on a MujocoPlant with the compiled kernel (:mod:`tensegrity_mj.loop.kernels`).
 
     Per step: one kernel call (state conversion, q̈ of this row, control, T^a, rest lengths,
     tendon writes, history row), then exactly what MujocoPlant.step does (mj_checkPos,
@@ -221,8 +221,8 @@ def _loop_kernel(plant, tracker, t_grid, q_des, qd_des, qdd_des, n, n_run, k, re
     """
     import mujoco
 
+    from ..model.mjcf import PSI0
     from . import kernels as kn
-    from .mjcf import PSI0
 
     m, d = plant.model, plant.data
     fp, ip = kn.pack(tracker, k, PSI0, plant._site_flat, m)

@@ -1,10 +1,10 @@
 """Offscreen rendering of a flown manoeuvre: MP4 (imageio-ffmpeg) and GIF (pillow), headless.
 
-The experiment is run first (:func:`tensegrity_mj.experiments.run_experiment`); its recorded
+The experiment is run first (:func:`tensegrity_mj.loop.experiments.run_experiment`); its recorded
 states are then replayed at the video frame rate on a *render model*: the standalone scene
 (model + floor and lights) plus a mocap body ``ghost`` with translucent copies of the cabin
 geoms, placed at the desired pose q^d(t). Nothing is simulated while rendering: each frame
-sets qpos from the recorded q (:func:`~tensegrity_mj.mjcf.qpos_from_q`), the ghost from q^d,
+sets qpos from the recorded q (:func:`~tensegrity_mj.model.mjcf.qpos_from_q`), the ghost from q^d,
 the tendon colours from the recorded tensions, and calls ``mj_forward``.
 
 What a frame shows:
@@ -35,9 +35,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import TensegrityError
-from .io import atomic_path, check_writable
-from .provenance import provenance
+from ..errors import TensegrityError
+from ..io import atomic_path, check_writable
+from ..provenance import provenance
 
 CAMERAS = ("auto", "track", "side")  #: 'auto' frames the whole run from a fixed free camera
 VIDEO_SUFFIXES = (".mp4", ".gif")
@@ -134,7 +134,7 @@ def render_model_xml(generated) -> str:
     for mesh in ("cabin_deck", "cabin_fuselage"):
         ghost.append(f'      <geom name="ghost_{mesh}" type="mesh" mesh="{mesh}" rgba="{GHOST_RGBA}" '
                      'contype="0" conaffinity="0" density="0" group="1"/>')
-    from . import geometry
+    from ..model import geometry
 
     cabin = geometry.cabin_nodes(generated.design)
     r = generated.design.bar_radius
@@ -317,7 +317,7 @@ def _auto_camera(model, data, frames_q, fovy_deg: float, aspect: float):
     """Lookat and distance of a fixed free camera that keeps every node of every frame in view."""
     import mujoco
 
-    from .mjcf import qpos_from_q
+    from ..model.mjcf import qpos_from_q
 
     pts = []
     for q in frames_q[:: max(1, len(frames_q) // 40)]:
@@ -356,7 +356,7 @@ def _gif_frames(frames: list, fps: float):
 def render_experiment(exp, output, *, width: int = 640, height: int = 360, fps: float = 30.0, camera: str = "auto",
                       duration: float | None = None, gif: bool = False, panel: bool = True,
                       generated=None) -> RenderStats:
-    """Replay ``exp`` (an :class:`~tensegrity_mj.experiments.Experiment`) into ``output`` (.mp4 or .gif).
+    """Replay ``exp`` (an :class:`~tensegrity_mj.loop.experiments.Experiment`) into ``output`` (.mp4 or .gif).
 
     ``gif=True`` with an .mp4 output also writes the same stem as .gif (at most
     :data:`GIF_MAX_WIDTH` wide and :data:`GIF_MAX_FPS`). Every file is written atomically.
@@ -366,8 +366,8 @@ def render_experiment(exp, output, *, width: int = 640, height: int = 360, fps: 
     import imageio.v2 as imageio
     import mujoco
 
-    from .mjcf import generate, qpos_from_q
-    from .rotations import euler312_to_quat
+    from ..model.mjcf import generate, qpos_from_q
+    from ..model.rotations import euler312_to_quat
 
     r = exp.result
     times, idx, t_video = _frame_indices(r, fps, duration)
@@ -444,7 +444,7 @@ def render_scenario(scenario: str, output, *, design=None, duration: float | Non
                     height: int = 360, fps: float = 30.0, camera: str = "auto", gif: bool = False,
                     panel: bool = True, flight_duration: float | None = None):
     """Fly ``scenario`` on MuJoCo and render it; returns (experiment, :class:`RenderStats`)."""
-    from .experiments import experiment, run_experiment
+    from ..loop.experiments import experiment, run_experiment
 
     experiment(scenario)
     check_options(output, width=width, height=height, fps=fps, camera=camera, duration=duration)
@@ -459,7 +459,7 @@ def render_still(output, *, design=None, key: str = "equilibrium", width: int = 
     import imageio.v3 as iio
     import mujoco
 
-    from .mjcf import generate
+    from ..model.mjcf import generate
 
     out = Path(output)
     if out.suffix.lower() != ".png":
@@ -478,7 +478,7 @@ def render_still(output, *, design=None, key: str = "equilibrium", width: int = 
     renderer = FrameRenderer(model, width, height)
     try:
         if camera == "auto":
-            from .mjcf import q_from_qpos
+            from ..model.mjcf import q_from_qpos
 
             lookat, dist = _auto_camera(model, data, [q_from_qpos(data.qpos)], model.vis.global_.fovy, width / height)
             renderer.set_camera("auto", lookat, 0.9 * dist, azimuth=side_azimuth(gen.design.prestress.q0[0]),
