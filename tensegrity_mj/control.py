@@ -24,6 +24,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from math import sqrt
+from typing import Protocol
 
 import numpy as np
 
@@ -217,3 +218,56 @@ class RobustTracker:
         slack = tensions <= 0.0
         t = np.where(slack, 0.0, tensions)
         return self.k * lengths / (self.k + t), slack
+
+
+# ---------------------------------------------------------------------------------------- protocol
+@dataclasses.dataclass(frozen=True)
+class DesiredState:
+    """The desired cabin motion at one control step, paper coordinates (rad, m, per s, per s²)."""
+
+    t: float  #: s
+    q: np.ndarray  #: (6,) q^d
+    qd: np.ndarray  #: (6,) q̇^d
+    qdd: np.ndarray  #: (6,) q̈^d
+
+
+@dataclasses.dataclass
+class TendonCommand:
+    """What a controller returns each step: all 12 rest lengths and spring rates, plus what it knows.
+
+    ``slack`` marks tendons the controller asked to go slack (it could not pull them); the
+    loop records them as slack faults. The diagnostics (``requested_tensions``, ``control``,
+    ``condition``) are recorded where given and NaN otherwise.
+    """
+
+    rest_lengths: np.ndarray  #: (12,) m
+    spring_rates: np.ndarray  #: (12,) k/l_r, N/m
+    slack: np.ndarray | None = None  #: (12,) bool
+    requested_tensions: np.ndarray | None = None  #: (6,) N, the active tensions asked for
+    control: np.ndarray | None = None  #: (6,) generalized force u
+    condition: float = math.nan  #: condition number of the map from u to the tensions
+
+
+class Controller(Protocol):
+    """A controller the closed loop can fly: readings and desired motion in, tendon settings out.
+
+    Called once per control period, before the plant advances; it may return a
+    :class:`TendonCommand` or a plain ``(rest_lengths, spring_rates)`` pair of 12-vectors.
+    """
+
+    def __call__(self, reading, desired: DesiredState) -> TendonCommand | tuple: ...
+
+
+@dataclasses.dataclass(frozen=True)
+class ControllerSetup:
+    """What a controller factory (``simulate --controller module:function``) is given.
+
+    ``equilibrium`` is the nominal plant's readings at rest in its equilibrium under gravity,
+    with the prestress rest lengths ``design.prestress.rest_lengths``.
+    """
+
+    design: object  #: the nominal Design the controller is designed for
+    dt: float  #: control period, s
+    equilibrium: object  #: PlantReadings there
+    active: tuple  #: the active tendon set asked for (paper numbering)
+    params: ControllerParams

@@ -1,29 +1,66 @@
-"""Plants the controller can fly: MuJoCo and the analytic model, behind one small interface.
+"""Plants the controller can fly, behind one interface (:class:`~.base.Plant`).
 
-A plant holds a state in the paper's coordinates q = [ψ φ θ X Y Z] (rad, m) and q̇, exposes
-its tendon lengths l(q) and Jacobian A(q) = ∂l/∂q (6×12, paper numbering), accepts new
-tendon rest lengths with their spring rates k/l_r, and advances one control period with
-those held (the tendons stay springs within the period). Another engine joins the
-cross-checks by implementing :class:`Plant`.
+``make_plant(name, design, dt=..., integrator=...)`` builds one by engine name. Each engine
+integrates the cabin with its own rigid-body dynamics; the engines are registered in
+:data:`ENGINES` with the optional extra that installs them, and a missing package is a
+one-line :class:`~tensegrity_mj.errors.TensegrityError` naming that extra.
 """
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
 
 from .base import Plant, PlantReadings
 
-__all__ = ["Plant", "PlantReadings", "make_plant"]
+__all__ = ["ENGINES", "Engine", "Plant", "PlantReadings", "make_plant"]
 
 
-def make_plant(backend: str, design, *, variant: str = "rigid", dt: float | None = None):
-    """A plant by name: ``'mujoco'`` or ``'analytic'`` (``variant`` 'rigid' or 'paper')."""
+@dataclasses.dataclass(frozen=True)
+class Engine:
+    """A registered engine: where its plant class lives and what it needs."""
+
+    module: str  #: module under tensegrity_mj.plants
+    cls: str  #: plant class in that module
+    integrators: tuple[str, ...]  #: accepted ``integrator`` names, the default first
+    packages: tuple[str, ...] = ()  #: importable packages it needs beyond the core
+    extra: str | None = None  #: the pip extra that installs them
+    variants: tuple[str, ...] = ("rigid",)  #: structures it can simulate
+
+
+#: Engines by name (``make_plant``'s first argument).
+ENGINES: dict[str, Engine] = {
+    "mujoco": Engine("mujoco_plant", "MujocoPlant", ("rk4", "euler", "implicit", "implicitfast")),
+    "analytic": Engine("analytic_plant", "AnalyticPlant", ("dop853",), variants=("rigid", "paper")),
+}
+
+
+def make_plant(name: str, design, *, dt: float | None = None, integrator: str | None = None, variant: str = "rigid"):
+    """A plant of ``design`` on engine ``name`` (see :data:`ENGINES`).
+
+    ``dt`` is the control period (the engine's default when None); ``integrator`` one of
+    the engine's (its default when None); ``variant`` 'rigid' (every engine) or 'paper'
+    (the analytic model only: Appendix A as printed).
+    """
     from ..errors import TensegrityError
 
-    if backend == "mujoco":
-        if variant != "rigid":
-            raise TensegrityError("the mujoco backend simulates the rigid structure only (--model rigid)")
-        from .mujoco_plant import MujocoPlant
-
-        return MujocoPlant(design, dt=dt)
-    if backend == "analytic":
-        from .analytic_plant import AnalyticPlant
-
-        return AnalyticPlant(design, variant=variant, dt=dt)
-    raise TensegrityError(f"unknown backend {backend!r}: choose mujoco or analytic")
+    try:
+        engine = ENGINES[name]
+    except KeyError:
+        raise TensegrityError(f"unknown engine {name!r}: choose one of {', '.join(ENGINES)}") from None
+    if variant not in engine.variants:
+        raise TensegrityError(f"the {name} engine simulates the {' or '.join(engine.variants)} structure only, "
+                              f"not {variant!r} (--model)")
+    if integrator is not None and integrator not in engine.integrators:
+        raise TensegrityError(f"unknown integrator {integrator!r} for {name}: choose one of {', '.join(engine.integrators)}")
+    for package in engine.packages:
+        try:
+            importlib.import_module(package)
+        except ImportError:
+            raise TensegrityError(f"the {name} engine needs the Python package {package!r}: "
+                                  f"pip install 'tensegrity-mj[{engine.extra}]'") from None
+    cls = getattr(importlib.import_module(f".{engine.module}", __name__), engine.cls)
+    kwargs = {"dt": dt, "integrator": integrator}
+    if len(engine.variants) > 1:
+        kwargs["variant"] = variant
+    return cls(design, **kwargs)

@@ -22,8 +22,11 @@ DEFAULT_DT = 1e-3  #: same control period as the generated MuJoCo model
 
 class AnalyticPlant:
     name = "analytic"
+    precision = "float64"
+    integrator = "dop853"
 
-    def __init__(self, design, *, variant: str = "rigid", dt: float | None = None, rtol: float = RTOL, atol: float = ATOL):
+    def __init__(self, design, *, variant: str = "rigid", dt: float | None = None, integrator: str | None = None,
+                 rtol: float = RTOL, atol: float = ATOL):
         self.design = design
         self.variant = variant
         self.model = AnalyticModel(design, variant)
@@ -72,3 +75,6 @@ class AnalyticPlant:
 
     def acceleration(self) -> np.ndarray:
         return self.model.qdd(self.q, self.qd, rest_lengths=self.rest, stiffness=self.k)
+
+    def energy(self) -> float:
+        return float(self.model.energy(self.q, self.qd, rest_lengths=self.rest, stiffness=self.k))

@@ -25,32 +25,11 @@ _RK4 = mujoco.mjtIntegrator.mjINT_RK4
 _arcsin, _arctan2 = np.arcsin, np.arctan2
 _STAGE_POS = mujoco.mjtStage.mjSTAGE_POS
 
-#: MuJoCo's last warning text. MuJoCo would print warnings to stderr and append them to
-#: MUJOCO_LOG.TXT in the working folder; the plant reports divergence itself (SimulationError
-#: with the cause), so warnings are captured here instead — unless the user set a handler.
-LAST_WARNING: list[str] = []
-
-
-def _capture_warning(message: str) -> None:
-    LAST_WARNING[:] = [" ".join(str(message).split())]
-
-
-if mujoco.get_mju_user_warning() is None:
-    mujoco.set_mju_user_warning(_capture_warning)
-
-
-def omega_dot_matrix(phi, theta, phid, thetad):
-    """dΩ/dt for Ω(φ, θ) of eq 3."""
-    cp, sp, ct, st = np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta)
-    return np.array([[sp * st * phid - cp * ct * thetad, -st * thetad, 0.0],
-                     [cp * phid, 0.0, 0.0],
-                     [-sp * ct * phid - cp * st * thetad, ct * thetad, 0.0]])
-
-
 class MujocoPlant:
     """A compiled model of ``design`` (or a given :class:`GeneratedModel`) stepped by MuJoCo."""
 
     name = "mujoco"
+    precision = "float64"
 
     def __init__(self, design, *, dt: float | None = None, generated: GeneratedModel | None = None,
                  integrator: str | None = None):
@@ -67,6 +46,7 @@ class MujocoPlant:
             except AttributeError:
                 raise TensegrityError(f"unknown integrator {integrator!r}: rk4, euler, implicit or implicitfast") from None
         self.dt = float(self.model.opt.timestep)
+        self.integrator = mujoco.mjtIntegrator(self.model.opt.integrator).name[len("mjINT_"):].lower()
         self.data = mujoco.MjData(self.model)
         self._site = np.array([[self.model.site(n).id for n in bar] for bar in BARS])
         self._jac = np.zeros((self.model.ntendon, self.model.nv))
@@ -93,6 +73,10 @@ class MujocoPlant:
         self._qpos_forwarded = self._qpos.tolist()
         self._state = None
         self._psi_ref = float(q_from_qpos(self.data.qpos)[0])
+
+    def reset_equilibrium(self) -> None:
+        """At rest in the generated model's equilibrium keyframe (prestress rest lengths)."""
+        self.reset_keyframe("equilibrium")
 
     def reset(self, q, qd) -> None:
         q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
@@ -151,7 +135,7 @@ class MujocoPlant:
     # -- actuation and stepping ------------------------------------------------------------
     def set_tendons(self, rest_lengths, spring_rates) -> None:
         self._spring[:, 1] = rest_lengths
-        self._lengthspring[:] = self._spring  # whole-array write (GUIDE §4)
+        self._lengthspring[:] = self._spring  # whole-array write: the per-tendon accessor misindexes lengthspring
         self._stiffness[:] = spring_rates
 
     def step(self) -> None:
@@ -189,10 +173,7 @@ class MujocoPlant:
         # finite state ⇔ finite sum of squares, unless a huge (> 1e154) entry overflows it: then check exactly
         if num[_BADQACC] or num[_BADQPOS] or num[_BADQVEL] or (not math.isfinite(qpos.dot(qpos) + qvel.dot(qvel)) and not (
                 np.isfinite(qpos).all() and np.isfinite(qvel).all())):
-            bad = [w.name for w in _DIVERGENCE if num[int(w)]]
-            said = f"; MuJoCo: {LAST_WARNING[0]}" if LAST_WARNING else ""
-            raise SimulationError(f"MuJoCo diverged in the step ending at t = {t_end:.6g} s "
-                                  f"({', '.join(bad) or 'non-finite state'}){said}")
+            raise SimulationError(f"MuJoCo diverged in the step ending at t = {t_end:.6g} s ({divergence_cause(self.data)})")
 
     def kernel_ready(self) -> bool:
         """Whether the closed loop's compiled path may drive this plant: RK4, and our own mj_forward
@@ -211,6 +192,23 @@ class MujocoPlant:
         out[3:] = self._qacc[:3]
         return out
 
+    def energy(self) -> float:
+        """Kinetic + tendon-spring + gravity energy, computed by MuJoCo (mj_energyPos, mj_energyVel)."""
+        mujoco.mj_energyPos(self.model, self.data)
+        mujoco.mj_energyVel(self.model, self.data)
+        return float(self.data.energy[0] + self.data.energy[1])
+
     @property
     def time(self) -> float:
         return float(self.data.time)
+
+
+_WARNING_TEXT = {_BADQACC: "Nan, Inf or huge value in QACC", _BADQPOS: "Nan, Inf or huge value in QPOS",
+                 _BADQVEL: "Nan, Inf or huge value in QVEL"}
+
+
+def divergence_cause(data) -> str:
+    """MuJoCo's divergence warnings raised on ``data`` (its own counters, no global handler), in words."""
+    said = [f"{_WARNING_TEXT[int(w)]} at DOF {int(data.warning[int(w)].lastinfo)} ({w.name})"
+            for w in _DIVERGENCE if data.warning[int(w)].number]
+    return "; ".join(said) or "non-finite state"
