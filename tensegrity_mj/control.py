@@ -23,41 +23,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from math import sqrt
 from typing import Protocol
 
 import numpy as np
 
 from .errors import ControllerError
-
-try:  # numpy's own LAPACK gufuncs, without np.linalg's per-call checks and errstate (~5 µs)
-    from numpy.linalg import _umath_linalg as _ul
-
-    _inv_gufunc, _solve1_gufunc = _ul.inv, _ul.solve1
-except (ImportError, AttributeError):  # pragma: no cover - other numpy layouts
-    _inv_gufunc = _solve1_gufunc = None
-
-
-def inverse(a) -> np.ndarray:
-    """np.linalg.inv(a) (stacks too), bit-identical: the same gufunc np.linalg.inv calls.
-
-    Falls back to np.linalg.inv itself when the gufunc is unavailable or the result is not
-    finite (so a singular matrix raises LinAlgError as before, after numpy's RuntimeWarning).
-    """
-    if _inv_gufunc is not None:
-        out = _inv_gufunc(a, signature="d->d")  # no errstate context: it costs more than the 6×6 inverse
-        if np.isfinite(out).all():
-            return out
-    return np.linalg.inv(a)
-
-
-def solve_vector(a, b) -> np.ndarray:
-    """np.linalg.solve(a, b) for b a vector (or stacks of both), bit-identical likewise."""
-    if _solve1_gufunc is not None:
-        out = _solve1_gufunc(a, b, signature="dd->d")
-        if np.isfinite(out).all():
-            return out
-    return np.linalg.solve(a, b)
 
 ACTIVE_SADDLES = (1, 2, 3, 4, 5, 6)  #: the paper's active set (eq 38 onwards)
 
@@ -167,6 +137,9 @@ class ControllerParams:
 class RobustTracker:
     """Eq 41's control law plus eq 37/38's map to active tensions and rest lengths.
 
+    Every method takes one cabin (vectors) or a stack of cabins (leading axis), row by row
+    the same arithmetic, so a batch of cabins computes what each would alone.
+
     Parameters
     ----------
     params : ControllerParams
@@ -187,37 +160,57 @@ class RobustTracker:
         self.active_index = np.array(active) - 1
         self.u0 = u0
         self.k = np.broadcast_to(np.asarray(stiffness, dtype=float), (6,)).copy()
-        self._Q = params.Q_matrix
-        self._L = params.Lambda_matrix
-        self._b1, self._b2, self._b3 = params.beta[1:]
-        self._eps = params.epsilon
+        self.Lambda = params.Lambda_matrix  #: Λ (6×6)
+        self.Q = params.Q_matrix  #: Q (6×6)
+        self.beta1, self.beta2, self.beta3 = params.beta[1:]
+        self.epsilon = params.epsilon
 
     def control(self, q, qd, q_des, qd_des, qdd_des) -> np.ndarray:
-        """u of eq 41 (generalized force, paper coordinates)."""
+        """u of eq 41 (generalized force, paper coordinates), (..., 6)."""
+        lam, gain = self.Lambda, self.Q
         q_err = q - q_des
         qd_err = qd - qd_des
-        nu = qd_des - self._L @ q_err
-        nu_dot = qdd_des - self._L @ qd_err
-        eta = qd_err + self._L @ q_err
-        # ‖v‖ as sqrt(v·v): what np.linalg.norm computes for a vector, without its dispatch
-        rho = self._b1 * sqrt(nu_dot.dot(nu_dot)) + self._b2 * sqrt(qd.dot(qd)) * sqrt(nu.dot(nu)) + self._b3
-        return -self._Q @ eta - (rho * rho / (rho * sqrt(eta.dot(eta)) + self._eps)) * eta
+        lq = (lam @ q_err[..., None])[..., 0]
+        nu = qd_des - lq
+        nu_dot = qdd_des - (lam @ qd_err[..., None])[..., 0]
+        eta = qd_err + lq
+        rho = self.beta1 * _norm(nu_dot) + self.beta2 * _norm(qd) * _norm(nu) + self.beta3
+        return -(gain @ eta[..., None])[..., 0] - (rho * rho / (rho * _norm(eta) + self.epsilon))[..., None] * eta
 
-    def active_tensions(self, u, a_active) -> tuple[np.ndarray, float]:
-        """T^a = A^a(q)⁻¹ (u0 − u) (eq 37) and the 1-norm condition number of A^a.
+    def active_tensions(self, u, a_active, *, singular: str = "raise") -> tuple[np.ndarray, np.ndarray]:
+        """T^a = A^a(q)⁻¹ (u0 − u) (eq 37) and the 1-norm condition number ‖A^a‖₁‖A^a⁻¹‖₁.
 
-        ``a_active`` is the 6×6 matrix of active columns of A(q). One inverse serves both the
-        tensions and the singularity monitor (cheaper than a solve plus an SVD per step).
+        ``a_active`` (..., 6, 6) holds the active columns of A(q). One inverse serves both the
+        tensions and the singularity monitor (cheaper than a solve plus an SVD per step). A
+        singular A^a is a :class:`ControllerError` naming the cabins, or with
+        ``singular='nan'`` NaN tensions and condition number for those rows.
         """
-        inv = inverse(a_active)
-        cond = float(np.abs(a_active).sum(axis=0).max() * np.abs(inv).sum(axis=0).max())
-        return inv @ (self.u0 - u), cond
+        a_active = np.asarray(a_active, dtype=float)
+        with np.errstate(all="ignore"):
+            try:
+                inv = np.linalg.inv(a_active)
+            except np.linalg.LinAlgError:
+                inv = np.full_like(a_active, np.nan)
+        bad = ~np.isfinite(inv).all(axis=(-1, -2))
+        if bad.any() and singular == "nan":
+            inv = np.where(bad[..., None, None], np.nan, inv)
+        elif bad.any():
+            rows = np.nonzero(np.atleast_1d(bad))[0].tolist()
+            raise ControllerError(f"the active set {list(self.active)} is singular (A^a has no inverse)"
+                                  + (f" for cabins {rows}" if a_active.ndim > 2 else ""))
+        cond = np.abs(a_active).sum(axis=-2).max(axis=-1) * np.abs(inv).sum(axis=-2).max(axis=-1)
+        return (inv @ (self.u0 - u)[..., None])[..., 0], cond
 
     def rest_lengths(self, tensions, lengths) -> tuple[np.ndarray, np.ndarray]:
         """Eq 38: l_r = k l/(k + T), T clamped at 0 (l_r = l); returns (rest lengths, slack mask)."""
         slack = tensions <= 0.0
         t = np.where(slack, 0.0, tensions)
         return self.k * lengths / (self.k + t), slack
+
+
+def _norm(v) -> np.ndarray:
+    """‖v‖ over the last axis as sqrt(Σ v²), row by row the same for any number of rows."""
+    return np.sqrt(np.vecdot(v, v)) if hasattr(np, "vecdot") else np.sqrt(np.einsum("...i,...i", v, v))
 
 
 # ---------------------------------------------------------------------------------------- protocol
@@ -237,7 +230,8 @@ class TendonCommand:
 
     ``slack`` marks tendons the controller asked to go slack (it could not pull them); the
     loop records them as slack faults. The diagnostics (``requested_tensions``, ``control``,
-    ``condition``) are recorded where given and NaN otherwise.
+    ``condition``) are recorded where given and NaN otherwise. For a stack of cabins every
+    field gains a leading axis.
     """
 
     rest_lengths: np.ndarray  #: (12,) m
@@ -245,7 +239,7 @@ class TendonCommand:
     slack: np.ndarray | None = None  #: (12,) bool
     requested_tensions: np.ndarray | None = None  #: (6,) N, the active tensions asked for
     control: np.ndarray | None = None  #: (6,) generalized force u
-    condition: float = math.nan  #: condition number of the map from u to the tensions
+    condition: float | np.ndarray = math.nan  #: condition number of the map from u to the tensions
 
 
 class Controller(Protocol):
@@ -253,6 +247,7 @@ class Controller(Protocol):
 
     Called once per control period, before the plant advances; it may return a
     :class:`TendonCommand` or a plain ``(rest_lengths, spring_rates)`` pair of 12-vectors.
+    ``reading`` is a :class:`~tensegrity_mj.plants.base.PlantReadings`.
     """
 
     def __call__(self, reading, desired: DesiredState) -> TendonCommand | tuple: ...
@@ -271,3 +266,42 @@ class ControllerSetup:
     equilibrium: object  #: PlantReadings there
     active: tuple  #: the active tendon set asked for (paper numbering)
     params: ControllerParams
+
+
+class TrackingController:
+    """The paper's controller as a :class:`Controller`: eq 41, T^a = A^a⁻¹(u0 − u), eq 38.
+
+    The six active tendons get the rest lengths of eq 38 for the tensions T^a; the other six
+    keep ``passive_rest_lengths``; every spring rate is k/l_r with the tendons' ``stiffness``
+    k. :meth:`commands` does a stack of cabins at once (each row as :meth:`__call__` would).
+    """
+
+    def __init__(self, tracker: RobustTracker, passive_rest_lengths, stiffness):
+        self.tracker = tracker
+        self.active = tracker.active
+        self.passive_rest_lengths = np.array(passive_rest_lengths, dtype=float)
+        self.stiffness = np.broadcast_to(np.asarray(stiffness, dtype=float), (12,)).copy()
+        if self.passive_rest_lengths.shape != (12,) or not (np.isfinite(self.passive_rest_lengths).all()
+                                                             and (self.passive_rest_lengths > 0).all()):
+            raise ControllerError("passive_rest_lengths must be 12 positive finite lengths (m)")
+        if not (np.isfinite(self.stiffness).all() and (self.stiffness > 0).all()):
+            raise ControllerError("stiffness must be positive and finite (N)")
+
+    def commands(self, q, qd, lengths, jacobian, q_des, qd_des, qdd_des) -> TendonCommand:
+        """Tendon commands for stacks of readings (rows are cabins): fields (N, 12), (N, 6), (N,)."""
+        trk = self.tracker
+        act = trk.active_index
+        u = trk.control(q, qd, q_des, qd_des, qdd_des)
+        t_req, cond = trk.active_tensions(u, jacobian[..., :, act], singular="nan")
+        rest_act, slack_act = trk.rest_lengths(t_req, lengths[..., act])
+        rest = np.broadcast_to(self.passive_rest_lengths, lengths.shape).copy()
+        rest[..., act] = rest_act
+        slack = np.zeros(lengths.shape, dtype=bool)
+        slack[..., act] = slack_act
+        return TendonCommand(rest, self.stiffness / rest, slack, t_req, u, cond)
+
+    def __call__(self, reading, desired: DesiredState) -> TendonCommand:
+        c = self.commands(reading.q[None], reading.qd[None], reading.lengths[None], reading.jacobian[None],
+                          desired.q[None], desired.qd[None], desired.qdd[None])
+        return TendonCommand(c.rest_lengths[0], c.spring_rates[0], c.slack[0], c.requested_tensions[0], c.control[0],
+                             float(c.condition[0]))

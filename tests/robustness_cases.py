@@ -103,7 +103,7 @@ def api_cases():
         ("run_experiment('loop')", lambda: run_experiment("loop"), "TensegrityError", "unknown scenario"),
         ("run_experiment(duration=-1)", lambda: run_experiment("elevator", duration=-1.0), "TensegrityError",
          "duration must be positive"),
-        ("make_plant('bullet')", lambda: make_plant("bullet", Design.paper()), "TensegrityError", "unknown backend"),
+        ("make_plant('bullet')", lambda: make_plant("bullet", Design.paper()), "TensegrityError", "unknown engine"),
         ("Aircraft().trim(100, 10)", lambda: Aircraft().trim(100.0, 10.0), "InfeasibleError", "trim"),
         ("Aircraft().density(-5)", lambda: Aircraft().density(-5.0), "TensegrityError", "altitude"),
         ("Command('rudder', 1)", lambda: Command("rudder", 1.0), "TensegrityError", "kind must be one of"),

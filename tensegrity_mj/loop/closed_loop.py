@@ -1,79 +1,48 @@
-"""The closed loop: desired motion → controller → rest lengths written into a plant, every step.
+"""The closed loop: desired motion → controller → rest lengths written into the plants, every step.
 
-Each control period k (length dt, zero-order hold):
+Each control period k (length dt, zero-order hold), for every cabin still flying:
 
 1. read the plant at t_k: q, q̇, tendon lengths l, Jacobian A(q), bar end points;
-2. u from eq 41 with the desired q^d, q̇^d, q̈^d precomputed on the step grid;
-3. active tensions T^a = A^a(q)⁻¹(u0 − u); rest lengths l_r = k l/(k + T) (eq 38), T ≤ 0
-   clamped (slack); passive tendons keep their prestress rest lengths;
-4. write all rest lengths and spring rates k/l_r into the plant; advance dt.
+2. the controller's tendon command from the reading and the desired q^d, q̇^d, q̈^d at t_k
+   (the paper's: u from eq 41, T^a = A^a(q)⁻¹(u0 − u), rest lengths l_r = k l/(k + T) of
+   eq 38 with T ≤ 0 clamped (slack); passive tendons keep their prestress rest lengths);
+3. write all 12 rest lengths and spring rates into the plant; advance it dt;
+4. the monitors (:mod:`.monitors`): slack tendons, bars closer than their diameter, the state
+   leaving the design domain D, near-singular A^a — each recorded when it starts.
 
-Monitors run on every step and record faults with time and cause: slack tendons, bars
-closer than their diameter, the state leaving the design domain D, near-singular A^a,
-engine divergence. The run stops cleanly when the *desired* motion leaves D (the
-controller's guarantee is only claimed inside D) or on divergence.
+A cabin's run stops cleanly when its *desired* motion leaves D (the controller's guarantee
+is only claimed inside D), on engine divergence, on an A^a with no inverse, or — with
+``on_fault='stop'`` — at the first fault of any kind.
+
+:func:`run_cabins_reference` is the plain loop, written once for N cabins (a single run is
+N = 1): every step for every cabin through the :class:`~tensegrity_mj.plants.base.Plant`
+and :class:`~tensegrity_mj.control.Controller` interfaces, monitors inline. MuJoCo plants
+flown by the paper's controller take the compiled fast path (:mod:`.fast_path`) instead,
+which computes the same maths and is checked against this loop (``tests/test_fast_path.py``).
+:func:`run_closed_loop` (one plant) and :func:`run_cabins` (several) choose between them.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
 
-from ..control import RobustTracker, spring_tensions
-from ..errors import SimulationError
-from ..model.geometry import segment_distances
+from ..control import DesiredState, RobustTracker, TendonCommand, TrackingController
+from ..errors import ControllerError, SimulationError
+from .monitors import (
+    CHANNELS,
+    SINGULAR_COND,
+    Domain,
+    Fault,
+    desired_left_domain,
+    detect_faults,
+    first_violations,
+    min_cross_bar_distances,
+)
 
-ANGLE_HALF_WIDTH = math.radians(30.0)  #: D's half width in ψ, φ, θ (paper, after eq 52)
-CHANNELS = ("psi", "phi", "theta", "X", "Y", "Z")
-SINGULAR_COND = 1e8  #: 1-norm cond(A^a) above which the active tensions are numerically meaningless
-
-
-@dataclasses.dataclass(frozen=True)
-class Domain:
-    """The controller's design domain D: a box in q around the nominal equilibrium (paper, eq 52 ff.)."""
-
-    lower: np.ndarray
-    upper: np.ndarray
-
-    @classmethod
-    def paper(cls, q_g, base_side: float) -> Domain:
-        """[ψ_g ± 30°] × [±30°]² × [±b/3]² × [Z_g ± b/3]."""
-        half = np.array([ANGLE_HALF_WIDTH] * 3 + [base_side / 3] * 3)
-        centre = np.array([q_g[0], 0, 0, 0, 0, q_g[5]], dtype=float)
-        return cls(centre - half, centre + half)
-
-    def violation(self, q) -> int | None:
-        """Index of the first coordinate outside D, or None."""
-        out = np.nonzero((q < self.lower) | (q > self.upper))[0]
-        return int(out[0]) if out.size else None
-
-
-#: the 9 pairs (base bar, cabin bar) whose distance changes with the motion
-_CROSS_PAIRS = np.array([(i, j) for i in range(3) for j in range(3, 6)])
-
-
-def min_cross_bar_distance(bars: np.ndarray) -> float:
-    """Least axis distance between a base bar and a cabin bar (bars: (6, 2, 3))."""
-    i, j = _CROSS_PAIRS[:, 0], _CROSS_PAIRS[:, 1]
-    return float(segment_distances(bars[i, 0], bars[i, 1], bars[j, 0], bars[j, 1]).min())
-
-
-def min_same_stage_bar_distance(bars: np.ndarray) -> float:
-    pairs = np.array([(0, 1), (0, 2), (1, 2), (3, 4), (3, 5), (4, 5)])
-    i, j = pairs[:, 0], pairs[:, 1]
-    return float(segment_distances(bars[i, 0], bars[i, 1], bars[j, 0], bars[j, 1]).min())
-
-
-@dataclasses.dataclass
-class Fault:
-    time: float
-    kind: str  #: 'slack', 'bars_touch', 'state_left_domain', 'singular_active_set', 'divergence', 'desired_left_domain'
-    detail: str
-
-    def as_dict(self) -> dict:
-        return {"time": self.time, "kind": self.kind, "detail": self.detail}
+__all__ = ["CHANNELS", "SINGULAR_COND", "DesiredTrack", "Domain", "Fault", "RunResult", "run_cabins",
+           "run_cabins_reference", "run_closed_loop", "run_closed_loop_reference"]
 
 
 @dataclasses.dataclass
@@ -83,16 +52,16 @@ class RunResult:
     t: np.ndarray
     q: np.ndarray
     qd: np.ndarray
-    qdd: np.ndarray
+    qdd: np.ndarray  #: left limit at t_k: the state reached with the tendons of period k − 1
     q_des: np.ndarray
     qd_des: np.ndarray
     qdd_des: np.ndarray
     rest_lengths: np.ndarray  #: (n, 12) held over [t_k, t_k+1)
     tensions: np.ndarray  #: (n, 12) at t_k with the rest lengths of period k
-    requested_tensions: np.ndarray  #: (n, 6) controller's T^a before clamping
+    requested_tensions: np.ndarray  #: (n, 6) controller's T^a before clamping (NaN if it has none)
     slack: np.ndarray  #: (n, 12) bool
     min_bar_distance: np.ndarray  #: (n,)
-    control: np.ndarray  #: (n, 6) u
+    control: np.ndarray  #: (n, 6) u (NaN if the controller has none)
     faults: list
     stop_reason: str | None
     active: tuple
@@ -103,299 +72,235 @@ class RunResult:
                 if isinstance(getattr(self, f.name), np.ndarray)}
 
 
-def run_closed_loop(plant, tracker: RobustTracker, desired, domain: Domain, *, passive_rest_lengths,
-                    stiffness, bar_diameter: float, t_end: float, on_fault: str = "record") -> RunResult:
-    """Fly ``plant`` along ``desired`` (t grid, q^d, q̇^d, q̈^d arrays on the plant's step grid).
+@dataclasses.dataclass
+class DesiredTrack:
+    """Desired motion on the control grid for N cabins: t (n,), q, q̇, q̈ (N, n, 6)."""
 
-    ``passive_rest_lengths`` (12,) gives the rest lengths of the tendons not in the active set;
-    ``stiffness`` k (12,). ``on_fault='stop'`` stops at the first fault of any kind;
-    ``'record'`` (default) records slack, touching bars and leaving D, and stops only on
-    divergence or when the desired motion leaves D.
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
 
-    With ``'record'`` the monitors only observe, so they run after the loop, vectorized over
-    the recorded histories (:func:`_monitor`), and the desired motion's exit from D is found
-    once before it; the loop itself reads, controls, writes and steps. On a MujocoPlant with
-    numba installed the work between MuJoCo calls is one compiled kernel per step
-    (:mod:`tensegrity_mj.loop.kernels`), which agrees with :func:`run_closed_loop_reference` (the
-    plain per-step loop, which ``'stop'`` uses) to round-off; otherwise (or with
-    ``TENSEGRITY_MJ_NO_NUMBA=1``) the numpy loop runs, bit-identical to it. tests/test_batch.py
-    compares them.
+    @classmethod
+    def of(cls, desired, n_cabins: int) -> DesiredTrack:
+        """From a (t, q^d, q̇^d, q̈^d) tuple with (n, 6) arrays (shared by all cabins) or (N, n, 6)."""
+        if isinstance(desired, DesiredTrack):
+            return desired
+        t, q, qd, qdd = (np.asarray(x, dtype=float) for x in desired)
+        if q.ndim == 2:
+            q, qd, qdd = (np.broadcast_to(x, (n_cabins, *x.shape)) for x in (q, qd, qdd))
+        if q.shape[0] != n_cabins or not q.shape == qd.shape == qdd.shape or q.shape[1:] != (len(t), 6):
+            raise SimulationError(f"desired motion of shape {q.shape} does not fit {n_cabins} cabins on {len(t)} steps")
+        return cls(t, q, qd, qdd)
+
+
+def as_controller(controller, passive_rest_lengths=None, stiffness=None):
+    """A :class:`RobustTracker` becomes the paper's :class:`TrackingController`; a Controller stays."""
+    if isinstance(controller, RobustTracker):
+        if passive_rest_lengths is None or stiffness is None:
+            raise ControllerError("a RobustTracker needs passive_rest_lengths and stiffness (k) to fly")
+        return TrackingController(controller, passive_rest_lengths, stiffness)
+    if not callable(controller):
+        raise ControllerError(f"controller must be callable (reading, desired) -> TendonCommand, got {controller!r}")
+    return controller
+
+
+def run_closed_loop(plant, controller, desired, domain: Domain, *, passive_rest_lengths=None, stiffness=None,
+                    bar_diameter: float, t_end: float, on_fault: str = "record", fast: bool | None = None) -> RunResult:
+    """Fly ``plant`` along ``desired`` = (t, q^d, q̇^d, q̈^d) on the plant's step grid with ``controller``.
+
+    ``controller`` is any :class:`~tensegrity_mj.control.Controller`, or a
+    :class:`~tensegrity_mj.control.RobustTracker` with ``passive_rest_lengths`` (12,) for the
+    tendons outside its active set and the tendons' ``stiffness`` k (12,). ``on_fault='stop'``
+    stops at the first fault of any kind; ``'record'`` (default) records slack, touching bars,
+    leaving D and near-singular A^a, and stops only on divergence, on a singular A^a or when the
+    desired motion leaves D. ``fast`` forces (True) or forbids (False) the compiled fast path;
+    None takes it where it applies.
+    """
+    return run_cabins([plant], controller, desired, [domain], passive_rest_lengths=passive_rest_lengths,
+                      stiffness=stiffness, bar_diameter=bar_diameter, t_end=t_end, on_fault=on_fault, fast=fast)[0]
+
+
+def run_closed_loop_reference(plant, controller, desired, domain: Domain, *, passive_rest_lengths=None, stiffness=None,
+                              bar_diameter: float, t_end: float, on_fault: str = "record") -> RunResult:
+    """:func:`run_closed_loop` on the plain per-step loop, whatever the plant."""
+    return run_closed_loop(plant, controller, desired, domain, passive_rest_lengths=passive_rest_lengths,
+                           stiffness=stiffness, bar_diameter=bar_diameter, t_end=t_end, on_fault=on_fault, fast=False)
+
+
+def run_cabins(plants, controller, desired, domains, *, passive_rest_lengths=None, stiffness=None,
+               bar_diameter: float, t_end: float, on_fault: str = "record", fast: bool | None = None,
+               record: bool = True, threads: int | None = None) -> list[RunResult]:
+    """Fly N cabins (``plants``, each with its domain) with one controller; a RunResult per cabin.
+
+    ``desired`` holds one motion for all cabins ((n, 6) arrays) or one each ((N, n, 6)).
+    ``record=False`` (fast path only) keeps only the last row of each history, for timing.
+    ``threads`` caps the fast path's worker threads (default: every core).
     """
     if on_fault not in ("stop", "record"):
         raise ValueError(f"on_fault must be 'stop' or 'record', got {on_fault!r}")
-    if on_fault == "stop":
-        return run_closed_loop_reference(plant, tracker, desired, domain, passive_rest_lengths=passive_rest_lengths,
-                                         stiffness=stiffness, bar_diameter=bar_diameter, t_end=t_end, on_fault=on_fault)
-    t_grid, q_des, qd_des, qdd_des = desired
-    n = min(len(t_grid), int(round(t_end / plant.dt)) + 1)
-    k = np.broadcast_to(np.asarray(stiffness, dtype=float), (12,))
-    active = tracker.active_index
-    rest = np.array(passive_rest_lengths, dtype=float)
-    n_run, left = n, None
-    viol = first_violations(domain, q_des[:n])
-    hit = np.nonzero(viol >= 0)[0]
-    if hit.size:
-        n_run, left = int(hit[0]), int(hit[0])
-    if _use_kernel(plant):
-        (q_rec, qd_rec, qdd_rec, rest_rec, len_rec, req_rec, u_rec, slack_act_hist, cond_hist, bars_hist, divergence,
-         last) = _loop_kernel(plant, tracker, t_grid, q_des, qd_des, qdd_des, n, n_run, k, rest)
-    else:
-        (q_rec, qd_rec, qdd_rec, rest_rec, len_rec, req_rec, u_rec, slack_act_hist, cond_hist, bars_hist, divergence,
-         last) = _loop_numpy(plant, tracker, t_grid, q_des, qd_des, qdd_des, n, n_run, k, rest)
-    sl = slice(0, last)
-    tension = spring_tensions(len_rec[sl], rest_rec[sl], k)
-    slack = tension <= 0.0
-    slack[:, active] |= slack_act_hist[sl]
-    dist = min_cross_bar_distances(bars_hist[sl])
-    faults = _monitor(t_grid, slack, dist, first_violations(domain, q_rec[sl]), cond_hist[sl], bar_diameter)
-    stop_reason = None
-    if divergence is not None:
-        faults.append(divergence)
-        stop_reason = divergence.detail
-    elif left is not None:
-        t = float(t_grid[left])
-        stop_reason = f"desired motion left the design domain D in {CHANNELS[viol[left]]} at t = {t:.4g} s"
-        faults.append(Fault(t, "desired_left_domain", stop_reason))
-    return RunResult(
-        t=np.asarray(t_grid[sl], dtype=float), q=q_rec[sl], qd=qd_rec[sl], qdd=qdd_rec[sl],
-        q_des=q_des[sl], qd_des=qd_des[sl], qdd_des=qdd_des[sl], rest_lengths=rest_rec[sl],
-        tensions=tension, requested_tensions=req_rec[sl], slack=slack, min_bar_distance=dist,
-        control=u_rec[sl], faults=faults, stop_reason=stop_reason, active=tracker.active, dt=plant.dt)
+    plants = list(plants)
+    controller = as_controller(controller, passive_rest_lengths, stiffness)
+    track = DesiredTrack.of(desired, len(plants))
+    from . import fast_path
+
+    eligible = on_fault == "record" and fast_path.applies(plants, controller)
+    if fast and not eligible:
+        raise SimulationError("the compiled fast path needs MuJoCo plants, the paper's controller, on_fault='record' "
+                              "and numba (pip install 'tensegrity-mj[perf]')")
+    if eligible and fast is not False:
+        return fast_path.run(plants, controller, track, domains, bar_diameter=bar_diameter, t_end=t_end,
+                             record=record, threads=threads)
+    if not record:
+        raise SimulationError("record=False needs the compiled fast path")
+    return run_cabins_reference(plants, controller, track, domains, bar_diameter=bar_diameter, t_end=t_end,
+                                on_fault=on_fault)
 
 
-def _loop_numpy(plant, tracker, t_grid, q_des, qd_des, qdd_des, n, n_run, k, rest):
-    """run_closed_loop's loop on any plant, through its interface (bit-identical to the reference)."""
-    active = tracker.active_index
-    rec = {name: np.full((n, w), np.nan) for name, w in
-           (("q", 6), ("qd", 6), ("qdd", 6), ("rest", 12), ("len", 12), ("req", 6), ("u", 6))}
-    slack_act_hist = np.zeros((n, 6), dtype=bool)
-    cond_hist = np.full(n, np.nan)
-    bars_hist = np.zeros((n, 6, 2, 3))
-    q_rec, qd_rec, qdd_rec, rest_rec, len_rec, req_rec, u_rec = (
-        rec[x] for x in ("q", "qd", "qdd", "rest", "len", "req", "u"))
-    control, active_tensions, rest_lengths = tracker.control, tracker.active_tensions, tracker.rest_lengths
-    read, set_tendons, step, acceleration = plant.read, plant.set_tendons, plant.step, plant.acceleration
-    divergence = None
-    last = n_run
-    qdd_rec[0] = acceleration()
-    for i in range(n_run):
-        r = read()
-        q_rec[i], qd_rec[i] = r.q, r.qd
-        u = control(r.q, r.qd, q_des[i], qd_des[i], qdd_des[i])
-        t_req, cond = active_tensions(u, r.jacobian[:, active])
-        rest_act, slack_act = rest_lengths(t_req, r.lengths[active])
-        rest[active] = rest_act
-        set_tendons(rest, k / rest)
-        rest_rec[i], len_rec[i], req_rec[i], u_rec[i] = rest, r.lengths, t_req, u
-        slack_act_hist[i], cond_hist[i], bars_hist[i] = slack_act, cond, r.bars
-        if i == n - 1:
-            break
+# ------------------------------------------------------------------------------------- reference
+def steps_to_fly(track: DesiredTrack, domains, dt: float, t_end: float) -> tuple[int, np.ndarray, list]:
+    """(n, per-cabin steps before the desired motion leaves D, the fault that ends each there or None)."""
+    n = min(len(track.t), int(round(t_end / dt)) + 1)
+    n_run, ends = np.full(len(domains), n), []
+    for s, domain in enumerate(domains):
+        viol = first_violations(domain, track.q[s, :n])
+        hit = np.nonzero(viol >= 0)[0]
+        if hit.size:
+            n_run[s] = hit[0]
+            ends.append(desired_left_domain(float(track.t[hit[0]]), int(viol[hit[0]])))
+        else:
+            ends.append(None)
+    return n, n_run, ends
+
+
+def _commands(controller, readings: list, track: DesiredTrack, live: list, i: int) -> TendonCommand:
+    """Stacked tendon commands for the live cabins (rows in ``live`` order)."""
+    if isinstance(controller, TrackingController):
+        st = lambda name: np.stack([getattr(r, name) for r in readings])  # noqa: E731
+        return controller.commands(st("q"), st("qd"), st("lengths"), st("jacobian"), track.q[live, i],
+                                   track.qd[live, i], track.qdd[live, i])
+    rows = []
+    for r, s in zip(readings, live):
+        out = controller(r, DesiredState(float(track.t[i]), track.q[s, i], track.qd[s, i], track.qdd[s, i]))
+        rows.append(_checked_command(out, float(track.t[i])))
+    stack = lambda name, fill: np.stack([fill if getattr(c, name) is None else getattr(c, name) for c in rows])  # noqa: E731
+    return TendonCommand(stack("rest_lengths", None), stack("spring_rates", None), stack("slack", np.zeros(12, bool)),
+                         stack("requested_tensions", np.full(6, np.nan)), stack("control", np.full(6, np.nan)),
+                         np.array([float(c.condition) for c in rows]))
+
+
+def _checked_command(out, t: float) -> TendonCommand:
+    if not isinstance(out, TendonCommand):
         try:
-            step()
-        except SimulationError as exc:
-            divergence = Fault(float(t_grid[i]), "divergence", str(exc))
-            last = i + 1
-            break
-        qdd_rec[i + 1] = acceleration()
-    return (q_rec, qd_rec, qdd_rec, rest_rec, len_rec, req_rec, u_rec, slack_act_hist, cond_hist, bars_hist, divergence,
-            last)
+            rest, rates = out
+        except (TypeError, ValueError):
+            raise ControllerError(f"the controller returned {type(out).__name__} at t = {t:.4g} s: expected a "
+                                  "TendonCommand or (rest_lengths, spring_rates)") from None
+        out = TendonCommand(np.asarray(rest, dtype=float), np.asarray(rates, dtype=float))
+    for name in ("rest_lengths", "spring_rates"):
+        v = np.asarray(getattr(out, name), dtype=float)
+        if v.shape != (12,) or not (np.isfinite(v).all() and (v > 0).all()):
+            raise ControllerError(f"the controller's {name} at t = {t:.4g} s must be 12 positive finite numbers, "
+                                  f"got shape {v.shape}")
+        setattr(out, name, v)
+    return out
 
 
-def _use_kernel(plant) -> bool:
-    from . import kernels
+@dataclasses.dataclass
+class _History:
+    """Per-cabin histories of the reference loop (NaN until written)."""
 
-    if not kernels.enabled():
-        return False
-    from ..plants.mujoco_plant import MujocoPlant
+    n_cabins: int
+    n: int
 
-    return type(plant) is MujocoPlant and kernels.supports(plant.model) and plant.kernel_ready()
-
-
-def _loop_kernel(plant, tracker, t_grid, q_des, qd_des, qdd_des, n, n_run, k, rest):
-    """The same loop on a MujocoPlant with the compiled kernel (:mod:`tensegrity_mj.loop.kernels`).
-
-    Per step: one kernel call (state conversion, q̈ of this row, control, T^a, rest lengths,
-    tendon writes, history row), then exactly what MujocoPlant.step does (mj_checkPos,
-    mj_checkVel, mj_forwardSkip from the position stage, mj_checkAcc, mj_RungeKutta, the
-    divergence check, mj_forward). Agrees with the numpy loop to round-off (tests/test_batch.py).
-    """
-    import mujoco
-
-    from ..model.mjcf import PSI0
-    from . import kernels as kn
-
-    m, d = plant.model, plant.data
-    fp, ip = kn.pack(tracker, k, PSI0, plant._site_flat, m)
-    des = kn.desired_rows(q_des[:n_run], qd_des[:n_run], qdd_des[:n_run])
-    hist = np.full((n, kn.WIDTH), np.nan)
-    st = np.empty(13)
-    st[:12], st[12] = rest, plant._psi_ref
-    wk = np.zeros(kn.SCRATCH)
-    qpos, qvel, qacc, tenj, tenlen = plant._qpos, plant._qvel, plant._qacc, plant._ten_J, plant._ten_length
-    xpos, spring, stiff = d.site_xpos, plant._lengthspring, plant._stiffness
-    kern, check, dt = kn.step_one, plant._raise_if_diverged, float(m.opt.timestep)
-    check_pos, check_vel, check_acc = mujoco.mj_checkPos, mujoco.mj_checkVel, mujoco.mj_checkAcc
-    forward_skip, runge_kutta, forward, stage_pos = mujoco.mj_forwardSkip, mujoco.mj_RungeKutta, mujoco.mj_forward, \
-        mujoco.mjtStage.mjSTAGE_POS
-    divergence = None
-    last = n_run
-    try:
-        for i in range(n_run):
-            if kern(i, qpos, qvel, qacc, tenj, tenlen, xpos, spring, stiff, des, fp, ip, st, hist, wk):
-                raise np.linalg.LinAlgError("Singular matrix")
-            if i == n - 1:
-                break
-            t_end = d.time + dt  # MuJoCo resets data (time included) when it diverges
-            check_pos(m, d)
-            check_vel(m, d)
-            forward_skip(m, d, stage_pos, 0)
-            check_acc(m, d)
-            runge_kutta(m, d, 4)
-            try:
-                check(t_end)
-            except SimulationError as exc:
-                divergence = Fault(float(t_grid[i]), "divergence", str(exc))
-                last = i + 1
-                break
-            forward(m, d)
-    finally:
-        plant._psi_ref = float(st[12])
-        plant._spring[:, 1] = st[:12]
-        plant._state = None
-        if divergence is None:
-            plant._qpos_forwarded = qpos.tolist()
-    rest[:] = st[:12]
-    col = lambda a, w: np.ascontiguousarray(hist[:, a:a + w])  # noqa: E731
-    return (col(kn.Q, 6), col(kn.QD, 6), col(kn.QDD, 6), col(kn.REST, 12), col(kn.LEN, 12), col(kn.REQ, 6),
-            col(kn.U, 6), col(kn.SLACK, 6) > 0.5, hist[:, kn.COND], col(kn.BARS, 36).reshape(n, 6, 2, 3), divergence, last)
+    def __post_init__(self):
+        shape = lambda w: (self.n_cabins, self.n, w)  # noqa: E731
+        self.q, self.qd, self.qdd = (np.full(shape(6), np.nan) for _ in range(3))
+        self.rest, self.tension = np.full(shape(12), np.nan), np.full(shape(12), np.nan)
+        self.req, self.u = np.full(shape(6), np.nan), np.full(shape(6), np.nan)
+        self.slack = np.zeros(shape(12), dtype=bool)
+        self.dist, self.cond = np.full((self.n_cabins, self.n), np.nan), np.full((self.n_cabins, self.n), np.nan)
 
 
-def first_violations(domain: Domain, q) -> np.ndarray:
-    """Per row of ``q`` (..., 6), :meth:`Domain.violation` vectorized: first coordinate outside D, or −1."""
-    out = (q < domain.lower) | (q > domain.upper)
-    return np.where(out.any(axis=-1), np.argmax(out, axis=-1), -1)
-
-
-def min_cross_bar_distances(bars: np.ndarray) -> np.ndarray:
-    """:func:`min_cross_bar_distance` for a stack of bar sets (..., 6, 2, 3) at once."""
-    bars = np.asarray(bars, dtype=float)
-    lead = bars.shape[:-3]
-    if not np.prod(lead, dtype=int):
-        return np.zeros(lead)
-    i, j = _CROSS_PAIRS[:, 0], _CROSS_PAIRS[:, 1]
-    pi, pj = bars[..., i, :, :].reshape(-1, 2, 3), bars[..., j, :, :].reshape(-1, 2, 3)
-    d = segment_distances(pi[:, 0], pi[:, 1], pj[:, 0], pj[:, 1])
-    return d.reshape(*lead, len(_CROSS_PAIRS)).min(axis=-1)
-
-
-def _rising(flags: np.ndarray) -> np.ndarray:
-    """Rows (axis 0) where a flag is set and was not on the row before (the first row counts as rising)."""
-    prev = np.zeros_like(flags)
-    prev[1:] = flags[:-1]
-    return flags & ~prev
-
-
-def _monitor(t_grid, slack, dist, state_viol, cond, bar_diameter) -> list:
-    """The faults the per-step monitors of :func:`run_closed_loop_reference` record, in its order.
-
-    Per step: new slack tendons (ascending), bars touching, state leaving D, near-singular
-    A^a, each reported when it starts (a flag that stays on is reported once).
-    """
-    new_slack = _rising(slack)
-    touch = _rising(dist < bar_diameter)
-    left = _rising(state_viol >= 0)
-    singular = _rising(cond > SINGULAR_COND)
-    faults = []
-    for i in np.nonzero(new_slack.any(axis=1) | touch | left | singular)[0]:
-        t = float(t_grid[i])
-        for idx in np.nonzero(new_slack[i])[0]:
-            faults.append(Fault(t, "slack", f"tendon {idx + 1} slack (requested or actual tension <= 0)"))
-        if touch[i]:
-            faults.append(Fault(t, "bars_touch", f"bar axes {dist[i]:.4g} m apart < diameter {bar_diameter:.4g} m"))
-        if left[i]:
-            faults.append(Fault(t, "state_left_domain", f"state left D in {CHANNELS[state_viol[i]]}"))
-        if singular[i]:
-            faults.append(Fault(t, "singular_active_set", f"cond(A^a) = {cond[i]:.3g}"))
-    return faults
-
-
-def run_closed_loop_reference(plant, tracker: RobustTracker, desired, domain: Domain, *, passive_rest_lengths,
-                              stiffness, bar_diameter: float, t_end: float, on_fault: str = "record") -> RunResult:
-    """The closed loop step by step, every monitor inside the loop: the reference for the fast path."""
-    if on_fault not in ("stop", "record"):
-        raise ValueError(f"on_fault must be 'stop' or 'record', got {on_fault!r}")
-    t_grid, q_des, qd_des, qdd_des = desired
-    n = min(len(t_grid), int(round(t_end / plant.dt)) + 1)
-    k = np.broadcast_to(np.asarray(stiffness, dtype=float), (12,))
-    active = tracker.active_index
-    rest = np.array(passive_rest_lengths, dtype=float)
-    rec = {name: np.full((n, w), np.nan) for name, w in
-           (("q", 6), ("qd", 6), ("qdd", 6), ("rest", 12), ("tens", 12), ("req", 6), ("u", 6))}
-    slack_hist = np.zeros((n, 12), dtype=bool)
-    dist_hist = np.full(n, np.nan)
-    faults: list[Fault] = []
-    stop_reason = None
-    slack_prev = np.zeros(12, dtype=bool)
-    flags = {"bars_touch": False, "state_left_domain": False, "singular_active_set": False}
-    last = n
-    # q̈ is recorded as the left limit at t_k (the state after period k−1 with its tendons)
-    rec["qdd"][0] = plant.acceleration()
+def run_cabins_reference(plants, controller, track: DesiredTrack, domains, *, bar_diameter: float, t_end: float,
+                         on_fault: str = "record") -> list[RunResult]:
+    """The plain loop: every step, every live cabin, through the Plant and Controller interfaces."""
+    n_cab = len(plants)
+    dt = float(plants[0].dt)
+    n, n_run, ends = steps_to_fly(track, domains, dt, t_end)
+    h = _History(n_cab, n)
+    faults = [[] for _ in range(n_cab)]
+    flags = [None] * n_cab
+    stop = [None] * n_cab  #: stop reason of a cabin that stopped before its n_run
+    last = n_run.copy()  #: rows recorded
+    for s, plant in enumerate(plants):
+        h.qdd[s, 0] = plant.acceleration()
     for i in range(n):
-        t = float(t_grid[i])
-        viol = domain.violation(q_des[i])
-        if viol is not None:
-            stop_reason = f"desired motion left the design domain D in {CHANNELS[viol]} at t = {t:.4g} s"
-            faults.append(Fault(t, "desired_left_domain", stop_reason))
-            last = i
+        live = [s for s in range(n_cab) if i < last[s]]
+        if not live:
             break
-        r = plant.read()
-        rec["q"][i], rec["qd"][i] = r.q, r.qd
-        u = tracker.control(r.q, r.qd, q_des[i], qd_des[i], qdd_des[i])
-        a_act = r.jacobian[:, active]
-        t_req, cond = tracker.active_tensions(u, a_act)
-        rest_act, slack_act = tracker.rest_lengths(t_req, r.lengths[active])
-        rest[active] = rest_act
-        rate = k / rest
-        plant.set_tendons(rest, rate)
-        tension = spring_tensions(r.lengths, rest, k)
-        slack = tension <= 0.0
-        slack[active] |= slack_act
-        dist = min_cross_bar_distance(r.bars)
-        rec["rest"][i], rec["tens"][i], rec["req"][i], rec["u"][i] = rest, tension, t_req, u
-        slack_hist[i], dist_hist[i] = slack, dist
-        new_faults = []
-        for idx in np.nonzero(slack & ~slack_prev)[0]:
-            new_faults.append(Fault(t, "slack", f"tendon {idx + 1} slack (requested or actual tension <= 0)"))
-        slack_prev = slack
-        if dist < bar_diameter and not flags["bars_touch"]:
-            new_faults.append(Fault(t, "bars_touch", f"bar axes {dist:.4g} m apart < diameter {bar_diameter:.4g} m"))
-        flags["bars_touch"] = dist < bar_diameter
-        vq = domain.violation(r.q)
-        if vq is not None and not flags["state_left_domain"]:
-            new_faults.append(Fault(t, "state_left_domain", f"state left D in {CHANNELS[vq]}"))
-        flags["state_left_domain"] = vq is not None
-        if cond > SINGULAR_COND and not flags["singular_active_set"]:
-            new_faults.append(Fault(t, "singular_active_set", f"cond(A^a) = {cond:.3g}"))
-        flags["singular_active_set"] = cond > SINGULAR_COND
-        faults.extend(new_faults)
-        if new_faults and on_fault == "stop":
-            stop_reason = f"stopped on fault: {new_faults[0].kind} at t = {t:.4g} s ({new_faults[0].detail})"
-            last = i + 1
-            break
-        if i == n - 1:
-            break
-        try:
-            plant.step()
-        except SimulationError as exc:
-            faults.append(Fault(t, "divergence", str(exc)))
-            stop_reason = str(exc)
-            last = i + 1
-            break
-        rec["qdd"][i + 1] = plant.acceleration()
-    sl = slice(0, last)
-    return RunResult(
-        t=np.asarray(t_grid[sl], dtype=float), q=rec["q"][sl], qd=rec["qd"][sl], qdd=rec["qdd"][sl],
-        q_des=q_des[sl], qd_des=qd_des[sl], qdd_des=qdd_des[sl], rest_lengths=rec["rest"][sl],
-        tensions=rec["tens"][sl], requested_tensions=rec["req"][sl], slack=slack_hist[sl],
-        min_bar_distance=dist_hist[sl], control=rec["u"][sl], faults=faults, stop_reason=stop_reason,
-        active=tracker.active, dt=plant.dt)
+        readings = [plants[s].read() for s in live]
+        cmd = _commands(controller, readings, track, live, i)
+        for j, s in enumerate(live):
+            r = readings[j]
+            if np.isfinite(cmd.rest_lengths[j]).all():
+                plants[s].set_tendons(cmd.rest_lengths[j], cmd.spring_rates[j])
+            _record_row(h, s, i, r, cmd, j)
+            new, flags[s] = detect_faults(track.t[i:i + 1], h.slack[s, i:i + 1], h.dist[s, i:i + 1],
+                                          first_violations(domains[s], r.q[None]), h.cond[s, i:i + 1], bar_diameter,
+                                          flags[s])
+            faults[s] += new
+            if not np.isfinite(cmd.rest_lengths[j]).all():
+                stop[s], last[s] = _singular(track.t[i], faults[s]), i + 1
+            elif new and on_fault == "stop":
+                stop[s] = f"stopped on fault: {new[0].kind} at t = {track.t[i]:.4g} s ({new[0].detail})"
+                last[s] = i + 1
+        for s in live:
+            if i + 1 >= last[s] or i == n - 1:
+                last[s] = min(last[s], i + 1)
+                continue
+            try:
+                plants[s].step()
+            except SimulationError as exc:
+                faults[s].append(Fault(float(track.t[i]), "divergence", str(exc)))
+                stop[s], last[s] = str(exc), i + 1
+                continue
+            h.qdd[s, i + 1] = plants[s].acceleration()
+    return [_result(h, s, last[s], track, faults[s], stop[s] or (ends[s] and ends[s].detail), ends[s] if stop[s] is None
+                    else None, controller, dt) for s in range(n_cab)]
+
+
+def _singular(t: float, faults: list) -> str:
+    fault = Fault(float(t), "singular_active_set", "A^a has no inverse: the active tensions are undefined")
+    faults.append(fault)
+    return f"stopped: the active tendon matrix A^a is singular at t = {t:.4g} s"
+
+
+def _record_row(h: _History, s: int, i: int, r, cmd: TendonCommand, j: int) -> None:
+    rest, rates = cmd.rest_lengths[j], cmd.spring_rates[j]
+    h.q[s, i], h.qd[s, i] = r.q, r.qd
+    h.rest[s, i] = rest
+    h.tension[s, i] = np.maximum(rates * (r.lengths - rest), 0.0)
+    h.req[s, i], h.u[s, i], h.cond[s, i] = cmd.requested_tensions[j], cmd.control[j], cmd.condition[j]
+    h.slack[s, i] = (h.tension[s, i] <= 0.0) | cmd.slack[j]
+    h.dist[s, i] = min_cross_bar_distances(r.bars)
+
+
+def _result(h: _History, s: int, last: int, track: DesiredTrack, faults: list, stop_reason, end: Fault | None,
+            controller, dt: float) -> RunResult:
+    if end is not None:
+        faults = faults + [end]
+    sl = slice(0, int(last))
+    return RunResult(t=np.asarray(track.t[sl], dtype=float), q=h.q[s, sl], qd=h.qd[s, sl], qdd=h.qdd[s, sl],
+                     q_des=np.array(track.q[s, sl]), qd_des=np.array(track.qd[s, sl]), qdd_des=np.array(track.qdd[s, sl]),
+                     rest_lengths=h.rest[s, sl], tensions=h.tension[s, sl], requested_tensions=h.req[s, sl],
+                     slack=h.slack[s, sl], min_bar_distance=h.dist[s, sl], control=h.u[s, sl], faults=faults,
+                     stop_reason=stop_reason, active=tuple(getattr(controller, "active", ())), dt=dt)
+
+
+def guarantee_holds(result: RunResult, params) -> bool:
+    """Eq 39 along a run: ‖q̃(t)‖ ≤ (c1‖q̃0‖ + c2‖q̃̇0‖)e^{−γt} + r at every recorded step."""
+    err = np.linalg.norm(result.q - result.q_des, axis=1)
+    derr0 = float(np.linalg.norm(result.qd[0] - result.qd_des[0]))
+    return bool(np.all(err <= params.guarantee(result.t - result.t[0], float(err[0]), derr0)))
+

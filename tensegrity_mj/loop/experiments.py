@@ -25,7 +25,8 @@ from ..flight.motion import DesiredMotion
 from ..io import atomic_path, write_text_atomic
 from ..model.design import Design
 from ..provenance import provenance
-from .closed_loop import CHANNELS, SINGULAR_COND, Domain, RunResult, run_closed_loop
+from .closed_loop import RunResult, guarantee_holds, run_closed_loop
+from .monitors import CHANNELS, SINGULAR_COND, Domain
 
 EXPERIMENTS = {
     "elevator": ("elevator", 1.0),
@@ -84,10 +85,7 @@ class Experiment:
 
 def _equilibrium_reading(plant):
     """Reset ``plant`` to its equilibrium under gravity; returns its readings there."""
-    if hasattr(plant, "reset_keyframe"):
-        plant.reset_keyframe("equilibrium")
-    else:
-        plant.reset_equilibrium()
+    plant.reset_equilibrium()
     return plant.read()
 
 
@@ -148,10 +146,7 @@ def summarize(exp: Experiment) -> dict:
     """The run's summary (deterministic: identical inputs give an identical dict; wall time is kept
     on :attr:`Experiment.wall_s`, not here)."""
     r = exp.result
-    err = r.q - r.q_des
-    err_norm = np.linalg.norm(err, axis=1)
-    derr0 = np.linalg.norm(r.qd[0] - r.qd_des[0])
-    bound = exp.params.guarantee(r.t - r.t[0], float(err_norm[0]), float(derr0))
+    err_norm = np.linalg.norm(r.q - r.q_des, axis=1)
     accel_err = r.qdd - r.qdd_des
     rms = {c: _f(np.sqrt(np.nanmean(accel_err[:, i] ** 2))) for i, c in enumerate(CHANNELS)}
     peak = {c: _f(np.nanmax(np.abs(r.qdd_des[:, i]))) for i, c in enumerate(CHANNELS)}
@@ -162,7 +157,7 @@ def summarize(exp: Experiment) -> dict:
         "active_tendons": list(exp.active),
         "duration": float(r.t[-1] - r.t[0]) if len(r.t) else 0.0, "dt": r.dt, "steps": int(len(r.t)),
         "max_tracking_error": _f(err_norm.max()),
-        "guarantee_holds": bool(np.all(err_norm <= bound)),
+        "guarantee_holds": guarantee_holds(r, exp.params),
         "guarantee_r": exp.params.r,
         "rms_accel_error": rms, "peak_desired_accel": peak,
         "rms_accel_error_relative": {c: (rms[c] / peak[c] if peak[c] else None) for c in CHANNELS},

@@ -1,26 +1,35 @@
-"""Optional compiled kernels (numba) for the closed loop's work between MuJoCo calls.
+"""The closed loop's compiled fast path (numba): the whole run in one call, MuJoCo called from it.
 
-One call does, for one simulation at one step (or for each live simulation of a batch), what
-the numpy path of :func:`~tensegrity_mj.loop.closed_loop.run_closed_loop` and
-:func:`~tensegrity_mj.loop.batch.run_batch` does between ``mj_forward`` and the next step:
+For each cabin (in parallel over cabins, one MuJoCo model and data each) and each step, the
+kernel does what the reference loop (:func:`~tensegrity_mj.loop.closed_loop.run_cabins_reference`)
+does through the Python interfaces, on MuJoCo's own memory:
 
-1. paper coordinates from MuJoCo's state: q (3-1-2 Euler angles of the quaternion, ψ
-   unwrapped next to the previous ψ), q̇_rot = Ω⁻¹ω, q̈_rot = Ω⁻¹(ω̇ − Ω̇ q̇_rot) (the
-   left-limit acceleration recorded at t_k);
+1. paper coordinates from MuJoCo's state (:mod:`tensegrity_mj.model.coordinates`): q (ψ
+   unwrapped next to the previous ψ), q̇_rot = Ω⁻¹ω, the left-limit q̈ of this step;
 2. A^a(q), the active columns of A = [(J_rot Ω)ᵀ; J_transᵀ], from MuJoCo's sparse ten_J;
-3. u of eq 41, T^a = A^a⁻¹(u0 − u) and the 1-norm condition number of A^a (one inverse,
-   Gauss–Jordan with partial pivoting);
-4. eq 38's rest lengths with T ≤ 0 clamped (slack flags), written with the spring rates k/l_r
-   straight into the model's ``tendon_lengthspring[:, 1]`` and ``tendon_stiffness``;
-5. one history row (q, q̇, q̈, rest lengths, lengths, T^a, u, cond, slack flags, bar ends).
+3. u of eq 41, T^a = A^a⁻¹(u0 − u) and ‖A^a‖₁‖A^a⁻¹‖₁ (one Gauss–Jordan inverse with partial
+   pivoting), eq 38's rest lengths with T ≤ 0 clamped — :class:`~tensegrity_mj.control.RobustTracker`
+   and :class:`~tensegrity_mj.control.TrackingController`;
+4. the 12 rest lengths and spring rates k/l_r written into the model's ``tendon_lengthspring``
+   and ``tendon_stiffness``, one history row (q, q̇, q̈, rest lengths, lengths, T^a, u, cond,
+   slack flags, bar ends);
+5. the step MuJoCo's ``mj_step`` takes — mj_checkPos, mj_checkVel, then mj_forwardSkip from
+   the position stage (the position stage only reads qpos and the model's geometry, which did
+   not change since our last mj_forward; the velocity and acceleration stages recompute the
+   tendon forces with the new rest lengths), mj_checkAcc, the model's integrator — a
+   divergence check on MuJoCo's own warning counters and the state, and mj_forward at the new
+   state (readings and the left-limit q̈ of the next row).
 
-The maths is that of the numpy path in another operation order (closed-form Ω⁻¹, explicit
-sums), so results agree to round-off, not bit for bit; the closed loop is contracting, so
-q and q̇ stay within ~1e-14 of each other over the elevator onset (tests/test_batch.py bounds it).
+MuJoCo's functions are called through their addresses in the loaded libmujoco (passed in at
+run time, so the compiled code caches across processes); arrays are views of MuJoCo's memory
+made from their addresses. The arithmetic is that of the numpy reference in another order
+(closed-form Ω⁻¹, explicit sums, Gauss–Jordan instead of LAPACK), so the two agree to
+round-off; ``tests/test_fast_path.py`` pins each piece to its numpy counterpart and the whole
+run to the reference loop.
 
-numba is an optional dependency (``pip install tensegrity-mj[perf]``). Without it, or with
-the environment variable ``TENSEGRITY_MJ_NO_NUMBA=1``, or with :data:`ENABLED` set False,
-the callers use the numpy path, which stays bit-identical to the per-step reference loop.
+numba is optional (``pip install 'tensegrity-mj[perf]'``); without it, or with the
+environment variable ``TENSEGRITY_MJ_NO_NUMBA=1`` (read at import), :func:`enabled` is False
+and the loop takes the reference path.
 """
 
 from __future__ import annotations
@@ -34,127 +43,166 @@ try:
     if os.environ.get("TENSEGRITY_MJ_NO_NUMBA", "") not in ("", "0"):
         raise ImportError("disabled by TENSEGRITY_MJ_NO_NUMBA")
     import numba
+    from llvmlite import ir
+    from numba import types
+    from numba.extending import intrinsic
 except ImportError:  # pragma: no cover - exercised where numba is missing
     numba = None
 
-#: whether the callers use the compiled kernels (False without numba; tests set it to force the numpy path)
+#: whether callers may use the kernels (tests set it False to force the reference path)
 ENABLED = numba is not None
 
 # History row layout (one float row per step)
 Q, QD, QDD, REST, LEN, REQ, U, COND, SLACK, BARS, WIDTH = 0, 6, 12, 18, 30, 42, 48, 54, 55, 61, 97
-# fpar layout: Λ (36), Q (36), β1, β2, β3, ε, ψ0, u0 (6), k active (6), k all (12)
-_FL, _FQ, _FB1, _FB2, _FB3, _FEPS, _FPSI0, _FU0, _FKA, _FK, _FN = 0, 36, 72, 73, 74, 75, 76, 77, 83, 89, 101
-# ipar layout: active (6), bar-end sites (12), then ntendon and ten_J's sparsity: rownnz, rowadr, colind
-_IACT, _ISITE, _IJ = 0, 6, 18
-SCRATCH = 168  #: length of the kernels' work array
+# fpar: Λ (36), Q (36), β1, β2, β3, ε, ψ0, u0 (6), k active (6), k all (12)
+FL, FQ, FB1, FB2, FB3, FEPS, FPSI0, FU0, FKA, FK, FN = 0, 36, 72, 73, 74, 75, 76, 77, 83, 89, 101
+# ipar: active (6), bar-end sites (12), ntendon, then ten_J's sparsity: rownnz, rowadr, colind
+IACT, ISITE, IJ = 0, 6, 18
+# per-cabin addresses: model, data, then arrays of the data and the model
+AM, AD, AQPOS, AQVEL, AQACC, ATENJ, ATENLEN, AXPOS, AWARN, ASPRING, ASTIFF, NADDR = range(12)
+# MuJoCo functions by address: mj_checkPos, mj_checkVel, mj_forwardSkip, mj_checkAcc, mj_Euler,
+# mj_RungeKutta, mj_implicit, mj_forward
+FN_CHECKPOS, FN_CHECKVEL, FN_FORWARDSKIP, FN_CHECKACC, FN_EULER, FN_RK4, FN_IMPLICIT, FN_FORWARD, NFN = range(9)
+STAGE_POS = 1  #: mjtStage.mjSTAGE_POS
+INT_EULER, INT_RK4, INT_IMPLICIT, INT_IMPLICITFAST = 0, 1, 2, 3  #: mjtIntegrator
+RUNNING, DONE, DIVERGED, SINGULAR = 0, 1, 2, 3  #: per-cabin status after a run
+SCRATCH = 168  #: length of a cabin's work array
 
 
 def enabled() -> bool:
     return ENABLED and numba is not None
 
 
-def supports(model) -> bool:
-    """The kernels assume the generated model's layout: one free joint (nq 7, nv 6), 12 tendons."""
-    return model.nq == 7 and model.nv == 6 and model.ntendon == 12
-
-
-def pack(tracker, stiffness, psi0: float, site_flat, model) -> tuple[np.ndarray, np.ndarray]:
+def pack(controller, psi0: float, sites, model) -> tuple[np.ndarray, np.ndarray]:
     """(fpar, ipar): the controller's constants and the model's index maps, for the kernels."""
-    fp = np.empty(_FN)
-    fp[_FL:_FL + 36] = np.asarray(tracker._L, dtype=float).ravel()
-    fp[_FQ:_FQ + 36] = np.asarray(tracker._Q, dtype=float).ravel()
-    fp[_FB1], fp[_FB2], fp[_FB3], fp[_FEPS], fp[_FPSI0] = tracker._b1, tracker._b2, tracker._b3, tracker._eps, psi0
-    fp[_FU0:_FU0 + 6] = tracker.u0
-    fp[_FKA:_FKA + 6] = tracker.k
-    fp[_FK:_FK + 12] = np.broadcast_to(np.asarray(stiffness, dtype=float), (12,))
-    ip = np.concatenate([np.asarray(tracker.active_index), np.asarray(site_flat), [model.ntendon], model.ten_J_rownnz,
+    trk = controller.tracker
+    fp = np.empty(FN)
+    fp[FL:FL + 36] = np.asarray(trk.Lambda, dtype=float).ravel()
+    fp[FQ:FQ + 36] = np.asarray(trk.Q, dtype=float).ravel()
+    fp[FB1], fp[FB2], fp[FB3], fp[FEPS], fp[FPSI0] = trk.beta1, trk.beta2, trk.beta3, trk.epsilon, psi0
+    fp[FU0:FU0 + 6] = trk.u0
+    fp[FKA:FKA + 6] = trk.k
+    fp[FK:FK + 12] = controller.stiffness
+    ip = np.concatenate([np.asarray(trk.active_index), np.asarray(sites).ravel(), [model.ntendon], model.ten_J_rownnz,
                          model.ten_J_rowadr, model.ten_J_colind]).astype(np.int64)
     return fp, ip
 
 
-def desired_rows(q_des, qd_des, qdd_des) -> np.ndarray:
-    """(…, n, 18): q^d, q̇^d, q̈^d side by side, one row per step."""
-    return np.ascontiguousarray(np.concatenate([q_des, qd_des, qdd_des], axis=-1), dtype=float)
-
-
 if numba is not None:
-    _njit = numba.njit(cache=True, nogil=True)
+    _jit = numba.njit(cache=True, nogil=True)
 
-    @_njit
-    def _core(qpos, qvel, qacc, tenj, tenlen, xpos, spring, stiff, des, fp, ip, st, h, wk):
-        """One simulation, one step; st = [rest lengths (12), ψ_ref]; returns 1 if A^a is singular."""
+    # -- raw memory and MuJoCo calls by address ----------------------------------------------
+    @intrinsic
+    def _f64_ptr(typingctx, addr):
+        sig = types.CPointer(types.float64)(types.uint64)
+
+        def codegen(context, builder, signature, args):
+            return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.float64)))
+
+        return sig, codegen
+
+    @intrinsic
+    def _i32_ptr(typingctx, addr):
+        sig = types.CPointer(types.int32)(types.uint64)
+
+        def codegen(context, builder, signature, args):
+            return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.int32)))
+
+        return sig, codegen
+
+    def _caller(n_int: int):
+        """An intrinsic calling ``void f(const mjModel*, mjData*, int × n_int)`` at a run-time address."""
+
+        def typer(typingctx, fn, m, d, *ints):
+            sig = types.void(types.uint64, types.uint64, types.uint64, *([types.int64] * n_int))
+
+            def codegen(context, builder, signature, args):
+                vp = ir.IntType(8).as_pointer()
+                i32 = ir.IntType(32)
+                fnty = ir.FunctionType(ir.VoidType(), [vp, vp] + [i32] * n_int)
+                f = builder.inttoptr(args[0], fnty.as_pointer())
+                rest = [builder.trunc(a, i32) for a in args[3:]]
+                builder.call(f, [builder.inttoptr(args[1], vp), builder.inttoptr(args[2], vp), *rest])
+                return context.get_dummy_value()
+
+            return sig, codegen
+
+        return typer
+
+    def _md(typingctx, fn, m, d):
+        return _caller(0)(typingctx, fn, m, d)
+
+    def _mdi(typingctx, fn, m, d, a):
+        return _caller(1)(typingctx, fn, m, d, a)
+
+    def _mdii(typingctx, fn, m, d, a, b):
+        return _caller(2)(typingctx, fn, m, d, a, b)
+
+    _call_md, _call_mdi, _call_mdii = intrinsic(_md), intrinsic(_mdi), intrinsic(_mdii)
+
+    # -- the maths of one step (each mirrors a numpy function; tests pin them together) ------
+    @_jit
+    def paper_state(qpos, qvel, psi0, psi_ref, q, qd):
+        """coordinates.paper_state: q, q̇ into ``q``, ``qd``; returns (cos φ, sin φ, cos θ, sin θ)."""
         twopi = 2.0 * math.pi
-        # -- paper coordinates (MujocoPlant._q_qd) --
         w, x, y, z = qpos[3], qpos[4], qpos[5], qpos[6]
         nrm = math.sqrt(w * w + x * x + y * y + z * z)
         w, x, y, z = w / nrm, x / nrm, y / nrm, z / nrm
-        r21 = 2.0 * (y * z + x * w)
-        phi = math.asin(min(max(r21, -1.0), 1.0))
+        phi = math.asin(min(max(2.0 * (y * z + x * w), -1.0), 1.0))
         psi = math.atan2(-(2.0 * (x * y - z * w)), 1.0 - 2.0 * (x * x + z * z))
         theta = math.atan2(-(2.0 * (x * z - y * w)), 1.0 - 2.0 * (x * x + y * y))
-        psi += twopi * np.rint((fp[_FPSI0] - psi) / twopi)
-        psi += twopi * np.rint((st[12] - psi) / twopi)
-        st[12] = psi
-        cp, ct, sp, s_t = math.cos(phi), math.cos(theta), math.sin(phi), math.sin(theta)
-        # Ω = [[-cφ sθ, cθ, 0], [sφ, 0, 1], [cφ cθ, sθ, 0]], det Ω = cφ: ω = Ω q̇ solved in closed form
+        psi += twopi * np.rint((psi0 - psi) / twopi)
+        psi += twopi * np.rint((psi_ref - psi) / twopi)
+        cp, ct, sp, st = math.cos(phi), math.cos(theta), math.sin(phi), math.sin(theta)
         w0, w1, w2 = qvel[3], qvel[4], qvel[5]
-        psid = (ct * w2 - s_t * w0) / cp
-        phid = ct * w0 + s_t * w2
-        thetad = w1 - sp * psid
-        q = wk[0:6]
-        qd = wk[6:12]
+        psid = (ct * w2 - st * w0) / cp
         q[0], q[1], q[2] = psi, phi, theta
-        qd[0], qd[1], qd[2] = psid, phid, thetad
+        qd[0], qd[1], qd[2] = psid, ct * w0 + st * w2, w1 - sp * psid
         for j in range(3):
             q[3 + j] = qpos[j]
             qd[3 + j] = qvel[j]
-        # q̈_rot = Ω⁻¹(ω̇ − Ω̇ q̇_rot) (MujocoPlant.acceleration)
-        r0 = qacc[3] - ((sp * s_t * phid - cp * ct * thetad) * psid - s_t * thetad * phid)
+        return cp, sp, ct, st
+
+    @_jit
+    def paper_acceleration(qacc, qd, cp, sp, ct, st, out):
+        """coordinates.paper_acceleration: q̈_rot = Ω⁻¹(ω̇ − Ω̇ q̇_rot) into ``out``."""
+        psid, phid, thetad = qd[0], qd[1], qd[2]
+        r0 = qacc[3] - ((sp * st * phid - cp * ct * thetad) * psid - st * thetad * phid)
         r1 = qacc[4] - cp * phid * psid
-        r2 = qacc[5] - ((-sp * ct * phid - cp * s_t * thetad) * psid + ct * thetad * phid)
-        psidd = (ct * r2 - s_t * r0) / cp
-        h[QDD] = psidd
-        h[QDD + 1] = ct * r0 + s_t * r2
-        h[QDD + 2] = r1 - sp * psidd
+        r2 = qacc[5] - ((-sp * ct * phid - cp * st * thetad) * psid + ct * thetad * phid)
+        psidd = (ct * r2 - st * r0) / cp
+        out[0], out[1], out[2] = psidd, ct * r0 + st * r2, r1 - sp * psidd
         for j in range(3):
-            h[QDD + 3 + j] = qacc[j]
-        # -- A^a: active columns of A = [(J_rot Ω)ᵀ; J_transᵀ] --
-        # row t of the dense ten_J (MuJoCo's sparse row: ten_J[adr:adr+nnz] at columns colind[adr:adr+nnz])
-        jt = wk[12:18]
-        aug = wk[84:156]  # [A^a | I], 6×12 row-major
+            out[3 + j] = qacc[j]
+
+    @_jit
+    def active_matrix(tenj, ip, cp, sp, ct, st, aug, jt):
+        """[A^a | I] (6×12 row-major) from MuJoCo's sparse ten_J (coordinates.paper_jacobian)."""
         aug[:] = 0.0
-        nt = ip[_IJ]
+        nt = ip[IJ]
         for c in range(6):
-            t = ip[_IACT + c]
+            t = ip[IACT + c]
             jt[:] = 0.0
-            adr = ip[_IJ + 1 + nt + t]
-            for e in range(adr, adr + ip[_IJ + 1 + t]):
-                jt[ip[_IJ + 1 + 2 * nt + e]] = tenj[e]
-            aug[0 * 12 + c] = jt[3] * (-cp * s_t) + jt[4] * sp + jt[5] * (cp * ct)
-            aug[1 * 12 + c] = jt[3] * ct + jt[5] * s_t
+            adr = ip[IJ + 1 + nt + t]
+            for e in range(adr, adr + ip[IJ + 1 + t]):
+                jt[ip[IJ + 1 + 2 * nt + e]] = tenj[e]
+            aug[0 * 12 + c] = jt[3] * (-cp * st) + jt[4] * sp + jt[5] * (cp * ct)
+            aug[1 * 12 + c] = jt[3] * ct + jt[5] * st
             aug[2 * 12 + c] = jt[4]
             for m in range(3):
                 aug[(3 + m) * 12 + c] = jt[m]
             aug[c * 12 + 6 + c] = 1.0
-        norm_a = 0.0
-        for c in range(6):
-            s = 0.0
-            for r in range(6):
-                s += abs(aug[r * 12 + c])
-            norm_a = max(norm_a, s)
-        # -- u of eq 41 --
-        u = wk[156:162]
-        eta = wk[162:168]
-        rho_nd = 0.0
-        rho_qd = 0.0
-        rho_nu = 0.0
-        eta_n = 0.0
+
+    @_jit
+    def control_law(q, qd, des, fp, u, eta):
+        """RobustTracker.control: u of eq 41 into ``u`` (``des`` = [q^d, q̇^d, q̈^d])."""
+        rho_nd = rho_qd = rho_nu = eta_n = 0.0
         for r in range(6):
             lq = 0.0
             lqd = 0.0
             for c in range(6):
-                lq += fp[_FL + r * 6 + c] * (q[c] - des[c])
-                lqd += fp[_FL + r * 6 + c] * (qd[c] - des[6 + c])
+                lq += fp[FL + r * 6 + c] * (q[c] - des[c])
+                lqd += fp[FL + r * 6 + c] * (qd[c] - des[6 + c])
             nu = des[6 + r] - lq
             nu_dot = des[12 + r] - lqd
             e = (qd[r] - des[6 + r]) + lq
@@ -163,14 +211,28 @@ if numba is not None:
             rho_qd += qd[r] * qd[r]
             rho_nu += nu * nu
             eta_n += e * e
-        rho = fp[_FB1] * math.sqrt(rho_nd) + fp[_FB2] * math.sqrt(rho_qd) * math.sqrt(rho_nu) + fp[_FB3]
-        gain = rho * rho / (rho * math.sqrt(eta_n) + fp[_FEPS])
+        rho = fp[FB1] * math.sqrt(rho_nd) + fp[FB2] * math.sqrt(rho_qd) * math.sqrt(rho_nu) + fp[FB3]
+        gain = rho * rho / (rho * math.sqrt(eta_n) + fp[FEPS])
         for r in range(6):
             qe = 0.0
             for c in range(6):
-                qe += fp[_FQ + r * 6 + c] * eta[c]
+                qe += fp[FQ + r * 6 + c] * eta[c]
             u[r] = -qe - gain * eta[r]
-        # -- inverse of A^a by Gauss–Jordan with partial pivoting --
+
+    @_jit
+    def norm1(aug, col0):
+        """1-norm (largest column sum) of the 6×6 block of ``aug`` starting at column ``col0``."""
+        out = 0.0
+        for c in range(6):
+            s = 0.0
+            for r in range(6):
+                s += abs(aug[r * 12 + col0 + c])
+            out = max(out, s)
+        return out
+
+    @_jit
+    def invert(aug):
+        """Gauss–Jordan with partial pivoting on [A | I] → [I | A⁻¹]; False if A is singular."""
         for c in range(6):
             p = c
             best = abs(aug[c * 12 + c])
@@ -178,13 +240,11 @@ if numba is not None:
                 v = abs(aug[r * 12 + c])
                 if v > best:
                     best, p = v, r
-            if best == 0.0:
-                return 1
+            if best == 0.0 or not math.isfinite(best):
+                return False
             if p != c:
                 for j in range(12):
-                    tmp = aug[c * 12 + j]
-                    aug[c * 12 + j] = aug[p * 12 + j]
-                    aug[p * 12 + j] = tmp
+                    aug[c * 12 + j], aug[p * 12 + j] = aug[p * 12 + j], aug[c * 12 + j]
             rpiv = 1.0 / aug[c * 12 + c]
             for j in range(c, 12):  # left of c the pivot row is zero already
                 aug[c * 12 + j] *= rpiv
@@ -194,85 +254,118 @@ if numba is not None:
                     if f != 0.0:
                         for j in range(c, 12):
                             aug[r * 12 + j] -= f * aug[c * 12 + j]
-        norm_i = 0.0
-        for c in range(6):
-            s = 0.0
-            for r in range(6):
-                s += abs(aug[r * 12 + 6 + c])
-            norm_i = max(norm_i, s)
-        h[COND] = norm_a * norm_i
-        # -- T^a = A^a⁻¹(u0 − u), eq 38's rest lengths, the tendon writes --
+        return True
+
+    @_jit
+    def tendon_command(aug, u, fp, ip, tenlen, rest, h):
+        """TrackingController.commands from [I | A^a⁻¹]: T^a, eq 38's active rest lengths, slack flags."""
         for r in range(6):
             t_req = 0.0
             for c in range(6):
-                t_req += aug[r * 12 + 6 + c] * (fp[_FU0 + c] - u[c])
+                t_req += aug[r * 12 + 6 + c] * (fp[FU0 + c] - u[c])
             h[REQ + r] = t_req
             h[U + r] = u[r]
             slack = t_req <= 0.0
             h[SLACK + r] = 1.0 if slack else 0.0
-            tt = 0.0 if slack else t_req
-            a = ip[_IACT + r]
-            st[a] = fp[_FKA + r] * tenlen[a] / (fp[_FKA + r] + tt)
-        for t in range(12):
-            spring[t, 1] = st[t]
-            stiff[t] = fp[_FK + t] / st[t]
-            h[REST + t] = st[t]
-            h[LEN + t] = tenlen[t]
+            a = ip[IACT + r]
+            rest[a] = fp[FKA + r] * tenlen[a] / (fp[FKA + r] + (0.0 if slack else t_req))
+
+    @_jit
+    def step_row(qpos, qvel, qacc, tenj, tenlen, xpos, spring, stiff, des, fp, ip, st, h, wk):
+        """One cabin, one step: history row ``h``, tendon writes; st = [rest lengths (12), ψ_ref].
+
+        Returns False (the row's command NaN, nothing written) if A^a is singular.
+        """
+        q, qd, jt, aug, u, eta = wk[0:6], wk[6:12], wk[12:18], wk[84:156], wk[156:162], wk[162:168]
+        cp, sp, ct, st_ = paper_state(qpos, qvel, fp[FPSI0], st[12], q, qd)
+        st[12] = q[0]
+        paper_acceleration(qacc, qd, cp, sp, ct, st_, h[QDD:QDD + 6])
+        active_matrix(tenj, ip, cp, sp, ct, st_, aug, jt)
+        norm_a = norm1(aug, 0)
+        control_law(q, qd, des, fp, u, eta)
         for j in range(6):
             h[Q + j] = q[j]
             h[QD + j] = qd[j]
-        for j in range(12):
-            sid = ip[_ISITE + j]
+        for t in range(12):
+            h[LEN + t] = tenlen[t]
+            sid = ip[ISITE + t]
             for c in range(3):
-                h[BARS + 3 * j + c] = xpos[sid, c]
-        return 0
+                h[BARS + 3 * t + c] = xpos[sid, c]
+        if not invert(aug):
+            for j in range(REST, SLACK + 6):
+                h[j] = np.nan
+            return False
+        h[COND] = norm_a * norm1(aug, 6)
+        tendon_command(aug, u, fp, ip, tenlen, st, h)
+        for t in range(12):
+            spring[t, 1] = st[t]
+            stiff[t] = fp[FK + t] / st[t]
+            h[REST + t] = st[t]
+        return True
 
-    @_njit
-    def step_one(i, qpos, qvel, qacc, tenj, tenlen, xpos, spring, stiff, des, fp, ip, st, hist, wk):
-        """The kernel for one simulation (MujocoPlant) at step ``i``: history row i, tendon writes."""
-        return _core(qpos, qvel, qacc, tenj, tenlen, xpos, spring, stiff, des[i], fp, ip, st, hist[i], wk)
+    # -- the run ------------------------------------------------------------------------------
+    @_jit
+    def _diverged(qpos, qvel, warn, warn_cols):
+        for c in warn_cols:
+            if warn[2 * c + 1] != 0:  # mjWarningStat {int lastinfo; int number}
+                return True
+        for j in range(qpos.size):
+            if not math.isfinite(qpos[j]):
+                return True
+        for j in range(qvel.size):
+            if not math.isfinite(qvel[j]):
+                return True
+        return False
 
-    @_njit
-    def step_batch(i, row, n, alive, stepped, n_run, qpos, qvel, qacc, tenj, tenlen, xpos, warn, warn_cols, spring,
-                   stiff, des, fp, ip, st, hist, wk, bad_out, go_out):
-        """Every live simulation of a batch at step ``i`` (history row ``row``).
+    @_jit
+    def _mujoco_step(fns, m, d, integrator):
+        """mj_step with its mj_forward replaced by mj_forwardSkip from the position stage."""
+        _call_md(fns[FN_CHECKPOS], m, d)
+        _call_md(fns[FN_CHECKVEL], m, d)
+        _call_mdii(fns[FN_FORWARDSKIP], m, d, STAGE_POS, 0)
+        _call_md(fns[FN_CHECKACC], m, d)
+        if integrator == INT_RK4:
+            _call_mdi(fns[FN_RK4], m, d, 4)
+        elif integrator == INT_EULER:
+            _call_md(fns[FN_EULER], m, d)
+        else:
+            _call_md(fns[FN_IMPLICIT], m, d)
 
-        First the simulations stepped in the previous call (``stepped`` 1, or 2 where Batch.step
-        raised for them) are checked for divergence (a divergence warning or a non-finite
-        state): those stop and are listed in ``bad_out``. Then each live one gets its control
-        and tendon writes; those whose run goes on past step i are listed in ``go_out``.
-        Returns (number bad, number to step, first simulation with a singular A^a or −1).
-        """
-        nsim = alive.size
-        nbad = 0
-        ngo = 0
-        singular = -1
-        for s in range(nsim):
-            if stepped[s]:
-                bad = stepped[s] == 2
-                for c in warn_cols:
-                    if warn[s, c, 1] != 0:
-                        bad = True
-                for j in range(qpos.shape[1]):
-                    if not math.isfinite(qpos[s, j]):
-                        bad = True
-                for j in range(qvel.shape[1]):
-                    if not math.isfinite(qvel[s, j]):
-                        bad = True
-                stepped[s] = 0
-                if bad:
-                    alive[s] = 0
-                    bad_out[nbad] = s
-                    nbad += 1
-            if not alive[s]:
-                continue
-            if _core(qpos[s], qvel[s], qacc[s], tenj[s], tenlen[s], xpos[s], spring[s], stiff[s], des[s, i], fp, ip,
-                     st[s], hist[s, row], wk) and singular < 0:
-                singular = s
-            if i < n - 1 and n_run[s] > i + 1:
-                go_out[ngo] = s
-                ngo += 1
-                stepped[s] = 1
-            else:
-                alive[s] = 0
-        return nbad, ngo, singular
+    @_jit
+    def fly_one(s, n_steps, record, addr, dims, integrator, fns, warn_cols, des, fp, ip, st, hist, status):
+        """Cabin ``s``: ``n_steps`` rows (the last one not stepped); status and rows recorded."""
+        a = addr[s]
+        m, d = a[AM], a[AD]
+        nsite, nnz = dims[0], dims[1]
+        qpos = numba.carray(_f64_ptr(a[AQPOS]), (7,))
+        qvel = numba.carray(_f64_ptr(a[AQVEL]), (6,))
+        qacc = numba.carray(_f64_ptr(a[AQACC]), (6,))
+        tenj = numba.carray(_f64_ptr(a[ATENJ]), (nnz,))
+        tenlen = numba.carray(_f64_ptr(a[ATENLEN]), (12,))
+        xpos = numba.carray(_f64_ptr(a[AXPOS]), (nsite, 3))
+        warn = numba.carray(_i32_ptr(a[AWARN]), (2 * dims[2],))
+        spring = numba.carray(_f64_ptr(a[ASPRING]), (12, 2))
+        stiff = numba.carray(_f64_ptr(a[ASTIFF]), (12,))
+        wk = np.zeros(SCRATCH)
+        for i in range(n_steps):
+            row = i if record else 0
+            if not step_row(qpos, qvel, qacc, tenj, tenlen, xpos, spring, stiff, des[i], fp, ip, st[s], hist[s, row],
+                            wk):
+                status[s] = SINGULAR
+                return i + 1
+            if i == n_steps - 1:
+                break
+            _mujoco_step(fns, m, d, integrator[s])
+            if _diverged(qpos, qvel, warn, warn_cols):
+                status[s] = DIVERGED
+                return i + 1
+            _call_md(fns[FN_FORWARD], m, d)
+        status[s] = DONE
+        return n_steps
+
+    @numba.njit(cache=True, nogil=True, parallel=True)
+    def fly(n_run, record, addr, dims, integrator, fns, warn_cols, des, des_index, fp, ip, st, hist, status, last):
+        """Every cabin in parallel: ``last[s]`` rows recorded, ``status[s]`` why it ended."""
+        for s in numba.prange(n_run.size):
+            last[s] = fly_one(s, n_run[s], record, addr, dims, integrator, fns, warn_cols, des[des_index[s]], fp, ip,
+                              st, hist, status)

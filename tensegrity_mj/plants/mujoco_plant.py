@@ -1,78 +1,138 @@
 """The MuJoCo plant: the generated MJCF model stepped by MuJoCo, read in the paper's coordinates.
 
-MuJoCo's free joint has qpos = [x y z qw qx qy qz] and qvel = [v (world), ω (body)]; with
-the paper's Ω, ω = Ω q̇_rot, so q̇_rot = Ω⁻¹ω and ∂l/∂q_rot = (∂l/∂ω) Ω. A(q) is built from
-MuJoCo's own tendon Jacobian (ten_J), not from the analytic model.
+MuJoCo's free joint has qpos = [x y z qw qx qy qz] and qvel = [v (world), ω (body)]; the
+conversion to q = [ψ φ θ X Y Z] and q̇ is :mod:`tensegrity_mj.model.coordinates` (the same
+functions every path uses). A(q) is built from MuJoCo's own tendon Jacobian (ten_J), not
+from the analytic model.
+
+MuJoCo reports divergence through each MjData's warning counters; the plant reads those
+(no process-wide warning handler) and raises :class:`~tensegrity_mj.errors.SimulationError`
+with the cause. MuJoCo itself prints its warning text (and appends it to MUJOCO_LOG.TXT in
+the working folder) unless a handler is set: :meth:`MujocoPlant.step` and the compiled loop
+set a silent one for the duration of their MuJoCo calls (:func:`quiet_warnings`) and restore
+the caller's.
 """
 
 from __future__ import annotations
 
+import contextlib
+import copy
+import dataclasses
 import math
 
 import mujoco
 import numpy as np
 
-from ..control import solve_vector
 from ..errors import SimulationError, TensegrityError
+from ..model.coordinates import paper_acceleration, paper_jacobian, paper_state, qpos_from_q, qvel_from_qd
 from ..model.geometry import BARS
-from ..model.mjcf import PSI0, GeneratedModel, generate, q_from_qpos, qpos_from_q
-from ..model.rotations import omega_matrix
+from ..model.mjcf import GeneratedModel, generate
+from ..model.prestress import PSI0
 from .base import PlantReadings
 
 _DIVERGENCE = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL)
 _BADQACC, _BADQPOS, _BADQVEL = (int(w) for w in _DIVERGENCE)
-_RK4 = mujoco.mjtIntegrator.mjINT_RK4
-_arcsin, _arctan2 = np.arcsin, np.arctan2
+DIVERGENCE_WARNINGS = (_BADQACC, _BADQPOS, _BADQVEL)  #: indices into mjData.warning
 _STAGE_POS = mujoco.mjtStage.mjSTAGE_POS
+INTEGRATORS = ("euler", "rk4", "implicit", "implicitfast")  #: mjtIntegrator order
+
+
+@dataclasses.dataclass(frozen=True)
+class NativeHandles:
+    """Raw addresses of a plant's MuJoCo model and data and of the arrays a compiled loop uses."""
+
+    #: (11,) uint64: model, data, qpos, qvel, qacc, ten_J, ten_length, site_xpos, warning, lengthspring, stiffness
+    addresses: np.ndarray
+    sites: np.ndarray  #: (12,) site ids of the bar end points (bars × (bottom, top))
+    integrator: int  #: mjtIntegrator
+    nsite: int
+    ten_j_nnz: int
+    nwarning: int
+
+
+def physics_model(generated: GeneratedModel) -> mujoco.MjModel:
+    """The model without its visual meshes (smaller: for many cabins at once).
+
+    The mesh geoms are visual only (density 0, no contacts; the cabin's inertia is given
+    explicitly), so the dynamics are the full model's bit for bit (tests/test_fast_path.py).
+    """
+    spec = mujoco.MjSpec.from_string(generated.xml)
+    for geom in list(spec.geoms):
+        if geom.type == mujoco.mjtGeom.mjGEOM_MESH:
+            spec.delete(geom)
+    for mesh in list(spec.meshes):
+        spec.delete(mesh)
+    return spec.compile()
+
+
+@contextlib.contextmanager
+def quiet_warnings():
+    """MuJoCo's warning text silenced for the block (the caller's handler restored after).
+
+    Divergence is still detected: from each MjData's own warning counters.
+    """
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(_ignore)
+    try:
+        yield
+    finally:
+        mujoco.set_mju_user_warning(previous)
+
+
+def _ignore(_message: str) -> None:
+    return None
+
 
 class MujocoPlant:
-    """A compiled model of ``design`` (or a given :class:`GeneratedModel`) stepped by MuJoCo."""
+    """A compiled model of ``design`` (or a given :class:`GeneratedModel`) stepped by MuJoCo.
+
+    ``model`` may pass an already compiled model of ``generated`` (e.g. a copy of
+    :func:`physics_model`), which the plant then owns: the closed loop writes rest lengths
+    into it.
+    """
 
     name = "mujoco"
     precision = "float64"
 
     def __init__(self, design, *, dt: float | None = None, generated: GeneratedModel | None = None,
-                 integrator: str | None = None):
+                 integrator: str | None = None, model: mujoco.MjModel | None = None):
         self.design = design
         self.generated = generated or generate(design)
-        self.model = mujoco.MjModel.from_xml_string(self.generated.xml)
+        self.model = model if model is not None else mujoco.MjModel.from_xml_string(self.generated.xml)
         if dt is not None:
             if not (dt > 0 and np.isfinite(dt)):
                 raise TensegrityError(f"timestep must be positive and finite (s), got {dt!r}")
             self.model.opt.timestep = dt
         if integrator is not None:
-            try:
-                self.model.opt.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator.upper()}")
-            except AttributeError:
-                raise TensegrityError(f"unknown integrator {integrator!r}: rk4, euler, implicit or implicitfast") from None
+            if integrator not in INTEGRATORS:
+                raise TensegrityError(f"unknown integrator {integrator!r}: choose one of {', '.join(INTEGRATORS)}")
+            self.model.opt.integrator = INTEGRATORS.index(integrator)
         self.dt = float(self.model.opt.timestep)
-        self.integrator = mujoco.mjtIntegrator(self.model.opt.integrator).name[len("mjINT_"):].lower()
         self.data = mujoco.MjData(self.model)
         self._site = np.array([[self.model.site(n).id for n in bar] for bar in BARS])
         self._jac = np.zeros((self.model.ntendon, self.model.nv))
-        self._psi_ref = float(design.prestress.q0[0])
-        self._spring = self.model.tendon_lengthspring.copy()
-        self._state = None  # (q, q̇, Ω) of the current MuJoCo state, cleared whenever it changes
-        # Live views, fetched once (each attribute access builds a new numpy view): the
-        # closed loop's fast path reads and writes through them every step.
-        self._qpos, self._qvel, self._qacc = self.data.qpos, self.data.qvel, self.data.qacc
-        self._ten_length, self._ten_J = self.data.ten_length, self.data.ten_J
-        self._lengthspring, self._stiffness = self.model.tendon_lengthspring, self.model.tendon_stiffness
-        self._warning_number = self.data.warning.number
+        #: ψ is read on the branch nearest this value (the last ψ read): trajectories stay continuous
+        self.psi_branch = PSI0
+        self._state = None  # PaperState of the current MuJoCo state, cleared whenever it changes
         #: qpos at our last mj_forward: step() skips the position stage only while data.qpos
         #: still equals it (an outside write to qpos falls back to a plain mj_step)
         self._qpos_forwarded = None
-        self._rk4 = self.model.opt.integrator == _RK4
-        self._site_flat = self._site.ravel()
         self.reset_keyframe("equilibrium")
+
+    @classmethod
+    def copies(cls, design, n: int, *, generated: GeneratedModel | None = None, dt: float | None = None,
+               integrator: str | None = None) -> list[MujocoPlant]:
+        """``n`` plants of one design on copies of one compiled :func:`physics_model` (each owns its model)."""
+        generated = generated or generate(design)
+        template = physics_model(generated)
+        return [cls(design, dt=dt, generated=generated, integrator=integrator, model=copy.copy(template))
+                for _ in range(n)]
 
     # -- state ---------------------------------------------------------------------------
     def reset_keyframe(self, name: str) -> None:
         mujoco.mj_resetDataKeyframe(self.model, self.data, self.model.key(name).id)
-        mujoco.mj_forward(self.model, self.data)
-        self._qpos_forwarded = self._qpos.tolist()
-        self._state = None
-        self._psi_ref = float(q_from_qpos(self.data.qpos)[0])
+        self._forwarded(PSI0)
+        self.psi_branch = float(self._paper().q[0])
 
     def reset_equilibrium(self) -> None:
         """At rest in the generated model's equilibrium keyframe (prestress rest lengths)."""
@@ -82,115 +142,80 @@ class MujocoPlant:
         q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
         mujoco.mj_resetData(self.model, self.data)
         self.data.qpos[:] = qpos_from_q(q)
-        om = omega_matrix(q[1], q[2])
-        self.data.qvel[:3] = qd[3:]
-        self.data.qvel[3:] = om @ qd[:3]
-        self._psi_ref = float(q[0])
+        self.data.qvel[:] = qvel_from_qd(q, qd)
+        self._forwarded(float(q[0]))
+
+    def _forwarded(self, psi_branch: float) -> None:
+        """mj_forward at the current state; bookkeeping follows."""
         mujoco.mj_forward(self.model, self.data)
-        self._qpos_forwarded = self._qpos.tolist()
+        self.adopt(psi_branch)
+
+    def adopt(self, psi_branch: float) -> None:
+        """Take over a state someone else computed on this plant's MjData (the compiled loop):
+        mj_forward has run at it; ψ continues from ``psi_branch``."""
+        self._qpos_forwarded = self.data.qpos.tolist()
         self._state = None
+        self.psi_branch = float(psi_branch)
 
-    def _q_qd(self):
-        """(q, q̇, Ω) of the current state, converted once per state (read and acceleration share it).
-
-        The arithmetic is that of :func:`~tensegrity_mj.model.mjcf.q_from_qpos` (quat_to_matrix,
-        matrix_to_euler312) and :func:`~tensegrity_mj.model.rotations.omega_matrix`, operation by
-        operation on Python floats (IEEE doubles like numpy's scalars, so the results are
-        bit-identical) instead of through 3×3 temporaries; tests check it on random states.
-        """
-        if self._state is not None:
-            return self._state
-        qpos = self._qpos
-        quat = qpos[3:7]
-        w, x, y, z = (quat / math.sqrt(quat.dot(quat))).tolist()  # np.linalg.norm is sqrt(x·x)
-        r21 = 2 * (y * z + x * w)
-        phi = float(_arcsin(min(max(r21, -1.0), 1.0)))
-        psi = float(_arctan2(-(2 * (x * y - z * w)), 1 - 2 * (x * x + z * z)))
-        theta = float(_arctan2(-(2 * (x * z - y * w)), 1 - 2 * (x * x + y * y)))
-        psi += 2 * math.pi * round((PSI0 - psi) / (2 * math.pi))
-        psi += 2 * math.pi * round((self._psi_ref - psi) / (2 * math.pi))
-        self._psi_ref = psi
-        q = np.array([psi, phi, theta, *qpos[:3].tolist()])
-        # math.cos/sin agree with np.cos/sin bit for bit here (checked in tests); arcsin and
-        # arctan2 do not, so those stay numpy's
-        cp, ct, sp, st = math.cos(phi), math.cos(theta), math.sin(phi), math.sin(theta)
-        om = np.array([[-cp * st, ct, 0.0], [sp, 0.0, 1.0], [cp * ct, st, 0.0]])
-        qd = np.empty(6)
-        qd[:3] = solve_vector(om, self._qvel[3:])
-        qd[3:] = self._qvel[:3]
-        self._state = (q, qd, om, (cp, sp, ct, st))
+    def _paper(self):
+        if self._state is None:
+            self._state = paper_state(self.data.qpos, self.data.qvel, self.psi_branch)
+            self.psi_branch = float(self._state.q[0])
         return self._state
 
     def read(self) -> PlantReadings:
         """Readings at the current state (mj_forward has run: after reset or step)."""
-        q, qd, om, _ = self._q_qd()
+        st = self._paper()
         mujoco.mju_sparse2dense(self._jac, self.data.ten_J, self.model.ten_J_rownnz, self.model.ten_J_rowadr,
                                 self.model.ten_J_colind)
-        a = np.empty((6, 12))
-        a[:3] = (self._jac[:, 3:] @ om).T
-        a[3:] = self._jac[:, :3].T
         bars = self.data.site_xpos[self._site]
-        return PlantReadings(q.copy(), qd.copy(), self.data.ten_length.copy(), a, bars.copy())
+        return PlantReadings(st.q.copy(), st.qd.copy(), self.data.ten_length.copy(), paper_jacobian(self._jac, st),
+                             bars.copy())
 
     # -- actuation and stepping ------------------------------------------------------------
     def set_tendons(self, rest_lengths, spring_rates) -> None:
-        self._spring[:, 1] = rest_lengths
-        self._lengthspring[:] = self._spring  # whole-array write: the per-tendon accessor misindexes lengthspring
-        self._stiffness[:] = spring_rates
+        # column 1 of the whole live array (the per-tendon accessor model.tendon(i) misindexes lengthspring)
+        self.model.tendon_lengthspring[:, 1] = rest_lengths
+        self.model.tendon_stiffness[:] = spring_rates
 
     def step(self) -> None:
-        """One RK4 period, then mj_forward at the new state (readings and left-limit accelerations).
+        """One period with the model's integrator, then mj_forward at the new state.
 
-        ``mj_step`` is ``mj_checkPos; mj_checkVel; mj_forward; mj_checkAcc; mj_RungeKutta``
-        (engine_forward.c). Its mj_forward would redo the position stage that our own
+        ``mj_step`` is ``mj_checkPos; mj_checkVel; mj_forward; mj_checkAcc;`` then the
+        integrator (engine_forward.c). Its mj_forward would redo the position stage that our own
         mj_forward after the previous step already computed for this very qpos: the position
         stage (kinematics, tendon lengths and Jacobian, mass matrix) reads qpos and the model's
         geometry and inertia, never the tendon stiffness or springlength that set_tendons
         changed. So we run the velocity and acceleration stages only (mj_forwardSkip from
-        mjSTAGE_POS), which recompute the passive tendon forces with the new values. The
-        result is bit-identical to mj_step (tests/test_batch.py checks it). Any external
-        write to qpos between steps (reset) is followed by mj_forward, which keeps this valid.
+        mjSTAGE_POS), which recompute the tendon forces with the new values: bit-identical to
+        mj_step (tests/test_fast_path.py). An outside write to qpos falls back to mj_step.
         """
         m, d = self.model, self.data
         t_end = d.time + m.opt.timestep  # MuJoCo resets data (time included) when it diverges
-        if self._rk4 and self._qpos.tolist() == self._qpos_forwarded:
-            mujoco.mj_checkPos(m, d)
-            mujoco.mj_checkVel(m, d)
-            mujoco.mj_forwardSkip(m, d, _STAGE_POS, 0)
-            mujoco.mj_checkAcc(m, d)
-            mujoco.mj_RungeKutta(m, d, 4)
-        else:
-            mujoco.mj_step(m, d)
-        self._raise_if_diverged(t_end)
-        mujoco.mj_forward(m, d)  # readings and accelerations at the new state
-        self._qpos_forwarded = self._qpos.tolist()
-        self._state = None
-
-    def _raise_if_diverged(self, t_end: float) -> None:
-        """SimulationError with the cause if the step just taken diverged (MuJoCo's warning or a non-finite state)."""
-        num = self._warning_number
-        qpos, qvel = self._qpos, self._qvel
-        # finite state ⇔ finite sum of squares, unless a huge (> 1e154) entry overflows it: then check exactly
-        if num[_BADQACC] or num[_BADQPOS] or num[_BADQVEL] or (not math.isfinite(qpos.dot(qpos) + qvel.dot(qvel)) and not (
-                np.isfinite(qpos).all() and np.isfinite(qvel).all())):
-            raise SimulationError(f"MuJoCo diverged in the step ending at t = {t_end:.6g} s ({divergence_cause(self.data)})")
-
-    def kernel_ready(self) -> bool:
-        """Whether the closed loop's compiled path may drive this plant: RK4, and our own mj_forward
-        at the current qpos (step() would take the same skip-position path)."""
-        return self._rk4 and self._qpos.tolist() == self._qpos_forwarded
+        previous = mujoco.get_mju_user_warning()  # silence MuJoCo's own print and log file for the step
+        mujoco.set_mju_user_warning(_ignore)
+        try:
+            if d.qpos.tolist() == self._qpos_forwarded:
+                mujoco.mj_checkPos(m, d)
+                mujoco.mj_checkVel(m, d)
+                mujoco.mj_forwardSkip(m, d, _STAGE_POS, 0)
+                mujoco.mj_checkAcc(m, d)
+                if self.integrator == "rk4":
+                    mujoco.mj_RungeKutta(m, d, 4)
+                elif self.integrator == "euler":
+                    mujoco.mj_Euler(m, d)
+                else:  # implicit and implicitfast: mj_implicit reads which from the model
+                    mujoco.mj_implicit(m, d)
+            else:
+                mujoco.mj_step(m, d)
+        finally:
+            mujoco.set_mju_user_warning(previous)
+        if diverged(d):
+            raise SimulationError(f"MuJoCo diverged in the step ending at t = {t_end:.6g} s ({divergence_cause(d)})")
+        self._forwarded(self.psi_branch)
 
     def acceleration(self) -> np.ndarray:
-        q, qd, om, (cp, sp, ct, st) = self._q_qd()
-        wdot = self._qacc[3:]
-        phid, thetad = qd[1], qd[2]
-        om_dot = np.array([[sp * st * phid - cp * ct * thetad, -st * thetad, 0.0],  # omega_dot_matrix
-                           [cp * phid, 0.0, 0.0],
-                           [-sp * ct * phid - cp * st * thetad, ct * thetad, 0.0]])
-        out = np.empty(6)
-        out[:3] = solve_vector(om, wdot - om_dot @ qd[:3])
-        out[3:] = self._qacc[:3]
-        return out
+        return paper_acceleration(self.data.qacc, self._paper())
 
     def energy(self) -> float:
         """Kinetic + tendon-spring + gravity energy, computed by MuJoCo (mj_energyPos, mj_energyVel)."""
@@ -201,6 +226,34 @@ class MujocoPlant:
     @property
     def time(self) -> float:
         return float(self.data.time)
+
+    @property
+    def integrator(self) -> str:
+        """The model's integrator (rk4, euler, implicit, implicitfast), read from the model."""
+        return INTEGRATORS[int(self.model.opt.integrator)]
+
+    # -- the compiled loop's view ------------------------------------------------------------
+    def native(self) -> NativeHandles:
+        """Addresses of this plant's MuJoCo memory for the compiled loop (:mod:`tensegrity_mj.loop.fast_path`)."""
+        m, d = self.model, self.data
+        arrays = (d.qpos, d.qvel, d.qacc, d.ten_J, d.ten_length, d.site_xpos, d.warning.lastinfo,
+                  m.tendon_lengthspring, m.tendon_stiffness)
+        for a in arrays[:6] + arrays[7:]:
+            if not a.flags.c_contiguous:  # pragma: no cover (MuJoCo's arrays are contiguous)
+                raise SimulationError("MuJoCo array not contiguous: the compiled loop cannot drive this plant")
+        addr = np.array([m._address, d._address, *(a.ctypes.data for a in arrays)], dtype=np.uint64)
+        return NativeHandles(addr, self._site.ravel().astype(np.int64), int(m.opt.integrator), int(m.nsite),
+                             int(d.ten_J.size), int(mujoco.mjtWarning.mjNWARNING))
+
+
+def diverged(data) -> bool:
+    """A divergence warning on ``data`` or a non-finite state."""
+    num = data.warning.number
+    if num[_BADQACC] or num[_BADQPOS] or num[_BADQVEL]:
+        return True
+    qpos, qvel = data.qpos, data.qvel
+    # finite state ⇔ finite sum of squares, unless a huge (> 1e154) entry overflows it: then check exactly
+    return not math.isfinite(qpos.dot(qpos) + qvel.dot(qvel)) and not (np.isfinite(qpos).all() and np.isfinite(qvel).all())
 
 
 _WARNING_TEXT = {_BADQACC: "Nan, Inf or huge value in QACC", _BADQPOS: "Nan, Inf or huge value in QPOS",

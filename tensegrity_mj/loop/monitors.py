@@ -1,0 +1,135 @@
+"""What the closed loop watches on every step: the design domain D, bar clearance, slack, faults.
+
+The controller's guarantee holds inside the design domain D, a box in q around the nominal
+equilibrium (paper, after eq 52): [ψ_g ± 30°] × [±30°]² × [±b/3]² × [Z_g ± b/3]. A run
+records, when each starts: a tendon going slack (its tension, or the tension the controller
+asked for, ≤ 0), bar axes closer than a bar diameter, the state leaving D, and an active
+tendon matrix A^a so ill-conditioned (1-norm condition number above :data:`SINGULAR_COND`)
+that its tensions are numerically meaningless. :func:`detect_faults` is the one
+implementation: the per-step reference loop calls it on each new row, the compiled fast path
+on the whole history after the run, and both report the same faults in the same order.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ..model.geometry import segment_distances
+
+ANGLE_HALF_WIDTH = math.radians(30.0)  #: D's half width in ψ, φ, θ (paper, after eq 52)
+CHANNELS = ("psi", "phi", "theta", "X", "Y", "Z")
+#: 1-norm cond(A^a) = ‖A^a‖₁‖(A^a)⁻¹‖₁ above which T^a = (A^a)⁻¹(u0 − u) has lost more than half
+#: the digits of a double (ε cond ≳ 1e-8): the tensions are numerically meaningless
+SINGULAR_COND = 1e8
+FAULT_KINDS = ("slack", "bars_touch", "state_left_domain", "singular_active_set", "divergence", "desired_left_domain")
+
+
+@dataclasses.dataclass(frozen=True)
+class Domain:
+    """The controller's design domain D: a box in q (rad, m)."""
+
+    lower: np.ndarray
+    upper: np.ndarray
+
+    @classmethod
+    def paper(cls, q_g, base_side: float) -> Domain:
+        """[ψ_g ± 30°] × [±30°]² × [±b/3]² × [Z_g ± b/3]."""
+        half = np.array([ANGLE_HALF_WIDTH] * 3 + [base_side / 3] * 3)
+        centre = np.array([q_g[0], 0, 0, 0, 0, q_g[5]], dtype=float)
+        return cls(centre - half, centre + half)
+
+    def violation(self, q) -> int | None:
+        """Index of the first coordinate outside D, or None."""
+        out = np.nonzero((q < self.lower) | (q > self.upper))[0]
+        return int(out[0]) if out.size else None
+
+
+def first_violations(domain: Domain, q) -> np.ndarray:
+    """Per row of ``q`` (..., 6): the first coordinate outside D, or −1."""
+    out = (q < domain.lower) | (q > domain.upper)
+    return np.where(out.any(axis=-1), np.argmax(out, axis=-1), -1)
+
+
+#: the 9 pairs (base bar, cabin bar) whose distance changes with the motion
+_CROSS_PAIRS = np.array([(i, j) for i in range(3) for j in range(3, 6)])
+
+
+def min_cross_bar_distances(bars) -> np.ndarray:
+    """Least axis distance between a base bar and a cabin bar, for bar sets (..., 6, 2, 3)."""
+    bars = np.asarray(bars, dtype=float)
+    lead = bars.shape[:-3]
+    if not np.prod(lead, dtype=int):
+        return np.zeros(lead)
+    i, j = _CROSS_PAIRS[:, 0], _CROSS_PAIRS[:, 1]
+    pi, pj = bars[..., i, :, :].reshape(-1, 2, 3), bars[..., j, :, :].reshape(-1, 2, 3)
+    d = segment_distances(pi[:, 0], pi[:, 1], pj[:, 0], pj[:, 1])
+    return d.reshape(*lead, len(_CROSS_PAIRS)).min(axis=-1)
+
+
+def min_cross_bar_distance(bars) -> float:
+    """:func:`min_cross_bar_distances` of one bar set (6, 2, 3)."""
+    return float(min_cross_bar_distances(bars))
+
+
+@dataclasses.dataclass
+class Fault:
+    time: float  #: s
+    kind: str  #: one of :data:`FAULT_KINDS`
+    detail: str
+
+    def as_dict(self) -> dict:
+        return {"time": self.time, "kind": self.kind, "detail": self.detail}
+
+
+@dataclasses.dataclass
+class MonitorFlags:
+    """The flags of one row, so that the next rows report only what starts there."""
+
+    slack: np.ndarray  #: (12,) bool
+    bars_touch: bool
+    state_left_domain: bool
+    singular_active_set: bool
+
+
+def detect_faults(t, slack, dist, state_viol, cond, bar_diameter: float,
+                  previous: MonitorFlags | None = None) -> tuple[list[Fault], MonitorFlags | None]:
+    """The faults that start in rows of a history, in the order a per-step monitor sees them.
+
+    ``t`` (n,) s; ``slack`` (n, 12) bool; ``dist`` (n,) least cross-bar distance (m);
+    ``state_viol`` (n,) first coordinate outside D or −1; ``cond`` (n,) cond(A^a) (NaN when
+    the controller has no A^a). A flag is reported at the row where it comes on: new slack
+    tendons (ascending), bars touching, the state leaving D, near-singular A^a. ``previous``
+    holds the flags of the row before the first (None: all off). Returns the faults and the
+    flags of the last row.
+    """
+    slack = np.asarray(slack, dtype=bool)
+    if not len(slack):
+        return [], previous
+    flags = np.column_stack([np.asarray(dist) < bar_diameter, np.asarray(state_viol) >= 0,
+                             np.nan_to_num(np.asarray(cond, dtype=float), nan=0.0) > SINGULAR_COND])
+    before_slack = np.zeros((1, slack.shape[1]), dtype=bool) if previous is None else previous.slack[None]
+    before = np.zeros((1, 3), dtype=bool) if previous is None else np.array(
+        [[previous.bars_touch, previous.state_left_domain, previous.singular_active_set]])
+    new_slack = slack & ~np.concatenate([before_slack, slack[:-1]])
+    new = flags & ~np.concatenate([before, flags[:-1]])
+    faults = []
+    for i in np.nonzero(new_slack.any(axis=1) | new.any(axis=1))[0]:
+        ti = float(t[i])
+        for idx in np.nonzero(new_slack[i])[0]:
+            faults.append(Fault(ti, "slack", f"tendon {idx + 1} slack (requested or actual tension <= 0)"))
+        if new[i, 0]:
+            faults.append(Fault(ti, "bars_touch", f"bar axes {dist[i]:.4g} m apart < diameter {bar_diameter:.4g} m"))
+        if new[i, 1]:
+            faults.append(Fault(ti, "state_left_domain", f"state left D in {CHANNELS[state_viol[i]]}"))
+        if new[i, 2]:
+            faults.append(Fault(ti, "singular_active_set", f"cond(A^a) = {cond[i]:.3g}"))
+    last = MonitorFlags(slack[-1].copy(), bool(flags[-1, 0]), bool(flags[-1, 1]), bool(flags[-1, 2]))
+    return faults, last
+
+
+def desired_left_domain(t: float, channel: int) -> Fault:
+    """The fault that ends a run when the *desired* motion leaves D (the guarantee is only claimed inside)."""
+    return Fault(t, "desired_left_domain", f"desired motion left the design domain D in {CHANNELS[channel]} at t = {t:.4g} s")
