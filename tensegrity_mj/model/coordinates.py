@@ -30,7 +30,7 @@ import dataclasses
 import numpy as np
 
 from .prestress import PSI0
-from .rotations import euler312_to_quat
+from .rotations import euler312_to_quat, omega_from_trig, omega_matrix
 
 TWO_PI = 2.0 * np.pi
 
@@ -68,10 +68,7 @@ def paper_state(qpos, qvel, psi_ref=PSI0) -> PaperState:
     psid = (ct * w2 - st * w0) / cp
     q = np.stack([psi, phi, theta, qpos[..., 0], qpos[..., 1], qpos[..., 2]], axis=-1)
     qd = np.stack([psid, ct * w0 + st * w2, w1 - sp * psid, qvel[..., 0], qvel[..., 1], qvel[..., 2]], axis=-1)
-    zero, one = np.zeros_like(cp), np.ones_like(cp)
-    omega = np.stack([np.stack([-cp * st, ct, zero], -1), np.stack([sp, zero, one], -1),
-                      np.stack([cp * ct, st, zero], -1)], -2)
-    return PaperState(q, qd, omega, cp, sp, ct, st)
+    return PaperState(q, qd, omega_from_trig(cp, sp, ct, st), cp, sp, ct, st)
 
 
 def paper_acceleration(qacc, state: PaperState) -> np.ndarray:
@@ -109,6 +106,4 @@ def qpos_from_q(q) -> np.ndarray:
 def qvel_from_qd(q, qd) -> np.ndarray:
     """MuJoCo free-joint qvel [v in e, ω in s] from the paper's q, q̇: ω = Ω(φ, θ) q̇_rot."""
     q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
-    cp, sp, ct, st = np.cos(q[1]), np.sin(q[1]), np.cos(q[2]), np.sin(q[2])
-    omega = np.array([[-cp * st, ct, 0.0], [sp, 0.0, 1.0], [cp * ct, st, 0.0]])
-    return np.concatenate([qd[3:6], omega @ qd[:3]])
+    return np.concatenate([qd[3:6], omega_matrix(q[1], q[2]) @ qd[:3]])

@@ -29,10 +29,10 @@ import numpy as np
 
 from ..errors import InfeasibleError
 from . import assets, geometry
+from .coordinates import q_from_qpos, qpos_from_q  # noqa: F401 (re-exported: the MJCF's coordinates)
 from .design import Design
 from .equilibrium import find_equilibrium, oscillation_frequencies
-from .prestress import PSI0
-from .rotations import euler312_to_quat, matrix_to_euler312, quat_to_matrix
+from .rotations import euler312_to_quat
 
 #: RK4 accuracy target: ω_max·dt ≤ 0.05 gives a per-step phase error (ω dt)⁵/120 ≈ 3e-9
 #: on the fastest passive mode; 1 ms caps dt at the controller's time scale (closed-loop
@@ -257,17 +257,6 @@ def default_command(design: Design, scene: bool = False, output: str = "models/t
     if scene:
         parts.append("--scene")
     return " ".join(parts)
-
-
-def qpos_from_q(q) -> np.ndarray:
-    """MuJoCo free-joint qpos [x y z qw qx qy qz] from the paper's q = [ψ φ θ X Y Z]."""
-    return np.concatenate([np.asarray(q[3:6], dtype=float), euler312_to_quat(q[0], q[1], q[2])])
-
-
-def q_from_qpos(qpos) -> np.ndarray:
-    """The paper's q = [ψ φ θ X Y Z] from a free-joint qpos (ψ on the branch nearest 300°)."""
-    psi, phi, theta = matrix_to_euler312(quat_to_matrix(qpos[3:7]), psi_ref=PSI0)
-    return np.array([psi, phi, theta, *qpos[:3]])
 
 
 def _refuse_touching_bars(design: Design, qpos, fraction: float) -> None:

@@ -45,33 +45,14 @@ def euler312_to_quat(psi: float, phi: float, theta: float) -> np.ndarray:
     return _qmul(_qmul(qz, qx), qy)
 
 
-def matrix_to_euler312(r: np.ndarray, psi_ref: float | None = None) -> tuple[float, float, float]:
-    """Inverse of :func:`euler312_to_matrix` for |φ| < 90°.
-
-    R[2,1] = sin φ, R[0,1] = −sin ψ cos φ, R[1,1] = cos ψ cos φ, R[2,0] = −cos φ sin θ,
-    R[2,2] = cos φ cos θ. ψ is returned in [0, 2π), or unwrapped to the branch nearest
-    ``psi_ref`` when given (the paper's ψ sits near 300°).
-    """
-    phi = float(np.arcsin(np.clip(r[2, 1], -1.0, 1.0)))
-    psi = float(np.arctan2(-r[0, 1], r[1, 1]))
-    theta = float(np.arctan2(-r[2, 0], r[2, 2]))
-    if psi_ref is None:
-        psi %= 2 * np.pi
-    else:
-        psi += 2 * np.pi * np.round((psi_ref - psi) / (2 * np.pi))
-    return psi, phi, theta
+def omega_matrix(phi, theta) -> np.ndarray:
+    """The paper's Ω (eq 3): body angular velocity ω = Ω [ψ̇, φ̇, θ̇]; stacks give (..., 3, 3)."""
+    return omega_from_trig(np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta))
 
 
-def quat_to_matrix(q: np.ndarray) -> np.ndarray:
-    w, x, y, z = np.asarray(q, dtype=float) / np.linalg.norm(q)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
-
-
-def omega_matrix(phi: float, theta: float) -> np.ndarray:
-    """The paper's Ω (eq 3): body angular velocity ω = Ω [ψ̇, φ̇, θ̇]."""
-    cp, sp, ct, st = np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta)
-    return np.array([[-cp * st, ct, 0.0], [sp, 0.0, 1.0], [cp * ct, st, 0.0]])
+def omega_from_trig(cp, sp, ct, st) -> np.ndarray:
+    """Ω from cos φ, sin φ, cos θ, sin θ (scalars or stacks)."""
+    cp, sp, ct, st = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (cp, sp, ct, st)))
+    zero, one = np.zeros_like(cp), np.ones_like(cp)
+    return np.stack([np.stack([-cp * st, ct, zero], -1), np.stack([sp, zero, one], -1),
+                     np.stack([cp * ct, st, zero], -1)], -2)
