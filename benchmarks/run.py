@@ -24,7 +24,8 @@ def _median(f, repeats):
 
 
 def raw_and_closed_loop(steps=1000, repeats=5):
-    """(raw RK4 mj_step µs, closed-loop µs per step), interleaved."""
+    """(bare mj_step µs, closed-loop µs per step) on one core, interleaved: the elevator onset on the
+    MuJoCo plant (record mode, monitors included) against plain mj_step of the same model."""
     import mujoco
 
     from tensegrity_mj.loop import experiments as ex
@@ -45,7 +46,7 @@ def raw_and_closed_loop(steps=1000, repeats=5):
         e = ex.run_experiment("elevator", duration=steps * 1e-3)
         return e.wall_s / (len(e.result.t) - 1) * 1e6
 
-    ex.run_experiment("elevator", duration=0.01)  # warm-up: loads (or compiles) the numba kernels outside the timing
+    ex.run_experiment("elevator", duration=0.01)  # warm-up: loads (or compiles) the kernels outside the timing
     raws, loops = [], []
     for _ in range(repeats):
         raws.append(raw())
@@ -53,42 +54,75 @@ def raw_and_closed_loop(steps=1000, repeats=5):
     return statistics.median(raws), statistics.median(loops)
 
 
-def batch_throughput(ns=(1, 8, 64), duration=0.5, repeats=3, nthread=0):
-    """Closed-loop simulation-steps/s with N cabins in one mujoco.batch.Batch (record=False), and the
-    floor: Batch.step(stage=mjSTAGE_ACC) alone on the same batch set-up, interleaved with it."""
-    import mujoco
-    from mujoco import batch as mjbatch
-
-    from tensegrity_mj.loop.batch import nominal_tracker, run_batch
+def _closed_batch(n, duration, nthread):
+    from tensegrity_mj.loop.batch import run_batch
     from tensegrity_mj.model.design import Design
 
     d = Design.paper()
-    run_batch([d, d], d, duration=0.01, nthread=nthread, record=False)  # warm-up: numba kernels, batch threads
-    model = nominal_tracker(d)[1].model
-    steps = int(round(duration / model.opt.timestep))
-    out, floor = {}, {}
-    for n in ns:
-        def one(n=n):
-            b = run_batch([d] * n, d, duration=duration, nthread=nthread, record=False)
-            return b.steps / b.wall_s
+    b = run_batch([d] * n, d, duration=duration, nthread=nthread, record=False)
+    return b.steps / b.wall_s
 
-        def bare(n=n):
-            b = mjbatch.Batch(model, n, nthread)
-            b.expand("body_mass"), b.expand("body_inertia"), b.set_const()
-            b.expand("tendon_lengthspring"), b.expand("tendon_stiffness")
-            for f in ("qpos", "qvel", "qacc", "ten_length", "ten_J", "site_xpos"):
-                b.bind(f)
-            b.reset(keyframe=model.key("equilibrium").id)
-            t = time.perf_counter()
-            for _ in range(steps):
-                b.step(stage=mujoco.mjtStage.mjSTAGE_ACC)
-            return n * steps / (time.perf_counter() - t)
-        loops, bares = [], []
+
+def _bare_batch(n, steps, nthread):
+    """Plain mj_step (RK4) of the same physics model, N simulations in one mujoco.batch.Batch."""
+    from mujoco import batch as mjbatch
+
+    from tensegrity_mj.model.design import Design
+    from tensegrity_mj.model.mjcf import generate
+    from tensegrity_mj.plants.mujoco_plant import physics_model
+
+    model = physics_model(generate(Design.paper()))
+    b = mjbatch.Batch(model, n, nthread)
+    b.reset(keyframe=model.key("equilibrium").id)
+    t = time.perf_counter()
+    for _ in range(steps):
+        b.step()
+    return n * steps / (time.perf_counter() - t)
+
+
+def batch_throughput(ns=(64, 256), duration=0.5, repeats=3):
+    """Closed-loop cabin-steps/s (record=False) against bare Batch mj_step of the same model, every core,
+    interleaved; and the same with one thread."""
+    cores = os.cpu_count() or 1
+    _closed_batch(2, 0.01, 0)  # warm-up: kernels, thread pool
+    steps = int(round(duration / 1e-3))
+    closed, bare, one = {}, {}, {}
+    for n in ns:
+        c, b, c1 = [], [], []
         for _ in range(repeats):
-            loops.append(one())
-            bares.append(bare())
-        out[str(n)], floor[str(n)] = statistics.median(loops), statistics.median(bares)
-    return out, floor
+            c.append(_closed_batch(n, duration, 0))
+            b.append(_bare_batch(n, steps, cores))
+            c1.append(_closed_batch(n, duration, 1))
+        closed[str(n)], bare[str(n)], one[str(n)] = (statistics.median(x) for x in (c, b, c1))
+    return {"batch_threads": cores, "batch_steps_per_s": closed, "bare_batch_steps_per_s": bare,
+            "batch_vs_bare_ratio": {k: closed[k] / bare[k] for k in closed}, "batch_steps_per_s_one_thread": one}
+
+
+def scaling(ns=(1, 4, 16, 64, 256, 1024, 4096), cabin_steps=2e5, plot=None):
+    """Closed-loop cabin-steps/s against the number of cabins N (every core), and where adding cabins stops
+    paying: the least N within 5 % of the best throughput."""
+    _closed_batch(2, 0.01, 0)
+    out = {}
+    for n in ns:
+        duration = max(0.02, round(cabin_steps / n) * 1e-3)
+        out[str(n)] = _closed_batch(n, duration, 0)
+    best = max(out.values())
+    saturation = min(int(k) for k, v in out.items() if v >= 0.95 * best)
+    if plot:
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=(6, 4))
+        ax = fig.add_subplot()
+        ax.semilogx([int(k) for k in out], list(out.values()), "o-")
+        ax.axvline(saturation, color="k", ls=":", lw=0.8)
+        ax.set_xlabel("cabins N")
+        ax.set_ylabel("closed-loop cabin-steps per second")
+        ax.set_title(f"Batched closed loop on {os.cpu_count()} CPU cores (saturates at N = {saturation})", fontsize=9)
+        ax.grid(True, which="both", alpha=0.3)
+        fig.tight_layout()
+        Path(plot).parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(plot, dpi=110)
+    return {"scaling": out, "scaling_saturates_at_n": saturation, "scaling_plot": str(plot) if plot else None}
 
 
 def bounds(sample=50, repeats=1, seed=0):
@@ -188,15 +222,20 @@ def sweep_scaling(workers=(1, 2), grid="40:80:4", delta="40:70:3"):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="tiny sizes (smoke test)")
+    ap.add_argument("--out", default="out/bench", help="folder for the bench's figures (default out/bench)")
     args = ap.parse_args(argv)
     q = args.quick
     from tensegrity_mj.loop import kernels
 
     res = {"cpus": os.cpu_count(), "numba_kernels": kernels.enabled()}
+    if not kernels.enabled():
+        print(json.dumps({"error": "the benchmarks time the compiled fast path: pip install 'tensegrity-mj[perf]'"}))
+        return 2
     raw, loop = raw_and_closed_loop(steps=50 if q else 1000, repeats=1 if q else 5)
-    res.update(raw_step_us=raw, closed_loop_step_us=loop, closed_loop_over_raw=loop / raw)
-    res["batch_steps_per_s"], res["batch_step_floor_per_s"] = batch_throughput(
-        ns=(1, 2) if q else (1, 8, 64), duration=0.02 if q else 0.5, repeats=1 if q else 3)
+    res.update(raw_step_us=raw, closed_loop_step_us=loop, closed_loop_vs_bare_ratio=loop / raw)
+    res.update(batch_throughput(ns=(2, 4) if q else (64, 256), duration=0.02 if q else 0.5, repeats=1 if q else 3))
+    res.update(scaling(ns=(1, 4) if q else (1, 4, 16, 64, 256, 1024, 4096), cabin_steps=200 if q else 2e5,
+                       plot=None if q else Path(args.out) / "scaling.png"))
     res.update(bounds(sample=3 if q else 50))
     res.update(analytic_rhs(n=20 if q else 2000, duration=0.02 if q else 0.5, repeats=1 if q else 3))
     res.update(statics(repeats=1 if q else 3))

@@ -14,7 +14,8 @@ def test_benchmark_script_quick_prints_one_json_object():
     out = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "run.py"), "--quick"], capture_output=True,
                          text=True, check=True, timeout=300)
     res = json.loads(out.stdout)
-    for key in ("raw_step_us", "closed_loop_step_us", "batch_steps_per_s", "bounds_grid_s",
+    for key in ("raw_step_us", "closed_loop_step_us", "closed_loop_vs_bare_ratio", "batch_steps_per_s", "bare_batch_steps_per_s",
+                "batch_vs_bare_ratio", "batch_threads", "scaling", "bounds_grid_s",
                 "bounds_naive_extrapolated_s", "analytic_rhs_per_s", "wall_ratio_mujoco_over_analytic",
                 "active_set_s", "continuation_s"):
         assert key in res

@@ -56,12 +56,11 @@ def test_each_kernel_piece_equals_its_numpy_function_on_random_states(setup):
         des = np.concatenate([r.q, r.qd, qdd]) + 0.01 * rng.standard_normal(18)
         spring, stiff = plant.model.tendon_lengthspring.copy(), plant.model.tendon_stiffness.copy()
         dd = plant.data
-        assert kernels.step_row(dd.qpos, dd.qvel, dd.qacc, dd.ten_J, dd.ten_length, dd.site_xpos, spring, stiff, des, fp,
-                                ip, st, hist, wk)
+        assert kernels.step_row(dd.qpos, dd.qvel, dd.ten_J, dd.ten_length, dd.site_xpos, spring, stiff, des, fp, ip, st,
+                                hist, wk)
         cmd = ctrl(r, type("D", (), {"q": des[:6], "qd": des[6:12], "qdd": des[12:]})())
         np.testing.assert_allclose(hist[kernels.Q:kernels.Q + 6], r.q, rtol=0, atol=80 * EPS * 6)
         np.testing.assert_allclose(hist[kernels.QD:kernels.QD + 6], r.qd, rtol=0, atol=80 * EPS * np.abs(r.qd).max())
-        np.testing.assert_allclose(hist[kernels.QDD:kernels.QDD + 6], qdd, rtol=0, atol=1e3 * EPS * np.abs(qdd).max())
         u = cmd.control
         np.testing.assert_allclose(hist[kernels.U:kernels.U + 6], u, rtol=0, atol=1e3 * EPS * np.abs(u).max())
         t_req = cmd.requested_tensions
@@ -72,6 +71,41 @@ def test_each_kernel_piece_equals_its_numpy_function_on_random_states(setup):
         np.testing.assert_allclose(spring[:, 1], cmd.rest_lengths, rtol=1e3 * cmd.condition * EPS)
         np.testing.assert_allclose(stiff, ctrl.stiffness / spring[:, 1], rtol=EPS)
         np.testing.assert_array_equal(hist[kernels.BARS:].reshape(6, 2, 3), r.bars)
+
+
+@needs_numba
+def test_left_limit_acceleration_from_the_new_tendons_equals_mujocos_with_the_old(setup):
+    """q̈_old = q̈_new − M⁻¹ Σ J_tᵀ(T_old − T_new): against MuJoCo's own mj_forward with the old tendons.
+
+    The correction is exact in exact arithmetic (only the tendon forces depend on the settings);
+    in floating point it adds the round-off of a 6×6 solve and of tensions ~1e3 N: ~1e2 ε of q̈'s scale.
+    """
+    from tensegrity_mj.loop.fast_path import _mujoco_functions
+
+    d, ctrl, plant = setup
+    fns = _mujoco_functions()
+    _, ip = kernels.pack(ctrl, PSI0, plant.native().sites, plant.model)
+    rng = np.random.default_rng(11)
+    wk, out = np.zeros(kernels.SCRATCH), np.zeros(6)
+    m, dd = plant.model, plant.data
+    for _ in range(50):
+        plant.reset(*random_state(rng))
+        old_rest = d.prestress.rest_lengths * (1 + 0.02 * rng.standard_normal(12))
+        plant.set_tendons(old_rest, d.stiffness / old_rest)
+        mujoco.mj_forward(m, dd)
+        plant.adopt(plant.psi_branch)
+        expected = plant.acceleration()
+        st = paper_state(dd.qpos, dd.qvel)
+        wk[6:12] = st.qd
+        wk[168:172] = st.cos_phi, st.sin_phi, st.cos_theta, st.sin_theta
+        old = np.concatenate([m.tendon_lengthspring[:, 1], m.tendon_stiffness])
+        new_rest = d.prestress.rest_lengths * (1 + 0.02 * rng.standard_normal(12))
+        plant.set_tendons(new_rest, d.stiffness / new_rest)
+        mujoco.mj_forwardSkip(m, dd, mujoco.mjtStage.mjSTAGE_POS, 0)
+        new = np.concatenate([m.tendon_lengthspring[:, 1], m.tendon_stiffness])
+        kernels.left_limit_acceleration(fns, np.uint64(m._address), np.uint64(dd._address), dd.qacc, dd.ten_J,
+                                        dd.ten_length, ip, old, new, wk, out)
+        np.testing.assert_allclose(out, expected, rtol=0, atol=1e3 * EPS * np.abs(expected).max())
 
 
 @needs_numba

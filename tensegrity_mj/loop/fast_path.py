@@ -55,10 +55,9 @@ def _mujoco_functions() -> np.ndarray | None:
     if not found:
         return None
     lib = ctypes.CDLL(found[0])
-    names = ("mj_checkPos", "mj_checkVel", "mj_forwardSkip", "mj_checkAcc", "mj_Euler", "mj_RungeKutta",
-             "mj_implicit", "mj_forward")
     try:
-        return np.array([ctypes.cast(getattr(lib, n), ctypes.c_void_p).value for n in names], dtype=np.uint64)
+        return np.array([ctypes.cast(getattr(lib, n), ctypes.c_void_p).value for n in kn.MUJOCO_FUNCTIONS],
+                        dtype=np.uint64)
     except AttributeError:  # pragma: no cover (a libmujoco without these exports)
         return None
 

@@ -15,10 +15,17 @@ does through the Python interfaces, on MuJoCo's own memory:
    slack flags, bar ends);
 5. the step MuJoCo's ``mj_step`` takes — mj_checkPos, mj_checkVel, then mj_forwardSkip from
    the position stage (the position stage only reads qpos and the model's geometry, which did
-   not change since our last mj_forward; the velocity and acceleration stages recompute the
+   not change since the last position stage; the velocity and acceleration stages compute the
    tendon forces with the new rest lengths), mj_checkAcc, the model's integrator — a
-   divergence check on MuJoCo's own warning counters and the state, and mj_forward at the new
-   state (readings and the left-limit q̈ of the next row).
+   divergence check on MuJoCo's own warning counters and the state, and mj_fwdPosition at
+   the new state (the readings of the next row). So MuJoCo does per step exactly the work of
+   one mj_step.
+
+The row's left-limit q̈ (the acceleration with the tendons of the period that just ended,
+which the reference loop gets from a full mj_forward after each step) comes from the
+acceleration with the new tendons, which the step computes anyway: only the tendon forces
+changed, so q̈_old = q̈_new − M⁻¹ Σ_t J_tᵀ (T_t,old − T_t,new) (mj_solveM on MuJoCo's
+factorized mass matrix), exact up to round-off.
 
 MuJoCo's functions are called through their addresses in the loaded libmujoco (passed in at
 run time, so the compiled code caches across processes); arrays are views of MuJoCo's memory
@@ -61,12 +68,15 @@ IACT, ISITE, IJ = 0, 6, 18
 # per-cabin addresses: model, data, then arrays of the data and the model
 AM, AD, AQPOS, AQVEL, AQACC, ATENJ, ATENLEN, AXPOS, AWARN, ASPRING, ASTIFF, NADDR = range(12)
 # MuJoCo functions by address: mj_checkPos, mj_checkVel, mj_forwardSkip, mj_checkAcc, mj_Euler,
-# mj_RungeKutta, mj_implicit, mj_forward
-FN_CHECKPOS, FN_CHECKVEL, FN_FORWARDSKIP, FN_CHECKACC, FN_EULER, FN_RK4, FN_IMPLICIT, FN_FORWARD, NFN = range(9)
+# mj_RungeKutta, mj_implicit, mj_fwdPosition, mj_solveM
+MUJOCO_FUNCTIONS = ("mj_checkPos", "mj_checkVel", "mj_forwardSkip", "mj_checkAcc", "mj_Euler", "mj_RungeKutta",
+                    "mj_implicit", "mj_fwdPosition", "mj_solveM")
+FN_CHECKPOS, FN_CHECKVEL, FN_FORWARDSKIP, FN_CHECKACC, FN_EULER, FN_RK4, FN_IMPLICIT, FN_FWDPOSITION, FN_SOLVEM, NFN = \
+    range(10)
 STAGE_POS = 1  #: mjtStage.mjSTAGE_POS
 INT_EULER, INT_RK4, INT_IMPLICIT, INT_IMPLICITFAST = 0, 1, 2, 3  #: mjtIntegrator
 RUNNING, DONE, DIVERGED, SINGULAR = 0, 1, 2, 3  #: per-cabin status after a run
-SCRATCH = 168  #: length of a cabin's work array
+SCRATCH = 238  #: length of a cabin's work array
 
 
 def enabled() -> bool:
@@ -139,6 +149,22 @@ if numba is not None:
         return _caller(2)(typingctx, fn, m, d, a, b)
 
     _call_md, _call_mdi, _call_mdii = intrinsic(_md), intrinsic(_mdi), intrinsic(_mdii)
+
+    @intrinsic
+    def _call_solve(typingctx, fn, m, d, x, y, n):
+        """mj_solveM(m, d, x, y, n): x = M⁻¹y for n vectors, at run-time addresses."""
+        sig = types.void(types.uint64, types.uint64, types.uint64, types.uint64, types.uint64, types.int64)
+
+        def codegen(context, builder, signature, args):
+            vp, i32 = ir.IntType(8).as_pointer(), ir.IntType(32)
+            dp = ir.DoubleType().as_pointer()
+            fnty = ir.FunctionType(ir.VoidType(), [vp, vp, dp, dp, i32])
+            f = builder.inttoptr(args[0], fnty.as_pointer())
+            builder.call(f, [builder.inttoptr(args[1], vp), builder.inttoptr(args[2], vp), builder.inttoptr(args[3], dp),
+                             builder.inttoptr(args[4], dp), builder.trunc(args[5], i32)])
+            return context.get_dummy_value()
+
+        return sig, codegen
 
     # -- the maths of one step (each mirrors a numpy function; tests pin them together) ------
     @_jit
@@ -271,15 +297,16 @@ if numba is not None:
             rest[a] = fp[FKA + r] * tenlen[a] / (fp[FKA + r] + (0.0 if slack else t_req))
 
     @_jit
-    def step_row(qpos, qvel, qacc, tenj, tenlen, xpos, spring, stiff, des, fp, ip, st, h, wk):
-        """One cabin, one step: history row ``h``, tendon writes; st = [rest lengths (12), ψ_ref].
+    def step_row(qpos, qvel, tenj, tenlen, xpos, spring, stiff, des, fp, ip, st, h, wk):
+        """One cabin, one step: history row ``h`` (all but q̈), tendon writes; st = [rest lengths (12), ψ_ref].
 
-        Returns False (the row's command NaN, nothing written) if A^a is singular.
+        Leaves q, q̇ in wk[0:12] and (cos φ, sin φ, cos θ, sin θ) in wk[168:172]. Returns False
+        (the row's command NaN, nothing written) if A^a is singular.
         """
         q, qd, jt, aug, u, eta = wk[0:6], wk[6:12], wk[12:18], wk[84:156], wk[156:162], wk[162:168]
         cp, sp, ct, st_ = paper_state(qpos, qvel, fp[FPSI0], st[12], q, qd)
+        wk[168], wk[169], wk[170], wk[171] = cp, sp, ct, st_
         st[12] = q[0]
-        paper_acceleration(qacc, qd, cp, sp, ct, st_, h[QDD:QDD + 6])
         active_matrix(tenj, ip, cp, sp, ct, st_, aug, jt)
         norm_a = norm1(aug, 0)
         control_law(q, qd, des, fp, u, eta)
@@ -303,6 +330,35 @@ if numba is not None:
             h[REST + t] = st[t]
         return True
 
+    @_jit
+    def tension_change(tenj, ip, tenlen, old, new, out):
+        """Σ_t J_tᵀ (T_t,old − T_t,new) into ``out`` (6): old/new = [rest lengths (12), spring rates (12)]."""
+        out[:] = 0.0
+        nt = ip[IJ]
+        for t in range(nt):
+            t_old = max(old[12 + t] * (tenlen[t] - old[t]), 0.0)
+            t_new = max(new[12 + t] * (tenlen[t] - new[t]), 0.0)
+            adr = ip[IJ + 1 + nt + t]
+            for e in range(adr, adr + ip[IJ + 1 + t]):
+                out[ip[IJ + 1 + 2 * nt + e]] += tenj[e] * (t_old - t_new)
+
+    @_jit
+    def left_limit_acceleration(fns, m, d, qacc, tenj, tenlen, ip, old, new, wk, out):
+        """q̈ with the ``old`` tendons from MuJoCo's qacc with the ``new`` ones: q̈_old = q̈_new − M⁻¹Δf."""
+        df, dq, acc = wk[172:178], wk[178:184], wk[184:190]
+        tension_change(tenj, ip, tenlen, old, new, df)
+        _call_solve(fns[FN_SOLVEM], m, d, dq.ctypes.data, df.ctypes.data, 1)
+        for j in range(6):
+            acc[j] = qacc[j] - dq[j]
+        paper_acceleration(acc, wk[6:12], wk[168], wk[169], wk[170], wk[171], out)
+
+    @_jit
+    def settings(spring, stiff, out):
+        """The model's tendon settings now: [rest lengths (12), spring rates (12)] into ``out``."""
+        for t in range(12):
+            out[t] = spring[t, 1]
+            out[12 + t] = stiff[t]
+
     # -- the run ------------------------------------------------------------------------------
     @_jit
     def _diverged(qpos, qvel, warn, warn_cols):
@@ -318,12 +374,8 @@ if numba is not None:
         return False
 
     @_jit
-    def _mujoco_step(fns, m, d, integrator):
-        """mj_step with its mj_forward replaced by mj_forwardSkip from the position stage."""
-        _call_md(fns[FN_CHECKPOS], m, d)
-        _call_md(fns[FN_CHECKVEL], m, d)
-        _call_mdii(fns[FN_FORWARDSKIP], m, d, STAGE_POS, 0)
-        _call_md(fns[FN_CHECKACC], m, d)
+    def _integrate(fns, m, d, integrator):
+        """The model's integrator, as mj_step calls it."""
         if integrator == INT_RK4:
             _call_mdi(fns[FN_RK4], m, d, 4)
         elif integrator == INT_EULER:
@@ -347,19 +399,28 @@ if numba is not None:
         spring = numba.carray(_f64_ptr(a[ASPRING]), (12, 2))
         stiff = numba.carray(_f64_ptr(a[ASTIFF]), (12,))
         wk = np.zeros(SCRATCH)
+        old, new = wk[190:214], wk[214:238]
         for i in range(n_steps):
-            row = i if record else 0
-            if not step_row(qpos, qvel, qacc, tenj, tenlen, xpos, spring, stiff, des[i], fp, ip, st[s], hist[s, row],
-                            wk):
+            h = hist[s, i if record else 0]
+            settings(spring, stiff, old)
+            ok = step_row(qpos, qvel, tenj, tenlen, xpos, spring, stiff, des[i], fp, ip, st[s], h, wk)
+            settings(spring, stiff, new)
+            # mj_step's sequence, its position stage done at the end of the previous step
+            _call_md(fns[FN_CHECKPOS], m, d)
+            _call_md(fns[FN_CHECKVEL], m, d)
+            _call_mdii(fns[FN_FORWARDSKIP], m, d, STAGE_POS, 0)
+            left_limit_acceleration(fns, m, d, qacc, tenj, tenlen, ip, old, new, wk, h[QDD:QDD + 6])
+            if not ok:
                 status[s] = SINGULAR
                 return i + 1
             if i == n_steps - 1:
                 break
-            _mujoco_step(fns, m, d, integrator[s])
+            _call_md(fns[FN_CHECKACC], m, d)
+            _integrate(fns, m, d, integrator[s])
             if _diverged(qpos, qvel, warn, warn_cols):
                 status[s] = DIVERGED
                 return i + 1
-            _call_md(fns[FN_FORWARD], m, d)
+            _call_md(fns[FN_FWDPOSITION], m, d)
         status[s] = DONE
         return n_steps
 
