@@ -12,7 +12,9 @@ Each control period k (length dt, zero-order hold), for every cabin still flying
 
 A cabin's run stops cleanly when its *desired* motion leaves D (the controller's guarantee
 is only claimed inside D), on engine divergence, on an A^a with no inverse, or — with
-``on_fault='stop'`` — at the first fault of any kind.
+``on_fault='stop'`` — at the first fault of any kind. With ``on_fault='record'`` the monitors
+only observe, so they run once on the recorded histories after the flight (the same
+function, :func:`~.monitors.detect_faults`, that ``'stop'`` calls on every new row).
 
 :func:`run_cabins_reference` is the plain loop, written once for N cabins (a single run is
 N = 1): every step for every cabin through the :class:`~tensegrity_mj.plants.base.Plant`
@@ -219,6 +221,7 @@ class _History:
         self.rest, self.tension = np.full(shape(12), np.nan), np.full(shape(12), np.nan)
         self.req, self.u = np.full(shape(6), np.nan), np.full(shape(6), np.nan)
         self.slack = np.zeros(shape(12), dtype=bool)
+        self.bars = np.zeros((self.n_cabins, self.n, 6, 2, 3))
         self.dist, self.cond = np.full((self.n_cabins, self.n), np.nan), np.full((self.n_cabins, self.n), np.nan)
 
 
@@ -246,15 +249,17 @@ def run_cabins_reference(plants, controller, track: DesiredTrack, domains, *, ba
             if np.isfinite(cmd.rest_lengths[j]).all():
                 plants[s].set_tendons(cmd.rest_lengths[j], cmd.spring_rates[j])
             _record_row(h, s, i, r, cmd, j)
-            new, flags[s] = detect_faults(track.t[i:i + 1], h.slack[s, i:i + 1], h.dist[s, i:i + 1],
-                                          first_violations(domains[s], r.q[None]), h.cond[s, i:i + 1], bar_diameter,
-                                          flags[s])
-            faults[s] += new
+            if on_fault == "stop":
+                h.dist[s, i] = min_cross_bar_distances(r.bars)
+                new, flags[s] = detect_faults(track.t[i:i + 1], h.slack[s, i:i + 1], h.dist[s, i:i + 1],
+                                              first_violations(domains[s], r.q[None]), h.cond[s, i:i + 1],
+                                              bar_diameter, flags[s])
+                faults[s] += new
+                if new:
+                    stop[s] = f"stopped on fault: {new[0].kind} at t = {track.t[i]:.4g} s ({new[0].detail})"
+                    last[s] = i + 1
             if not np.isfinite(cmd.rest_lengths[j]).all():
-                stop[s], last[s] = _singular(track.t[i], faults[s]), i + 1
-            elif new and on_fault == "stop":
-                stop[s] = f"stopped on fault: {new[0].kind} at t = {track.t[i]:.4g} s ({new[0].detail})"
-                last[s] = i + 1
+                stop[s], last[s] = "singular", i + 1
         for s in live:
             if i + 1 >= last[s] or i == n - 1:
                 last[s] = min(last[s], i + 1)
@@ -266,13 +271,24 @@ def run_cabins_reference(plants, controller, track: DesiredTrack, domains, *, ba
                 stop[s], last[s] = str(exc), i + 1
                 continue
             h.qdd[s, i + 1] = plants[s].acceleration()
-    return [_result(h, s, last[s], track, faults[s], stop[s] or (ends[s] and ends[s].detail), ends[s] if stop[s] is None
-                    else None, controller, dt) for s in range(n_cab)]
+    results = []
+    for s in range(n_cab):
+        if on_fault == "record":  # the monitors observed only: run them on the history once
+            h.dist[s, :last[s]] = min_cross_bar_distances(h.bars[s, :last[s]])
+            faults[s] = detect_faults(track.t[:last[s]], h.slack[s, :last[s]], h.dist[s, :last[s]],
+                                      first_violations(domains[s], h.q[s, :last[s]]), h.cond[s, :last[s]],
+                                      bar_diameter)[0] + faults[s]
+        stop_reason, end = stop[s], (ends[s] if stop[s] is None else None)
+        if stop_reason == "singular":
+            stop_reason = singular_stop(float(track.t[last[s] - 1]), faults[s])
+        results.append(_result(h, s, last[s], track, faults[s], stop_reason or (end and end.detail), end, controller,
+                               dt))
+    return results
 
 
-def _singular(t: float, faults: list) -> str:
-    fault = Fault(float(t), "singular_active_set", "A^a has no inverse: the active tensions are undefined")
-    faults.append(fault)
+def singular_stop(t: float, faults: list) -> str:
+    """Record the fault of an A^a with no inverse at ``t``; returns the run's stop reason."""
+    faults.append(Fault(t, "singular_active_set", "A^a has no inverse: the active tensions are undefined"))
     return f"stopped: the active tendon matrix A^a is singular at t = {t:.4g} s"
 
 
@@ -283,7 +299,7 @@ def _record_row(h: _History, s: int, i: int, r, cmd: TendonCommand, j: int) -> N
     h.tension[s, i] = np.maximum(rates * (r.lengths - rest), 0.0)
     h.req[s, i], h.u[s, i], h.cond[s, i] = cmd.requested_tensions[j], cmd.control[j], cmd.condition[j]
     h.slack[s, i] = (h.tension[s, i] <= 0.0) | cmd.slack[j]
-    h.dist[s, i] = min_cross_bar_distances(r.bars)
+    h.bars[s, i] = r.bars
 
 
 def _result(h: _History, s: int, last: int, track: DesiredTrack, faults: list, stop_reason, end: Fault | None,

@@ -20,7 +20,7 @@ import numpy as np
 from ..control import TrackingController
 from ..errors import SimulationError
 from . import kernels as kn
-from .closed_loop import DesiredTrack, RunResult, steps_to_fly
+from .closed_loop import DesiredTrack, RunResult, singular_stop, steps_to_fly
 from .monitors import Fault, detect_faults, first_violations, min_cross_bar_distances
 
 
@@ -134,8 +134,7 @@ def _result(h, track: DesiredTrack, s: int, status: int, end: Fault | None, plan
         faults.append(Fault(float(t[-1]), "divergence", message))
         stop_reason = message
     elif status == kn.SINGULAR:
-        faults.append(Fault(float(t[-1]), "singular_active_set", "A^a has no inverse: the active tensions are undefined"))
-        stop_reason = f"stopped: the active tendon matrix A^a is singular at t = {t[-1]:.4g} s"
+        stop_reason = singular_stop(float(t[-1]), faults)
     elif end is not None:
         faults.append(end)
         stop_reason = end.detail
