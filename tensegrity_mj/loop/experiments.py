@@ -18,7 +18,7 @@ import time
 
 import numpy as np
 
-from ..control import ACTIVE_SADDLES, ControllerParams, RobustTracker, spring_tensions
+from ..control import ACTIVE_SADDLES, ControllerParams, ControllerSetup, RobustTracker, TrackingController, spring_tensions
 from ..errors import ControllerError, TensegrityError
 from ..flight import aircraft as ac
 from ..flight.motion import DesiredMotion
@@ -78,6 +78,7 @@ class Experiment:
     result: RunResult
     wall_s: float
     surge: str
+    controller: str = "paper"  #: 'paper' (eqs 36-43) or the user's factory, module:name
 
     def summary(self) -> dict:
         return summarize(self)
@@ -107,8 +108,16 @@ def design_tracker(nominal_plant, nominal: Design, active, params: ControllerPar
 
 def run_experiment(name: str, *, backend: str = "mujoco", variant: str = "rigid", design: Design | None = None,
                    duration: float = DEFAULT_DURATION, active=None, params: ControllerParams | None = None,
-                   dt: float | None = None, surge: str = "cabin", on_fault: str = "record", progress=None) -> Experiment:
-    """Run one experiment end to end and return its histories."""
+                   dt: float | None = None, surge: str = "cabin", on_fault: str = "record", progress=None,
+                   integrator: str | None = None, controller_factory=None) -> Experiment:
+    """Run one experiment end to end and return its histories.
+
+    ``backend`` names the engine (:data:`tensegrity_mj.plants.ENGINES`). The paper's controller
+    flies unless ``controller_factory`` is given: a callable taking a
+    :class:`~tensegrity_mj.control.ControllerSetup` (the nominal design, dt, the nominal plant's
+    equilibrium reading, the active set, the gains) and returning any
+    :class:`~tensegrity_mj.control.Controller`.
+    """
     from ..plants import make_plant
 
     scenario_name, factor = experiment(name)
@@ -119,12 +128,15 @@ def run_experiment(name: str, *, backend: str = "mujoco", variant: str = "rigid"
     active = parse_active(active) if not isinstance(active, tuple) else active
     params = params or ControllerParams.paper()
 
-    nominal_plant = make_plant(backend, nominal, variant=variant, dt=dt)
+    nominal_plant = make_plant(backend, nominal, variant=variant, dt=dt, integrator=integrator)
     tracker = design_tracker(nominal_plant, nominal, active, params)
-    rest0 = nominal.prestress.rest_lengths
-    k = np.full(12, nominal.stiffness)
+    controller = TrackingController(tracker, nominal.prestress.rest_lengths, np.full(12, nominal.stiffness))
+    if controller_factory is not None:
+        controller = _user_controller(controller_factory, ControllerSetup(nominal, nominal_plant.dt, nominal_plant.read(),
+                                                                          active, params))
 
-    plant = nominal_plant if factor == 1.0 else make_plant(backend, plant_design, variant=variant, dt=dt)
+    plant = nominal_plant if factor == 1.0 else make_plant(backend, plant_design, variant=variant, dt=dt,
+                                                           integrator=integrator)
     r0 = _equilibrium_reading(plant)
     q_g = r0.q.copy()
     traj = ac.run_scenario(scenario_name, t_end=duration + plant.dt)
@@ -132,10 +144,26 @@ def run_experiment(name: str, *, backend: str = "mujoco", variant: str = "rigid"
     desired = motion.sample(plant.dt, t_end=duration)
     domain = Domain.paper(q_g, nominal.base_side)
     start = time.perf_counter()
-    result = run_closed_loop(plant, tracker, desired, domain, passive_rest_lengths=rest0, stiffness=k,
-                             bar_diameter=2 * nominal.bar_radius, t_end=duration, on_fault=on_fault)
+    result = run_closed_loop(plant, controller, desired, domain, bar_diameter=2 * nominal.bar_radius, t_end=duration,
+                             on_fault=on_fault)
     wall = time.perf_counter() - start
-    return Experiment(name, backend, variant, plant_design, nominal, params, active, q_g, result, wall, surge)
+    label = "paper" if controller_factory is None else _qualified_name(controller_factory)
+    return Experiment(name, backend, variant, plant_design, nominal, params, active, q_g, result, wall, surge, label)
+
+
+def _qualified_name(obj) -> str:
+    return f"{getattr(obj, '__module__', '?')}:{getattr(obj, '__qualname__', type(obj).__name__)}"
+
+
+def _user_controller(factory, setup: ControllerSetup):
+    """The Controller a user's factory makes for ``setup`` (a factory's error is the user's: typed, one line)."""
+    if not callable(factory):
+        raise ControllerError(f"the controller factory must be callable (setup) -> Controller, got {factory!r}")
+    controller = factory(setup)
+    if not callable(controller):
+        raise ControllerError(f"the controller factory returned {type(controller).__name__}, not a callable "
+                              "controller(reading, desired)")
+    return controller
 
 
 def _f(x):
@@ -157,7 +185,8 @@ def summarize(exp: Experiment) -> dict:
         "active_tendons": list(exp.active),
         "duration": float(r.t[-1] - r.t[0]) if len(r.t) else 0.0, "dt": r.dt, "steps": int(len(r.t)),
         "max_tracking_error": _f(err_norm.max()),
-        "guarantee_holds": guarantee_holds(r, exp.params),
+        # eq 39 is the paper's controller's guarantee; another controller's runs report None
+        "guarantee_holds": guarantee_holds(r, exp.params) if exp.controller == "paper" else None,
         "guarantee_r": exp.params.r,
         "rms_accel_error": rms, "peak_desired_accel": peak,
         "rms_accel_error_relative": {c: (rms[c] / peak[c] if peak[c] else None) for c in CHANNELS},
@@ -169,6 +198,7 @@ def summarize(exp: Experiment) -> dict:
         "faults": [f.as_dict() for f in r.faults],
         "q_g": {"psi_deg": math.degrees(exp.q_g[0]), "z": float(exp.q_g[5])},
         "design": exp.design.as_dict(), "design_hash": exp.design.digest(),
+        "controller_name": exp.controller,
         "controller": {"gamma": exp.params.gamma, "r": exp.params.r, "beta": list(exp.params.beta),
                        "epsilon": exp.params.epsilon, "c1": exp.params.c1, "c2": exp.params.c2},
     }

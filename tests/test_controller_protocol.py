@@ -1,0 +1,69 @@
+"""Any Controller flies the same loop: readings and desired motion in, 12 rest lengths and rates out."""
+
+import numpy as np
+import pytest
+
+from tensegrity_mj.control import ControllerSetup, TendonCommand
+from tensegrity_mj.errors import ControllerError
+from tensegrity_mj.loop import experiments as ex
+from tensegrity_mj.loop.batch import run_batch
+from tensegrity_mj.model.design import Design
+
+
+def hold_prestress(setup: ControllerSetup):
+    """The simplest controller: the prestress rest lengths, whatever happens (open loop)."""
+    rest = setup.design.prestress.rest_lengths.copy()
+    rates = setup.design.stiffness / rest
+    return lambda reading, desired: (rest, rates)
+
+
+def test_the_papers_controller_as_a_controller_equals_the_built_in_run():
+    paper = ex.run_experiment("elevator", duration=0.3)
+
+    def paper_again(setup):
+        from tensegrity_mj.control import RobustTracker, TrackingController
+        from tensegrity_mj.plants import make_plant
+
+        plant = make_plant("mujoco", setup.design)
+        tracker = ex.design_tracker(plant, setup.design, setup.active, setup.params)
+        assert isinstance(tracker, RobustTracker)
+        tc = TrackingController(tracker, setup.design.prestress.rest_lengths, np.full(12, setup.design.stiffness))
+        return lambda reading, desired: tc(reading, desired)  # a plain callable: the reference loop flies it
+
+    user = ex.run_experiment("elevator", duration=0.3, controller_factory=paper_again)
+    # the same maths on the reference loop instead of the fast path: round-off apart (tests/test_fast_path.py)
+    np.testing.assert_allclose(user.result.q, paper.result.q, rtol=0, atol=1e-12)
+    assert user.controller.endswith("paper_again") and user.summary()["guarantee_holds"] is None
+    assert paper.summary()["guarantee_holds"] is True
+
+
+def test_an_open_loop_controller_flies_and_is_recorded_as_such():
+    e = ex.run_experiment("elevator", duration=0.5, controller_factory=hold_prestress)
+    r = e.result
+    assert np.all(r.rest_lengths == Design.paper().prestress.rest_lengths) and np.isnan(r.control).all()
+    assert r.active == () and len(r.t) == 501
+
+
+@pytest.mark.parametrize("bad,msg", [
+    (lambda reading, desired: None, "expected a TendonCommand or"),
+    (lambda reading, desired: (np.ones(11), np.ones(11)), "12 positive finite numbers"),
+    (lambda reading, desired: TendonCommand(np.full(12, np.nan), np.ones(12)), "12 positive finite numbers"),
+])
+def test_a_controller_returning_nonsense_is_a_typed_one_line_error(bad, msg):
+    with pytest.raises(ControllerError, match=msg) as info:
+        ex.run_experiment("elevator", duration=0.05, controller_factory=lambda setup: bad)
+    assert "\n" not in str(info.value)
+
+
+def test_a_factory_that_is_not_callable_or_returns_no_controller_is_refused():
+    with pytest.raises(ControllerError, match="must be callable"):
+        ex.run_experiment("elevator", duration=0.05, controller_factory=3)
+    with pytest.raises(ControllerError, match="not a callable"):
+        ex.run_experiment("elevator", duration=0.05, controller_factory=lambda setup: 3)
+
+
+def test_the_batch_flies_a_user_controller_on_the_reference_loop():
+    d = Design.paper()
+    rest = d.prestress.rest_lengths
+    run = run_batch([d, ex.perturbed(d, 1.2)], d, duration=0.1, controller=lambda r, des: (rest, d.stiffness / rest))
+    assert all(np.all(r.rest_lengths == rest) for r in run.results) and run.steps == 2 * 100
