@@ -31,8 +31,10 @@ def test_the_papers_controller_as_a_controller_equals_the_built_in_run():
         return lambda reading, desired: tc(reading, desired)  # a plain callable: the reference loop flies it
 
     user = ex.run_experiment("elevator", duration=0.3, controller_factory=paper_again)
-    # the same maths on the reference loop instead of the fast path: round-off apart (tests/test_fast_path.py)
-    np.testing.assert_allclose(user.result.q, paper.result.q, rtol=0, atol=1e-12)
+    # the same maths on the reference loop instead of the fast path: round-off apart, within the bound that
+    # tests/test_fast_path.py derives for q (1e3 ε of its scale, the loop contracting; ×10 margin)
+    eps = np.finfo(float).eps
+    np.testing.assert_allclose(user.result.q, paper.result.q, rtol=0, atol=1e4 * eps * np.abs(paper.result.q).max())
     assert user.controller.endswith("paper_again") and user.summary()["guarantee_holds"] is None
     assert paper.summary()["guarantee_holds"] is True
 
