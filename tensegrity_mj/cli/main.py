@@ -153,13 +153,15 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     ex.experiment(args.scenario)
     active = ex.parse_active(args.active)
     _positive_duration(args.duration)
-    out = _output(args.output, ".npz")
+    from ..outputs.runfile import save_run
+
+    out = _output(args.output, ".csv" if args.output.lower().endswith(".csv") else ".npz")
     if args.summary_json:
         check_writable(args.summary_json)
     design = design_from_args(args)
     exp = ex.run_experiment(args.scenario, backend=args.backend, variant=args.model, design=design,
                             duration=args.duration, active=active, surge=args.surge, on_fault=args.on_fault)
-    summary = ex.save(exp, out, args.summary_json)
+    summary = save_run(exp, out, args.summary_json)
     if args.plot:
         from ..outputs.plots import experiment_figures
 
@@ -324,7 +326,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="surge along the cabin's forward axis, or along e1 as eq 49 prints")
     p.add_argument("--on-fault", choices=("record", "stop"), default="record",
                    help="record faults and go on (divergence always stops), or stop at the first")
-    p.add_argument("-o", "--output", required=True, metavar="RUN.npz", help="time histories to write")
+    p.add_argument("-o", "--output", required=True, metavar="RUN.npz",
+                   help="time histories to write: .npz (arrays with their column names) or .csv (named columns with units)")
     p.add_argument("--summary-json", metavar="PATH", help="also write the summary as JSON")
     p.add_argument("--plot", metavar="DIR", help="write Figs 4-10 style plots into DIR")
     add_design_arguments(p)

@@ -165,6 +165,7 @@ class Job:
     def experiments_stage(self, progress=None):
         from ..loop import experiments as ex
         from ..outputs.plots import experiment_figures, robustness
+        from ..outputs.runfile import save_run
 
         duration = 1.0 if self.quick else ex.DEFAULT_DURATION
         figs = self.out / "figures"
@@ -172,8 +173,8 @@ class Job:
         for name in ALL_RUNS:
             exp = ex.run_experiment(name, duration=duration)
             self.experiments[name] = exp
-            summaries[name] = ex.save(exp, self.out / "runs" / f"{name}.npz", self.out / "runs" / f"{name}.json",
-                                      command=["tensegrity-mj", "reproduce"])
+            summaries[name] = save_run(exp, self.out / "runs" / f"{name}.npz", self.out / "runs" / f"{name}.json",
+                                       command=["tensegrity-mj", "reproduce"])
             if name in ("elevator", "flap", "throttle"):
                 experiment_figures(exp, figs)
             if progress:

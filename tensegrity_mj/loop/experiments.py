@@ -12,7 +12,6 @@ mass); the desired motion (eqs 48–50) starts there too.
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import time
 
@@ -22,9 +21,7 @@ from ..control import ACTIVE_SADDLES, ControllerParams, RobustTracker, spring_te
 from ..errors import ControllerError, TensegrityError
 from ..flight import aircraft as ac
 from ..flight.motion import DesiredMotion
-from ..io import atomic_path, write_text_atomic
 from ..model.design import Design
-from ..provenance import provenance
 from .closed_loop import RunResult, guarantee_holds, run_closed_loop
 from .monitors import CHANNELS, SINGULAR_COND, Domain
 
@@ -173,14 +170,3 @@ def summarize(exp: Experiment) -> dict:
                        "epsilon": exp.params.epsilon, "c1": exp.params.c1, "c2": exp.params.c2},
     }
 
-
-def save(exp: Experiment, npz_path, summary_path=None, command=None) -> dict:
-    summary = summarize(exp)
-    summary["provenance"] = provenance(exp.design, command)
-    with atomic_path(npz_path) as tmp:
-        with open(tmp, "wb") as fh:
-            np.savez_compressed(fh, **exp.result.arrays(), active=np.array(exp.active), q_g=exp.q_g,
-                                summary_json=np.array(json.dumps(summary)))
-    if summary_path is not None:
-        write_text_atomic(summary_path, json.dumps(summary, indent=2) + "\n")
-    return summary

@@ -7,6 +7,7 @@ one-line message for a missing, corrupt or foreign file; nothing here trusts pic
 
 from __future__ import annotations
 
+import csv
 import json
 import zipfile
 from pathlib import Path
@@ -51,7 +52,36 @@ def load_run(path) -> tuple[dict, dict]:
         raise TensegrityError(f"run file {str(p)!r}: its summary is not valid JSON") from None
     if not isinstance(summary, dict) or "experiment" not in summary:
         raise TensegrityError(f"run file {str(p)!r}: its summary is not a tensegrity-mj run summary")
+    from .columns import RUN_EXTRAS
+
+    for key in [k for k in data if k.startswith("columns_")]:  # older files have none
+        name = key[len("columns_"):]
+        target = data.get(name)
+        # per-step arrays: one name per column (trailing shape); the others: one name per entry
+        width = None if target is None else target.size if name in RUN_EXTRAS else int(np.prod(target.shape[1:]))
+        if target is None or data[key].ndim != 1 or len(data[key]) != width:
+            raise TensegrityError(f"run file {str(p)!r}: {key} does not name the columns of {key[len('columns_'):]}")
     return data, summary
+
+
+def load_run_csv(path) -> tuple[list[str], np.ndarray]:
+    """(column names, matrix) of a run CSV written by ``simulate -o RUN.csv`` (comment lines skipped)."""
+    p = _existing(path, "run CSV")
+    try:
+        with open(p, newline="") as fh:
+            lines = [line for line in fh if not line.startswith("#")]
+    except OSError as exc:
+        raise TensegrityError(f"cannot read run CSV {str(p)!r}: {exc.strerror}") from None
+    if not lines:
+        raise TensegrityError(f"run CSV {str(p)!r} has no header row")
+    names = next(csv.reader(lines[:1]))
+    try:
+        table = np.loadtxt(lines[1:], delimiter=",", ndmin=2) if len(lines) > 1 else np.empty((0, len(names)))
+    except ValueError as exc:
+        raise TensegrityError(f"run CSV {str(p)!r} has a malformed row ({exc})") from None
+    if table.shape[1] != len(names):
+        raise TensegrityError(f"run CSV {str(p)!r}: {table.shape[1]} values per row but {len(names)} names")
+    return names, table
 
 
 def load_model(path):
