@@ -54,7 +54,7 @@
       <site name="B21" pos="2.16506350946 -1.8274236036 2.5"/>
       <site name="B31" pos="-2.66512701892 -0.961288198201 2.5"/>
     </body>
-    <body name="cabin" childclass="tensegrity" pos="0 0 3.75" quat="-0.866025403784 0 0 0.5">  <!-- second stage at q0: psi = 300 deg, Z0 = 3.75 m -->
+    <body name="cabin" childclass="tensegrity" pos="7.05877459795e-13 -8.43325832498e-13 3.49588513658" quat="-0.866025403784 -2.18012097688e-13 -8.22989818912e-14 0.5">  <!-- second stage at its equilibrium under gravity (keyframe 'equilibrium'); q0: psi = 300 deg, Z0 = 3.75 m -->
       <freejoint name="cabin"/>
       <inertial pos="0 0 0" mass="140" diaginertia="300 400 500"/>  <!-- M_t and J (eq 51): mass centre at the centre of B12B22B32 -->
       <geom name="cabin_deck" type="mesh" mesh="cabin_deck" material="deck"/>

@@ -102,10 +102,32 @@ def design_tracker(nominal_plant, nominal: Design, active, params: ControllerPar
     return RobustTracker(params, tuple(active), a_act @ tension_g[idx], k[idx])
 
 
-def run_experiment(name: str, *, backend: str = "mujoco", variant: str = "rigid", design: Design | None = None,
+@dataclasses.dataclass
+class FlightSetup:
+    """Everything a flight of one experiment needs before its first step (see :func:`prepare_flight`)."""
+
+    name: str
+    backend: str
+    variant: str
+    design: Design  #: the plant's design (perturbed for robust-plus/minus)
+    nominal: Design  #: what the controller was designed for
+    params: ControllerParams
+    active: tuple
+    tracker: RobustTracker  #: the paper's controller, designed on the nominal plant
+    plant: object  #: a Plant at rest in its own equilibrium
+    q_g: np.ndarray  #: that equilibrium
+    desired: tuple  #: (t, q^d, q̇^d, q̈^d) on the plant's step grid
+    domain: Domain
+    passive_rest_lengths: np.ndarray  #: (12,) prestress rest lengths (the passive tendons keep them)
+    stiffness: np.ndarray  #: (12,) k, N
+    duration: float
+    surge: str
+
+
+def prepare_flight(name: str, *, backend: str = "mujoco", variant: str = "rigid", design: Design | None = None,
                    duration: float = DEFAULT_DURATION, active=None, params: ControllerParams | None = None,
-                   dt: float | None = None, surge: str = "cabin", on_fault: str = "record", progress=None) -> Experiment:
-    """Run one experiment end to end and return its histories."""
+                   dt: float | None = None, surge: str = "cabin") -> FlightSetup:
+    """The plant at its equilibrium, the controller, the desired motion and D of experiment ``name``."""
     from ..plants import make_plant
 
     scenario_name, factor = experiment(name)
@@ -118,22 +140,28 @@ def run_experiment(name: str, *, backend: str = "mujoco", variant: str = "rigid"
 
     nominal_plant = make_plant(backend, nominal, variant=variant, dt=dt)
     tracker = design_tracker(nominal_plant, nominal, active, params)
-    rest0 = nominal.prestress.rest_lengths
-    k = np.full(12, nominal.stiffness)
-
     plant = nominal_plant if factor == 1.0 else make_plant(backend, plant_design, variant=variant, dt=dt)
     r0 = _equilibrium_reading(plant)
     q_g = r0.q.copy()
     traj = ac.run_scenario(scenario_name, t_end=duration + plant.dt)
-    motion = DesiredMotion(traj, q_g, surge=surge)
-    desired = motion.sample(plant.dt, t_end=duration)
-    domain = Domain.paper(q_g, nominal.base_side)
-    start = time.perf_counter()
-    result = run_closed_loop(plant, tracker, desired, domain, passive_rest_lengths=rest0, stiffness=k,
-                             bar_diameter=2 * nominal.bar_radius, t_end=duration, on_fault=on_fault)
-    wall = time.perf_counter() - start
-    return Experiment(name, backend, variant, plant_design, nominal, params, active, q_g, result, wall, surge)
+    desired = DesiredMotion(traj, q_g, surge=surge).sample(plant.dt, t_end=duration)
+    return FlightSetup(name, backend, variant, plant_design, nominal, params, active, tracker, plant, q_g, desired,
+                       Domain.paper(q_g, nominal.base_side), nominal.prestress.rest_lengths.copy(),
+                       np.full(12, nominal.stiffness), float(duration), surge)
 
+
+def run_experiment(name: str, *, backend: str = "mujoco", variant: str = "rigid", design: Design | None = None,
+                   duration: float = DEFAULT_DURATION, active=None, params: ControllerParams | None = None,
+                   dt: float | None = None, surge: str = "cabin", on_fault: str = "record", progress=None) -> Experiment:
+    """Run one experiment end to end and return its histories."""
+    s = prepare_flight(name, backend=backend, variant=variant, design=design, duration=duration, active=active,
+                       params=params, dt=dt, surge=surge)
+    start = time.perf_counter()
+    result = run_closed_loop(s.plant, s.tracker, s.desired, s.domain, passive_rest_lengths=s.passive_rest_lengths,
+                             stiffness=s.stiffness, bar_diameter=2 * s.nominal.bar_radius, t_end=duration,
+                             on_fault=on_fault)
+    wall = time.perf_counter() - start
+    return Experiment(name, backend, variant, s.design, s.nominal, s.params, s.active, s.q_g, result, wall, surge)
 
 def _f(x):
     return None if x is None or not np.isfinite(x) else float(x)

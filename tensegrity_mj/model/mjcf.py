@@ -163,9 +163,11 @@ def _model_xml(design: Design, timestep: float, qpos_prestress, qpos_equilibrium
     for name in geometry.BASE_NODES:
         add(f'      <site name="{name}" pos="{_v(base[name])}"/>')
     add("    </body>")
-    q0 = ps.q0
-    add(f'    <body name="cabin" childclass="tensegrity" pos="{_v(q0[3:])}" '
-        f'quat="{_v(euler312_to_quat(*q0[:3]))}">  <!-- second stage at q0: psi = 300 deg, Z0 = {_f(ps.z0)} m -->')
+    # The body's pose is qpos0, where MuJoCo's plain viewer and mj_resetData start: the
+    # equilibrium under gravity, so the model opens at rest (q0 is the 'prestress' keyframe).
+    add(f'    <body name="cabin" childclass="tensegrity" pos="{_v(qpos_equilibrium[:3])}" '
+        f'quat="{_v(qpos_equilibrium[3:])}">  <!-- second stage at its equilibrium under gravity (keyframe '
+        f"'equilibrium'); q0: psi = 300 deg, Z0 = {_f(ps.z0)} m -->")
     add('      <freejoint name="cabin"/>')
     add(f'      <inertial pos="0 0 0" mass="{_f(design.mass)}" diaginertia="{_v((j1, j2, j3))}"/>'
         "  <!-- M_t and J (eq 51): mass centre at the centre of B12B22B32 -->")

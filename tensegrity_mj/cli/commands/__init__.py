@@ -6,4 +6,5 @@ Functions raise :class:`~tensegrity_mj.errors.TensegrityError` for bad input; th
 that into a one-line message and exit code 2.
 """
 
-COMMAND_MODULES: tuple[str, ...] = ("validate", "render", "export", "reproduce", "robustness", "sweep", "inspect")
+COMMAND_MODULES: tuple[str, ...] = ("validate", "render", "export", "reproduce", "robustness", "sweep", "inspect",
+                                   "view")
