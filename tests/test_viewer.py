@@ -151,7 +151,8 @@ def test_scenario_flies_live_like_simulate(display, tmp_path):
     assert info["kind"] == "scenario" and info["stopped"] is None and info["shown_s"] == pytest.approx(0.5)
     # the live flight is the closed loop, step for step: its last state is simulate's
     exp = run_experiment("throttle", duration=0.5)
-    np.testing.assert_allclose(q_from_qpos(np.array(info["qpos"])), exp.result.q[-1], rtol=0, atol=1e-12)
+    # simulate may take the compiled path, within 1e-10 of the per-step loop (tests/test_batch.py KERNEL_ATOL)
+    np.testing.assert_allclose(q_from_qpos(np.array(info["qpos"])), exp.result.q[-1], rtol=0, atol=1e-10)
     model = mujoco.MjModel.from_xml_string(generate().xml)
     _check_screenshot(shot, _cabin_mask(model, info["qpos"], info["camera"], info["screenshot_size"]))
 
