@@ -96,7 +96,8 @@ class TensegrityFlightEnv(gymnasium.Env):
             raise TensegrityError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         weights = {**DEFAULT_WEIGHTS, **(reward_weights or {})}
         if set(weights) != set(DEFAULT_WEIGHTS) or not all(math.isfinite(w) and w >= 0 for w in weights.values()):
-            raise TensegrityError(f"reward_weights takes non-negative finite {', '.join(DEFAULT_WEIGHTS)}, got {reward_weights!r}")
+            raise TensegrityError(f"reward_weights takes non-negative finite {', '.join(DEFAULT_WEIGHTS)}, "
+                                  f"got {reward_weights!r}")
         self.setup = s = prepare_flight(scenario, design=design, duration=duration or DEFAULT_DURATION, active=active)
         self.plant, self.design = s.plant, s.design
         self.action_type, self.weights, self.render_mode = action_type, weights, render_mode
