@@ -134,7 +134,7 @@ class TensegrityFlightEnv(gymnasium.Env):
         return np.concatenate([r.q, r.qd, q_d[i], qd_d[i], qdd_d[i]]).astype(np.float64)
 
     def _info(self, fault=None, slack=None, distance=None) -> dict:
-        from .loop.closed_loop import min_cross_bar_distance
+        from .loop.monitors import min_cross_bar_distance
 
         r = self.reading
         dist = min_cross_bar_distance(r.bars) if distance is None else distance
@@ -155,7 +155,7 @@ class TensegrityFlightEnv(gymnasium.Env):
 
     def step(self, action):
         from .control import spring_tensions
-        from .loop.closed_loop import min_cross_bar_distance
+        from .loop.monitors import min_cross_bar_distance
 
         if self.reading is None:
             raise TensegrityError("call reset() before step()")

@@ -146,6 +146,44 @@ def _cmd_trim(args: argparse.Namespace) -> int:
 
 
 # ---------------------------------------------------------------------------------------- simulate
+def load_controller_factory(spec: str):
+    """``module:function`` or ``path/to/file.py:function`` -> the factory ``function(setup) -> Controller``."""
+    import importlib
+    import importlib.util
+
+    module_name, sep, func = spec.rpartition(":")
+    if not sep or not module_name or not func:
+        raise TensegrityError(f"--controller must be module:function or file.py:function, got {spec!r}")
+    try:
+        if module_name.endswith(".py"):
+            path = Path(module_name)
+            if not path.is_file():
+                raise TensegrityError(f"--controller: no file {module_name!r}")
+            mod_spec = importlib.util.spec_from_file_location(path.stem, path)
+            module = importlib.util.module_from_spec(mod_spec)
+            mod_spec.loader.exec_module(module)
+        else:
+            module = importlib.import_module(module_name)
+    except TensegrityError:
+        raise
+    except Exception as exc:  # ImportError, SyntaxError, anything the module raises on import
+        raise TensegrityError(f"--controller: cannot import {module_name!r} ({type(exc).__name__}: "
+                              f"{' '.join(str(exc).split())})") from None
+    factory = getattr(module, func, None)
+    if factory is None:
+        raise TensegrityError(f"--controller: {module_name!r} has no {func!r}")
+    if not callable(factory):
+        raise TensegrityError(f"--controller: {spec!r} is not callable (a factory function(setup) -> controller)")
+
+    def checked(setup):
+        try:
+            return factory(setup)
+        except Exception as exc:
+            raise TensegrityError(f"--controller: {spec} raised {type(exc).__name__}: {' '.join(str(exc).split())}") from None
+
+    return checked
+
+
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from ..io import check_writable
     from ..loop import experiments as ex
@@ -158,9 +196,11 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     out = _output(args.output, ".csv" if args.output.lower().endswith(".csv") else ".npz")
     if args.summary_json:
         check_writable(args.summary_json)
+    factory = load_controller_factory(args.controller) if args.controller else None
     design = design_from_args(args)
     exp = ex.run_experiment(args.scenario, backend=args.backend, variant=args.model, design=design,
-                            duration=args.duration, active=active, surge=args.surge, on_fault=args.on_fault)
+                            duration=args.duration, active=active, surge=args.surge, on_fault=args.on_fault,
+                            controller_factory=factory)
     summary = save_run(exp, out, args.summary_json)
     if args.plot:
         from ..outputs.plots import experiment_figures
@@ -330,6 +370,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="time histories to write: .npz (arrays with their column names) or .csv (named columns with units)")
     p.add_argument("--summary-json", metavar="PATH", help="also write the summary as JSON")
     p.add_argument("--plot", metavar="DIR", help="write Figs 4-10 style plots into DIR")
+    p.add_argument("--controller", metavar="MODULE:FUNCTION", default=None,
+                   help="fly your own controller instead of the paper's: FUNCTION(setup) returns a controller "
+                        "(reading, desired) -> TendonCommand; MODULE may be a .py file, e.g. "
+                        "docs/examples/linear_feedback.py:make_controller (docs/controllers.md)")
     add_design_arguments(p)
     p.set_defaults(func=_cmd_simulate)
 

@@ -17,7 +17,7 @@ import time
 
 import numpy as np
 
-from ..control import ACTIVE_SADDLES, ControllerParams, RobustTracker, spring_tensions
+from ..control import ACTIVE_SADDLES, ControllerParams, ControllerSetup, RobustTracker, spring_tensions
 from ..errors import ControllerError, TensegrityError
 from ..flight import aircraft as ac
 from ..flight.motion import DesiredMotion
@@ -122,6 +122,11 @@ class FlightSetup:
     stiffness: np.ndarray  #: (12,) k, N
     duration: float
     surge: str
+    equilibrium: object = None  #: the nominal plant's readings at rest in its equilibrium
+
+    def controller_setup(self) -> ControllerSetup:
+        """What a controller factory (``simulate --controller module:function``) is given."""
+        return ControllerSetup(self.nominal, float(self.plant.dt), self.equilibrium, self.active, self.params)
 
 
 def prepare_flight(name: str, *, backend: str = "mujoco", variant: str = "rigid", design: Design | None = None,
@@ -140,6 +145,7 @@ def prepare_flight(name: str, *, backend: str = "mujoco", variant: str = "rigid"
 
     nominal_plant = make_plant(backend, nominal, variant=variant, dt=dt)
     tracker = design_tracker(nominal_plant, nominal, active, params)
+    equilibrium = nominal_plant.read()  # design_tracker leaves it at rest in its equilibrium
     plant = nominal_plant if factor == 1.0 else make_plant(backend, plant_design, variant=variant, dt=dt)
     r0 = _equilibrium_reading(plant)
     q_g = r0.q.copy()
@@ -147,21 +153,34 @@ def prepare_flight(name: str, *, backend: str = "mujoco", variant: str = "rigid"
     desired = DesiredMotion(traj, q_g, surge=surge).sample(plant.dt, t_end=duration)
     return FlightSetup(name, backend, variant, plant_design, nominal, params, active, tracker, plant, q_g, desired,
                        Domain.paper(q_g, nominal.base_side), nominal.prestress.rest_lengths.copy(),
-                       np.full(12, nominal.stiffness), float(duration), surge)
+                       np.full(12, nominal.stiffness), float(duration), surge, equilibrium)
 
 
 def run_experiment(name: str, *, backend: str = "mujoco", variant: str = "rigid", design: Design | None = None,
                    duration: float = DEFAULT_DURATION, active=None, params: ControllerParams | None = None,
-                   dt: float | None = None, surge: str = "cabin", on_fault: str = "record", progress=None) -> Experiment:
-    """Run one experiment end to end and return its histories."""
+                   dt: float | None = None, surge: str = "cabin", on_fault: str = "record", progress=None,
+                   controller_factory=None) -> Experiment:
+    """Run one experiment end to end and return its histories.
+
+    ``controller_factory`` (``factory(setup: ControllerSetup) -> Controller``) replaces the
+    paper's controller by the one it returns (docs/controllers.md); it is designed on the
+    nominal plant, like the paper's.
+    """
     s = prepare_flight(name, backend=backend, variant=variant, design=design, duration=duration, active=active,
                        params=params, dt=dt, surge=surge)
+    controller = s.tracker
+    if controller_factory is not None:
+        controller = controller_factory(s.controller_setup())
+        if not callable(controller):
+            raise ControllerError(f"the controller factory returned {type(controller).__name__}, not a callable "
+                                  "controller(reading, desired)")
     start = time.perf_counter()
-    result = run_closed_loop(s.plant, s.tracker, s.desired, s.domain, passive_rest_lengths=s.passive_rest_lengths,
+    result = run_closed_loop(s.plant, controller, s.desired, s.domain, passive_rest_lengths=s.passive_rest_lengths,
                              stiffness=s.stiffness, bar_diameter=2 * s.nominal.bar_radius, t_end=duration,
                              on_fault=on_fault)
     wall = time.perf_counter() - start
     return Experiment(name, backend, variant, s.design, s.nominal, s.params, s.active, s.q_g, result, wall, surge)
+
 
 def _f(x):
     return None if x is None or not np.isfinite(x) else float(x)

@@ -32,7 +32,6 @@ from . import assets, geometry
 from .coordinates import q_from_qpos, qpos_from_q  # noqa: F401 (re-exported: the MJCF's coordinates)
 from .design import Design
 from .equilibrium import find_equilibrium, oscillation_frequencies
-from .rotations import euler312_to_quat
 
 #: RK4 accuracy target: ω_max·dt ≤ 0.05 gives a per-step phase error (ω dt)⁵/120 ≈ 3e-9
 #: on the fastest passive mode; 1 ms caps dt at the controller's time scale (closed-loop
