@@ -6,7 +6,7 @@ array ``X`` of the run with ``columns_X`` (its column names) beside it, plus ``a
 starts with ``#`` comment lines (the provenance and the summary as JSON), then one header row
 of names with units and one row per control step, numbers written with 17 significant
 digits (they read back bit for bit); slack flags are 0 or 1. Read it with
-``numpy.genfromtxt(path, delimiter=",", names=True)`` or ``pandas.read_csv(path, comment="#")``.
+:func:`~tensegrity_mj.outputs.inputs.load_run_csv` or ``pandas.read_csv(path, comment="#")``.
 """
 
 from __future__ import annotations
