@@ -288,7 +288,7 @@ def run_viewer(show: _Show, *, close_after: float | None = None, screenshot: Pat
         for th in ui_threads:  # the window is torn down in its own thread: let it finish
             th.join(timeout=10.0)
     return {"frames": frames, "shown_s": show.shown, "paused": clock.paused,
-            "screenshot": None if screenshot is None else str(screenshot), "screenshot_size": size,
+            "screenshot": None if size is None else str(screenshot), "screenshot_size": size,
             "stopped": show.stopped, "camera": camera, "qpos": [float(x) for x in show.data.qpos]}
 
 
