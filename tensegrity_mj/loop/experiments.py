@@ -12,7 +12,6 @@ mass); the desired motion (eqs 48–50) starts there too.
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import time
 
@@ -22,9 +21,7 @@ from ..control import ACTIVE_SADDLES, ControllerParams, ControllerSetup, RobustT
 from ..errors import ControllerError, TensegrityError
 from ..flight import aircraft as ac
 from ..flight.motion import DesiredMotion
-from ..io import atomic_path, write_text_atomic
 from ..model.design import Design
-from ..provenance import provenance
 from .closed_loop import RunResult, guarantee_holds, run_closed_loop
 from .monitors import CHANNELS, SINGULAR_COND, Domain
 
@@ -106,18 +103,37 @@ def design_tracker(nominal_plant, nominal: Design, active, params: ControllerPar
     return RobustTracker(params, tuple(active), a_act @ tension_g[idx], k[idx])
 
 
-def run_experiment(name: str, *, backend: str = "mujoco", variant: str = "rigid", design: Design | None = None,
-                   duration: float = DEFAULT_DURATION, active=None, params: ControllerParams | None = None,
-                   dt: float | None = None, surge: str = "cabin", on_fault: str = "record", progress=None,
-                   integrator: str | None = None, controller_factory=None) -> Experiment:
-    """Run one experiment end to end and return its histories.
+@dataclasses.dataclass
+class FlightSetup:
+    """Everything a flight of one experiment needs before its first step (see :func:`prepare_flight`)."""
 
-    ``backend`` names the engine (:data:`tensegrity_mj.plants.ENGINES`). The paper's controller
-    flies unless ``controller_factory`` is given: a callable taking a
-    :class:`~tensegrity_mj.control.ControllerSetup` (the nominal design, dt, the nominal plant's
-    equilibrium reading, the active set, the gains) and returning any
-    :class:`~tensegrity_mj.control.Controller`.
-    """
+    name: str
+    backend: str
+    variant: str
+    design: Design  #: the plant's design (perturbed for robust-plus/minus)
+    nominal: Design  #: what the controller was designed for
+    params: ControllerParams
+    active: tuple
+    tracker: RobustTracker  #: the paper's controller, designed on the nominal plant
+    plant: object  #: a Plant at rest in its own equilibrium
+    q_g: np.ndarray  #: that equilibrium
+    desired: tuple  #: (t, q^d, q̇^d, q̈^d) on the plant's step grid
+    domain: Domain
+    passive_rest_lengths: np.ndarray  #: (12,) prestress rest lengths (the passive tendons keep them)
+    stiffness: np.ndarray  #: (12,) k, N
+    duration: float
+    surge: str
+    equilibrium: object = None  #: the nominal plant's readings at rest in its equilibrium
+
+    def controller_setup(self) -> ControllerSetup:
+        """What a controller factory (``simulate --controller module:function``) is given."""
+        return ControllerSetup(self.nominal, float(self.plant.dt), self.equilibrium, self.active, self.params)
+
+
+def prepare_flight(name: str, *, backend: str = "mujoco", variant: str = "rigid", design: Design | None = None,
+                   duration: float = DEFAULT_DURATION, active=None, params: ControllerParams | None = None,
+                   dt: float | None = None, surge: str = "cabin", integrator: str | None = None) -> FlightSetup:
+    """The plant at its equilibrium, the controller, the desired motion and D of experiment ``name``."""
     from ..plants import make_plant
 
     scenario_name, factor = experiment(name)
@@ -130,25 +146,40 @@ def run_experiment(name: str, *, backend: str = "mujoco", variant: str = "rigid"
 
     nominal_plant = make_plant(backend, nominal, variant=variant, dt=dt, integrator=integrator)
     tracker = design_tracker(nominal_plant, nominal, active, params)
-    controller = TrackingController(tracker, nominal.prestress.rest_lengths, np.full(12, nominal.stiffness))
-    if controller_factory is not None:
-        controller = _user_controller(controller_factory, ControllerSetup(nominal, nominal_plant.dt, nominal_plant.read(),
-                                                                          active, params))
-
+    equilibrium = nominal_plant.read()  # design_tracker leaves it at rest in its equilibrium
     plant = nominal_plant if factor == 1.0 else make_plant(backend, plant_design, variant=variant, dt=dt,
                                                            integrator=integrator)
     r0 = _equilibrium_reading(plant)
     q_g = r0.q.copy()
     traj = ac.run_scenario(scenario_name, t_end=duration + plant.dt)
-    motion = DesiredMotion(traj, q_g, surge=surge)
-    desired = motion.sample(plant.dt, t_end=duration)
-    domain = Domain.paper(q_g, nominal.base_side)
+    desired = DesiredMotion(traj, q_g, surge=surge).sample(plant.dt, t_end=duration)
+    return FlightSetup(name, backend, variant, plant_design, nominal, params, active, tracker, plant, q_g, desired,
+                       Domain.paper(q_g, nominal.base_side), nominal.prestress.rest_lengths.copy(),
+                       np.full(12, nominal.stiffness), float(duration), surge, equilibrium)
+
+
+def run_experiment(name: str, *, backend: str = "mujoco", variant: str = "rigid", design: Design | None = None,
+                   duration: float = DEFAULT_DURATION, active=None, params: ControllerParams | None = None,
+                   dt: float | None = None, surge: str = "cabin", on_fault: str = "record", progress=None,
+                   integrator: str | None = None, controller_factory=None) -> Experiment:
+    """Run one experiment end to end and return its histories.
+
+    ``backend`` names the engine (:data:`tensegrity_mj.plants.ENGINES`), ``integrator`` one of its
+    integrators. ``controller_factory`` (``factory(setup: ControllerSetup) -> Controller``)
+    replaces the paper's controller by the one it returns (docs/controllers.md); it is designed
+    on the nominal plant, like the paper's.
+    """
+    s = prepare_flight(name, backend=backend, variant=variant, design=design, duration=duration, active=active,
+                       params=params, dt=dt, surge=surge, integrator=integrator)
+    controller = TrackingController(s.tracker, s.passive_rest_lengths, s.stiffness)
+    if controller_factory is not None:
+        controller = _user_controller(controller_factory, s.controller_setup())
     start = time.perf_counter()
-    result = run_closed_loop(plant, controller, desired, domain, bar_diameter=2 * nominal.bar_radius, t_end=duration,
-                             on_fault=on_fault)
+    result = run_closed_loop(s.plant, controller, s.desired, s.domain, bar_diameter=2 * s.nominal.bar_radius,
+                             t_end=duration, on_fault=on_fault)
     wall = time.perf_counter() - start
     label = "paper" if controller_factory is None else _qualified_name(controller_factory)
-    return Experiment(name, backend, variant, plant_design, nominal, params, active, q_g, result, wall, surge, label)
+    return Experiment(name, backend, variant, s.design, s.nominal, s.params, s.active, s.q_g, result, wall, surge, label)
 
 
 def _qualified_name(obj) -> str:
@@ -203,14 +234,3 @@ def summarize(exp: Experiment) -> dict:
                        "epsilon": exp.params.epsilon, "c1": exp.params.c1, "c2": exp.params.c2},
     }
 
-
-def save(exp: Experiment, npz_path, summary_path=None, command=None) -> dict:
-    summary = summarize(exp)
-    summary["provenance"] = provenance(exp.design, command)
-    with atomic_path(npz_path) as tmp:
-        with open(tmp, "wb") as fh:
-            np.savez_compressed(fh, **exp.result.arrays(), active=np.array(exp.active), q_g=exp.q_g,
-                                summary_json=np.array(json.dumps(summary)))
-    if summary_path is not None:
-        write_text_atomic(summary_path, json.dumps(summary, indent=2) + "\n")
-    return summary
