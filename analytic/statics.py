@@ -397,16 +397,15 @@ def statics_report(design, mass=None, variant: str = "rigid") -> dict:
     }
 
 
-def plot_continuation(result, path, title=None):
-    """Fig. 3-style figure: ψ_g, Z_g and the min bar distance versus M_t. ``result`` may be a
+def continuation_figure(result, title=None):
+    """Fig. 3-style figure: ψ_g, Z_g and the min bar distance versus M_t, as a plain
+    :class:`matplotlib.figure.Figure` (no pyplot state). ``result`` may be a
     :class:`ContinuationResult` or a list of them (overlaid, e.g. both variants)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
     results = result if isinstance(result, (list, tuple)) else [result]
-    fig, ax = plt.subplots(3, 1, figsize=(6, 8), sharex=True)
+    fig = Figure(figsize=(6, 8))
+    ax = fig.subplots(3, 1, sharex=True)
     for r in results:
         ax[0].plot(r.mass, r.psi_deg, label=r.variant)
         ax[1].plot(r.mass, r.z, label=r.variant)
@@ -421,6 +420,11 @@ def plot_continuation(result, path, title=None):
     if title:
         ax[0].set_title(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    return fig
+
+
+def plot_continuation(result, path, title=None):
+    """Write :func:`continuation_figure` to ``path`` (PNG). The CLI writes the same figure
+    atomically with provenance (``tensegrity_mj.io.save_figure``)."""
+    continuation_figure(result, title).savefig(path, dpi=120)
     return path

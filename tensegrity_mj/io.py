@@ -49,13 +49,11 @@ def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
     return Path(path)
 
 
-def save_figure(fig, path, *, design=None, dpi: int = 120):
-    """Write a matplotlib figure as PNG atomically, with provenance in its text chunks; closes it."""
-    import matplotlib.pyplot as plt
-
+def save_figure(fig, path, *, design=None, dpi: int = 120, command=None):
+    """Write a :class:`matplotlib.figure.Figure` as PNG atomically, with provenance (``design``,
+    ``command``) in its text chunks. The figure is a plain ``Figure`` (no pyplot state to close)."""
     from .provenance import png_metadata
 
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=dpi, format="png", metadata=png_metadata(design))
-    plt.close(fig)
+        fig.savefig(tmp, dpi=dpi, format="png", metadata=png_metadata(design, command))
     return path

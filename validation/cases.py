@@ -25,12 +25,16 @@ SAMPLE = 0.02  #: s, a multiple of every timestep in the ladders
 
 
 def _plt():
-    import matplotlib
+    """``subplots`` on a plain matplotlib Figure: no pyplot, no backend chosen (no global state)."""
+    import types
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
-    return plt
+    def subplots(*args, figsize=None, **kwargs):
+        fig = Figure(figsize=figsize)
+        return fig, fig.subplots(*args, **kwargs)
+
+    return types.SimpleNamespace(subplots=subplots)
 
 
 def _save(fig, path):

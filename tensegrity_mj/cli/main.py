@@ -201,11 +201,11 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     exp = ex.run_experiment(args.scenario, backend=args.backend, variant=args.model, design=design,
                             duration=args.duration, active=active, surge=args.surge, on_fault=args.on_fault,
                             controller_factory=factory)
-    summary = save_run(exp, out, args.summary_json)
+    summary = save_run(exp, out, args.summary_json, command=args.invocation)
     if args.plot:
         from ..outputs.plots import experiment_figures
 
-        experiment_figures(exp, args.plot)
+        experiment_figures(exp, args.plot, command=args.invocation)
     print(f"{args.scenario} on {args.backend}/{args.model}: {summary['steps']} steps, "
           f"max |q~| = {summary['max_tracking_error']:.3g}, guarantee {'holds' if summary['guarantee_holds'] else 'FAILS'}, "
           f"min tension {summary['min_tension']:.4g} N, min bar distance {summary['min_bar_distance']:.3g} m"
@@ -230,8 +230,9 @@ def _cmd_statics(args: argparse.Namespace) -> int:
 
 
 def _cmd_continuation(args: argparse.Namespace) -> int:
-    from analytic.statics import continuation, plot_continuation
+    from analytic.statics import continuation, continuation_figure
 
+    from ..io import save_figure
 
     if not args.mass_max > 0:
         raise TensegrityError(f"--mass-max must be positive (kg), got {args.mass_max:g}")
@@ -239,7 +240,8 @@ def _cmd_continuation(args: argparse.Namespace) -> int:
     design = design_from_args(args)
     variants = ("rigid", "paper") if args.model == "both" else (args.model,)
     results = [continuation(design, args.mass_max, v, n_steps=args.steps) for v in variants]
-    plot_continuation(results if len(results) > 1 else results[0], out)
+    save_figure(continuation_figure(results if len(results) > 1 else results[0]), out, design=design,
+                command=args.invocation)
     if args.json:
         print(json.dumps({r.variant: {k: v for k, v in r.as_dict().items() if k not in ("q", "tensions")}
                           for r in results}, indent=2))
@@ -285,7 +287,7 @@ def _cmd_robustness_figure(args: argparse.Namespace) -> int:
     design = design_from_args(args)
     runs = {name: ex.run_experiment(name, design=design, duration=args.duration, surge=args.surge)
             for name in ("robust-nominal", "robust-plus", "robust-minus")}
-    robustness(runs, out)
+    robustness(runs, out, command=args.invocation)
     for name, exp in runs.items():
         s = exp.summary()
         rel = s["rms_accel_error_relative"]["Z"]
@@ -396,12 +398,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from ..provenance import set_command
+    from ..provenance import cli_command
 
     argv = sys.argv[1:] if argv is None else list(argv)
-    set_command(argv)
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.invocation = cli_command(argv)  # recorded by every output this command writes
     try:
         return int(args.func(args) or 0)
     except TensegrityError as exc:

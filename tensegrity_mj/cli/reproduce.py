@@ -68,8 +68,9 @@ class Check:
 class Job:
     """State shared by the stages; each stage fills ``self.results`` and appends to ``self.checks``."""
 
-    def __init__(self, out: Path, quick: bool):
+    def __init__(self, out: Path, quick: bool, command=None):
         self.out, self.quick = out, quick
+        self.command = command if command is not None else default_command(out, quick)
         self.results: dict = {}
         self.checks: list[Check] = []
         self.timings: dict[str, float] = {}
@@ -104,12 +105,15 @@ class Job:
                                   "cabin_mass_properties": mp.as_dict(), "cabin_mass_table": mp.table()}
 
     def statics(self):
-        from analytic.statics import continuation, plot_continuation, statics_report
+        from analytic.statics import continuation, continuation_figure, statics_report
+
+        from ..io import save_figure
 
         reports = {v: statics_report(self.design, None, v) for v in ("paper", "rigid")}
         write_text_atomic(self.out / "statics.json", json.dumps(reports, indent=2) + "\n")
         branches = [continuation(self.design, 300.0, v, n_steps=25 if self.quick else 50) for v in ("rigid", "paper")]
-        plot_continuation(branches, check_writable(self.out / "figures" / FIGURES["Fig. 3"]))
+        save_figure(continuation_figure(branches), self.out / "figures" / FIGURES["Fig. 3"], design=self.design,
+                    command=self.command)
         self.results["statics"] = reports
         self.results["continuation"] = {b.variant: {"mass_max": float(b.mass[-1]), "stop_reason": b.stop_reason,
                                                     "min_bar_distance_300kg": float(b.min_bar_distance.min())}
@@ -174,13 +178,13 @@ class Job:
             exp = ex.run_experiment(name, duration=duration)
             self.experiments[name] = exp
             summaries[name] = save_run(exp, self.out / "runs" / f"{name}.npz", self.out / "runs" / f"{name}.json",
-                                       command=["tensegrity-mj", "reproduce"])
+                                       command=self.command)
             if name in ("elevator", "flap", "throttle"):
-                experiment_figures(exp, figs)
+                experiment_figures(exp, figs, command=self.command)
             if progress:
                 progress(name)
         robustness({n: self.experiments[n] for n in ("robust-nominal", "robust-plus", "robust-minus")},
-                   figs / FIGURES["Fig. 11"])
+                   figs / FIGURES["Fig. 11"], command=self.command)
         self.results["experiments"] = {"duration": duration, "summaries": {
             n: {k: s.get(k) for k in ("max_tracking_error", "guarantee_holds", "min_tension", "max_tension",
                                   "min_bar_distance", "stop_reason", "left_domain_at", "rms_accel_error_relative",
@@ -211,7 +215,8 @@ class Job:
         exp = self.experiments["elevator"]
         path = self.out / "video" / "elevator.mp4"
         size = dict(width=320, height=180, fps=10.0) if self.quick else dict(width=960, height=540, fps=30.0)
-        stats = render_experiment(exp, path, duration=None, generated=getattr(self, "generated", None), **size)
+        stats = render_experiment(exp, path, duration=None, generated=getattr(self, "generated", None),
+                                  command=self.command, **size)
         still = render_still(self.out / "figures" / "simulator.png", design=self.design,
                              width=480 if self.quick else 960, height=300 if self.quick else 600)
         import imageio.v2 as imageio
@@ -251,7 +256,7 @@ class Job:
         self.timings["total"] = time.perf_counter() - start
         record = {"quick": self.quick, "passed": all(c.passed for c in self.checks),
                   "checks": [dataclasses.asdict(c) for c in self.checks], "results": self.results,
-                  "provenance": provenance(self.design)}
+                  "provenance": provenance(self.design, self.command)}
         write_text_atomic(self.out / "reproduce.json", json.dumps(record, indent=2, default=_json_default) + "\n")
         # wall times vary between runs: apart, so reproduce.json and index.md are reproducible
         write_text_atomic(self.out / "timings.json", json.dumps(self.timings, indent=2) + "\n")
@@ -371,10 +376,19 @@ def _json_default(x):
     return str(x)
 
 
-def reproduce(out_dir, quick: bool = False, show_progress: bool = True) -> dict:
-    """Run every stage into ``out_dir``; returns the record written to ``reproduce.json``."""
+def default_command(out_dir, quick: bool) -> str:
+    """The CLI command equivalent to ``reproduce(out_dir, quick)`` (recorded when none is given)."""
+    from ..provenance import cli_command
+
+    return cli_command(["reproduce", "-o", str(out_dir), *(["--quick"] if quick else [])])
+
+
+def reproduce(out_dir, quick: bool = False, show_progress: bool = True, command=None) -> dict:
+    """Run every stage into ``out_dir``; returns the record written to ``reproduce.json``.
+
+    ``command`` is recorded in every output (default: the equivalent ``tensegrity-mj reproduce``)."""
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise TensegrityError(f"output {str(out)!r} exists and is not a folder")
     check_writable(out / "index.md")
-    return Job(out, quick).run(show_progress)
+    return Job(out, quick, command).run(show_progress)

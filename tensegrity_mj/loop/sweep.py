@@ -190,16 +190,14 @@ def table_csv(rows) -> str:
     return buf.getvalue()
 
 
-def plot_maps(rows, alpha, delta, path) -> None:
+def plot_maps(rows, alpha, delta, path, command=None) -> None:
     """Maps over (α, δ) of clearance, largest mass and σ_min (first bar length / base side)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
     lb, bs = rows[0]["bar_length"], rows[0]["base_side"]
     sel = {(r["alpha_deg"], r["delta_deg"]): r for r in rows if r["bar_length"] == lb and r["base_side"] == bs}
-    fig, axes = plt.subplots(1, 3, figsize=(13, 4), constrained_layout=True)
+    fig = Figure(figsize=(13, 4), layout="constrained")
+    axes = fig.subplots(1, 3)
     for ax, key, label in zip(axes, ("clearance_q0", "max_mass", "sigma_min"),
                               ("clearance at q0 (m)", "largest cabin mass (kg)", "σ_min of best active set")):
         z = np.array([[np.nan if sel[(float(a), float(d))][key] is None else sel[(float(a), float(d))][key]
@@ -215,12 +213,12 @@ def plot_maps(rows, alpha, delta, path) -> None:
     fig.suptitle(f"design sweep (l = {lb:g} m, b = {bs:g} m); blank = infeasible")
     from ..io import save_figure
 
-    save_figure(fig, path, dpi=110)
+    save_figure(fig, path, dpi=110, command=command)
 
 
-def summary_json(rows) -> str:
+def summary_json(rows, command=None) -> str:
     from ..provenance import provenance
 
     rows = [{k: v for k, v in r.items() if k != TIMING} for r in rows]
     return json.dumps({"rows": rows, "n": len(rows), "feasible": sum(bool(r["feasible"]) for r in rows),
-                       "provenance": provenance()}, indent=1)
+                       "provenance": provenance(command=command)}, indent=1)

@@ -106,9 +106,10 @@ def _colour(name: str) -> tuple:
     return COLOURS[name]
 
 
-def export_structure(output, design: Design | None = None, pose: str = "equilibrium") -> dict:
+def export_structure(output, design: Design | None = None, pose: str = "equilibrium", *, command=None) -> dict:
     """Write the structure at ``pose`` to ``output`` (.glb scene with named, coloured parts, or
-    one merged .stl / .obj mesh); atomic. Returns a summary (parts, bounds, watertightness)."""
+    one merged .stl / .obj mesh); atomic. ``command`` is recorded as provenance (glTF extras,
+    OBJ comment). Returns a summary (parts, bounds, watertightness)."""
     out = Path(output)
     fmt = out.suffix.lower()
     if fmt not in FORMATS:
@@ -126,7 +127,7 @@ def export_structure(output, design: Design | None = None, pose: str = "equilibr
                 mesh = mesh.copy()
                 mesh.visual = trimesh.visual.ColorVisuals(mesh, face_colors=_colour(name))
                 scene.add_geometry(mesh, geom_name=name, node_name=name)
-            scene.metadata["provenance"] = provenance(design)  # glTF "extras"
+            scene.metadata["provenance"] = provenance(design, command)  # glTF "extras"
             tmp.write_bytes(scene.export(file_type="glb"))
         elif fmt == ".stl":  # binary STL: the 80-byte header carries the provenance
             data = bytearray(merged.export(file_type="stl"))
@@ -134,7 +135,7 @@ def export_structure(output, design: Design | None = None, pose: str = "equilibr
             tmp.write_bytes(bytes(data))
         else:  # OBJ: a comment line
             body = merged.export(file_type="obj")
-            tmp.write_text(f"# {json.dumps(provenance(design), sort_keys=True)}\n{body}")
+            tmp.write_text(f"# {json.dumps(provenance(design, command), sort_keys=True)}\n{body}")
     return {"output": str(out), "pose": pose, "q": pose_q(design, pose).tolist(), "parts": len(parts),
             "faces": int(len(merged.faces)), "bounds": merged.bounds.tolist(),
             "all_parts_watertight": all(m.is_watertight for m in parts.values())}

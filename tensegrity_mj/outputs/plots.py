@@ -1,23 +1,24 @@
-"""Figures in the style of the paper's Figs 4–11 (matplotlib, Agg backend, PNG)."""
+"""Figures in the style of the paper's Figs 4–11 (PNG).
+
+Drawn on plain :class:`matplotlib.figure.Figure` objects (no pyplot, no backend chosen):
+the host process's matplotlib state is left as it was.
+"""
 
 from __future__ import annotations
 
 import math
 
-import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from ..io import save_figure  # noqa: E402
+from ..io import save_figure
 
 
 def surge_axis(psi_g: float, surge: str) -> np.ndarray:
     return np.array([1.0, 0.0]) if surge == "paper" else np.array([math.cos(psi_g), math.sin(psi_g)])
 
 
-def accelerations(exp, path):
+def accelerations(exp, path, command=None):
     """Desired (solid) vs simulator (dashed) accelerations: surge, heave, pitch, and pitch rate (Figs 4, 7, 9)."""
     r = exp.result
     ax_s = surge_axis(exp.q_g[0], exp.surge)
@@ -27,7 +28,8 @@ def accelerations(exp, path):
         ("pitch acceleration θ̈ (deg/s²)", np.degrees(r.qdd_des[:, 2]), np.degrees(r.qdd[:, 2])),
         ("pitch rate θ̇ (deg/s)", np.degrees(r.qd_des[:, 2]), np.degrees(r.qd[:, 2])),
     ]
-    fig, axes = plt.subplots(len(rows), 1, figsize=(7, 9), sharex=True)
+    fig = Figure(figsize=(7, 9))
+    axes = fig.subplots(len(rows), 1, sharex=True)
     for ax, (label, want, got) in zip(axes, rows):
         ax.plot(r.t, want, "k-", lw=1.4, label="desired")
         ax.plot(r.t, got, "r--", lw=1.2, label=f"simulator ({exp.backend})")
@@ -37,13 +39,14 @@ def accelerations(exp, path):
     axes[-1].set_xlabel("t (s)")
     fig.suptitle(f"{exp.name}: desired vs simulator accelerations", fontsize=10)
     fig.tight_layout()
-    return save_figure(fig, path, design=exp.design)
+    return save_figure(fig, path, design=exp.design, command=command)
 
 
-def controls(exp, path):
+def controls(exp, path, command=None):
     """Active rest lengths (Figs 5, 8, 10)."""
     r = exp.result
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig = Figure(figsize=(7, 4))
+    ax = fig.subplots()
     for n in exp.active:
         ax.plot(r.t, r.rest_lengths[:, n - 1], label=f"tendon {n}")
     ax.set_xlabel("t (s)")
@@ -52,13 +55,14 @@ def controls(exp, path):
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, ncol=3)
     fig.tight_layout()
-    return save_figure(fig, path, design=exp.design)
+    return save_figure(fig, path, design=exp.design, command=command)
 
 
-def forces(exp, path):
+def forces(exp, path, command=None):
     """Tensions of all 12 tendons, actuators solid (Fig. 6)."""
     r = exp.result
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig = Figure(figsize=(7, 4))
+    ax = fig.subplots()
     for n in range(1, 13):
         style = "-" if n in exp.active else ":"
         ax.plot(r.t, r.tensions[:, n - 1], style, lw=1.0, label=f"{n}")
@@ -69,12 +73,13 @@ def forces(exp, path):
     ax.grid(alpha=0.3)
     ax.legend(fontsize=6, ncol=6)
     fig.tight_layout()
-    return save_figure(fig, path, design=exp.design)
+    return save_figure(fig, path, design=exp.design, command=command)
 
 
-def robustness(experiments: dict, path):
+def robustness(experiments: dict, path, command=None):
     """Fig. 11: vertical acceleration, desired vs nominal and ±50 % inertia simulators."""
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig = Figure(figsize=(7, 4))
+    ax = fig.subplots()
     first = next(iter(experiments.values()))
     ax.plot(first.result.t, first.result.qdd_des[:, 5], "k-", lw=1.4, label="desired")
     styles = {"robust-nominal": ("r--", None), "robust-plus": ("b", "+"), "robust-minus": ("g", "x")}
@@ -92,13 +97,14 @@ def robustness(experiments: dict, path):
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    return save_figure(fig, path, design=first.nominal)
+    return save_figure(fig, path, design=first.nominal, command=command)
 
 
-def experiment_figures(exp, folder) -> list:
+def experiment_figures(exp, folder, command=None) -> list:
+    """Figs 4–10 style: accelerations, controls and forces of ``exp`` as PNGs in ``folder``."""
     from pathlib import Path
 
     folder = Path(folder)
-    return [accelerations(exp, folder / f"{exp.name}_accelerations.png"),
-            controls(exp, folder / f"{exp.name}_controls.png"),
-            forces(exp, folder / f"{exp.name}_forces.png")]
+    return [accelerations(exp, folder / f"{exp.name}_accelerations.png", command),
+            controls(exp, folder / f"{exp.name}_controls.png", command),
+            forces(exp, folder / f"{exp.name}_forces.png", command)]

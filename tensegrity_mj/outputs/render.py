@@ -16,8 +16,10 @@ What a frame shows:
   (black) and simulated (red, dashed) heave, pitch and surge accelerations.
 
 OpenGL: ``MUJOCO_GL=egl`` or ``osmesa`` picks the backend; when it is unset, EGL is probed
-in a subprocess and OSMesa is the fallback (``make system-deps`` installs either). Shadows
-and reflections are off and multisampling is off (``offsamples = 0``), which keeps a CPU
+in a subprocess and OSMesa is the fallback (``make system-deps`` installs either). The
+context classes ``mujoco.egl.GLContext`` / ``mujoco.osmesa.GLContext`` are imported directly;
+``os.environ`` is left as it was found (see ``docs/rendering.md`` for what MuJoCo itself reads).
+Shadows and reflections are off and multisampling is off (``offsamples = 0``), which keeps a CPU
 (Mesa llvmpipe) renderer at a few hundred frames per second at 640×360.
 """
 
@@ -52,9 +54,6 @@ TAUT_WIDTH = 1.3  #: taut tendons drawn at this multiple of the model's width (r
 GIF_MAX_WIDTH = 480
 GIF_MAX_FPS = 15.0
 
-_BACKEND: str | None = None
-
-
 # ------------------------------------------------------------------------------------- checks
 def check_options(output, *, width: int, height: int, fps: float, camera: str, duration: float | None) -> Path:
     """Validate the rendering options (one-line :class:`TensegrityError`); returns the output path."""
@@ -77,7 +76,12 @@ def check_options(output, *, width: int, height: int, fps: float, camera: str, d
 
 
 # ------------------------------------------------------------------------------------- OpenGL
+_PROBED: dict[str, bool] = {}  #: backend -> whether a context could be made (probed once per process)
+
+
 def _probe(backend: str) -> bool:
+    """Whether ``backend`` can make a context, tried in a child process (its environment, not ours):
+    PyOpenGL fixes its platform when first imported, so a failed try here could not be undone."""
     code = (f"from mujoco.{backend} import GLContext\n"
             "c = GLContext(16, 16)\nc.make_current()\nc.free()\n")
     env = dict(os.environ, MUJOCO_GL=backend, PYOPENGL_PLATFORM=backend)
@@ -88,36 +92,42 @@ def _probe(backend: str) -> bool:
 
 
 def gl_backend() -> str:
-    """The headless OpenGL backend: ``MUJOCO_GL`` if set to egl/osmesa, else EGL if it works, else OSMesa."""
-    global _BACKEND
-    if _BACKEND:
-        return _BACKEND
-    env = os.environ.get("MUJOCO_GL", "").strip().lower()
-    if env in ("egl", "osmesa"):
-        _BACKEND = env
-    elif env:
-        raise TensegrityError(f"offscreen rendering needs MUJOCO_GL=egl or MUJOCO_GL=osmesa, got MUJOCO_GL={env!r}")
-    else:
-        for backend in ("egl", "osmesa"):
-            if _probe(backend):
-                _BACKEND = backend
-                break
+    """The headless OpenGL backend: ``MUJOCO_GL`` (or else ``PYOPENGL_PLATFORM``) if it names egl or
+    osmesa, else EGL if it works here, else OSMesa. Reads the environment; never writes it."""
+    requested = (os.environ.get("MUJOCO_GL") or os.environ.get("PYOPENGL_PLATFORM") or "").strip().lower()
+    if requested in ("egl", "osmesa"):
+        return requested
+    if requested:
+        raise TensegrityError(f"offscreen rendering needs MUJOCO_GL=egl or MUJOCO_GL=osmesa, got MUJOCO_GL={requested!r}")
+    for backend in ("egl", "osmesa"):
+        if backend not in _PROBED:
+            _PROBED[backend] = _probe(backend)
+        if _PROBED[backend]:
+            return backend
+    raise TensegrityError("no headless OpenGL: neither EGL nor OSMesa works here; install libegl1 and "
+                          "libgl1-mesa-dri, or libosmesa6 (`make system-deps`)")
+
+
+def _context_class(backend: str):
+    """``mujoco.egl.GLContext`` or ``mujoco.osmesa.GLContext``, imported without leaving a trace in
+    ``os.environ``: those modules set ``PYOPENGL_PLATFORM`` when it is unset (PyOpenGL reads it once,
+    when it is first imported), so the variable is restored to what it was once the import is done."""
+    import importlib
+
+    before = os.environ.get("PYOPENGL_PLATFORM")
+    try:
+        return importlib.import_module(f"mujoco.{backend}").GLContext
+    finally:
+        if before is None:
+            os.environ.pop("PYOPENGL_PLATFORM", None)
         else:
-            raise TensegrityError("no headless OpenGL: neither EGL nor OSMesa works here; install libegl1 and "
-                                  "libgl1-mesa-dri, or libosmesa6 (`make system-deps`)")
-        os.environ["MUJOCO_GL"] = _BACKEND
-    os.environ.setdefault("PYOPENGL_PLATFORM", _BACKEND)
-    return _BACKEND
+            os.environ["PYOPENGL_PLATFORM"] = before
 
 
 def _gl_context(width: int, height: int):
     backend = gl_backend()
     try:
-        if backend == "egl":
-            from mujoco.egl import GLContext
-        else:
-            from mujoco.osmesa import GLContext
-        ctx = GLContext(width, height)
+        ctx = _context_class(backend)(width, height)
         ctx.make_current()
     except Exception as exc:  # ImportError, OSError, OpenGL errors: all mean "no GL here"
         raise TensegrityError(f"cannot create a headless OpenGL context with MUJOCO_GL={backend}: "
@@ -239,11 +249,9 @@ class Panel:
     """Acceleration traces drawn once with matplotlib; a time cursor and a fade of the future per frame."""
 
     def __init__(self, exp, width: int, height: int, t_end: float, t_max_tension: float):
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
         from matplotlib import cm, colors
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
 
         from .plots import surge_axis
 
@@ -256,7 +264,8 @@ class Panel:
                 ("surge (m/s²)", r.qdd_des[:n, 3:5] @ axis, r.qdd[:n, 3:5] @ axis))
         dpi = 100
         small = 6 if height < 300 else 6.5 if height < 400 else 8
-        fig = plt.figure(figsize=(width / dpi, height / dpi), dpi=dpi)
+        fig = Figure(figsize=(width / dpi, height / dpi), dpi=dpi)
+        canvas = FigureCanvasAgg(fig)  # an Agg canvas for this figure only; no backend is chosen
         gs = fig.add_gridspec(4, 1, height_ratios=[1, 1, 1, 0.12], hspace=0.7, left=0.24, right=0.96, top=0.93,
                               bottom=0.07)
         self.axes = []
@@ -276,15 +285,14 @@ class Panel:
         fig.colorbar(cm.ScalarMappable(colors.Normalize(0, t_max_tension), "viridis"), cax=cax, orientation="horizontal")
         cax.tick_params(labelsize=small - 1)
         cax.set_title("tension (N); red = slack", fontsize=small)
-        fig.canvas.draw()
-        self.background = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+        canvas.draw()
+        self.background = np.asarray(canvas.buffer_rgba())[..., :3].copy()
         h = self.background.shape[0]
         self.spans = []  # (row0, row1, col0, col1) of each axes, and its t → column map
         for ax in self.axes:
             x0, y0, x1, y1 = ax.get_window_extent().extents
             self.spans.append((int(h - y1), int(h - y0), int(x0), int(x1)))
         self.x_of = lambda tt: float(self.axes[0].transData.transform((tt, 0.0))[0])
-        plt.close(fig)
         self.frame = np.empty_like(self.background)
 
     def at(self, t: float) -> np.ndarray:
@@ -355,7 +363,7 @@ def _gif_frames(frames: list, fps: float):
 
 def render_experiment(exp, output, *, width: int = 640, height: int = 360, fps: float = 30.0, camera: str = "auto",
                       duration: float | None = None, gif: bool = False, panel: bool = True,
-                      generated=None) -> RenderStats:
+                      generated=None, command=None) -> RenderStats:
     """Replay ``exp`` (an :class:`~tensegrity_mj.loop.experiments.Experiment`) into ``output`` (.mp4 or .gif).
 
     ``gif=True`` with an .mp4 output also writes the same stem as .gif (at most
@@ -421,7 +429,7 @@ def render_experiment(exp, output, *, width: int = 640, height: int = 360, fps: 
             writer = imageio.get_writer(str(tmp), format="FFMPEG", mode="I", fps=fps, codec="libx264",
                                         pixelformat="yuv420p", macro_block_size=1, quality=7,
                                         ffmpeg_log_level="error",
-                                        output_params=["-metadata", f"comment={json.dumps(provenance(exp.design))}"])
+                                        output_params=["-metadata", f"comment={json.dumps(provenance(exp.design, command))}"])
             try:
                 for f in frames:
                     writer.append_data(f)
@@ -442,7 +450,7 @@ def render_experiment(exp, output, *, width: int = 640, height: int = 360, fps: 
 
 def render_scenario(scenario: str, output, *, design=None, duration: float | None = 2.0, width: int = 640,
                     height: int = 360, fps: float = 30.0, camera: str = "auto", gif: bool = False,
-                    panel: bool = True, flight_duration: float | None = None):
+                    panel: bool = True, flight_duration: float | None = None, command=None):
     """Fly ``scenario`` on MuJoCo and render it; returns (experiment, :class:`RenderStats`)."""
     from ..loop.experiments import experiment, run_experiment
 
@@ -450,7 +458,7 @@ def render_scenario(scenario: str, output, *, design=None, duration: float | Non
     check_options(output, width=width, height=height, fps=fps, camera=camera, duration=duration)
     exp = run_experiment(scenario, design=design, duration=flight_duration or duration or 3.0)
     return exp, render_experiment(exp, output, width=width, height=height, fps=fps, camera=camera,
-                                  duration=duration, gif=gif, panel=panel)
+                                  duration=duration, gif=gif, panel=panel, command=command)
 
 
 def render_still(output, *, design=None, key: str = "equilibrium", width: int = 960, height: int = 600,

@@ -11,7 +11,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
     from ..main import design_from_args
 
     design = design_from_args(args)
-    info = export_structure(args.output, design, args.pose)
+    info = export_structure(args.output, design, args.pose, command=args.invocation)
     lo, hi = info["bounds"]
     print(f"wrote {info['output']}: {info['parts']} parts, {info['faces']} faces at the {args.pose} pose; "
           f"bounds x [{lo[0]:.3f}, {hi[0]:.3f}] y [{lo[1]:.3f}, {hi[1]:.3f}] z [{lo[2]:.3f}, {hi[2]:.3f}] m; "

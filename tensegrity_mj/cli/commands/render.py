@@ -16,7 +16,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
     design = design_from_args(args)
     exp = run_experiment(args.scenario, design=design, duration=args.duration)
     stats = render_experiment(exp, args.output, width=args.width, height=args.height, fps=args.fps, camera=args.camera,
-                              duration=args.duration, gif=args.gif, panel=not args.no_panel)
+                              duration=args.duration, gif=args.gif, panel=not args.no_panel, command=args.invocation)
     stop = exp.result.stop_reason
     print(f"{args.scenario}: {stats.line()}" + (f"; the run stopped early: {stop}" if stop else ""))
     print("wrote " + ", ".join(str(p) for p in stats.outputs))

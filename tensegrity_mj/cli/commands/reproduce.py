@@ -11,7 +11,8 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
     from ..reproduce import reproduce
 
-    record = reproduce(args.output, quick=args.quick, show_progress=not args.no_progress and sys.stderr.isatty())
+    record = reproduce(args.output, quick=args.quick, show_progress=not args.no_progress and sys.stderr.isatty(),
+                       command=args.invocation)
     out = Path(args.output)
     width = max(len(c["name"]) for c in record["checks"])
     print(f"\nreproduce{' --quick' if args.quick else ''}: {out / 'index.md'}")

@@ -46,16 +46,14 @@ def summarize_run(result, params) -> dict:
             "min_bar_distance": float(np.nanmin(result.min_bar_distance)), "stop_reason": result.stop_reason}
 
 
-def _plot(rows, path, scenario):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def _plot(rows, path, scenario, command=None):
+    from matplotlib.figure import Figure
 
     ok = [r for r in rows if r["steps"]]
     fm = np.array([r["mass_factor"] for r in ok])
     fj = np.array([r["inertia_factor"] for r in ok])
-    fig, axes = plt.subplots(1, 3, figsize=(14, 4), constrained_layout=True)
+    fig = Figure(figsize=(14, 4), layout="constrained")
+    axes = fig.subplots(1, 3)
     for ax, key, label in zip(axes, ("max_tracking_error", "min_tension", "slack_events"),
                               ("max ‖q̃‖", "min tendon tension (N)", "slack events")):
         v = np.array([r[key] for r in ok], dtype=float)
@@ -67,7 +65,7 @@ def _plot(rows, path, scenario):
     fig.suptitle(f"nominal controller on {len(rows)} cabins (±50 % mass and inertia), {scenario}")
     from ...io import save_figure
 
-    save_figure(fig, path, dpi=110)
+    save_figure(fig, path, dpi=110, command=command)
 
 
 def _cmd(args: argparse.Namespace) -> int:
@@ -110,7 +108,7 @@ def _cmd(args: argparse.Namespace) -> int:
         "samples_with_slack": int((nslack > 0).sum()), "slack_events_total": int(nslack.sum()),
         "guarantee_holds_all": bool(all(r["guarantee_holds"] for r in rows)),
         "within_r_all": bool(np.all(err <= run.params.r)),
-        "rows": rows, "provenance": provenance(nominal),
+        "rows": rows, "provenance": provenance(nominal, args.invocation),
     }
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=COLUMNS, lineterminator="\n")
@@ -119,7 +117,7 @@ def _cmd(args: argparse.Namespace) -> int:
         w.writerow({k: ("" if r[k] is None else r[k]) for k in COLUMNS})
     write_text_atomic(out / "robustness.csv", buf.getvalue())
     write_text_atomic(out / "robustness.json", json.dumps(summary, indent=1) + "\n")
-    _plot(rows, out / "robustness.png", args.scenario)
+    _plot(rows, out / "robustness.png", args.scenario, args.invocation)
     print(f"{args.samples} cabins, {args.scenario}, {args.duration:g} s: max |q~| median {summary['max_tracking_error'][50]:.3g} "
           f"(max {err.max():.3g}, r = {run.params.r:g}), min tension min {tmin.min():.4g} N, "
           f"{summary['samples_with_slack']} with slack; {run.steps} steps in {run.wall_s:.2f} s; wrote {out}")

@@ -32,8 +32,8 @@ def _cmd(args: argparse.Namespace) -> int:
     rows = sw.run_points(points, args.executor, workers=args.workers, scheduler=args.scheduler)
     wall = time.perf_counter() - start
     write_text_atomic(out / "sweep.csv", sw.table_csv(rows))
-    write_text_atomic(out / "sweep.json", sw.summary_json(rows))
-    sw.plot_maps(rows, alpha, delta, out / "sweep_maps.png")
+    write_text_atomic(out / "sweep.json", sw.summary_json(rows, command=args.invocation))
+    sw.plot_maps(rows, alpha, delta, out / "sweep_maps.png", command=args.invocation)
     feas = sum(bool(r["feasible"]) for r in rows)
     print(f"{len(rows)} designs ({feas} feasible) on {args.executor} in {wall:.2f} s; wrote {out}/sweep.csv, "
           f"sweep.json, sweep_maps.png")
