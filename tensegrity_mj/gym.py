@@ -200,7 +200,7 @@ class TensegrityFlightEnv(gymnasium.Env):
 
         from .model.mjcf import qpos_from_q
         from .model.rotations import euler312_to_quat
-        from .outputs.render import FrameRenderer, _auto_camera, render_model_xml, side_azimuth
+        from .outputs.render import FrameRenderer, _auto_camera, render_model, side_azimuth
 
         if self._renderer is None:
             gen = getattr(self.plant, "generated", None)
@@ -208,7 +208,7 @@ class TensegrityFlightEnv(gymnasium.Env):
                 from .model.mjcf import generate
 
                 gen = generate(self.design)
-            model = mujoco.MjModel.from_xml_string(render_model_xml(gen))
+            model = render_model(gen)
             self._render_data = mujoco.MjData(model)
             self._renderer = FrameRenderer(model, *self._size)
             lookat, dist = _auto_camera(model, self._render_data, [self.setup.q_g], model.vis.global_.fovy,

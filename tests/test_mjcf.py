@@ -227,3 +227,49 @@ def test_infeasible_mass_is_refused():
     # a low pretension lets the diagonals go slack under the paper's mass
     with pytest.raises(InfeasibleError, match="cannot carry its mass: tendon"):
         generate(Design(pretension=300.0))
+
+
+def _same_compiled_model(a, b):
+    """Two compiled models are the same: sizes and every scene-relevant array equal (to 12-digit text rounding)."""
+    for size in ("nbody", "ngeom", "nsite", "ntendon", "nlight", "ntex", "nmat", "nmesh", "nkey", "nmocap", "nq"):
+        assert getattr(a, size) == getattr(b, size), size
+    for field in ("geom_size", "geom_pos", "geom_quat", "geom_rgba", "light_pos", "light_dir", "light_diffuse",
+                  "light_type", "mat_texrepeat", "mat_reflectance", "mat_texid", "tex_type", "tex_width", "tex_height",
+                  "tendon_lengthspring", "tendon_stiffness", "key_qpos", "mesh_vertnum", "body_mass"):
+        np.testing.assert_allclose(getattr(a, field), getattr(b, field), rtol=XML_ROUNDING, atol=0, err_msg=field)
+    for vis in (lambda m: m.vis.headlight.diffuse, lambda m: m.vis.headlight.ambient, lambda m: m.stat.center,
+                lambda m: [m.stat.extent, m.vis.global_.azimuth, m.vis.global_.elevation], lambda m: m.vis.rgba.haze):
+        np.testing.assert_array_equal(vis(a), vis(b))
+
+
+def test_scene_built_with_mjspec_equals_the_scene_files(paper_model, tmp_path):
+    """The in-memory scene (MjSpec: model + floor, sky, lights) compiles to the same model as the
+    scene file that includes the model and as the standalone scene text (one description, three forms)."""
+    (tmp_path / "m.xml").write_text(paper_model.xml)
+    (tmp_path / "s.xml").write_text(paper_model.scene_xml("m.xml"))
+    from_file = mujoco.MjModel.from_xml_path(str(tmp_path / "s.xml"))
+    from_spec = paper_model.scene_spec().compile()
+    standalone = mujoco.MjModel.from_xml_string(paper_model.standalone_scene_xml())
+    _same_compiled_model(from_spec, from_file)
+    _same_compiled_model(standalone, from_file)
+    assert from_spec.ngeom == mujoco.MjModel.from_xml_string(paper_model.xml).ngeom + 1  # the floor
+    # the standalone text keeps the model file's numbers and comments (MjSpec.to_xml would keep six digits)
+    assert paper_model.xml.split("\n", 1)[1].rsplit("</mujoco>", 1)[0] in paper_model.standalone_scene_xml()
+
+
+def test_render_model_adds_only_a_mocap_ghost(paper_model):
+    from tensegrity_mj.outputs.render import render_model
+
+    scene = paper_model.scene_spec().compile()
+    model = render_model(paper_model)
+    assert model.nq == scene.nq and model.nkey == scene.nkey and model.nmocap == 1
+    ghost = model.body("ghost").id
+    names = [model.geom(i).name for i in range(model.ngeom) if model.geom_bodyid[i] == ghost]
+    assert names == ["ghost_cabin_deck", "ghost_cabin_fuselage", "ghost_bar_A12B12", "ghost_bar_A22B22",
+                     "ghost_bar_A32B32"]
+    # the ghost's bars lie where the cabin's do (same frame s), 1.4 times thicker
+    for name in ("A12B12", "A22B22", "A32B32"):
+        g, c = model.geom(f"ghost_bar_{name}"), model.geom(f"bar_{name}")
+        np.testing.assert_allclose(g.pos, c.pos, atol=1e-12)
+        assert g.size[0] == pytest.approx(1.4 * paper_model.design.bar_radius)
+    assert np.all(model.geom_contype[model.geom_bodyid == ghost] == 0)

@@ -64,7 +64,7 @@ def test_tendon_colours_follow_tension_and_slack_is_red(gl, flight, tmp_path):
     from tensegrity_mj.model.mjcf import generate, qpos_from_q
 
     gen = generate()
-    model = mujoco.MjModel.from_xml_string(render.render_model_xml(gen))
+    model = render.render_model(gen)
     assert model.body("ghost").mocapid[0] == 0 and model.nmocap == 1
     data = mujoco.MjData(model)
     data.qpos[:] = qpos_from_q(flight.q_g)

@@ -1,11 +1,12 @@
 """Offscreen rendering of a flown manoeuvre: MP4 (imageio-ffmpeg) and GIF (pillow), headless.
 
 The experiment is run first (:func:`tensegrity_mj.loop.experiments.run_experiment`); its recorded
-states are then replayed at the video frame rate on a *render model*: the standalone scene
-(model + floor and lights) plus a mocap body ``ghost`` with translucent copies of the cabin
-geoms, placed at the desired pose q^d(t). Nothing is simulated while rendering: each frame
-sets qpos from the recorded q (:func:`~tensegrity_mj.model.mjcf.qpos_from_q`), the ghost from q^d,
-the tendon colours from the recorded tensions, and calls ``mj_forward``.
+states are then replayed at the video frame rate on a *render model*, derived from the model
+with :class:`mujoco.MjSpec` (:func:`render_spec`): the scene (floor, sky, lights) plus a mocap
+body ``ghost`` with translucent copies of the cabin geoms, placed at the desired pose q^d(t).
+Nothing is simulated while rendering: each frame sets qpos from the recorded q
+(:func:`~tensegrity_mj.model.mjcf.qpos_from_q`), the ghost from q^d, the tendon colours from
+the recorded tensions, and calls ``mj_forward``.
 
 What a frame shows:
 
@@ -47,7 +48,7 @@ MAX_SIZE = (3840, 2160)
 MIN_SIZE = (160, 120)
 MAX_FPS = 120.0
 PANEL_FRACTION = 0.36  #: share of the frame width given to the acceleration panel
-GHOST_RGBA = "0.2 0.85 0.35 0.28"
+GHOST_RGBA = (0.2, 0.85, 0.35, 0.28)
 SLACK_RGBA = (0.95, 0.08, 0.08, 1.0)
 SLACK_WIDTH = 0.45  #: slack tendons drawn at this fraction of the normal width
 TAUT_WIDTH = 1.3  #: taut tendons drawn at this multiple of the model's width (readable colours)
@@ -137,25 +138,28 @@ def _gl_context(width: int, height: int):
 
 
 # ------------------------------------------------------------------------------------- model
-def render_model_xml(generated) -> str:
-    """The standalone scene of ``generated`` plus the mocap ``ghost`` (desired cabin pose), for rendering only."""
-    xml = generated.standalone_scene_xml()
-    ghost = ['    <body name="ghost" mocap="true">  <!-- desired cabin pose q^d (rendering only) -->']
-    for mesh in ("cabin_deck", "cabin_fuselage"):
-        ghost.append(f'      <geom name="ghost_{mesh}" type="mesh" mesh="{mesh}" rgba="{GHOST_RGBA}" '
-                     'contype="0" conaffinity="0" density="0" group="1"/>')
+def render_spec(generated):
+    """The scene of ``generated`` plus a mocap body ``ghost`` (desired cabin pose, rendering only),
+    built with :class:`mujoco.MjSpec`: translucent copies of the deck, fuselage and cabin bars."""
+    import mujoco
+
     from ..model import geometry
 
+    spec = generated.scene_spec()
+    ghost = spec.worldbody.add_body(name="ghost", mocap=True)
+    look = dict(rgba=GHOST_RGBA, contype=0, conaffinity=0, density=0.0, group=1)
+    for mesh in ("cabin_deck", "cabin_fuselage"):
+        ghost.add_geom(name=f"ghost_{mesh}", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=mesh, **look)
     cabin = geometry.cabin_nodes(generated.design)
-    r = generated.design.bar_radius
     for a, b in geometry.BARS[3:]:
-        pa, pb = cabin[a], cabin[b]
-        ghost.append(f'      <geom name="ghost_bar_{a}{b}" type="capsule" size="{1.4 * r:.6g}" fromto="'
-                     + " ".join(f"{x:.9g}" for x in (*pa, *pb))
-                     + f'" rgba="{GHOST_RGBA}" contype="0" conaffinity="0" density="0" group="1"/>')
-    ghost.append("    </body>")
-    head, tail = xml.rsplit("  </worldbody>", 1)
-    return head + "\n".join(ghost) + "\n  </worldbody>" + tail
+        ghost.add_geom(name=f"ghost_bar_{a}{b}", type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+                       size=(1.4 * generated.design.bar_radius, 0.0, 0.0), fromto=(*cabin[a], *cabin[b]), **look)
+    return spec
+
+
+def render_model(generated):
+    """The compiled :func:`render_spec` (an :class:`mujoco.MjModel`)."""
+    return render_spec(generated).compile()
 
 
 @dataclasses.dataclass
@@ -380,7 +384,7 @@ def render_experiment(exp, output, *, width: int = 640, height: int = 360, fps: 
     r = exp.result
     times, idx, t_video = _frame_indices(r, fps, duration)
     gen = generated or generate(exp.design)
-    model = mujoco.MjModel.from_xml_string(render_model_xml(gen))
+    model = render_model(gen)
     data = mujoco.MjData(model)
     ghost = model.body("ghost").mocapid[0]
     tension_max = float(np.nanmax(r.tensions[: idx[-1] + 1])) if np.isfinite(r.tensions[: idx[-1] + 1]).any() else 1.0
@@ -475,7 +479,7 @@ def render_still(output, *, design=None, key: str = "equilibrium", width: int = 
     check_options(out.with_suffix(".mp4"), width=width, height=height, fps=30, camera=camera, duration=None)
     check_writable(out)
     gen = generate(design)
-    model = mujoco.MjModel.from_xml_string(render_model_xml(gen))
+    model = render_model(gen)
     model.geom_rgba[[model.geom(f"ghost_{n}").id for n in ("cabin_deck", "cabin_fuselage")]] = 0.0
     for i in range(model.ngeom):
         if model.geom(i).name.startswith("ghost_"):

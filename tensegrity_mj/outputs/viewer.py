@@ -196,10 +196,10 @@ def _still(path) -> _Still:
 
     model = load_model(path)  # one-line errors for a file that is not this project's model
     if model.nlight == 0:  # a bare model (no scene): show it inside the standard scene (floor, sky, lights)
-        from ..model.mjcf import scene_xml
+        from ..model.scene import add_scene
 
         size = _SceneSize(bar_length=float(model.stat.extent) / 2, delta=math.radians(60.0))
-        model = mujoco.MjModel.from_xml_string(scene_xml(size, str(Path(path).resolve())))
+        model = add_scene(mujoco.MjSpec.from_file(str(path)), size).compile()
     data = mujoco.MjData(model)
     mujoco.mj_resetDataKeyframe(model, data, model.key("equilibrium").id)
     mujoco.mj_forward(model, data)
@@ -208,7 +208,7 @@ def _still(path) -> _Still:
 
 @dataclasses.dataclass(frozen=True)
 class _SceneSize:
-    """What :func:`~tensegrity_mj.model.mjcf.scene_xml` reads of a design: its size scale 2 l cos δ + l
+    """What :func:`~tensegrity_mj.model.scene.add_scene` reads of a design: its size scale 2 l cos δ + l
     (here δ = 60°, so the scale is 2 l = the model's extent)."""
 
     bar_length: float
