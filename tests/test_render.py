@@ -115,3 +115,53 @@ def test_bad_input_is_one_line_and_writes_nothing(tmp_path, capsys, args, messag
 def test_check_options_rejects_non_integer_sizes(tmp_path):
     with pytest.raises(TensegrityError, match="whole number of pixels"):
         render.check_options(tmp_path / "v.mp4", width=320.0, height=240, fps=30, camera="auto", duration=1)
+
+
+@pytest.fixture(scope="module")
+def flap():
+    from tensegrity_mj.loop.experiments import run_experiment
+
+    return run_experiment("flap", duration=2.0)  # active tendons far below their prestress rest length by 1.5 s
+
+
+def test_every_frame_is_drawn_with_the_rest_lengths_in_force(gl, flap, tmp_path, monkeypatch):
+    """Issue 12: the video drew tendons carrying kN as slack catenaries. MuJoCo draws a pull-only
+    tendon (springlength 0 X) as a catenary of length X whenever it is shorter than X, so each
+    frame must carry the rest lengths (and rates k/l_r) the run held at that instant. Checked on
+    MuJoCo's own drawing decision: the scene's geoms per tendon (one segment straight, many for
+    a catenary)."""
+    import mujoco
+
+    seen = []
+    original = render.FrameRenderer.render
+
+    def spy(self, data, top=None, bottom=None):
+        img = original(self, data, top, bottom)
+        segments = np.zeros(self.model.ntendon, dtype=int)
+        for j in range(self.scn.ngeom):
+            if self.scn.geoms[j].objtype == mujoco.mjtObj.mjOBJ_TENDON:
+                segments[self.scn.geoms[j].objid] += 1
+        seen.append((self.model.tendon_lengthspring.copy(), self.model.tendon_stiffness.copy(), segments,
+                     data.ten_length.copy()))
+        return img
+
+    monkeypatch.setattr(render.FrameRenderer, "render", spy)
+    fps = 10.0
+    stats = render.render_experiment(flap, tmp_path / "flap.mp4", width=160, height=120, fps=fps, duration=2.0,
+                                     panel=False)
+    r = flap.result
+    assert stats.frames == len(seen) == 21  # t = 0, 0.1, ..., 2.0 s
+    prestress_rest = flap.design.prestress.rest_lengths
+    below_prestress_and_taut = 0
+    for k, (spring, stiffness, segments, length) in enumerate(seen):
+        i = int(round(k / fps / r.dt))  # the recorded step the frame shows; its rest lengths hold over [t_i, t_i+1)
+        np.testing.assert_array_equal(spring[:, 0], 0.0)
+        np.testing.assert_array_equal(spring[:, 1], r.rest_lengths[i])
+        np.testing.assert_array_equal(stiffness, flap.nominal.stiffness / r.rest_lengths[i])
+        # 1e-6 N: far above the round-off of (k/l_r)(l − l_r) (~1e-12 N), far below any tension drawn
+        taut = r.tensions[i] > 1e-6
+        assert np.all(segments[taut] == 1), (k, segments, r.tensions[i])
+        assert np.all(segments[r.tensions[i] <= 0.0] > 1), (k, segments)  # a slack tendon hangs
+        below_prestress_and_taut += int(np.sum(taut & (length < prestress_rest)))
+    # the case the bug drew wrong occurs in this run: taut tendons shorter than their prestress rest length
+    assert below_prestress_and_taut > 0

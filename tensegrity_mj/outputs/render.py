@@ -365,66 +365,77 @@ def _gif_frames(frames: list, fps: float):
     return out, fps / step
 
 
-def render_experiment(exp, output, *, width: int = 640, height: int = 360, fps: float = 30.0, camera: str = "auto",
-                      duration: float | None = None, gif: bool = False, panel: bool = True,
-                      generated=None, command=None) -> RenderStats:
-    """Replay ``exp`` (an :class:`~tensegrity_mj.loop.experiments.Experiment`) into ``output`` (.mp4 or .gif).
+class Replay:
+    """Puts the render model in the recorded state of one step: pose, ghost, tendons.
 
-    ``gif=True`` with an .mp4 output also writes the same stem as .gif (at most
-    :data:`GIF_MAX_WIDTH` wide and :data:`GIF_MAX_FPS`). Every file is written atomically.
+    Each frame writes, besides qpos and the ghost's mocap pose, the rest lengths l_r the run
+    held at that instant (``RunResult.rest_lengths``, held over [t_k, t_k+1)) into
+    ``tendon_lengthspring[:, 1]`` and the spring rates k/l_r into ``tendon_stiffness``: MuJoCo
+    draws a pull-only tendon shorter than its spring length as a hanging catenary, so without
+    them every tendon shorter than its *prestress* rest length would be drawn slack, whatever it
+    carries. Colours follow the recorded tensions (viridis up to ``tension_max``; slack red, thin).
     """
-    out = check_options(output, width=width, height=height, fps=fps, camera=camera, duration=duration)
-    start = time.perf_counter()
+
+    def __init__(self, model, exp, tension_max: float):
+        import mujoco
+        from matplotlib import colormaps
+
+        self.mujoco, self.model, self.exp = mujoco, model, exp
+        self.data = mujoco.MjData(model)
+        self.ghost = model.body("ghost").mocapid[0]
+        self.stiffness = np.full(model.ntendon, float(exp.nominal.stiffness))  #: k (N), the loop's
+        self.tension_max = tension_max
+        self.lut = colormaps["viridis"](np.linspace(0.0, 1.0, 256))
+        self.width0 = model.tendon_width.copy()
+        self.rest0 = model.tendon_lengthspring[:, 1].copy()
+
+    def show(self, i: int) -> int:
+        """Set the state of recorded step ``i`` and run ``mj_forward``; returns the number of slack tendons."""
+        from ..model.mjcf import qpos_from_q
+        from ..model.rotations import euler312_to_quat
+
+        r, m, d = self.exp.result, self.model, self.data
+        d.qpos[:] = qpos_from_q(r.q[i])
+        qd = r.q_des[i] if np.all(np.isfinite(r.q_des[i])) else r.q[i]
+        d.mocap_pos[self.ghost] = qd[3:6]
+        d.mocap_quat[self.ghost] = euler312_to_quat(*qd[:3])
+        rest = r.rest_lengths[i] if np.all(np.isfinite(r.rest_lengths[i])) else self.rest0
+        m.tendon_lengthspring[:, 1] = rest  # whole arrays: the model's live views
+        m.tendon_stiffness[:] = self.stiffness / rest
+        tens = np.nan_to_num(r.tensions[i], nan=0.0)
+        slack = r.slack[i] | (tens <= 0.0)
+        rgba = self.lut[np.clip((tens / self.tension_max * 255).astype(int), 0, 255)]
+        rgba[slack] = SLACK_RGBA
+        m.tendon_rgba[:] = rgba
+        m.tendon_width[:] = np.where(slack, SLACK_WIDTH, TAUT_WIDTH) * self.width0
+        self.mujoco.mj_forward(m, d)
+        return int(slack.sum())
+
+
+def _tension_max(result, last: int) -> float:
+    """The largest recorded tension up to step ``last`` (the top of the colour scale), N."""
+    tens = result.tensions[: last + 1]
+    return max(float(np.nanmax(tens)) if np.isfinite(tens).any() else 1.0, 1e-9)
+
+
+def _draw_frames(replay: Replay, renderer: FrameRenderer, times, idx, panel) -> tuple[list, float]:
+    """One frame per (time, step): the 3-D view with its captions, and the panel beside it."""
+    frames, render_s = [], 0.0
+    for tk, i in zip(times, idx):
+        n_slack = replay.show(int(i))
+        t0 = time.perf_counter()
+        view = renderer.render(replay.data, f"{replay.exp.name}   t = {tk:4.2f} s",
+                               f"green ghost: desired cabin pose\nslack tendons (red): {n_slack}")
+        render_s += time.perf_counter() - t0
+        frames.append(np.concatenate([view, panel.at(tk)], axis=1) if panel else view.copy())
+    return frames, render_s
+
+
+def _write_video(frames: list, out: Path, fps: float, gif: bool, comment: str) -> list[Path]:
+    """Encode ``frames`` as ``out`` (.mp4 with ``comment`` as metadata, or .gif), plus a GIF beside an
+    MP4 when ``gif``; every file atomic (all or none)."""
     import imageio.v2 as imageio
-    import mujoco
-
-    from ..model.mjcf import generate, qpos_from_q
-    from ..model.rotations import euler312_to_quat
-
-    r = exp.result
-    times, idx, t_video = _frame_indices(r, fps, duration)
-    gen = generated or generate(exp.design)
-    model = render_model(gen)
-    data = mujoco.MjData(model)
-    ghost = model.body("ghost").mocapid[0]
-    tension_max = float(np.nanmax(r.tensions[: idx[-1] + 1])) if np.isfinite(r.tensions[: idx[-1] + 1]).any() else 1.0
-    tension_max = max(tension_max, 1e-9)
-    from matplotlib import colormaps
-
-    lut = colormaps["viridis"](np.linspace(0.0, 1.0, 256))
-    width0 = model.tendon_width.copy()
-    panel_w = 2 * int(round(PANEL_FRACTION * width / 2)) if panel else 0
-    view_w = width - panel_w
-    pan = Panel(exp, panel_w, height, t_video, tension_max) if panel else None
-
-    renderer = FrameRenderer(model, view_w, height)
-    render_s = 0.0
-    try:
-        if camera == "auto":
-            lookat, dist = _auto_camera(model, data, r.q[idx], model.vis.global_.fovy, view_w / height)
-            renderer.set_camera("auto", lookat, dist, azimuth=side_azimuth(exp.q_g[0]))
-        else:
-            renderer.set_camera(camera)
-        frames = []
-        for tk, i in zip(times, idx):
-            data.qpos[:] = qpos_from_q(r.q[i])
-            qd = r.q_des[i] if np.all(np.isfinite(r.q_des[i])) else r.q[i]
-            data.mocap_pos[ghost] = qd[3:6]
-            data.mocap_quat[ghost] = euler312_to_quat(*qd[:3])
-            tens = np.nan_to_num(r.tensions[i], nan=0.0)
-            slack = r.slack[i] | (tens <= 0.0)
-            rgba = lut[np.clip((tens / tension_max * 255).astype(int), 0, 255)]
-            rgba[slack] = SLACK_RGBA
-            model.tendon_rgba[:] = rgba
-            model.tendon_width[:] = np.where(slack, SLACK_WIDTH, TAUT_WIDTH) * width0
-            mujoco.mj_forward(model, data)
-            t0 = time.perf_counter()
-            view = renderer.render(data, f"{exp.name}   t = {tk:4.2f} s",
-                                   f"green ghost: desired cabin pose\nslack tendons (red): {int(slack.sum())}")
-            render_s += time.perf_counter() - t0
-            frames.append(np.concatenate([view, pan.at(tk)], axis=1) if pan else view.copy())
-    finally:
-        renderer.close()
+    import imageio.v3 as iio
 
     outputs = []
     with contextlib.ExitStack() as stack:
@@ -432,8 +443,7 @@ def render_experiment(exp, output, *, width: int = 640, height: int = 360, fps: 
             tmp = stack.enter_context(atomic_path(out))
             writer = imageio.get_writer(str(tmp), format="FFMPEG", mode="I", fps=fps, codec="libx264",
                                         pixelformat="yuv420p", macro_block_size=1, quality=7,
-                                        ffmpeg_log_level="error",
-                                        output_params=["-metadata", f"comment={json.dumps(provenance(exp.design, command))}"])
+                                        ffmpeg_log_level="error", output_params=["-metadata", f"comment={comment}"])
             try:
                 for f in frames:
                     writer.append_data(f)
@@ -444,10 +454,42 @@ def render_experiment(exp, output, *, width: int = 640, height: int = 360, fps: 
             gif_path = out.with_suffix(".gif")
             tmp = stack.enter_context(atomic_path(gif_path))
             small, gif_fps = _gif_frames(frames, fps)
-            import imageio.v3 as iio
-
             iio.imwrite(tmp, small, extension=".gif", duration=1000.0 / gif_fps, loop=0)
             outputs.append(gif_path)
+    return outputs
+
+
+def render_experiment(exp, output, *, width: int = 640, height: int = 360, fps: float = 30.0, camera: str = "auto",
+                      duration: float | None = None, gif: bool = False, panel: bool = True,
+                      generated=None, command=None) -> RenderStats:
+    """Replay ``exp`` (an :class:`~tensegrity_mj.loop.experiments.Experiment`) into ``output`` (.mp4 or .gif).
+
+    ``gif=True`` with an .mp4 output also writes the same stem as .gif (at most
+    :data:`GIF_MAX_WIDTH` wide and :data:`GIF_MAX_FPS`). Every file is written atomically;
+    ``command`` is recorded in the MP4's provenance comment.
+    """
+    out = check_options(output, width=width, height=height, fps=fps, camera=camera, duration=duration)
+    start = time.perf_counter()
+    from ..model.mjcf import generate
+
+    r = exp.result
+    times, idx, t_video = _frame_indices(r, fps, duration)
+    replay = Replay(render_model(generated or generate(exp.design)), exp, _tension_max(r, idx[-1]))
+    panel_w = 2 * int(round(PANEL_FRACTION * width / 2)) if panel else 0
+    view_w = width - panel_w
+    pan = Panel(exp, panel_w, height, t_video, replay.tension_max) if panel else None
+    renderer = FrameRenderer(replay.model, view_w, height)
+    try:
+        if camera == "auto":
+            lookat, dist = _auto_camera(replay.model, replay.data, r.q[idx], replay.model.vis.global_.fovy,
+                                        view_w / height)
+            renderer.set_camera("auto", lookat, dist, azimuth=side_azimuth(exp.q_g[0]))
+        else:
+            renderer.set_camera(camera)
+        frames, render_s = _draw_frames(replay, renderer, times, idx, pan)
+    finally:
+        renderer.close()
+    outputs = _write_video(frames, out, fps, gif, json.dumps(provenance(exp.design, command)))
     return RenderStats(len(frames), width, height, float(fps), float(t_video), render_s, time.perf_counter() - start,
                        gl_backend(), outputs)
 
