@@ -1,4 +1,14 @@
-"""Atomic output: a file is either complete or absent, never half-written."""
+"""Output files: atomic (complete or absent, never half-written) and refused early when they cannot be written.
+
+Whether a folder takes a new file is found out by trying (``os.access`` answers yes to root
+for a read-only or virtual folder such as ``/proc``), and any :class:`OSError` of a writer
+becomes a one-line :class:`~tensegrity_mj.errors.TensegrityError` naming the path.
+
+A command that runs for a while reserves its outputs first (:func:`reserve_output` or
+:func:`reserved`): the temporary file is created beside the destination before the run and
+renamed onto it when the output is written, so an unwritable destination is reported before
+any work is done. Every writer here takes a path or a :class:`Reservation`.
+"""
 
 from __future__ import annotations
 
@@ -10,42 +20,125 @@ from pathlib import Path
 from .errors import TensegrityError
 
 
-def check_writable(path: str | os.PathLike) -> Path:
-    """Resolve ``path`` for writing (parents created) or raise a one-line error naming it."""
+def _refused(path, exc: OSError, doing: str = "write") -> TensegrityError:
+    reason = exc.strerror or type(exc).__name__
+    return TensegrityError(f"cannot {doing} output {str(path)!r}: {reason}")
+
+
+def _prepare(path: str | os.PathLike) -> Path:
+    """``path`` as a Path, with its parent folders created; refuses a directory."""
     p = Path(path)
-    if p.exists() and p.is_dir():
+    if p.is_dir():
         raise TensegrityError(f"output path {str(p)!r} is a directory, expected a file name")
     try:
         p.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise TensegrityError(f"cannot create the folder for output {str(p)!r}: {exc.strerror}") from None
-    if not os.access(p.parent, os.W_OK):
-        raise TensegrityError(f"output folder {str(p.parent)!r} is not writable")
     return p
 
 
-@contextlib.contextmanager
-def atomic_path(path: str | os.PathLike):
-    """Yield a temporary path beside ``path``; on success rename it onto ``path``, else delete it."""
-    p = check_writable(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp" + p.suffix, dir=p.parent)
-    os.close(fd)
-    # mkstemp makes the file private (0600); give it the permissions open() would (0666 & ~umask)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)
+def _temp_beside(p: Path) -> Path:
+    """A new empty file beside ``p`` with the permissions ``open()`` would give (0666 & ~umask)."""
     try:
-        yield Path(tmp)
-        os.replace(tmp, p)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
+        fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp" + p.suffix, dir=p.parent)
+        os.close(fd)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it private (0600)
+    except OSError as exc:
+        raise TensegrityError(f"cannot write output {str(p)!r}: its folder does not take a new file "
+                              f"({exc.strerror or type(exc).__name__})") from None
+    return Path(tmp)
 
 
-def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
+class Reservation:
+    """A temporary file created beside ``destination`` now, renamed onto it by :meth:`commit`.
+
+    Behaves as the destination path (``os.fspath``, ``str``); pass it to any writer of this
+    package in place of the path. :meth:`discard` (or leaving :func:`reserved`) deletes the
+    temporary file if it was never committed.
+    """
+
+    def __init__(self, destination: str | os.PathLike):
+        self.destination = _prepare(destination)
+        self.temp = _temp_beside(self.destination)
+        self.committed = False
+
+    def __fspath__(self) -> str:
+        return str(self.destination)
+
+    def __str__(self) -> str:
+        return str(self.destination)
+
+    def __repr__(self) -> str:
+        return f"Reservation({str(self.destination)!r})"
+
+    def commit(self) -> Path:
+        try:
+            os.replace(self.temp, self.destination)
+        except OSError as exc:
+            raise _refused(self.destination, exc) from None
+        self.committed = True
+        return self.destination
+
+    def discard(self) -> None:
+        if not self.committed:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(self.temp)
+
+    def __enter__(self) -> Reservation:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.discard()
+
+
+def reserve_output(path: str | os.PathLike) -> Reservation:
+    """Create the temporary file of output ``path`` now (a one-line error if the folder refuses it)."""
+    return Reservation(path)
+
+
+@contextlib.contextmanager
+def reserved(*paths):
+    """Reserve every output in ``paths``; yields the :class:`Reservation` objects (a tuple) and,
+    on leaving, deletes the temporary files of those that were not written."""
+    with contextlib.ExitStack() as stack:
+        yield tuple(stack.enter_context(Reservation(p)) for p in paths)
+
+
+def check_writable(path: str | os.PathLike) -> Path:
+    """Resolve ``path`` for writing (parents created) and try a new file in its folder, or raise a
+    one-line error naming it. For outputs whose final paths are known only later; prefer
+    :func:`reserve_output`, which keeps the file it made."""
+    with Reservation(path) as probe:
+        return probe.destination
+
+
+@contextlib.contextmanager
+def atomic_path(path):
+    """Yield a temporary path beside ``path`` (or the :class:`Reservation`'s own); on success rename
+    it onto the destination, else delete it. Any OSError becomes a one-line TensegrityError."""
+    own = not isinstance(path, Reservation)
+    res = Reservation(path) if own else path
+    try:
+        yield res.temp
+        res.commit()
+    except OSError as exc:
+        raise _refused(res.destination, exc) from None
+    finally:
+        if own:
+            res.discard()
+
+
+def write_text_atomic(path, text: str) -> Path:
     with atomic_path(path) as tmp:
         tmp.write_text(text)
+    return Path(path)
+
+
+def write_bytes_atomic(path, data: bytes) -> Path:
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(data)
     return Path(path)
 
 
@@ -56,4 +149,4 @@ def save_figure(fig, path, *, design=None, dpi: int = 120, command=None):
 
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=dpi, format="png", metadata=png_metadata(design, command))
-    return path
+    return Path(path)

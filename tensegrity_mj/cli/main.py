@@ -69,14 +69,15 @@ def design_from_args(args: argparse.Namespace) -> Design:
         bar_radius=args.bar_radius)
 
 
-def _output(path: str, suffix: str) -> Path:
-    """``path`` as an output file with ``suffix``, checked writable (parents created)."""
-    from ..io import check_writable
+def _output(path: str, suffix: str):
+    """Reserve ``path`` as an output file with ``suffix`` (its temporary file is made now, parents
+    created): a :class:`~tensegrity_mj.io.Reservation` to use in a ``with`` block."""
+    from ..io import reserve_output
 
     out = Path(path)
     if out.suffix.lower() != suffix:
         raise TensegrityError(f"output {str(out)!r} must end in {suffix}")
-    return check_writable(out)
+    return reserve_output(out)
 
 
 def _positive_duration(value: float) -> float:
@@ -92,10 +93,10 @@ def _cmd_generate(args: argparse.Namespace) -> int:
 
     if args.scene and Path(args.output).name == "scene.xml":
         raise TensegrityError("with --scene the model cannot be named scene.xml (the scene is written beside it)")
-    out = _output(args.output, ".xml")
-    design = design_from_args(args)
-    model = generate(design, command=default_command(design, args.scene, str(args.output)))
-    write_text_atomic(out, model.xml)
+    with _output(args.output, ".xml") as reservation:
+        design = design_from_args(args)
+        model = generate(design, command=default_command(design, args.scene, str(args.output)))
+        out = write_text_atomic(reservation, model.xml)
     written = [str(out)]
     # The XML inlines its meshes (it loads alone, from any folder); the same meshes go to
     # assets/ beside it as STL for CAD and inspection.
@@ -185,7 +186,7 @@ def load_controller_factory(spec: str):
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from ..io import check_writable
+    from ..io import check_writable, reserved
     from ..loop import experiments as ex
 
     ex.experiment(args.scenario)
@@ -193,15 +194,17 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     _positive_duration(args.duration)
     from ..outputs.runfile import save_run
 
-    out = _output(args.output, ".csv" if args.output.lower().endswith(".csv") else ".npz")
-    if args.summary_json:
-        check_writable(args.summary_json)
     factory = load_controller_factory(args.controller) if args.controller else None
     design = design_from_args(args)
-    exp = ex.run_experiment(args.scenario, backend=args.backend, variant=args.model, design=design,
-                            duration=args.duration, active=active, surge=args.surge, on_fault=args.on_fault,
-                            controller_factory=factory)
-    summary = save_run(exp, out, args.summary_json, command=args.invocation)
+    suffix = ".csv" if args.output.lower().endswith(".csv") else ".npz"
+    with _output(args.output, suffix) as out, reserved(*([args.summary_json] if args.summary_json else [])) as extra:
+        if args.plot:  # the figures' names are known: try the folder now, not after the flight
+            for kind in ("accelerations", "controls", "forces"):
+                check_writable(Path(args.plot) / f"{args.scenario}_{kind}.png")
+        exp = ex.run_experiment(args.scenario, backend=args.backend, variant=args.model, design=design,
+                                duration=args.duration, active=active, surge=args.surge, on_fault=args.on_fault,
+                                controller_factory=factory)
+        summary = save_run(exp, out, extra[0] if extra else None, command=args.invocation)
     if args.plot:
         from ..outputs.plots import experiment_figures
 
@@ -236,12 +239,12 @@ def _cmd_continuation(args: argparse.Namespace) -> int:
 
     if not args.mass_max > 0:
         raise TensegrityError(f"--mass-max must be positive (kg), got {args.mass_max:g}")
-    out = _output(args.output, ".png")
     design = design_from_args(args)
     variants = ("rigid", "paper") if args.model == "both" else (args.model,)
-    results = [continuation(design, args.mass_max, v, n_steps=args.steps) for v in variants]
-    save_figure(continuation_figure(results if len(results) > 1 else results[0]), out, design=design,
-                command=args.invocation)
+    with _output(args.output, ".png") as reservation:
+        results = [continuation(design, args.mass_max, v, n_steps=args.steps) for v in variants]
+        out = save_figure(continuation_figure(results if len(results) > 1 else results[0]), reservation,
+                          design=design, command=args.invocation)
     if args.json:
         print(json.dumps({r.variant: {k: v for k, v in r.as_dict().items() if k not in ("q", "tensions")}
                           for r in results}, indent=2))
@@ -283,11 +286,11 @@ def _cmd_robustness_figure(args: argparse.Namespace) -> int:
     from ..outputs.plots import robustness
 
     _positive_duration(args.duration)
-    out = _output(args.output, ".png")
     design = design_from_args(args)
-    runs = {name: ex.run_experiment(name, design=design, duration=args.duration, surge=args.surge)
-            for name in ("robust-nominal", "robust-plus", "robust-minus")}
-    robustness(runs, out, command=args.invocation)
+    with _output(args.output, ".png") as reservation:
+        runs = {name: ex.run_experiment(name, design=design, duration=args.duration, surge=args.surge)
+                for name in ("robust-nominal", "robust-plus", "robust-minus")}
+        out = robustness(runs, reservation, command=args.invocation)
     for name, exp in runs.items():
         s = exp.summary()
         rel = s["rms_accel_error_relative"]["Z"]
@@ -417,6 +420,10 @@ def main(argv: list[str] | None = None) -> int:
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except OSError as exc:  # the machine refused something (a file, a folder): still one line, no traceback
+        where = f" {exc.filename!r}" if exc.filename else ""
+        print(f"tensegrity-mj {args.command}: error: {exc.strerror or type(exc).__name__}{where}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -26,7 +26,7 @@ import numpy as np
 import trimesh
 
 from ..errors import TensegrityError
-from ..io import atomic_path, check_writable
+from ..io import Reservation, atomic_path, check_writable
 from ..model import assets, geometry
 from ..model.design import Design
 from ..model.rotations import euler312_to_matrix
@@ -116,11 +116,12 @@ def export_structure(output, design: Design | None = None, pose: str = "equilibr
         raise TensegrityError(f"export output {str(out)!r} must end in .glb, .stl or .obj")
     if pose not in POSES:
         raise TensegrityError(f"unknown pose {pose!r}: choose one of {', '.join(POSES)}")
-    check_writable(out)
+    if not isinstance(output, Reservation):
+        check_writable(out)  # tried before the work, not after
     design = design or Design.paper()
     parts = structure(design, pose)
     merged = trimesh.util.concatenate(list(parts.values()))
-    with atomic_path(out) as tmp:
+    with atomic_path(output) as tmp:
         if fmt == ".glb":
             scene = trimesh.Scene()
             for name, mesh in parts.items():

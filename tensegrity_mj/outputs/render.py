@@ -39,7 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import TensegrityError
-from ..io import atomic_path, check_writable
+from ..io import Reservation, atomic_path, check_writable
 from ..provenance import provenance
 
 CAMERAS = ("auto", "track", "side")  #: 'auto' frames the whole run from a fixed free camera
@@ -56,8 +56,9 @@ GIF_MAX_WIDTH = 480
 GIF_MAX_FPS = 15.0
 
 # ------------------------------------------------------------------------------------- checks
-def check_options(output, *, width: int, height: int, fps: float, camera: str, duration: float | None) -> Path:
-    """Validate the rendering options (one-line :class:`TensegrityError`); returns the output path."""
+def check_options(output, *, width: int, height: int, fps: float, camera: str, duration: float | None):
+    """Validate the rendering options (one-line :class:`TensegrityError`); returns the output path
+    (tried: its folder takes a new file), or ``output`` itself if it is a :class:`~tensegrity_mj.io.Reservation`."""
     out = Path(output)
     if out.suffix.lower() not in VIDEO_SUFFIXES:
         raise TensegrityError(f"video output {str(out)!r} must end in .mp4 or .gif")
@@ -73,7 +74,7 @@ def check_options(output, *, width: int, height: int, fps: float, camera: str, d
         raise TensegrityError(f"unknown camera {camera!r}: choose one of {', '.join(CAMERAS)}")
     if duration is not None and not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
         raise TensegrityError(f"--duration must be positive (s), got {duration!r}")
-    return check_writable(out)
+    return output if isinstance(output, Reservation) else check_writable(out)
 
 
 # ------------------------------------------------------------------------------------- OpenGL
@@ -431,15 +432,16 @@ def _draw_frames(replay: Replay, renderer: FrameRenderer, times, idx, panel) -> 
     return frames, render_s
 
 
-def _write_video(frames: list, out: Path, fps: float, gif: bool, comment: str) -> list[Path]:
+def _write_video(frames: list, out, fps: float, gif: bool, comment: str) -> list[Path]:
     """Encode ``frames`` as ``out`` (.mp4 with ``comment`` as metadata, or .gif), plus a GIF beside an
     MP4 when ``gif``; every file atomic (all or none)."""
     import imageio.v2 as imageio
     import imageio.v3 as iio
 
     outputs = []
+    suffix = Path(out).suffix.lower()
     with contextlib.ExitStack() as stack:
-        if out.suffix.lower() == ".mp4":
+        if suffix == ".mp4":
             tmp = stack.enter_context(atomic_path(out))
             writer = imageio.get_writer(str(tmp), format="FFMPEG", mode="I", fps=fps, codec="libx264",
                                         pixelformat="yuv420p", macro_block_size=1, quality=7,
@@ -449,10 +451,10 @@ def _write_video(frames: list, out: Path, fps: float, gif: bool, comment: str) -
                     writer.append_data(f)
             finally:
                 writer.close()
-            outputs.append(out)
-        if out.suffix.lower() == ".gif" or gif:
-            gif_path = out.with_suffix(".gif")
-            tmp = stack.enter_context(atomic_path(gif_path))
+            outputs.append(Path(out))
+        if suffix == ".gif" or gif:
+            gif_path = Path(out).with_suffix(".gif")
+            tmp = stack.enter_context(atomic_path(out if suffix == ".gif" else gif_path))
             small, gif_fps = _gif_frames(frames, fps)
             iio.imwrite(tmp, small, extension=".gif", duration=1000.0 / gif_fps, loop=0)
             outputs.append(gif_path)

@@ -6,6 +6,9 @@ import argparse
 
 
 def _cmd_render(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from ...io import reserved
     from ...loop.experiments import experiment, run_experiment
     from ...outputs.render import check_options, render_experiment
     from ..main import design_from_args
@@ -14,9 +17,13 @@ def _cmd_render(args: argparse.Namespace) -> int:
     check_options(args.output, width=args.width, height=args.height, fps=args.fps, camera=args.camera,
                   duration=args.duration)
     design = design_from_args(args)
-    exp = run_experiment(args.scenario, design=design, duration=args.duration)
-    stats = render_experiment(exp, args.output, width=args.width, height=args.height, fps=args.fps, camera=args.camera,
-                              duration=args.duration, gif=args.gif, panel=not args.no_panel, command=args.invocation)
+    out = Path(args.output)
+    gif = [out.with_suffix(".gif")] if args.gif and out.suffix.lower() == ".mp4" else []
+    with reserved(out, *gif) as outputs:  # before the flight: an unwritable output is refused first
+        exp = run_experiment(args.scenario, design=design, duration=args.duration)
+        stats = render_experiment(exp, outputs[0], width=args.width, height=args.height, fps=args.fps,
+                                  camera=args.camera, duration=args.duration, gif=args.gif, panel=not args.no_panel,
+                                  command=args.invocation)
     stop = exp.result.stop_reason
     print(f"{args.scenario}: {stats.line()}" + (f"; the run stopped early: {stop}" if stop else ""))
     print("wrote " + ", ".join(str(p) for p in stats.outputs))

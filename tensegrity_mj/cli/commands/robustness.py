@@ -69,13 +69,8 @@ def _plot(rows, path, scenario, command=None):
 
 
 def _cmd(args: argparse.Namespace) -> int:
-    import csv
-    import io
-
     from ...errors import TensegrityError
-    from ...io import check_writable, write_text_atomic
-    from ...loop.batch import run_batch
-    from ...provenance import provenance
+    from ...io import reserved
     from ..main import design_from_args
 
     if not isinstance(args.samples, int) or args.samples < 1:
@@ -87,9 +82,20 @@ def _cmd(args: argparse.Namespace) -> int:
     out = Path(args.output)
     if out.exists() and not out.is_dir():
         raise TensegrityError(f"output {str(out)!r} must be a folder")
-    for name in ("robustness.json", "robustness.csv", "robustness.png"):
-        check_writable(out / name)
     nominal = design_from_args(args)
+    with reserved(*(out / name for name in ("robustness.csv", "robustness.json", "robustness.png"))) as files:
+        return _fly_and_write(args, nominal, files, out)
+
+
+def _fly_and_write(args, nominal, files, out) -> int:
+    """Fly the batch and write the CSV, JSON and PNG into the reserved ``files``."""
+    import csv
+    import io
+
+    from ...io import write_text_atomic
+    from ...loop.batch import run_batch
+    from ...provenance import provenance
+
     factors, designs = draw_samples(nominal, args.samples, args.seed)
     run = run_batch(designs, nominal, scenario=args.scenario, duration=args.duration, nthread=args.threads)
     rows = []
@@ -115,9 +121,10 @@ def _cmd(args: argparse.Namespace) -> int:
     w.writeheader()
     for r in rows:
         w.writerow({k: ("" if r[k] is None else r[k]) for k in COLUMNS})
-    write_text_atomic(out / "robustness.csv", buf.getvalue())
-    write_text_atomic(out / "robustness.json", json.dumps(summary, indent=1) + "\n")
-    _plot(rows, out / "robustness.png", args.scenario, args.invocation)
+    csv_file, json_file, png_file = files
+    write_text_atomic(csv_file, buf.getvalue())
+    write_text_atomic(json_file, json.dumps(summary, indent=1) + "\n")
+    _plot(rows, png_file, args.scenario, args.invocation)
     print(f"{args.samples} cabins, {args.scenario}, {args.duration:g} s: max |q~| median {summary['max_tracking_error'][50]:.3g} "
           f"(max {err.max():.3g}, r = {run.params.r:g}), min tension min {tmin.min():.4g} N, "
           f"{summary['samples_with_slack']} with slack; {run.steps} steps in {run.wall_s:.2f} s; wrote {out}")

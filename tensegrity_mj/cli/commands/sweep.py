@@ -9,7 +9,7 @@ from pathlib import Path
 
 def _cmd(args: argparse.Namespace) -> int:
     from ...errors import TensegrityError
-    from ...io import check_writable, write_text_atomic
+    from ...io import reserved, write_text_atomic
     from ...loop import sweep as sw
 
     alpha = sw.parse_range(args.alpha, "--alpha")
@@ -22,18 +22,17 @@ def _cmd(args: argparse.Namespace) -> int:
     out = Path(args.output)
     if out.exists() and not out.is_dir():
         raise TensegrityError(f"output {str(out)!r} must be a folder")
-    for name in ("sweep.csv", "sweep.json", "sweep_maps.png"):
-        check_writable(out / name)
     overrides = (("stiffness", args.stiffness), ("pretension", args.pretension), ("mass", args.mass),
                  ("inertia", tuple(args.inertia)), ("gravity", args.gravity), ("bar_radius", args.bar_radius))
     points = sw.grid_points(alpha, delta, bar_length, base_side, overrides=overrides, closed_loop=args.closed_loop,
                             duration=args.duration)
-    start = time.perf_counter()
-    rows = sw.run_points(points, args.executor, workers=args.workers, scheduler=args.scheduler)
-    wall = time.perf_counter() - start
-    write_text_atomic(out / "sweep.csv", sw.table_csv(rows))
-    write_text_atomic(out / "sweep.json", sw.summary_json(rows, command=args.invocation))
-    sw.plot_maps(rows, alpha, delta, out / "sweep_maps.png", command=args.invocation)
+    with reserved(*(out / name for name in ("sweep.csv", "sweep.json", "sweep_maps.png"))) as (csv_file, json_file, png):
+        start = time.perf_counter()
+        rows = sw.run_points(points, args.executor, workers=args.workers, scheduler=args.scheduler)
+        wall = time.perf_counter() - start
+        write_text_atomic(csv_file, sw.table_csv(rows))
+        write_text_atomic(json_file, sw.summary_json(rows, command=args.invocation))
+        sw.plot_maps(rows, alpha, delta, png, command=args.invocation)
     feas = sum(bool(r["feasible"]) for r in rows)
     print(f"{len(rows)} designs ({feas} feasible) on {args.executor} in {wall:.2f} s; wrote {out}/sweep.csv, "
           f"sweep.json, sweep_maps.png")
