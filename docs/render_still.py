@@ -1,6 +1,7 @@
 """Render a still of a model at a keyframe (headless).
 
-    MUJOCO_GL=egl python docs/render_still.py models/scene.xml still.png [--camera track|side] [--key equilibrium]
+    MUJOCO_GL=egl python docs/render_still.py models/tensegrity_simulator_scene.xml still.png \
+        [--camera track|side] [--key equilibrium]
 """
 
 import argparse

@@ -25,16 +25,17 @@ def _refused(path, exc: OSError, doing: str = "write") -> TensegrityError:
     return TensegrityError(f"cannot {doing} output {str(path)!r}: {reason}")
 
 
-def _prepare(path: str | os.PathLike) -> Path:
-    """``path`` as a Path, with its parent folders created; refuses a directory."""
+def _prepare(path: str | os.PathLike) -> tuple[Path, list[Path]]:
+    """``path`` as a Path, with its parent folders created (returned, deepest first); refuses a directory."""
     p = Path(path)
     if p.is_dir():
         raise TensegrityError(f"output path {str(p)!r} is a directory, expected a file name")
+    missing = [d for d in p.parents if not d.exists()]
     try:
         p.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise TensegrityError(f"cannot create the folder for output {str(p)!r}: {exc.strerror}") from None
-    return p
+    return p, missing
 
 
 def _temp_beside(p: Path) -> Path:
@@ -60,8 +61,12 @@ class Reservation:
     """
 
     def __init__(self, destination: str | os.PathLike):
-        self.destination = _prepare(destination)
-        self.temp = _temp_beside(self.destination)
+        self.destination, self._made = _prepare(destination)
+        try:
+            self.temp = _temp_beside(self.destination)
+        except TensegrityError:
+            self._remove_made_folders()
+            raise
         self.committed = False
 
     def __fspath__(self) -> str:
@@ -82,9 +87,18 @@ class Reservation:
         return self.destination
 
     def discard(self) -> None:
+        """Delete the temporary file, and the folders made for it if they are empty, unless committed."""
         if not self.committed:
             with contextlib.suppress(FileNotFoundError):
                 os.unlink(self.temp)
+            self._remove_made_folders()
+
+    def _remove_made_folders(self) -> None:
+        for folder in self._made:  # deepest first; one that holds anything stays
+            try:
+                folder.rmdir()
+            except OSError:
+                break
 
     def __enter__(self) -> Reservation:
         return self

@@ -20,7 +20,7 @@ def test_generate_writes_a_loadable_model_and_scene(tmp_path):
                  "--base-side", "3", "--mass", "80", "--inertia", "100", "120", "150", "--scene"]) == 0
     model = mujoco.MjModel.from_xml_path(str(out))
     assert model.ntendon == 12 and model.body("cabin").mass == pytest.approx(80.0)
-    scene = mujoco.MjModel.from_xml_path(str(out.with_name("scene.xml")))
+    scene = mujoco.MjModel.from_xml_path(str(out.with_name("model_scene.xml")))
     assert scene.ngeom == model.ngeom + 1  # the floor
     assert "--alpha 50 --delta 45 --bar-length 4 --base-side 3 --mass 80 --inertia 100 120 150" in out.read_text()
 
@@ -85,3 +85,56 @@ def test_outputs_get_ordinary_file_permissions(tmp_path):
     umask = os.umask(0)
     os.umask(umask)
     assert out.stat().st_mode & 0o777 == 0o666 & ~umask  # as open() would make it, not mkstemp's 0600
+
+
+def test_two_models_in_one_folder_keep_their_own_files(tmp_path, capsys):
+    """Issue 12: `generate -o a.xml` then `-o d.xml` into one folder overwrote a's assets and scene.
+    Every file is named for its model now; each scene loads with its own model's meshes."""
+    import numpy as np
+
+    assert main(["generate", "-o", str(tmp_path / "a.xml"), "--scene"]) == 0
+    a_files = {p.relative_to(tmp_path): p.read_bytes() for p in tmp_path.rglob("*") if p.is_file()}
+    assert main(["generate", "-o", str(tmp_path / "d.xml"), "--scene", "--bar-length", "4", "--base-side", "2.8"]) == 0
+    capsys.readouterr()
+    for rel, content in a_files.items():  # a's files are untouched
+        assert (tmp_path / rel).read_bytes() == content, rel
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.xml", "a_assets", "a_scene.xml", "d.xml", "d_assets",
+                                                          "d_scene.xml"]
+    scenes = {n: mujoco.MjModel.from_xml_path(str(tmp_path / f"{n}_scene.xml")) for n in ("a", "d")}
+    models = {n: mujoco.MjModel.from_xml_path(str(tmp_path / f"{n}.xml")) for n in ("a", "d")}
+    for n in ("a", "d"):  # each scene carries its own model's meshes, not the other's
+        np.testing.assert_array_equal(scenes[n].mesh_vert, models[n].mesh_vert)
+    assert scenes["a"].mesh_vert.shape == scenes["d"].mesh_vert.shape
+    assert not np.allclose(scenes["a"].mesh_vert, scenes["d"].mesh_vert)
+    import trimesh
+
+    from tensegrity_mj.model import assets
+    from tensegrity_mj.model.design import Design
+
+    designs = {"a": Design.paper(), "d": Design(bar_length=4.0, base_side=2.8)}
+    for n, design in designs.items():  # and the STL files beside each are its own (float32 STL: ~1e-6 m)
+        stl = trimesh.load(tmp_path / f"{n}_assets" / "base_plate.stl")
+        np.testing.assert_allclose(stl.bounds, assets.meshes(design)["base_plate"].bounds, atol=1e-6)
+
+
+def test_a_file_of_another_model_is_refused(tmp_path):
+    (tmp_path / "a.xml").write_text("<mujoco/>")
+    (tmp_path / "b_scene.xml").write_text('<mujoco model="x">\n  <include file="a.xml"/>\n</mujoco>\n')
+    r = run_cli("generate", "-o", str(tmp_path / "b.xml"), "--scene")  # b's scene name is taken by a's scene
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "is the scene of 'a.xml'" in r.stderr
+    r = run_cli("generate", "-o", str(tmp_path / "b_scene.xml"))  # a model may not replace a scene either
+    assert r.returncode == 2 and "is the scene of 'a.xml', not a model" in r.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.xml", "b_scene.xml"]
+
+
+def test_standalone_scene_is_one_self_contained_file(tmp_path, capsys):
+    out = tmp_path / "m.xml"
+    assert main(["generate", "-o", str(out), "--scene", "standalone"]) == 0
+    capsys.readouterr()
+    text = out.with_name("m_scene.xml").read_text()
+    assert "<include" not in text and "file=" not in text
+    elsewhere = tmp_path / "elsewhere.xml"
+    elsewhere.write_text(text)  # loads without its model file beside it
+    scene = mujoco.MjModel.from_xml_path(str(elsewhere))
+    assert scene.ngeom == mujoco.MjModel.from_xml_path(str(out)).ngeom + 1 and scene.nkey == 2
+    assert "Regenerate: tensegrity-mj generate -o " + str(out) + " --scene standalone" in text

@@ -24,7 +24,7 @@ def test_assets_are_closed_and_the_committed_files_match(paper_model):
     assert tuple(fresh) == assets.MESH_NAMES
     for name, mesh in fresh.items():
         assert mesh.is_watertight and mesh.is_winding_consistent and mesh.volume > 0, name
-        committed = trimesh.load(REPO / "models" / "assets" / f"{name}.stl")
+        committed = trimesh.load(REPO / "models" / "tensegrity_simulator_assets" / f"{name}.stl")
         np.testing.assert_allclose(committed.bounds, mesh.bounds, atol=STL_FLOAT32)
         assert committed.volume == pytest.approx(mesh.volume, rel=1e-5)
         # the MJCF inlines exactly these vertices and faces
@@ -34,11 +34,11 @@ def test_assets_are_closed_and_the_committed_files_match(paper_model):
 def test_generated_model_loads_from_any_folder(tmp_path, monkeypatch):
     out = tmp_path / "a" / "model.xml"
     assert main(["generate", "-o", str(out), "--scene"]) == 0
-    assert sorted(p.name for p in (out.parent / "assets").iterdir()) == sorted(f"{n}.stl" for n in assets.MESH_NAMES)
+    assert sorted(p.name for p in (out.parent / "model_assets").iterdir()) == sorted(f"{n}.stl" for n in assets.MESH_NAMES)
     elsewhere = tmp_path / "b"
     elsewhere.mkdir()
     monkeypatch.chdir(elsewhere)
-    for path in (out, out.with_name("scene.xml")):
+    for path in (out, out.with_name("model_scene.xml")):
         model = mujoco.MjModel.from_xml_path(os.path.relpath(path, elsewhere))
         assert model.nmesh == len(assets.MESH_NAMES)
     # and the model text alone compiles (no file references at all)

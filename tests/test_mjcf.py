@@ -206,11 +206,12 @@ def test_committed_models_match_a_fresh_generation(paper_model):
     committed = (REPO / "models" / "tensegrity_simulator.xml").read_text()
     fresh = generate(Design.paper(), command="tensegrity-mj generate -o models/tensegrity_simulator.xml --scene").xml
     assert_same_model_text(committed, fresh)
-    assert (REPO / "models" / "scene.xml").read_text() == paper_model.scene_xml("tensegrity_simulator.xml")
+    assert (REPO / "models" / "tensegrity_simulator_scene.xml").read_text() == paper_model.scene_xml(
+        "tensegrity_simulator.xml")
 
 
 def test_committed_scene_loads_and_steps_without_warnings():
-    model = mujoco.MjModel.from_xml_path(str(REPO / "models" / "scene.xml"))
+    model = mujoco.MjModel.from_xml_path(str(REPO / "models" / "tensegrity_simulator_scene.xml"))
     data = mujoco.MjData(model)
     mujoco.mj_resetDataKeyframe(model, data, model.key("equilibrium").id)
     for _ in range(500):

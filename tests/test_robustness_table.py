@@ -26,7 +26,7 @@ def test_inputs_accept_what_the_tool_wrote(tmp_path):
     from tensegrity_mj.cli import main
     from tensegrity_mj.outputs.inputs import load_model, load_run
 
-    assert load_model("models/scene.xml").ntendon == 12
+    assert load_model("models/tensegrity_simulator_scene.xml").ntendon == 12
     out = tmp_path / "run.npz"
     assert main(["simulate", "throttle", "--duration", "0.05", "-o", str(out)]) == 0
     data, summary = load_run(out)

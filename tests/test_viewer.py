@@ -111,8 +111,8 @@ def test_model_opens_at_rest_at_its_equilibrium(display, tmp_path):
 
     from tensegrity_mj.outputs.viewer import _still
 
-    info, shot = _view(REPO / "models" / "scene.xml", display, tmp_path)
-    show = _still(REPO / "models" / "scene.xml")
+    info, shot = _view(REPO / "models" / "tensegrity_simulator_scene.xml", display, tmp_path)
+    show = _still(REPO / "models" / "tensegrity_simulator_scene.xml")
     eq = show.model.key("equilibrium").qpos
     # nothing is stepped: the qpos shown is the keyframe's, to the last bit
     np.testing.assert_array_equal(info["qpos"], eq)
@@ -158,10 +158,10 @@ def test_scenario_flies_live_like_simulate(display, tmp_path):
 
 
 def test_plain_viewer_starts_the_scene_at_rest():
-    """`python -m mujoco.viewer --mjcf models/scene.xml` steps from qpos0 (the body poses in the XML)."""
+    """`python -m mujoco.viewer --mjcf models/tensegrity_simulator_scene.xml` steps from qpos0 (the body poses in the XML)."""
     import mujoco
 
-    model = mujoco.MjModel.from_xml_path(str(REPO / "models" / "scene.xml"))
+    model = mujoco.MjModel.from_xml_path(str(REPO / "models" / "tensegrity_simulator_scene.xml"))
     data = mujoco.MjData(model)
     start = data.qpos.copy()
     # qpos0 is the equilibrium keyframe to the XML's 12 significant digits (MuJoCo renormalises the quaternion)
@@ -189,11 +189,11 @@ def test_playback_clock_pauses():
     (["view", "missing.npz"], ":0", "run file 'missing.npz' does not exist"),
     (["view", "barrel-roll"], ":0", "cannot view 'barrel-roll': expected a model (.xml), a run (.npz) or a scenario"),
     (["view", "pyproject.toml"], ":0", "cannot view 'pyproject.toml'"),
-    (["view", "models/scene.xml"], None, "no display to open the viewer on"),
-    (["view", "models/scene.xml"], ":189", "cannot open a window on display ':189'"),
-    (["view", "models/scene.xml", "--screenshot", "x.png"], ":0", "--screenshot needs --close-after"),
-    (["view", "models/scene.xml", "--close-after", "1", "--screenshot", "x.jpg"], ":0", "must end in .png"),
-    (["view", "models/scene.xml", "--close-after", "-1"], ":0", "--close-after must be positive"),
+    (["view", "models/tensegrity_simulator_scene.xml"], None, "no display to open the viewer on"),
+    (["view", "models/tensegrity_simulator_scene.xml"], ":189", "cannot open a window on display ':189'"),
+    (["view", "models/tensegrity_simulator_scene.xml", "--screenshot", "x.png"], ":0", "--screenshot needs --close-after"),
+    (["view", "models/tensegrity_simulator_scene.xml", "--close-after", "1", "--screenshot", "x.jpg"], ":0", "must end in .png"),
+    (["view", "models/tensegrity_simulator_scene.xml", "--close-after", "-1"], ":0", "--close-after must be positive"),
 ])
 def test_bad_input_is_one_line(args, display_value, expected, tmp_path):
     res = _cli(args, display_value, timeout=120)

@@ -88,26 +88,22 @@ def _positive_duration(value: float) -> float:
 
 # ---------------------------------------------------------------------------------------- generate
 def _cmd_generate(args: argparse.Namespace) -> int:
-    from ..io import write_text_atomic
+    from ..io import reserved
+    from ..model import files
     from ..model.mjcf import default_command, generate
 
-    if args.scene and Path(args.output).name == "scene.xml":
-        raise TensegrityError("with --scene the model cannot be named scene.xml (the scene is written beside it)")
-    with _output(args.output, ".xml") as reservation:
-        design = design_from_args(args)
+    if Path(args.output).suffix.lower() != ".xml":
+        raise TensegrityError(f"output {args.output!r} must end in .xml")
+    design = design_from_args(args)
+    files.refuse_foreign(args.output, args.scene)
+    # The model inlines its meshes (it loads alone, from any folder); the same meshes go to
+    # NAME_assets/ beside it as STL, the scene to NAME_scene.xml: every file is named for its model.
+    with reserved(*files.planned_files(args.output, args.scene)) as (out, *_):
         model = generate(design, command=default_command(design, args.scene, str(args.output)))
-        out = write_text_atomic(reservation, model.xml)
-    written = [str(out)]
-    # The XML inlines its meshes (it loads alone, from any folder); the same meshes go to
-    # assets/ beside it as STL for CAD and inspection.
-    from ..model.assets import write_assets
-
-    written.append(f"{out.parent / 'assets'}/*.stl ({len(write_assets(out.parent / 'assets', design))} meshes)")
-    if args.scene:
-        scene = out.with_name("scene.xml")
-        write_text_atomic(scene, model.scene_xml(out.name))
-        written.append(str(scene))
-    print(f"wrote {', '.join(written)} (timestep {model.timestep:g} s, equilibrium Z = {model.qpos_equilibrium[2]:.4f} m)")
+        written = files.write_model_files(model, out, scene=args.scene)
+    meshes = [p for p in written if p.suffix == ".stl"]
+    shown = [str(p) for p in written if p.suffix != ".stl"] + [f"{meshes[0].parent}/*.stl ({len(meshes)} meshes)"]
+    print(f"wrote {', '.join(shown)} (timestep {model.timestep:g} s, equilibrium Z = {model.qpos_equilibrium[2]:.4f} m)")
     return 0
 
 
@@ -310,7 +306,9 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Write a self-contained MuJoCo model (MJCF) of a design: bars, 12 pull-only "
                                    "tendons, keyframes 'prestress' and 'equilibrium'. Angles in degrees, SI units.")
     p.add_argument("-o", "--output", required=True, metavar="PATH", help="model file to write (.xml)")
-    p.add_argument("--scene", action="store_true", help="also write scene.xml (floor, lights) beside it")
+    p.add_argument("--scene", nargs="?", const="include", choices=("include", "standalone"), default=None,
+                   help="also write NAME_scene.xml (floor, sky, lights): 'include' (the default when given) includes "
+                        "NAME.xml beside it; 'standalone' is one self-contained file")
     add_design_arguments(p)
     p.set_defaults(func=_cmd_generate)
 

@@ -86,16 +86,15 @@ class Job:
     def models(self):
         import mujoco
 
-        from ..model.assets import cabin_mass_properties, write_assets
+        from ..model.assets import cabin_mass_properties
+        from ..model.files import scene_path, write_model_files
         from ..model.mjcf import default_command, generate, q_from_qpos
 
         folder = self.out / "models"
         model_path = folder / "tensegrity_simulator.xml"
         gen = generate(self.design, command=default_command(self.design, True, str(model_path)))
-        write_text_atomic(model_path, gen.xml)
-        write_text_atomic(folder / "scene.xml", gen.scene_xml(model_path.name))
-        write_assets(folder / "assets", self.design)
-        model = mujoco.MjModel.from_xml_path(str(folder / "scene.xml"))  # loads from its own folder
+        write_model_files(gen, model_path, scene="include")
+        model = mujoco.MjModel.from_xml_path(str(scene_path(model_path)))  # loads from its own folder
         q_eq = q_from_qpos(gen.qpos_equilibrium)
         self.generated = gen
         mp = cabin_mass_properties(self.design)

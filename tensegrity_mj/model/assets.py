@@ -1,7 +1,7 @@
 """Generated meshes (trimesh): the base plate and a cockpit-like cabin, in their bodies' frames.
 
 Every mesh is a closed, outward-oriented triangle mesh (watertight), built from the design's
-dimensions only, so the MJCF, the exports and ``models/assets/`` all carry the same shapes:
+dimensions only, so the MJCF, the exports and ``models/tensegrity_simulator_assets/`` all carry the same shapes:
 
 * ``base_plate`` (frame e): a truncated-triangle plate under the base triangle A11A21A31,
   circumradius 1.25 b/√3, thickness 0.04 l, top face at z = 0;

@@ -244,8 +244,10 @@ def _model_xml(design: Design, timestep: float, qpos_prestress, qpos_equilibrium
     return "\n".join([f'<mujoco model="{scene_of}">', *body, *scene.scene_lines(design), "</mujoco>"]) + "\n"
 
 
-def default_command(design: Design, scene: bool = False, output: str = "models/tensegrity_simulator.xml") -> str:
-    """The CLI command that regenerates this design's model (written into the file header)."""
+def default_command(design: Design, scene: bool | str | None = False,
+                    output: str = "models/tensegrity_simulator.xml") -> str:
+    """The CLI command that regenerates this design's model (written into the file header);
+    ``scene`` True or 'include' adds ``--scene``, 'standalone' ``--scene standalone``."""
     ref = Design.paper()
     parts = ["tensegrity-mj generate", f"-o {output}"]
     opts = (
@@ -262,7 +264,7 @@ def default_command(design: Design, scene: bool = False, output: str = "models/t
     if design.inertia != ref.inertia:
         parts.append("--inertia " + _v(design.inertia))
     if scene:
-        parts.append("--scene")
+        parts.append("--scene standalone" if scene == "standalone" else "--scene")
     return " ".join(parts)
 
 
