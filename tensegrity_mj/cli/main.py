@@ -12,6 +12,7 @@ import math
 import sys
 from pathlib import Path
 
+from ..checks import cli_number, positive
 from ..errors import TensegrityError
 from ..model.design import Design
 
@@ -23,42 +24,29 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-def _finite(kind: str):
-    def parse(text: str) -> float:
-        try:
-            v = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a number ({kind}), got {text!r}") from None
-        if not math.isfinite(v):
-            raise argparse.ArgumentTypeError(f"expected a finite number ({kind}), got {text!r}")
-        return v
-
-    return parse
-
-
 def add_design_arguments(p: argparse.ArgumentParser) -> None:
     """The design options shared by every subcommand (paper defaults, eqs 33 and 51)."""
     d = Design.paper()
     g = p.add_argument_group("design (defaults: the paper's, eqs 33 and 51)")
-    g.add_argument("--alpha", type=_finite("deg"), default=math.degrees(d.alpha), metavar="DEG",
+    g.add_argument("--alpha", type=cli_number("deg"), default=math.degrees(d.alpha), metavar="DEG",
                    help="bar azimuth alpha in degrees, in (30, 90) or (210, 270) (default %(default)g)")
-    g.add_argument("--delta", type=_finite("deg"), default=math.degrees(d.delta), metavar="DEG",
+    g.add_argument("--delta", type=cli_number("deg"), default=math.degrees(d.delta), metavar="DEG",
                    help="bar inclination delta from the vertical in degrees, in (0, 90) (default %(default)g)")
-    g.add_argument("--bar-length", type=_finite("m"), default=d.bar_length, metavar="M",
+    g.add_argument("--bar-length", type=cli_number("m"), default=d.bar_length, metavar="M",
                    help="bar length l in metres (default %(default)g)")
-    g.add_argument("--base-side", type=_finite("m"), default=d.base_side, metavar="M",
+    g.add_argument("--base-side", type=cli_number("m"), default=d.base_side, metavar="M",
                    help="side b of the base and cabin triangles in metres (default %(default)g)")
-    g.add_argument("--stiffness", type=_finite("N"), default=d.stiffness, metavar="N",
+    g.add_argument("--stiffness", type=cli_number("N"), default=d.stiffness, metavar="N",
                    help="tendon stiffness k in newtons; spring rate is k/l_r (default %(default)g)")
-    g.add_argument("--pretension", type=_finite("dimensionless"), default=d.pretension, metavar="P",
+    g.add_argument("--pretension", type=cli_number("dimensionless"), default=d.pretension, metavar="P",
                    help="pretension coefficient P, the norm of the 12 prestress tensions in N (default %(default)g)")
-    g.add_argument("--mass", type=_finite("kg"), default=d.mass, metavar="KG",
+    g.add_argument("--mass", type=cli_number("kg"), default=d.mass, metavar="KG",
                    help="cabin (second stage) mass M_t in kg (default %(default)g)")
-    g.add_argument("--inertia", type=_finite("kg m^2"), nargs=3, default=list(d.inertia), metavar=("J1", "J2", "J3"),
+    g.add_argument("--inertia", type=cli_number("kg m^2"), nargs=3, default=list(d.inertia), metavar=("J1", "J2", "J3"),
                    help="cabin principal inertia in kg m^2 (default %(default)s)")
-    g.add_argument("--gravity", type=_finite("m/s^2"), default=d.gravity, metavar="G",
+    g.add_argument("--gravity", type=cli_number("m/s^2"), default=d.gravity, metavar="G",
                    help="gravitational acceleration in m/s^2 (default %(default)g)")
-    g.add_argument("--bar-radius", type=_finite("m"), default=d.bar_radius, metavar="M",
+    g.add_argument("--bar-radius", type=cli_number("m"), default=d.bar_radius, metavar="M",
                    help="bar radius in metres; bars touch when closer than a diameter (default %(default)g)")
 
 
@@ -78,12 +66,6 @@ def _output(path: str, suffix: str):
     if out.suffix.lower() != suffix:
         raise TensegrityError(f"output {str(out)!r} must end in {suffix}")
     return reserve_output(out)
-
-
-def _positive_duration(value: float) -> float:
-    if not (math.isfinite(value) and value > 0):
-        raise TensegrityError(f"--duration must be positive (s), got {value:g}")
-    return value
 
 
 # ---------------------------------------------------------------------------------------- generate
@@ -187,7 +169,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
     ex.experiment(args.scenario)
     active = ex.parse_active(args.active)
-    _positive_duration(args.duration)
+    positive("--duration", args.duration, "s")
     from ..outputs.runfile import save_run
 
     factory = load_controller_factory(args.controller) if args.controller else None
@@ -233,8 +215,7 @@ def _cmd_continuation(args: argparse.Namespace) -> int:
 
     from ..io import save_figure
 
-    if not args.mass_max > 0:
-        raise TensegrityError(f"--mass-max must be positive (kg), got {args.mass_max:g}")
+    positive("--mass-max", args.mass_max, "kg")
     design = design_from_args(args)
     variants = ("rigid", "paper") if args.model == "both" else (args.model,)
     with _output(args.output, ".png") as reservation:
@@ -281,7 +262,7 @@ def _cmd_robustness_figure(args: argparse.Namespace) -> int:
     from ..loop import experiments as ex
     from ..outputs.plots import robustness
 
-    _positive_duration(args.duration)
+    positive("--duration", args.duration, "s")
     design = design_from_args(args)
     with _output(args.output, ".png") as reservation:
         runs = {name: ex.run_experiment(name, design=design, duration=args.duration, surge=args.surge)
@@ -321,9 +302,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("trim", help="trim the aircraft in level flight",
                        description="Level-flight trim of the paper's aircraft (eqs 44-47, App. C): angle of attack, "
                                    "elevator and thrust. Altitude in m, speed in m/s, angles printed in degrees.")
-    p.add_argument("--altitude", type=_finite("m"), required=True, metavar="M", help="altitude in metres")
-    p.add_argument("--speed", type=_finite("m/s"), required=True, metavar="MPS", help="airspeed in m/s")
-    p.add_argument("--flap", type=_finite("deg"), default=0.0, metavar="DEG", help="flap deflection in degrees")
+    p.add_argument("--altitude", type=cli_number("m"), required=True, metavar="M", help="altitude in metres")
+    p.add_argument("--speed", type=cli_number("m/s"), required=True, metavar="MPS", help="airspeed in m/s")
+    p.add_argument("--flap", type=cli_number("deg"), default=0.0, metavar="DEG", help="flap deflection in degrees")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd_trim)
 
@@ -339,7 +320,7 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Continuation of the feasible equilibrium in M_t from 0 (Newton steps), stopping "
                                    "when a tendon goes slack or bars touch; writes a Fig. 3-style PNG.")
     p.add_argument("--model", choices=("rigid", "paper", "both"), default="both", help="analytic variant(s)")
-    p.add_argument("--mass-max", type=_finite("kg"), default=200.0, metavar="KG", help="largest cabin mass, kg")
+    p.add_argument("--mass-max", type=cli_number("kg"), default=200.0, metavar="KG", help="largest cabin mass, kg")
     p.add_argument("--steps", type=int, default=50, help="continuation steps")
     p.add_argument("-o", "--output", required=True, metavar="FIG.png", help="figure to write")
     p.add_argument("--json", action="store_true", help="print the branch as JSON")
@@ -363,7 +344,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scenario", choices=list(EXPERIMENTS), metavar="SCENARIO", help=", ".join(EXPERIMENTS))
     p.add_argument("--backend", choices=("mujoco", "analytic"), default="mujoco", help="plant")
     p.add_argument("--model", choices=("rigid", "paper"), default="rigid", help="analytic variant (mujoco: rigid)")
-    p.add_argument("--duration", type=_finite("s"), default=DEFAULT_DURATION, metavar="S", help="seconds to fly")
+    p.add_argument("--duration", type=cli_number("s"), default=DEFAULT_DURATION, metavar="S", help="seconds to fly")
     p.add_argument("--active", default=None, metavar="LIST", help="six active tendons, e.g. 1,2,3,4,5,6 (default saddles)")
     p.add_argument("--surge", choices=("cabin", "paper"), default="cabin",
                    help="surge along the cabin's forward axis, or along e1 as eq 49 prints")
@@ -384,7 +365,7 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Runs robust-nominal, robust-plus and robust-minus on MuJoCo and overlays their "
                                    "vertical accelerations on the desired one (Fig. 11).")
     p.add_argument("-o", "--output", required=True, metavar="FIG.png", help="figure to write")
-    p.add_argument("--duration", type=_finite("s"), default=DEFAULT_DURATION, metavar="S", help="seconds to fly")
+    p.add_argument("--duration", type=cli_number("s"), default=DEFAULT_DURATION, metavar="S", help="seconds to fly")
     p.add_argument("--surge", choices=("cabin", "paper"), default="cabin", help="surge axis (see simulate)")
     add_design_arguments(p)
     p.set_defaults(func=_cmd_robustness_figure)

@@ -43,6 +43,8 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.optimize import least_squares
 
+from ..checks import finite as _finite
+from ..checks import positive as _positive
 from ..errors import InfeasibleError, SimulationError, TensegrityError
 
 #: Altitude at which the eq-47 density vanishes (m); valid altitudes are [0, this).
@@ -56,23 +58,6 @@ ALPHA_STALL = float((-8.0024 + math.sqrt(8.0024**2 + 4 * 17.181 * 6.2083)) / (2 
 # state indices
 IX, IZ, ITHETA, IV, IALPHA, IOMEGA = range(6)
 STATE_NAMES = ("X_a", "Z_a", "theta_a", "v", "alpha_a", "omega_y")
-
-
-def _finite(name: str, value, unit: str) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise TensegrityError(f"{name} must be a finite number ({unit}), got {value!r}") from None
-    if not math.isfinite(v):
-        raise TensegrityError(f"{name} must be a finite number ({unit}), got {value!r}")
-    return v
-
-
-def _positive(name: str, value, unit: str) -> float:
-    v = _finite(name, value, unit)
-    if v <= 0.0:
-        raise TensegrityError(f"{name} must be positive and finite ({unit}), got {value!r}")
-    return v
 
 
 def _altitude(value) -> float:
@@ -177,7 +162,8 @@ class Aircraft:
         vdot = (thrust * np.cos(a) - drag - m * g * sg) / m
         adot = (-thrust * np.sin(a) - lift + m * g * cg) / (m * v) + w
         wdot = moment / self.inertia
-        return np.array([v * cg, v * sg, w + 0.0 * v, vdot, adot, wdot])
+        # a scalar state with array controls (or the reverse) broadcasts every row to one shape
+        return np.stack(np.broadcast_arrays(v * cg, v * sg, w, vdot, adot, wdot))
 
     def balance(self, altitude, speed, alpha, delta_e, thrust, delta_f=0.0) -> np.ndarray:
         """Level-flight residual [m v̇, m v α̇, J ω̇] = [T cos α − D, −T sin α − L + m g, M_y].
@@ -300,6 +286,15 @@ def scenario(name: str) -> Scenario:
 
 
 # ---------------------------------------------------------------- trajectory
+def commanded_controls(trim: Trim, commands, t):
+    """(δ_e, δ_f, T_r) at t: the trim's controls plus each command's increment (each broadcast like t)."""
+    t = np.asarray(t, dtype=float)
+    u = [np.full(t.shape, c) for c in trim.controls]
+    for cmd in commands:
+        u[cmd.index] = u[cmd.index] + cmd.increment(t)
+    return tuple(u)
+
+
 class AircraftTrajectory:
     """Dense solution of eq 44 from a trim; q_a (eq 45), q̇_a, q̈_a at any t in [0, t_end].
 
@@ -320,11 +315,7 @@ class AircraftTrajectory:
 
     def controls(self, t):
         """(δ_e, δ_f, T_r) at t (each broadcast like t)."""
-        t = np.asarray(t, dtype=float)
-        u = [np.full(t.shape, c) for c in self.trim.controls]
-        for cmd in self.commands:
-            u[cmd.index] = u[cmd.index] + cmd.increment(t)
-        return tuple(u)
+        return commanded_controls(self.trim, self.commands, t)
 
     def _t(self, t):
         t = np.asarray(t, dtype=float)
@@ -404,10 +395,8 @@ def simulate(aircraft: Aircraft, trim: Trim, commands: Command | Sequence[Comman
             raise TensegrityError(f"commands must be Command objects, got {c!r}")
     breaks = sorted({c.t0 for c in commands if 0.0 < c.t0 < t_end})
     edges = [0.0, *breaks, t_end]
-    traj = AircraftTrajectory(aircraft, trim, commands, [(0.0, t_end, None)], t_end)
-
     def fun(t, x):
-        de, df, thr = (float(u) for u in traj.controls(t))
+        de, df, thr = (float(u) for u in commanded_controls(trim, commands, t))
         return aircraft.rhs(x, de, df, thr)
 
     pieces = []
@@ -420,9 +409,7 @@ def simulate(aircraft: Aircraft, trim: Trim, commands: Command | Sequence[Comman
             raise SimulationError("aircraft left the model's domain (altitude in [0, 44300) m, speed > 0)")
         pieces.append((ta, tb, sol.sol))
         x0 = sol.y[:, -1]
-    traj._pieces = pieces
-    traj._bounds = np.array([p[1] for p in pieces[:-1]])
-    return traj
+    return AircraftTrajectory(aircraft, trim, commands, pieces, t_end)
 
 
 def run_scenario(name: str, aircraft: Aircraft | None = None, t_end: float | None = None,

@@ -31,6 +31,7 @@ import math
 
 import numpy as np
 
+from ..checks import positive
 from ..errors import TensegrityError
 from .aircraft import AircraftTrajectory
 
@@ -118,12 +119,7 @@ class DesiredMotion:
         One vectorized pass (dense output evaluated on the whole grid); meant for the
         control loop's step grid.
         """
-        try:
-            dt = float(dt)
-        except (TypeError, ValueError):
-            raise TensegrityError(f"dt must be a positive number (s), got {dt!r}") from None
-        if not math.isfinite(dt) or dt <= 0.0:
-            raise TensegrityError(f"dt must be positive and finite (s), got {dt!r}")
+        dt = positive("dt", dt, "s")
         t_end = self.t_end if t_end is None else float(t_end)
         if not 0.0 <= t_start <= t_end <= self.t_end * (1 + 1e-12):
             raise TensegrityError(f"need 0 <= t_start <= t_end <= {self.t_end:g} s, got [{t_start!r}, {t_end!r}]")

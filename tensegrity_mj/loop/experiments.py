@@ -17,6 +17,7 @@ import time
 
 import numpy as np
 
+from ..checks import positive
 from ..control import ACTIVE_SADDLES, ControllerParams, ControllerSetup, RobustTracker, TrackingController, spring_tensions
 from ..errors import ControllerError, TensegrityError
 from ..flight import aircraft as ac
@@ -137,8 +138,7 @@ def prepare_flight(name: str, *, backend: str = "mujoco", variant: str = "rigid"
     from ..plants import make_plant
 
     scenario_name, factor = experiment(name)
-    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
-        raise TensegrityError(f"duration must be positive and finite (s), got {duration!r}")
+    duration = positive("duration", duration, "s")
     nominal = design or Design.paper()
     plant_design = perturbed(nominal, factor)
     active = parse_active(active) if not isinstance(active, tuple) else active

@@ -30,21 +30,12 @@ import json
 import math
 from functools import cached_property
 
+from ..checks import finite, nonnegative, number, positive
 from ..errors import DesignError
 
 #: α ranges (rad) that admit a prestressable configuration: eqs 20–21 give 0 < h0 < l cos δ
 #: exactly for 30° < α < 90° or 210° < α < 270° (α taken modulo 360°).
 ALPHA_RANGES_DEG = ((30.0, 90.0), (210.0, 270.0))
-
-
-def _require_finite_positive(name: str, value: float, unit: str) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise DesignError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(v) or v <= 0.0:
-        raise DesignError(f"{name} must be positive and finite ({unit}), got {value!r}")
-    return v
 
 
 @dataclasses.dataclass(frozen=True)
@@ -75,50 +66,44 @@ class Design:
     @classmethod
     def from_degrees(cls, alpha_deg: float = 60.0, delta_deg: float = 60.0, **kwargs) -> Design:
         """Like the constructor but with α and δ in degrees."""
-        for name, value in (("alpha", alpha_deg), ("delta", delta_deg)):
-            try:
-                float(value)
-            except (TypeError, ValueError):
-                raise DesignError(f"{name} must be a number of degrees, got {value!r}") from None
-        return cls(alpha=math.radians(float(alpha_deg)), delta=math.radians(float(delta_deg)), **kwargs)
+        alpha = number("alpha", alpha_deg, "deg", error=DesignError)
+        delta = number("delta", delta_deg, "deg", error=DesignError)
+        return cls(alpha=math.radians(alpha), delta=math.radians(delta), **kwargs)
 
     def __post_init__(self) -> None:
-        set_ = lambda name, v: object.__setattr__(self, name, v)  # noqa: E731 (frozen dataclass)
+        self._check_numbers()
+        self._check_inertia()
+        self._check_angles()
+        self._check_prestressable_configuration()
+
+    def _set(self, name: str, value) -> None:
+        object.__setattr__(self, name, value)  # frozen dataclass: validated values replace the given ones
+
+    def _check_numbers(self) -> None:
         for name, unit in (("bar_length", "m"), ("base_side", "m"), ("stiffness", "N"),
                            ("pretension", "dimensionless"), ("mass", "kg"), ("bar_radius", "m")):
-            set_(name, _require_finite_positive(name, getattr(self, name), unit))
-        g = self.gravity
-        try:
-            g = float(g)
-        except (TypeError, ValueError):
-            raise DesignError(f"gravity must be a number (m/s^2), got {self.gravity!r}") from None
-        if not math.isfinite(g) or g < 0.0:
-            raise DesignError(f"gravity must be finite and >= 0 (m/s^2), got {self.gravity!r}")
-        set_("gravity", g)
+            self._set(name, positive(name, getattr(self, name), unit, error=DesignError))
+        self._set("gravity", nonnegative("gravity", self.gravity, "m/s^2", error=DesignError))
 
+    def _check_inertia(self) -> None:
         try:
             inertia = tuple(self.inertia)
         except TypeError:
             raise DesignError(f"inertia must be three numbers J1 J2 J3 (kg m^2), got {self.inertia!r}") from None
         if len(inertia) != 3:
             raise DesignError(f"inertia must be three numbers J1 J2 J3 (kg m^2), got {len(inertia)}")
-        inertia = tuple(_require_finite_positive(f"inertia J{i + 1}", j, "kg m^2") for i, j in enumerate(inertia))
+        inertia = tuple(positive(f"inertia J{i + 1}", j, "kg m^2", error=DesignError) for i, j in enumerate(inertia))
         j1, j2, j3 = inertia
         # A rigid body's principal moments obey the triangle inequality; MuJoCo refuses others.
         for a, b, c, names in ((j1, j2, j3, "J1 + J2 >= J3"), (j1, j3, j2, "J1 + J3 >= J2"),
                                (j2, j3, j1, "J2 + J3 >= J1")):
             if a + b < c * (1.0 - 1e-12):
                 raise DesignError(f"inertia {inertia} is not a rigid body's: it needs {names}")
-        set_("inertia", inertia)
+        self._set("inertia", inertia)
 
+    def _check_angles(self) -> None:
         for name in ("alpha", "delta"):
-            try:
-                v = float(getattr(self, name))
-            except (TypeError, ValueError):
-                raise DesignError(f"{name} must be a number (rad), got {getattr(self, name)!r}") from None
-            if not math.isfinite(v):
-                raise DesignError(f"{name} must be finite, got {v!r}")
-            set_(name, v)
+            self._set(name, finite(name, getattr(self, name), "rad", error=DesignError))
         delta_deg = math.degrees(self.delta)
         if not 0.0 < delta_deg < 90.0:
             raise DesignError(f"delta must satisfy 0 < delta < 90 deg, got {delta_deg:.6g} deg")
@@ -127,16 +112,17 @@ class Design:
             raise DesignError(
                 f"alpha must lie in (30, 90) or (210, 270) deg for a prestressable configuration "
                 f"(eqs 20-21), got {math.degrees(self.alpha):.6g} deg")
-        ps = self.prestress  # raises DesignError if degenerate
+
+    def _check_prestressable_configuration(self) -> None:
+        """q0 exists (eqs 16–25: computing it raises DesignError if not) and its bars do not touch."""
         from .geometry import closest_bar_pair_at
 
-        pair, dist = closest_bar_pair_at(self, "prestress")
+        pair, dist = closest_bar_pair_at(self, self.prestress.q0)
         if dist < 2.0 * self.bar_radius:
             raise DesignError(
                 f"bars {pair[0]} and {pair[1]} touch at the prestressable configuration: axis distance "
                 f"{dist:.4g} m < bar diameter {2 * self.bar_radius:.4g} m (change alpha, delta, "
                 f"bar_length, base_side or bar_radius)")
-        del ps
 
     # ----------------------------------------------------------------------------------
     @cached_property

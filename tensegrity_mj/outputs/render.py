@@ -38,6 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..checks import positive
 from ..errors import TensegrityError
 from ..io import Reservation, atomic_path, check_writable
 from ..provenance import provenance
@@ -68,12 +69,13 @@ def check_options(output, *, width: int, height: int, fps: float, camera: str, d
         if not lo <= value <= hi or value % 2:
             raise TensegrityError(f"--{name} must be an even number of pixels in [{lo}, {hi}] (H.264 needs even sizes), "
                                   f"got {value}")
-    if not (isinstance(fps, (int, float)) and math.isfinite(fps) and 1.0 <= fps <= MAX_FPS):
+    fps_ok = not isinstance(fps, bool) and isinstance(fps, (int, float)) and math.isfinite(fps)
+    if not (fps_ok and 1.0 <= fps <= MAX_FPS):
         raise TensegrityError(f"--fps must be in [1, {MAX_FPS:g}] frames per second, got {fps!r}")
     if camera not in CAMERAS:
         raise TensegrityError(f"unknown camera {camera!r}: choose one of {', '.join(CAMERAS)}")
-    if duration is not None and not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
-        raise TensegrityError(f"--duration must be positive (s), got {duration!r}")
+    if duration is not None:
+        positive("--duration", duration, "s")
     return output if isinstance(output, Reservation) else check_writable(out)
 
 

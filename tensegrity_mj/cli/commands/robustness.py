@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 from pathlib import Path
 
 import numpy as np
@@ -69,14 +68,13 @@ def _plot(rows, path, scenario, command=None):
 
 
 def _cmd(args: argparse.Namespace) -> int:
+    from ...checks import positive, whole
     from ...errors import TensegrityError
     from ...io import reserved
     from ..main import design_from_args
 
-    if not isinstance(args.samples, int) or args.samples < 1:
-        raise TensegrityError(f"--samples must be an integer >= 1, got {args.samples!r}")
-    if not (math.isfinite(args.duration) and args.duration > 0):
-        raise TensegrityError(f"--duration must be positive (s), got {args.duration:g}")
+    whole("--samples", args.samples, 1)
+    positive("--duration", args.duration, "s")
     if args.scenario not in SCENARIOS:
         raise TensegrityError(f"--scenario must be one of {', '.join(SCENARIOS)}, got {args.scenario!r}")
     out = Path(args.output)

@@ -8,6 +8,7 @@ from pathlib import Path
 
 
 def _cmd(args: argparse.Namespace) -> int:
+    from ...checks import positive
     from ...errors import TensegrityError
     from ...io import reserved, write_text_atomic
     from ...loop import sweep as sw
@@ -16,8 +17,7 @@ def _cmd(args: argparse.Namespace) -> int:
     delta = sw.parse_range(args.delta, "--delta")
     bar_length = sw.parse_range(args.bar_length, "--bar-length")
     base_side = sw.parse_range(args.base_side, "--base-side")
-    if not args.duration > 0:
-        raise TensegrityError(f"--duration must be positive (s), got {args.duration:g}")
+    positive("--duration", args.duration, "s")
     sw.check_executor(args.executor, args.workers, args.scheduler)
     out = Path(args.output)
     if out.exists() and not out.is_dir():
