@@ -15,39 +15,34 @@ from pathlib import Path
 from ..checks import cli_number, positive
 from ..errors import TensegrityError
 from ..model.design import Design
-
-
-class _Parser(argparse.ArgumentParser):
-    """argparse with one-line errors (no usage dump) and exit code 2."""
-
-    def error(self, message: str):  # noqa: D401 (argparse API)
-        self.exit(2, f"{self.prog}: error: {message}\n")
+from .parsing import Parser, VersionAction, add_subcommand, examples_epilog, option
 
 
 def add_design_arguments(p: argparse.ArgumentParser) -> None:
-    """The design options shared by every subcommand (paper defaults, eqs 33 and 51)."""
+    """The design options (paper defaults, eqs 33 and 51), shared by the subcommands that build a design."""
     d = Design.paper()
     g = p.add_argument_group("design (defaults: the paper's, eqs 33 and 51)")
     g.add_argument("--alpha", type=cli_number("deg"), default=math.degrees(d.alpha), metavar="DEG",
-                   help="bar azimuth alpha in degrees, in (30, 90) or (210, 270) (default %(default)g)")
+                   help="bar azimuth alpha in degrees, in (30, 90) or (210, 270)")
     g.add_argument("--delta", type=cli_number("deg"), default=math.degrees(d.delta), metavar="DEG",
-                   help="bar inclination delta from the vertical in degrees, in (0, 90) (default %(default)g)")
+                   help="bar inclination delta from the vertical in degrees, in (0, 90)")
     g.add_argument("--bar-length", type=cli_number("m"), default=d.bar_length, metavar="M",
-                   help="bar length l in metres (default %(default)g)")
+                   help="bar length l in metres")
     g.add_argument("--base-side", type=cli_number("m"), default=d.base_side, metavar="M",
-                   help="side b of the base and cabin triangles in metres (default %(default)g)")
+                   help="side b of the base and cabin triangles in metres")
     g.add_argument("--stiffness", type=cli_number("N"), default=d.stiffness, metavar="N",
-                   help="tendon stiffness k in newtons; spring rate is k/l_r (default %(default)g)")
+                   help="tendon stiffness k in newtons; spring rate is k/l_r")
     g.add_argument("--pretension", type=cli_number("dimensionless"), default=d.pretension, metavar="P",
-                   help="pretension coefficient P, the norm of the 12 prestress tensions in N (default %(default)g)")
+                   help="pretension coefficient P (dimensionless, eq 22): the Euclidean norm of the 12 prestress "
+                        "tensions divided by 1 N")
     g.add_argument("--mass", type=cli_number("kg"), default=d.mass, metavar="KG",
-                   help="cabin (second stage) mass M_t in kg (default %(default)g)")
+                   help="cabin (second stage) mass M_t in kg")
     g.add_argument("--inertia", type=cli_number("kg m^2"), nargs=3, default=list(d.inertia), metavar=("J1", "J2", "J3"),
-                   help="cabin principal inertia in kg m^2 (default %(default)s)")
+                   help="cabin principal inertia in kg m^2")
     g.add_argument("--gravity", type=cli_number("m/s^2"), default=d.gravity, metavar="G",
-                   help="gravitational acceleration in m/s^2 (default %(default)g)")
+                   help="gravitational acceleration in m/s^2")
     g.add_argument("--bar-radius", type=cli_number("m"), default=d.bar_radius, metavar="M",
-                   help="bar radius in metres; bars touch when closer than a diameter (default %(default)g)")
+                   help="bar radius in metres; bars touch when closer than a diameter")
 
 
 def design_from_args(args: argparse.Namespace) -> Design:
@@ -55,6 +50,12 @@ def design_from_args(args: argparse.Namespace) -> Design:
         args.alpha, args.delta, bar_length=args.bar_length, base_side=args.base_side, stiffness=args.stiffness,
         pretension=args.pretension, mass=args.mass, inertia=tuple(args.inertia), gravity=args.gravity,
         bar_radius=args.bar_radius)
+
+
+def stopped_early(stop_reason: str | None) -> str:
+    """The first words of a run's summary line when it stopped before its end (else nothing): a
+    reader must not take "guarantee holds" for a whole flight that was cut short."""
+    return f"STOPPED EARLY ({stop_reason}); over the part flown: " if stop_reason else ""
 
 
 def _output(path: str, suffix: str):
@@ -187,10 +188,11 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         from ..outputs.plots import experiment_figures
 
         experiment_figures(exp, args.plot, command=args.invocation)
-    print(f"{args.scenario} on {args.backend}/{args.model}: {summary['steps']} steps, "
-          f"max |q~| = {summary['max_tracking_error']:.3g}, guarantee {'holds' if summary['guarantee_holds'] else 'FAILS'}, "
-          f"min tension {summary['min_tension']:.4g} N, min bar distance {summary['min_bar_distance']:.3g} m"
-          + (f"; stopped: {summary['stop_reason']}" if summary["stop_reason"] else ""))
+    holds = summary["guarantee_holds"]  # None: another controller than the paper's (eq 39 is not claimed)
+    guarantee = "not claimed (own controller)" if holds is None else "holds" if holds else "FAILS"
+    print(f"{args.scenario} on {args.backend}/{args.model}: {stopped_early(summary['stop_reason'])}"
+          f"{summary['steps']} steps, max |q~| = {summary['max_tracking_error']:.3g}, guarantee {guarantee}, "
+          f"min tension {summary['min_tension']:.4g} N, min bar distance {summary['min_bar_distance']:.3g} m")
     return 0
 
 
@@ -271,109 +273,135 @@ def _cmd_robustness_figure(args: argparse.Namespace) -> int:
     for name, exp in runs.items():
         s = exp.summary()
         rel = s["rms_accel_error_relative"]["Z"]
-        print(f"{name}: max |q~| = {s['max_tracking_error']:.3g}, heave rms error / peak = "
-              f"{'n/a' if rel is None else f'{rel:.3g}'}, min tension {s['min_tension']:.4g} N, "
-              f"slack events {len(s['slack_events'])}" + (f", stopped: {s['stop_reason']}" if s["stop_reason"] else ""))
+        print(f"{name}: {stopped_early(s['stop_reason'])}max |q~| = {s['max_tracking_error']:.3g}, heave rms error / "
+              f"peak = {'n/a' if rel is None else f'{rel:.3g}'}, min tension {s['min_tension']:.4g} N, "
+              f"slack events {len(s['slack_events'])}")
     print(f"wrote {out}")
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="tensegrity-mj", description=__doc__.split("\n\n")[0],
-                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+ROOT_DESCRIPTION = (
+    "The tensegrity flight simulator of Sultan, Corless and Skelton in MuJoCo: its model, the robust tracking "
+    "controller flying the paper's manoeuvres, and an independent analytic model that cross-checks the engine. "
+    "Angles in degrees at the command line, everything else SI. Bad input ends in a one-line error and exit "
+    "code 2, and writes no file. 'tensegrity-mj SUBCOMMAND --help' describes each subcommand.")
+ROOT_EXAMPLES = ("tensegrity-mj generate -o models/tensegrity_simulator.xml --scene",
+                 "tensegrity-mj simulate elevator -o elevator.npz --plot figures",
+                 "tensegrity-mj reproduce -o out --quick")
+OUTPUT = "-o", "--output"
+JSON = option("--json", action="store_true", help="print one JSON object")
+SURGE = option("--surge", choices=("cabin", "paper"), default="cabin",
+               help="surge along the cabin's forward axis, or along e1 as eq 49 prints")
 
-    p = sub.add_parser("generate", help="write the MJCF model of a design",
-                       description="Write a self-contained MuJoCo model (MJCF) of a design: bars, 12 pull-only "
-                                   "tendons, keyframes 'prestress' and 'equilibrium'. Angles in degrees, SI units.")
-    p.add_argument("-o", "--output", required=True, metavar="PATH", help="model file to write (.xml)")
-    p.add_argument("--scene", nargs="?", const="include", choices=("include", "standalone"), default=None,
-                   help="also write NAME_scene.xml (floor, sky, lights): 'include' (the default when given) includes "
-                        "NAME.xml beside it; 'standalone' is one self-contained file")
-    add_design_arguments(p)
-    p.set_defaults(func=_cmd_generate)
 
-    p = sub.add_parser("design", help="print a design and its prestressable configuration",
-                       description="Print the design, its prestressable configuration q0 and rest lengths (eqs 16-25).")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    add_design_arguments(p)
-    p.set_defaults(func=_cmd_design)
+def _model_and_statics_commands() -> list[dict]:
+    return [
+        dict(name="generate", func=_cmd_generate, help="write the MJCF model of a design, its scene and meshes",
+             description="Write a self-contained MuJoCo model (MJCF) of a design: bars, 12 pull-only tendons, "
+                         "keyframes 'prestress' and 'equilibrium'; with --scene also NAME_scene.xml (floor, sky, "
+                         "lights); the meshes as STL in NAME_assets/. Every file is named for its model.",
+             examples=("tensegrity-mj generate -o models/tensegrity_simulator.xml --scene",
+                       "tensegrity-mj generate -o light.xml --mass 100 --inertia 200 260 330 --scene standalone"),
+             options=(option(*OUTPUT, required=True, metavar="NAME.xml", help="model file to write (.xml)"),
+                      option("--scene", nargs="?", const="include", choices=("include", "standalone"), default=None,
+                             help="also write NAME_scene.xml: 'include' (when given alone) includes NAME.xml beside "
+                                  "it, 'standalone' is one self-contained file")),
+             design_arguments=add_design_arguments),
+        dict(name="design", func=_cmd_design, help="print a design and its prestressable configuration",
+             description="Print the design, its prestressable configuration q0 and rest lengths (eqs 16-25).",
+             examples=("tensegrity-mj design --json", "tensegrity-mj design --alpha 50 --delta 45"),
+             options=(JSON,), design_arguments=add_design_arguments),
+        dict(name="trim", func=_cmd_trim, help="trim the aircraft in level flight",
+             description="Level-flight trim of the paper's aircraft (eqs 44-47, App. C): angle of attack, elevator "
+                         "and thrust. The paper's two flight conditions: 3000 m at 86.4 m/s (elevator and "
+                         "robustness manoeuvres) and 100 m at 74.8 m/s (flap and throttle); both trim at "
+                         "delta_e0 = -1.34 deg, T_r0 = 1479 N. Altitude in m, speed in m/s, angles printed in degrees.",
+             examples=("tensegrity-mj trim --altitude 3000 --speed 86.4", "tensegrity-mj trim --altitude 100 --speed 74.8"),
+             options=(option("--altitude", type=cli_number("m"), required=True, metavar="M", help="altitude in metres"),
+                      option("--speed", type=cli_number("m/s"), required=True, metavar="MPS", help="airspeed in m/s"),
+                      option("--flap", type=cli_number("deg"), default=0.0, metavar="DEG", help="flap deflection, deg"),
+                      JSON)),
+        dict(name="statics", func=_cmd_statics, help="equilibrium, stiffness, clearance and active set (analytic model)",
+             description="Statics of a design with the analytic model: feasible equilibrium under gravity, stiffness "
+                         "eigenvalues, bar clearance, the best six active tendons.",
+             examples=("tensegrity-mj statics", "tensegrity-mj statics --model paper --json"),
+             options=(option("--model", choices=("rigid", "paper"), default="rigid", help="analytic variant"), JSON),
+             design_arguments=add_design_arguments),
+        dict(name="continuation", func=_cmd_continuation, help="equilibria versus cabin mass (Fig. 3)",
+             description="Continuation of the feasible equilibrium in M_t from 0 (Newton steps), stopping when a "
+                         "tendon goes slack or bars touch; writes a Fig. 3-style PNG.",
+             examples=("tensegrity-mj continuation -o fig3.png", "tensegrity-mj continuation -o fig3.png --mass-max 300"),
+             options=(option("--model", choices=("rigid", "paper", "both"), default="both", help="analytic variant(s)"),
+                      option("--mass-max", type=cli_number("kg"), default=200.0, metavar="KG", help="largest cabin mass, kg"),
+                      option("--steps", type=int, default=50, metavar="N", help="continuation steps"),
+                      option(*OUTPUT, required=True, metavar="FIG.png", help="figure to write"),
+                      option("--json", action="store_true", help="print the branch as JSON")),
+             design_arguments=add_design_arguments),
+        dict(name="bounds", func=_cmd_bounds, help="controller bounds beta0..beta3 on the paper's grid (eq 40)",
+             description="beta0..beta3 of eq 40 over the paper's grid of D x Delta (5 deg, b/6, 2 kg over [90, 190] "
+                         "kg), next to the paper's eq 52 values.",
+             examples=("tensegrity-mj bounds", "tensegrity-mj bounds --model rigid --json"),
+             options=(option("--model", choices=("rigid", "paper", "both"), default="both", help="analytic variant(s)"),
+                      option("--active", default=None, metavar="LIST", help="six active tendons (default 1,2,3,4,5,6)"),
+                      JSON),
+             design_arguments=add_design_arguments),
+    ]
 
-    p = sub.add_parser("trim", help="trim the aircraft in level flight",
-                       description="Level-flight trim of the paper's aircraft (eqs 44-47, App. C): angle of attack, "
-                                   "elevator and thrust. Altitude in m, speed in m/s, angles printed in degrees.")
-    p.add_argument("--altitude", type=cli_number("m"), required=True, metavar="M", help="altitude in metres")
-    p.add_argument("--speed", type=cli_number("m/s"), required=True, metavar="MPS", help="airspeed in m/s")
-    p.add_argument("--flap", type=cli_number("deg"), default=0.0, metavar="DEG", help="flap deflection in degrees")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.set_defaults(func=_cmd_trim)
 
-    p = sub.add_parser("statics", help="equilibrium, stiffness, clearance and active set (analytic model)",
-                       description="Statics of a design with the analytic model: feasible equilibrium under gravity, "
-                                   "stiffness eigenvalues, bar clearance, the best six active tendons.")
-    p.add_argument("--model", choices=("rigid", "paper"), default="rigid", help="analytic variant")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    add_design_arguments(p)
-    p.set_defaults(func=_cmd_statics)
-
-    p = sub.add_parser("continuation", help="equilibria versus cabin mass (Fig. 3)",
-                       description="Continuation of the feasible equilibrium in M_t from 0 (Newton steps), stopping "
-                                   "when a tendon goes slack or bars touch; writes a Fig. 3-style PNG.")
-    p.add_argument("--model", choices=("rigid", "paper", "both"), default="both", help="analytic variant(s)")
-    p.add_argument("--mass-max", type=cli_number("kg"), default=200.0, metavar="KG", help="largest cabin mass, kg")
-    p.add_argument("--steps", type=int, default=50, help="continuation steps")
-    p.add_argument("-o", "--output", required=True, metavar="FIG.png", help="figure to write")
-    p.add_argument("--json", action="store_true", help="print the branch as JSON")
-    add_design_arguments(p)
-    p.set_defaults(func=_cmd_continuation)
-
-    p = sub.add_parser("bounds", help="controller bounds beta0..beta3 on the paper's grid (eq 40)",
-                       description="beta0..beta3 of eq 40 over the paper's grid of D x Delta (5 deg, b/6, 2 kg over "
-                                   "[90, 190] kg), next to the paper's eq 52 values.")
-    p.add_argument("--model", choices=("rigid", "paper", "both"), default="both", help="analytic variant(s)")
-    p.add_argument("--active", default=None, metavar="LIST", help="six active tendons (default 1,2,3,4,5,6)")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    add_design_arguments(p)
-    p.set_defaults(func=_cmd_bounds)
-
+def _flight_commands() -> list[dict]:
     from ..loop.experiments import DEFAULT_DURATION, EXPERIMENTS
 
-    p = sub.add_parser("simulate", help="fly one of the paper's experiments in closed loop",
-                       description="Closed-loop flight of an experiment: the robust controller writes rest lengths "
-                                   "into the plant every step. Saves time histories (npz) and a summary.")
-    p.add_argument("scenario", choices=list(EXPERIMENTS), metavar="SCENARIO", help=", ".join(EXPERIMENTS))
-    p.add_argument("--backend", choices=("mujoco", "analytic"), default="mujoco", help="plant")
-    p.add_argument("--model", choices=("rigid", "paper"), default="rigid", help="analytic variant (mujoco: rigid)")
-    p.add_argument("--duration", type=cli_number("s"), default=DEFAULT_DURATION, metavar="S", help="seconds to fly")
-    p.add_argument("--active", default=None, metavar="LIST", help="six active tendons, e.g. 1,2,3,4,5,6 (default saddles)")
-    p.add_argument("--surge", choices=("cabin", "paper"), default="cabin",
-                   help="surge along the cabin's forward axis, or along e1 as eq 49 prints")
-    p.add_argument("--on-fault", choices=("record", "stop"), default="record",
-                   help="record faults and go on (divergence always stops), or stop at the first")
-    p.add_argument("-o", "--output", required=True, metavar="RUN.npz",
-                   help="time histories to write: .npz (arrays with their column names) or .csv (named columns with units)")
-    p.add_argument("--summary-json", metavar="PATH", help="also write the summary as JSON")
-    p.add_argument("--plot", metavar="DIR", help="write Figs 4-10 style plots into DIR")
-    p.add_argument("--controller", metavar="MODULE:FUNCTION", default=None,
-                   help="fly your own controller instead of the paper's: FUNCTION(setup) returns a controller "
-                        "(reading, desired) -> TendonCommand; MODULE may be a .py file, e.g. "
-                        "docs/examples/linear_feedback.py:make_controller (docs/controllers.md)")
-    add_design_arguments(p)
-    p.set_defaults(func=_cmd_simulate)
+    duration = option("--duration", type=cli_number("s"), default=DEFAULT_DURATION, metavar="S", help="seconds to fly")
+    return [
+        dict(name="simulate", func=_cmd_simulate, help="fly one of the paper's experiments in closed loop",
+             description="Closed-loop flight of an experiment: the robust controller (or your own, --controller) "
+                         "writes rest lengths into the plant every step. Saves time histories (npz or CSV) and a "
+                         "summary; a run that stops early (the desired motion leaves the design domain D) says so "
+                         "first.",
+             examples=("tensegrity-mj simulate elevator -o elevator.npz",
+                       "tensegrity-mj simulate flap --backend analytic --duration 2 -o flap.csv --plot figures",
+                       "tensegrity-mj simulate elevator -o lf.npz --controller docs/examples/linear_feedback.py:make_controller"),
+             options=(option("scenario", choices=list(EXPERIMENTS), metavar="SCENARIO", help=", ".join(EXPERIMENTS)),
+                      option("--backend", choices=("mujoco", "analytic"), default="mujoco", help="plant"),
+                      option("--model", choices=("rigid", "paper"), default="rigid",
+                             help="analytic variant (mujoco: rigid)"),
+                      duration,
+                      option("--active", default=None, metavar="LIST",
+                             help="six active tendons, e.g. 1,2,3,4,5,6 (default: the saddles 1-6)"),
+                      SURGE,
+                      option("--on-fault", choices=("record", "stop"), default="record",
+                             help="record faults and go on (divergence always stops), or stop at the first"),
+                      option(*OUTPUT, required=True, metavar="RUN.npz",
+                             help="time histories to write: .npz (arrays with their column names) or .csv (named "
+                                  "columns with units)"),
+                      option("--summary-json", metavar="PATH", help="also write the summary as JSON"),
+                      option("--plot", metavar="DIR", help="write Figs 4-10 style plots into DIR"),
+                      option("--controller", metavar="MODULE:FUNCTION", default=None,
+                             help="fly your own controller instead of the paper's: FUNCTION(setup) returns a "
+                                  "controller (reading, desired) -> TendonCommand; MODULE may be a .py file, e.g. "
+                                  "docs/examples/linear_feedback.py:make_controller (docs/controllers.md)")),
+             design_arguments=add_design_arguments),
+        dict(name="robustness-figure", func=_cmd_robustness_figure,
+             help="Fig. 11: nominal controller on the nominal and +/-50%% cabins",
+             description="Runs robust-nominal, robust-plus and robust-minus on MuJoCo and overlays their vertical "
+                         "accelerations on the desired one (Fig. 11).",
+             examples=("tensegrity-mj robustness-figure -o fig11.png",),
+             options=(option(*OUTPUT, required=True, metavar="FIG.png", help="figure to write"), duration, SURGE),
+             design_arguments=add_design_arguments),
+    ]
 
-    p = sub.add_parser("robustness-figure", help="Fig. 11: nominal controller on the nominal and +/-50%% cabins",
-                       description="Runs robust-nominal, robust-plus and robust-minus on MuJoCo and overlays their "
-                                   "vertical accelerations on the desired one (Fig. 11).")
-    p.add_argument("-o", "--output", required=True, metavar="FIG.png", help="figure to write")
-    p.add_argument("--duration", type=cli_number("s"), default=DEFAULT_DURATION, metavar="S", help="seconds to fly")
-    p.add_argument("--surge", choices=("cabin", "paper"), default="cabin", help="surge axis (see simulate)")
-    add_design_arguments(p)
-    p.set_defaults(func=_cmd_robustness_figure)
 
+def build_parser() -> argparse.ArgumentParser:
+    """The CLI: the subcommands above (data, one dict each) and those of :mod:`.commands`."""
     import importlib
 
     from .commands import COMMAND_MODULES
 
+    parser = Parser(prog="tensegrity-mj", description=ROOT_DESCRIPTION, epilog=examples_epilog(ROOT_EXAMPLES))
+    parser.add_argument("--version", action=VersionAction)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser, metavar="SUBCOMMAND")
+    for spec in _model_and_statics_commands() + _flight_commands():
+        add_subcommand(sub, **spec)
     for name in COMMAND_MODULES:
         importlib.import_module(f".commands.{name}", __package__).register(sub, add_design_arguments)
     return parser

@@ -26,13 +26,14 @@ def _cmd_export(args: argparse.Namespace) -> int:
 
 def register(sub, add_design_arguments) -> None:
     from ...outputs.export import POSES
+    from ..parsing import add_subcommand, option
 
-    p = sub.add_parser("export", help="export the whole structure at a pose as GLB, STL or OBJ",
-                       description="Bars as capsules, tendons as thin cylinders, base plate and cabin meshes, at "
-                                   "the prestressable configuration q0 or the equilibrium under gravity; .glb "
-                                   "keeps named coloured parts, .stl/.obj one merged mesh (m). Also prints the "
-                                   "cabin mesh's mass properties next to the design's inertia.")
-    p.add_argument("-o", "--output", required=True, metavar="FILE", help="file to write (.glb, .stl or .obj)")
-    p.add_argument("--pose", choices=POSES, default="equilibrium", help="which configuration")
-    add_design_arguments(p)
-    p.set_defaults(func=_cmd_export)
+    add_subcommand(
+        sub, "export", func=_cmd_export, help="export the whole structure at a pose as GLB, STL or OBJ",
+        description="Bars as capsules, tendons as thin cylinders, base plate and cabin meshes, at the prestressable "
+                    "configuration q0 or the equilibrium under gravity; .glb keeps named coloured parts, .stl/.obj "
+                    "one merged mesh (m). Also prints the cabin mesh's mass properties next to the design's inertia.",
+        examples=("tensegrity-mj export -o simulator.glb", "tensegrity-mj export -o q0.stl --pose prestress"),
+        options=(option("-o", "--output", required=True, metavar="FILE", help="file to write (.glb, .stl or .obj)"),
+                 option("--pose", choices=POSES, default="equilibrium", help="which configuration")),
+        design_arguments=add_design_arguments)

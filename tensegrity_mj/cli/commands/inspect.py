@@ -70,6 +70,10 @@ def register(sub, add_design_arguments) -> None:
                        description="Validate a file this tool wrote (or an edited model) and print what it holds: "
                                    "for a run, its summary and every array with its shape and column names with "
                                    "units; corrupt or foreign files get a one-line error.")
+    from ..parsing import examples_epilog
+
+    p.epilog = examples_epilog(("tensegrity-mj inspect elevator.npz", "tensegrity-mj inspect run.csv",
+                                "tensegrity-mj inspect models/tensegrity_simulator.xml --json"))
     p.add_argument("file", metavar="FILE", help="run .npz or .csv from simulate, or model .xml from generate")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_run)

@@ -24,8 +24,9 @@ def _cmd_render(args: argparse.Namespace) -> int:
         stats = render_experiment(exp, outputs[0], width=args.width, height=args.height, fps=args.fps,
                                   camera=args.camera, duration=args.duration, gif=args.gif, panel=not args.no_panel,
                                   command=args.invocation)
-    stop = exp.result.stop_reason
-    print(f"{args.scenario}: {stats.line()}" + (f"; the run stopped early: {stop}" if stop else ""))
+    from ..main import stopped_early
+
+    print(f"{args.scenario}: {stopped_early(exp.result.stop_reason)}{stats.line()}")
     print("wrote " + ", ".join(str(p) for p in stats.outputs))
     return 0
 
@@ -33,22 +34,25 @@ def _cmd_render(args: argparse.Namespace) -> int:
 def register(sub, add_design_arguments) -> None:
     from ...loop.experiments import EXPERIMENTS
     from ...outputs.render import CAMERAS
+    from ..parsing import add_subcommand, option
 
-    p = sub.add_parser("render", help="fly a manoeuvre and render it headless to MP4/GIF",
-                       description="Runs the experiment on MuJoCo, then replays the recorded states at the video "
-                                   "frame rate (EGL, or OSMesa): tendons coloured by tension (red and thin when "
-                                   "slack), a green ghost at the desired cabin pose, and a panel of desired vs "
-                                   "simulated accelerations. Output .mp4 (H.264) or .gif.")
-    p.add_argument("scenario", metavar="SCENARIO", help=", ".join(EXPERIMENTS))
-    p.add_argument("-o", "--output", required=True, metavar="FILE.mp4", help="video to write (.mp4 or .gif)")
-    p.add_argument("--width", type=int, default=640, metavar="W", help="frame width in pixels, even")
-    p.add_argument("--height", type=int, default=360, metavar="H", help="frame height in pixels, even")
-    p.add_argument("--fps", type=float, default=30.0, metavar="F", help="frames per second")
-    p.add_argument("--camera", default="auto", metavar="NAME",
-                   help=f"{', '.join(CAMERAS)} (auto: a fixed view that frames the whole run)")
-    p.add_argument("--duration", type=float, default=2.5, metavar="S",
-                   help="seconds of flight to fly and render (the video ends earlier if the run stops)")
-    p.add_argument("--gif", action="store_true", help="also write a small GIF beside the MP4")
-    p.add_argument("--no-panel", action="store_true", help="3-D view only, no acceleration panel")
-    add_design_arguments(p)
-    p.set_defaults(func=_cmd_render)
+    add_subcommand(
+        sub, "render", func=_cmd_render, help="fly a manoeuvre and render it headless to MP4/GIF",
+        description="Runs the experiment on MuJoCo, then replays the recorded states at the video frame rate (EGL, "
+                    "or OSMesa) with the rest lengths in force at each instant: tendons coloured by tension (red and "
+                    "thin when slack), a green ghost at the desired cabin pose, and a panel of desired vs simulated "
+                    "accelerations. Output .mp4 (H.264) or .gif.",
+        examples=("tensegrity-mj render elevator -o elevator.mp4",
+                  "tensegrity-mj render flap -o flap.mp4 --duration 2 --width 960 --height 540 --gif"),
+        options=(option("scenario", metavar="SCENARIO", help=", ".join(EXPERIMENTS)),
+                 option("-o", "--output", required=True, metavar="FILE.mp4", help="video to write (.mp4 or .gif)"),
+                 option("--width", type=int, default=640, metavar="W", help="frame width in pixels, even"),
+                 option("--height", type=int, default=360, metavar="H", help="frame height in pixels, even"),
+                 option("--fps", type=float, default=30.0, metavar="F", help="frames per second"),
+                 option("--camera", default="auto", metavar="NAME",
+                        help=f"{', '.join(CAMERAS)} (auto: a fixed view that frames the whole run)"),
+                 option("--duration", type=float, default=2.5, metavar="S",
+                        help="seconds of flight to fly and render (the video ends earlier if the run stops)"),
+                 option("--gif", action="store_true", help="also write a small GIF beside the MP4"),
+                 option("--no-panel", action="store_true", help="3-D view only, no acceleration panel")),
+        design_arguments=add_design_arguments)

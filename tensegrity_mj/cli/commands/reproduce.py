@@ -26,12 +26,15 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def register(sub, add_design_arguments) -> None:
-    p = sub.add_parser("reproduce", help="the main job: statics, bounds, experiments, validation, video, index.md",
-                       description="Everything on the paper's defaults: models, statics of both variants (Fig. 3), "
-                                   "controller bounds, the experiments on MuJoCo (Figs 4-11), the validation report, "
-                                   "a video, and DIR/index.md with the paper's claims beside our numbers. Exit 1 if "
-                                   "a check fails.")
-    p.add_argument("-o", "--output", required=True, metavar="DIR", help="folder to write into")
-    p.add_argument("--quick", action="store_true", help="shortened runs and a small video (under a minute)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar (it is off anyway when stderr is not a terminal)")
-    p.set_defaults(func=_cmd_reproduce)
+    from ..parsing import add_subcommand, option
+
+    add_subcommand(
+        sub, "reproduce", func=_cmd_reproduce, help="the main job: statics, bounds, experiments, validation, video, index.md",
+        description="Everything on the paper's defaults: models, statics of both variants (Fig. 3), controller bounds, "
+                    "the experiments on MuJoCo (Figs 4-11), the validation report, a video, and DIR/index.md with the "
+                    "paper's claims beside our numbers. Exit 1 if a check fails.",
+        examples=("tensegrity-mj reproduce -o out", "tensegrity-mj reproduce -o out-quick --quick"),
+        options=(option("-o", "--output", required=True, metavar="DIR", help="folder to write into"),
+                 option("--quick", action="store_true", help="shortened runs and a small video (under a minute)"),
+                 option("--no-progress", action="store_true",
+                        help="no progress bar (it is off anyway when stderr is not a terminal)")))

@@ -130,17 +130,21 @@ def _fly_and_write(args, nominal, files, out) -> int:
 
 
 def register(sub, add_design_arguments) -> None:
-    p = sub.add_parser("robustness", help="the nominal controller on N random cabins (+/-50%% mass, inertia), batched",
-                       description="Draws N cabins with mass and inertia within +/-50%% of the design's (seeded), flies "
-                                   "them all at once in a MuJoCo batch with the controller designed for the nominal "
-                                   "cabin, and reports the tracking error, minimum tension and slack events "
-                                   "(robustness.json, robustness.csv, robustness.png).")
-    p.add_argument("--samples", type=int, required=True, metavar="N", help="number of cabins")
-    p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed")
-    p.add_argument("--duration", type=float, default=3.0, metavar="S", help="seconds to fly")
-    p.add_argument("--scenario", default="robust-nominal", metavar="|".join(SCENARIOS),
-                   help="desired motion (default robust-nominal: the 5 deg elevator of Fig. 11)")
-    p.add_argument("--threads", type=int, default=0, metavar="N", help="batch threads (0: all CPUs)")
-    p.add_argument("-o", "--output", required=True, metavar="DIR", help="folder for the outputs")
-    add_design_arguments(p)
-    p.set_defaults(func=_cmd)
+    from ..parsing import add_subcommand, option
+
+    add_subcommand(
+        sub, "robustness", func=_cmd, help="the nominal controller on N random cabins (+/-50%% mass, inertia), batched",
+        description="Draws N cabins with mass and inertia within +/-50%% of the design's (seeded), flies them all at "
+                    "once in a MuJoCo batch with the controller designed for the nominal cabin, and reports the "
+                    "tracking error, minimum tension and slack events (robustness.json, robustness.csv, "
+                    "robustness.png).",
+        examples=("tensegrity-mj robustness --samples 64 -o robustness",
+                  "tensegrity-mj robustness --samples 16 --seed 3 --scenario elevator --duration 2 -o rob-elevator"),
+        options=(option("--samples", type=int, required=True, metavar="N", help="number of cabins"),
+                 option("--seed", type=int, default=0, metavar="S", help="random seed"),
+                 option("--duration", type=float, default=3.0, metavar="S", help="seconds to fly"),
+                 option("--scenario", default="robust-nominal", metavar="|".join(SCENARIOS),
+                        help="desired motion (robust-nominal: the 5 deg elevator of Fig. 11)"),
+                 option("--threads", type=int, default=0, metavar="N", help="batch threads (0: all CPUs)"),
+                 option("-o", "--output", required=True, metavar="DIR", help="folder for the outputs")),
+        design_arguments=add_design_arguments)

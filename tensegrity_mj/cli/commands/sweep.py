@@ -40,22 +40,28 @@ def _cmd(args: argparse.Namespace) -> int:
 
 
 def register(sub, add_design_arguments) -> None:
-    p = sub.add_parser("sweep", help="design-space sweep over alpha, delta (statics, optional closed loop)",
-                       description="For every (alpha, delta[, bar length, base side]): feasibility (with the reason), "
-                                   "clearance at q0, the largest cabin mass before a tendon slackens or bars touch, "
-                                   "the best active set and its sigma_min at q_g; maps (PNG) and a CSV/JSON table. "
-                                   "Ranges are START:STOP:N (inclusive) or one number.")
-    p.add_argument("--closed-loop", action="store_true", help="also fly the elevator onset on MuJoCo per design")
-    p.add_argument("--duration", type=float, default=1.5, metavar="S", help="closed-loop seconds")
-    p.add_argument("--executor", default="local", metavar="local|dask", help="process pool or a Dask cluster")
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="Dask scheduler (tcp://host:port)")
-    p.add_argument("--workers", type=int, default=None, metavar="N", help="worker processes (local or new Dask cluster)")
-    p.add_argument("-o", "--output", required=True, metavar="DIR", help="folder for sweep.csv, sweep.json, sweep_maps.png")
-    add_design_arguments(p)
+    from ..parsing import add_subcommand, option
+
+    p = add_subcommand(
+        sub, "sweep", func=_cmd, help="design-space sweep over alpha, delta (statics, optional closed loop)",
+        description="For every (alpha, delta[, bar length, base side]): feasibility (with the reason), clearance at "
+                    "q0, the largest cabin mass before a tendon slackens or bars touch, the best active set and its "
+                    "sigma_min at q_g; maps (PNG) and a CSV/JSON table. Ranges are START:STOP:N (inclusive) or one "
+                    "number.",
+        examples=("tensegrity-mj sweep --alpha 40:80:9 --delta 40:80:9 -o sweep",
+                  "tensegrity-mj sweep --alpha 50:70:3 --delta 60 --closed-loop --duration 1 -o sweep-cl"),
+        options=(option("--closed-loop", action="store_true", help="also fly the elevator onset on MuJoCo per design"),
+                 option("--duration", type=float, default=1.5, metavar="S", help="closed-loop seconds"),
+                 option("--executor", default="local", metavar="local|dask", help="process pool or a Dask cluster"),
+                 option("--scheduler", default=None, metavar="ADDRESS", help="Dask scheduler (tcp://host:port)"),
+                 option("--workers", type=int, default=None, metavar="N",
+                        help="worker processes (local or new Dask cluster)"),
+                 option("-o", "--output", required=True, metavar="DIR",
+                        help="folder for sweep.csv, sweep.json, sweep_maps.png")),
+        design_arguments=add_design_arguments)
     # --alpha, --delta, --bar-length and --base-side take ranges here (START:STOP:N or one number)
     for action in p._actions:
         if action.dest in ("alpha", "delta", "bar_length", "base_side"):
             action.type, action.metavar = str, "START:STOP:N"
             action.default = f"{action.default:g}"
-            action.help = f"{action.dest.replace('_', ' ')} range (default %(default)s)"
-    p.set_defaults(func=_cmd)
+            action.help = f"{action.dest.replace('_', ' ')} range"

@@ -27,6 +27,9 @@ def register(sub, add_design_arguments) -> None:
                        description="Seven cases (equilibrium, free response and convergence order, energy, small "
                                    "oscillations, slack, closed loop, paper vs rigid) on the paper's design and two "
                                    "others; writes DIR/report.md, DIR/metrics.json and figures. Exit 1 if a case fails.")
+    from ..parsing import examples_epilog
+
+    p.epilog = examples_epilog(("tensegrity-mj validate -o validation --quick", "tensegrity-mj validate -o validation"))
     p.add_argument("-o", "--output", required=True, metavar="DIR", help="folder for the report")
     p.add_argument("--quick", action="store_true", help="paper's design only, shorter runs (seconds)")
     p.set_defaults(func=_run)

@@ -34,8 +34,11 @@ def register(sub, add_design_arguments) -> None:
                                    "MODEL.xml: the model at its equilibrium keyframe, at rest. RUN.npz (from "
                                    "simulate): replayed at real speed with the rest lengths recorded at each instant. "
                                    f"SCENARIO ({', '.join(EXPERIMENTS)}): flown live by the paper's controller in real "
-                                   "time. Space pauses a replay or a flight. "
-                                   "Example: tensegrity-mj view elevator --close-after 5 --screenshot view.png")
+                                   "time. Space pauses a replay or a flight.")
+    from ..parsing import examples_epilog
+
+    p.epilog = examples_epilog(("tensegrity-mj view models/tensegrity_simulator_scene.xml", "tensegrity-mj view flap.npz",
+                                "tensegrity-mj view elevator --close-after 5 --screenshot view.png"))
     p.add_argument("target", metavar="TARGET", help="MODEL.xml, RUN.npz or a scenario name")
     p.add_argument("--duration", type=float, default=None, metavar="S",
                    help="seconds of flight of a scenario (default 3, as simulate)")
