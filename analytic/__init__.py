@@ -2,7 +2,7 @@
 
 Shares only the :class:`~tensegrity_mj.model.design.Design` and its prestress (rest lengths, q0)
 with the MuJoCo side; node positions, tendon lengths, Jacobians and dynamics are computed
-here from the paper's definitions (GUIDE §2). Two variants:
+here from the paper's definitions (docs/conventions.md). Two variants:
 
 * ``'rigid'``: rigid cabin (what MuJoCo simulates);
 * ``'paper'``: Appendix A exactly (cabin-bar offsets fixed in the inertial frame).

@@ -5,7 +5,7 @@ angles of the cabin frame s relative to the inertial frame e, ``R = R3(ψ) R1(φ
 (active rotations, ``x_e = p + R x_s``), and ``p = [X, Y, Z]`` is the cabin mass centre
 (the centre of triangle B12 B22 B32) in e.
 
-Geometry (GUIDE §2, reproduces Appendix A):
+Geometry (docs/conventions.md; reproduces Appendix A):
 
 * e: origin at the centre of the base triangle A11 A21 A31, e3 up, e1 ∥ A11→A31.
   ``ρ = b/√3``, ``φ_i = (210°, 90°, 330°)``, ``A_i1 = ρ(cos φ_i, sin φ_i, 0)``.

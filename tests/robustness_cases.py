@@ -127,7 +127,7 @@ FAULTS = [
     ("state leaves D", "recorded, run goes on", "tests/test_faults.py (scripted plant)"),
     ("desired motion leaves D", "run stops cleanly with the reason", "tests/test_flight_loop.py"),
     ("near-singular A^a during the run", "recorded (1-norm cond > 1e8)", "tests/test_faults.py (scripted plant)"),
-    ("A^a singular at q_g", "refused before the run (ControllerError)", "tests/test_faults.py"),
+    ("A^a singular at q_g", "refused before the run (ControllerError, 1-norm cond > 1e8)", "tests/test_faults.py"),
     ("MuJoCo divergence (RK4 at dt = 0.05 s)", "run stops, divergence recorded with time",
      "tests/test_faults.py::test_mujoco_divergence_is_detected_not_hidden"),
     ("non-finite state", "run stops (SimulationError recorded)", "tests/test_faults.py (scripted plant)"),

@@ -156,7 +156,7 @@ def test_names_and_site_positions_follow_the_conventions(paper_model):
     assert model.body("cabin").id > 0 and model.joint("cabin").type == mujoco.mjtJoint.mjJNT_FREE
     assert [model.key(i).name for i in range(model.nkey)] == ["prestress", "equilibrium"]
     assert model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
-    # By hand from GUIDE §2 (R = b/√3, φ = 210°, 90°, 330°): A11 = (−b/2, −b/(2√3), 0), A21 = (0, b/√3, 0),
+    # By hand from docs/conventions.md (R = b/√3, φ = 210°, 90°, 330°): A11 = (−b/2, −b/(2√3), 0), A21 = (0, b/√3, 0),
     # A31 = (b/2, −b/(2√3), 0), so A11→A31 ∥ e1; B11 = A11 + l(sin δ cos α, sin δ sin α, cos δ).
     b, l, a, dl = d.base_side, d.bar_length, d.alpha, d.delta
     site = lambda name: data.site_xpos[model.site(name).id]  # noqa: E731

@@ -98,7 +98,7 @@ def design_tracker(nominal_plant, nominal: Design, active, params: ControllerPar
     tension_g = spring_tensions(rn.lengths, nominal.prestress.rest_lengths, k)
     idx = np.array(active) - 1
     a_act = rn.jacobian[:, idx]
-    cond = np.linalg.cond(a_act)
+    cond = np.linalg.cond(a_act, 1)  # the 1-norm, as the loop's monitor (SINGULAR_COND)
     if cond > SINGULAR_COND:
         raise ControllerError(f"active set {list(active)} is singular at the equilibrium (cond(A^a) = {cond:.3g})")
     return RobustTracker(params, tuple(active), a_act @ tension_g[idx], k[idx])

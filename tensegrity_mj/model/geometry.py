@@ -1,6 +1,6 @@
 """Geometry of the rigid two-stage structure (what MuJoCo simulates).
 
-Conventions (GUIDE §2): inertial frame e at the centre of the base triangle A11A21A31,
+Conventions (docs/conventions.md): inertial frame e at the centre of the base triangle A11A21A31,
 e3 up, e1 ∥ A11→A31. With R = b/√3 and φ_i = (210°, 90°, 330°), A_i1 = R(cos φ_i, sin φ_i, 0)
 and B_i1 = A_i1 + l u_i, u_i = (sin δ cos β_i, sin δ sin β_i, cos δ), β_i = φ_i + 150° + α
 (α, α+240°, α+120°). The cabin frame s sits at the centre of B12B22B32 with s1 ∥ B12→B32:

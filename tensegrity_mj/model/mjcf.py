@@ -8,7 +8,7 @@ invalid model never leaves this module. Models derived from it in memory (the sc
 render model's ghost) are built with ``MjSpec``: :meth:`GeneratedModel.spec`,
 :meth:`GeneratedModel.scene_spec`.
 
-Model layout (names are the project's public interface, see GUIDE §2):
+Model layout (names are the project's public interface, see docs/conventions.md):
 
 * body ``base`` (welded to the world, frame e): base plate, bars A_i1B_i1, sites A11..B31;
 * body ``cabin`` with free joint ``cabin`` (frame s): inertial (M_t, J) at its origin, deck,
