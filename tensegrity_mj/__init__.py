@@ -1,10 +1,12 @@
 """tensegrity-mj: the tensegrity flight simulator in MuJoCo, with an independent analytic cross-check.
 
-Modules (one job each): :mod:`.design` (parameters), :mod:`.prestress` (eqs 16–25),
-:mod:`.geometry` (rigid structure), :mod:`.mjcf` (model generator), :mod:`.equilibrium`
-(MuJoCo-side statics), :mod:`.aircraft` and :mod:`.motion` (desired motion), :mod:`.control`
-(robust tracker), :mod:`.plants` (MuJoCo and analytic plants), :mod:`.simulation` (the loop),
-:mod:`.experiments` (the paper's runs), :mod:`.cli`. Importing the package does not import mujoco.
+Subpackages by stage of the data flow (no import from a later stage to an earlier one):
+:mod:`.model` (the Design, prestress, geometry, coordinates, MJCF generator, scene, meshes),
+:mod:`.flight` (aircraft and desired motion), :mod:`.control` (the robust tracker),
+:mod:`.plants` (MuJoCo and analytic plants), :mod:`.loop` (closed loop, batch, experiments,
+sweep), :mod:`.outputs` (figures, rendering, export, readers), :mod:`.cli`; and at the top
+:mod:`.errors`, :mod:`.io`, :mod:`.provenance`, :mod:`.checks`. Importing the package does not
+import mujoco, and no import changes process state (``tests/test_import_state.py``).
 """
 
 __version__ = "0.1.0"

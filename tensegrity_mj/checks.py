@@ -59,10 +59,10 @@ def nonnegative(name: str, value, unit: str | None = None, *, error=TensegrityEr
 def whole(name: str, value, minimum: int | None = None, *, error=TensegrityError) -> int:
     """An int (not a bool, not a float) >= ``minimum``."""
     if isinstance(value, bool) or not hasattr(value, "__index__"):  # int and numpy integers have __index__
-        raise error(f"{name} must be a whole number, got {value!r}")
+        raise error(f"{name} must be an integer, got {value!r}")
     v = int(value)
     if minimum is not None and v < minimum:
-        raise error(f"{name} must be a whole number >= {minimum}, got {value!r}")
+        raise error(f"{name} must be an integer >= {minimum}, got {value!r}")
     return v
 
 
