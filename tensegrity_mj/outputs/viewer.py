@@ -122,7 +122,7 @@ class _Replay(_Show):
         data, summary = load_run(path)
         d = dict(summary["design"])
         design = Design.from_degrees(d.pop("alpha_deg"), d.pop("delta_deg"), **{**d, "inertia": tuple(d["inertia"])})
-        self.model = mujoco.MjModel.from_xml_string(generate(design).standalone_scene_xml())
+        self.model = generate(design).scene_spec().compile()  # the scene, derived with MjSpec
         self.data = mujoco.MjData(self.model)
         ok = np.all(np.isfinite(data["q"]), axis=1) & np.all(np.isfinite(data["rest_lengths"]), axis=1)
         if not ok.any():
