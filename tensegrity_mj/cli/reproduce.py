@@ -68,8 +68,9 @@ class Check:
 class Job:
     """State shared by the stages; each stage fills ``self.results`` and appends to ``self.checks``."""
 
-    def __init__(self, out: Path, quick: bool):
+    def __init__(self, out: Path, quick: bool, command=None):
         self.out, self.quick = out, quick
+        self.command = command if command is not None else default_command(out, quick)
         self.results: dict = {}
         self.checks: list[Check] = []
         self.timings: dict[str, float] = {}
@@ -85,16 +86,15 @@ class Job:
     def models(self):
         import mujoco
 
-        from ..model.assets import cabin_mass_properties, write_assets
+        from ..model.assets import cabin_mass_properties
+        from ..model.files import scene_path, write_model_files
         from ..model.mjcf import default_command, generate, q_from_qpos
 
         folder = self.out / "models"
         model_path = folder / "tensegrity_simulator.xml"
         gen = generate(self.design, command=default_command(self.design, True, str(model_path)))
-        write_text_atomic(model_path, gen.xml)
-        write_text_atomic(folder / "scene.xml", gen.scene_xml(model_path.name))
-        write_assets(folder / "assets", self.design)
-        model = mujoco.MjModel.from_xml_path(str(folder / "scene.xml"))  # loads from its own folder
+        write_model_files(gen, model_path, scene="include")
+        model = mujoco.MjModel.from_xml_path(str(scene_path(model_path)))  # loads from its own folder
         q_eq = q_from_qpos(gen.qpos_equilibrium)
         self.generated = gen
         mp = cabin_mass_properties(self.design)
@@ -104,12 +104,15 @@ class Job:
                                   "cabin_mass_properties": mp.as_dict(), "cabin_mass_table": mp.table()}
 
     def statics(self):
-        from analytic.statics import continuation, plot_continuation, statics_report
+        from analytic.statics import continuation, continuation_figure, statics_report
+
+        from ..io import save_figure
 
         reports = {v: statics_report(self.design, None, v) for v in ("paper", "rigid")}
         write_text_atomic(self.out / "statics.json", json.dumps(reports, indent=2) + "\n")
         branches = [continuation(self.design, 300.0, v, n_steps=25 if self.quick else 50) for v in ("rigid", "paper")]
-        plot_continuation(branches, check_writable(self.out / "figures" / FIGURES["Fig. 3"]))
+        save_figure(continuation_figure(branches), self.out / "figures" / FIGURES["Fig. 3"], design=self.design,
+                    command=self.command)
         self.results["statics"] = reports
         self.results["continuation"] = {b.variant: {"mass_max": float(b.mass[-1]), "stop_reason": b.stop_reason,
                                                     "min_bar_distance_300kg": float(b.min_bar_distance.min())}
@@ -174,13 +177,13 @@ class Job:
             exp = ex.run_experiment(name, duration=duration)
             self.experiments[name] = exp
             summaries[name] = save_run(exp, self.out / "runs" / f"{name}.npz", self.out / "runs" / f"{name}.json",
-                                       command=["tensegrity-mj", "reproduce"])
+                                       command=self.command)
             if name in ("elevator", "flap", "throttle"):
-                experiment_figures(exp, figs)
+                experiment_figures(exp, figs, command=self.command)
             if progress:
                 progress(name)
         robustness({n: self.experiments[n] for n in ("robust-nominal", "robust-plus", "robust-minus")},
-                   figs / FIGURES["Fig. 11"])
+                   figs / FIGURES["Fig. 11"], command=self.command)
         self.results["experiments"] = {"duration": duration, "summaries": {
             n: {k: s.get(k) for k in ("max_tracking_error", "guarantee_holds", "min_tension", "max_tension",
                                   "min_bar_distance", "stop_reason", "left_domain_at", "rms_accel_error_relative",
@@ -211,7 +214,8 @@ class Job:
         exp = self.experiments["elevator"]
         path = self.out / "video" / "elevator.mp4"
         size = dict(width=320, height=180, fps=10.0) if self.quick else dict(width=960, height=540, fps=30.0)
-        stats = render_experiment(exp, path, duration=None, generated=getattr(self, "generated", None), **size)
+        stats = render_experiment(exp, path, duration=None, generated=getattr(self, "generated", None),
+                                  command=self.command, **size)
         still = render_still(self.out / "figures" / "simulator.png", design=self.design,
                              width=480 if self.quick else 960, height=300 if self.quick else 600)
         import imageio.v2 as imageio
@@ -251,7 +255,7 @@ class Job:
         self.timings["total"] = time.perf_counter() - start
         record = {"quick": self.quick, "passed": all(c.passed for c in self.checks),
                   "checks": [dataclasses.asdict(c) for c in self.checks], "results": self.results,
-                  "provenance": provenance(self.design)}
+                  "provenance": provenance(self.design, self.command)}
         write_text_atomic(self.out / "reproduce.json", json.dumps(record, indent=2, default=_json_default) + "\n")
         # wall times vary between runs: apart, so reproduce.json and index.md are reproducible
         write_text_atomic(self.out / "timings.json", json.dumps(self.timings, indent=2) + "\n")
@@ -273,92 +277,105 @@ class Job:
         write_text_atomic(self.out / "index.md", text)
 
     def _index_text(self) -> str:
-        R = self.results
-        st, bd, ex = R["statics"], R["bounds"], R["experiments"]["summaries"]
-        p, r, m = st["paper"], st["rigid"], R["models"]
-        cont = R["continuation"]
-        L = []
-        add = L.append
-        add("# Tensegrity flight simulator: the paper's claims and our numbers\n")
-        add(f"Generated by `tensegrity-mj reproduce{' --quick' if self.quick else ''}` on the paper's design "
+        """index.md: the paper's claims beside our numbers, the checks, the figures, the cabin mesh."""
+        sections = (self._index_intro(), self._claims_table(), self._checks_table(), self._figure_links(),
+                    self._mesh_section())
+        return "\n".join(line for section in sections for line in section) + "\n"
+
+    def _index_intro(self) -> list[str]:
+        return [
+            "# Tensegrity flight simulator: the paper's claims and our numbers\n",
+            f"Generated by `tensegrity-mj reproduce{' --quick' if self.quick else ''}` on the paper's design "
             f"(α = δ = 60°, l = 5 m, b = 3.33 m, k = 5000 N, P = 2000, M_t = 140 kg, J = diag(300, 400, 500) kg m²). "
-            f"Flights last {R['experiments']['duration']:g} s (command at 0.5 s)"
-            + (" — **quick mode: shortened runs, quick validation, small video**" if self.quick else "") + ".\n")
-        add("Columns: the paper as printed; the analytic `paper` variant (Appendix A as printed: cabin-bar offsets fixed "
+            f"Flights last {self.results['experiments']['duration']:g} s (command at 0.5 s)"
+            + (" — **quick mode: shortened runs, quick validation, small video**" if self.quick else "") + ".\n",
+            "Columns: the paper as printed; the analytic `paper` variant (Appendix A as printed: cabin-bar offsets fixed "
             "in the inertial frame); the `rigid` structure, which MuJoCo simulates (analytic rigid model and MuJoCo "
-            "agree, see the validation report). Why they differ: `docs/errata.md` in the repository.\n")
-        add("## Claims side by side\n")
-        add("| claim | paper | `paper` variant | `rigid` / MuJoCo |")
-        add("|---|---|---|---|")
-        add(f"| ψ_g at 140 kg | 302.2° | {p['psi_deg']:.4f}° | {r['psi_deg']:.4f}° / {m['psi_g_deg']:.4f}° |")
-        add(f"| Z_g at 140 kg | 3.46 m | {p['z']:.5f} m | {r['z']:.5f} m / {m['z_g']:.5f} m |")
-        add(f"| clearance at q0 | 1.2 m | {p['clearance_q0']:.4f} m | {r['clearance_q0']:.4f} m |")
-        add(f"| min bar distance, 0–140 kg | 0.7 m | {p['min_bar_distance_along_branch']:.4f} m | "
-            f"{r['min_bar_distance_along_branch']:.4f} m |")
-        add(f"| min bar distance, 0–300 kg (Fig. 3 axis) | 0.7 m | {cont['paper']['min_bar_distance_300kg']:.4f} m | "
-            f"{cont['rigid']['min_bar_distance_300kg']:.4f} m |")
-        add(f"| best active set (σ_min) | saddles 1–6 | {p['active_tendons']} ({p['active_sigma_min']:.4f}) | "
-            f"{r['active_tendons']} ({r['active_sigma_min']:.4f}) |")
-        for k in ("beta0", "beta1", "beta2", "beta3"):
-            add(f"| {k.replace('beta', 'β')} (eq 52) | {PAPER['beta'][k]:g} | {bd['paper'][k]:.6g} | {bd['rigid'][k]:.6g} |")
-        for t in R["trims"]:
-            add(f"| trim at {t['altitude']:g} m, {t['speed']:g} m/s: δ_e0, T_r0 | −1.34°, 1479 N | "
-                f"{t['delta_e_deg']:.4f}°, {t['thrust']:.2f} N (aircraft model, same for both) | same |")
+            "agree, see the validation report). Why they differ: `docs/errata.md` in the repository.\n",
+        ]
+
+    def _claims_table(self) -> list[str]:
+        R = self.results
+        st, bd = R["statics"], R["bounds"]
+        p, r, m, cont = st["paper"], st["rigid"], R["models"], R["continuation"]
+        rows = [
+            "## Claims side by side\n", "| claim | paper | `paper` variant | `rigid` / MuJoCo |", "|---|---|---|---|",
+            f"| ψ_g at 140 kg | 302.2° | {p['psi_deg']:.4f}° | {r['psi_deg']:.4f}° / {m['psi_g_deg']:.4f}° |",
+            f"| Z_g at 140 kg | 3.46 m | {p['z']:.5f} m | {r['z']:.5f} m / {m['z_g']:.5f} m |",
+            f"| clearance at q0 | 1.2 m | {p['clearance_q0']:.4f} m | {r['clearance_q0']:.4f} m |",
+            f"| min bar distance, 0–140 kg | 0.7 m | {p['min_bar_distance_along_branch']:.4f} m | "
+            f"{r['min_bar_distance_along_branch']:.4f} m |",
+            f"| min bar distance, 0–300 kg (Fig. 3 axis) | 0.7 m | {cont['paper']['min_bar_distance_300kg']:.4f} m | "
+            f"{cont['rigid']['min_bar_distance_300kg']:.4f} m |",
+            f"| best active set (σ_min) | saddles 1–6 | {p['active_tendons']} ({p['active_sigma_min']:.4f}) | "
+            f"{r['active_tendons']} ({r['active_sigma_min']:.4f}) |",
+        ]
+        rows += [f"| {k.replace('beta', 'β')} (eq 52) | {PAPER['beta'][k]:g} | {bd['paper'][k]:.6g} | {bd['rigid'][k]:.6g} |"
+                 for k in ("beta0", "beta1", "beta2", "beta3")]
+        rows += [f"| trim at {t['altitude']:g} m, {t['speed']:g} m/s: δ_e0, T_r0 | −1.34°, 1479 N | "
+                 f"{t['delta_e_deg']:.4f}°, {t['thrust']:.2f} N (aircraft model, same for both) | same |"
+                 for t in R["trims"]]
+        return rows + self._flight_rows() + [""]
+
+    def _flight_rows(self) -> list[str]:
+        """Claims about the flights: the validation onset on both variants, the three manoeuvres, Fig. 11."""
+        R, rows = self.results, []
+        ex = R["experiments"]["summaries"]
         pvr = (R.get("validation") or {}).get("paper_vs_rigid") or {}
         mte = pvr.get("max_tracking_error") or {}
         cl = (R.get("validation") or {}).get("closed_loop") or {}
         if mte:
             mj = cl.get("mujoco_max_tracking_error")
-            add(f"| elevator onset, validation run ({cl.get('duration', float('nan')):g} s): max ‖q̃‖ | bounded by r | "
-                f"{mte.get('paper', float('nan')):.3g} (analytic) | {mte.get('rigid', float('nan')):.3g} (analytic) / "
-                + (f"{mj:.3g} (MuJoCo)" if mj is not None else "—") + " |")
+            rows.append(f"| elevator onset, validation run ({cl.get('duration', float('nan')):g} s): max ‖q̃‖ | bounded by r | "
+                        f"{mte.get('paper', float('nan')):.3g} (analytic) | {mte.get('rigid', float('nan')):.3g} (analytic) / "
+                        + (f"{mj:.3g} (MuJoCo)" if mj is not None else "—") + " |")
+        if cl.get("max_pos_err_m") is not None:
+            rows.append(f"| MuJoCo vs analytic rigid, same controller ({cl.get('duration', float('nan')):g} s onset) | — | — | "
+                        f"max position difference {cl['max_pos_err_m']:.3g} m, angle {cl['max_ang_err_rad']:.3g} rad "
+                        "(validation/metrics.json, closed_loop) |")
         for n in ("elevator", "flap", "throttle"):
             s = ex[n]
             fs = s["first_slack"]
             slack = f"first slack at {fs['time']:.2f} s ({fs['detail']})" if fs else "no tendon slack"
-            add(f"| {n}: none of the tendons slack; tracking | yes | — | {slack}; guarantee "
-                f"{'holds' if s['guarantee_holds'] else 'FAILS'}; max ‖q̃‖ {s['max_tracking_error']:.3g}"
-                + (f"; stopped: {s['stop_reason']}" if s["stop_reason"] else "") + " |")
-        rob = ", ".join(f"{n}: {ex[n]['rms_accel_error_relative']['Z']:.3g}" for n in ("robust-nominal", "robust-plus",
-                                                                                       "robust-minus"))
-        add(f"| Fig. 11: ±50 % mass/inertia still tracks Z̈ | yes | — | rms Z̈ error / peak: {rob} |")
-        add("")
-        add("## Checks\n")
-        add("| check | result | detail |")
-        add("|---|---|---|")
-        for c in self.checks:
-            add(f"| {c.name} | {'pass' if c.passed else '**FAIL**'} | {c.detail} |")
-        add("")
-        add("## Figures\n")
-        for fig, name in FIGURES.items():
-            add(f"- {fig}: [figures/{name}](figures/{name})")
-        for extra in ("flap_forces.png", "throttle_forces.png"):
-            add(f"- (extra) [figures/{extra}](figures/{extra})")
-        add("- the model at its equilibrium: [figures/simulator.png](figures/simulator.png)")
+            rows.append(f"| {n}: none of the tendons slack; tracking | yes | — | {slack}; guarantee "
+                        f"{'holds' if s['guarantee_holds'] else 'FAILS'}; max ‖q̃‖ {s['max_tracking_error']:.3g}"
+                        + (f"; stopped: {s['stop_reason']}" if s["stop_reason"] else "") + " |")
+        rob = ", ".join(f"{n}: {ex[n]['rms_accel_error_relative']['Z']:.3g}"
+                        for n in ("robust-nominal", "robust-plus", "robust-minus"))
+        return rows + [f"| Fig. 11: ±50 % mass/inertia still tracks Z̈ | yes | — | rms Z̈ error / peak: {rob} |"]
+
+    def _checks_table(self) -> list[str]:
+        return ["## Checks\n", "| check | result | detail |", "|---|---|---|",
+                *(f"| {c.name} | {'pass' if c.passed else '**FAIL**'} | {c.detail} |" for c in self.checks), ""]
+
+    def _figure_links(self) -> list[str]:
+        rows = ["## Figures\n", *(f"- {fig}: [figures/{name}](figures/{name})" for fig, name in FIGURES.items()),
+                *(f"- (extra) [figures/{extra}](figures/{extra})" for extra in ("flap_forces.png", "throttle_forces.png")),
+                "- the model at its equilibrium: [figures/simulator.png](figures/simulator.png)"]
         vfig = sorted((self.out / "validation").glob("*.png")) if (self.out / "validation").exists() else []
-        add("- validation: [validation/report.md](validation/report.md)"
-            + "".join(f", [{f.name}](validation/{f.name})" for f in vfig))
-        if "video" in R:
-            v = R["video"]
-            add(f"- video: [video/elevator.mp4](video/elevator.mp4) ({v['frames']} frames {v['width']}×{v['height']} at "
-                f"{v['fps']:g} fps; MuJoCo renderer {v['render_fps']:.0f} frames/s, end to end {v['total_fps']:.0f} "
-                f"frames/s, {v['backend']})")
-        add("- data: [statics.json](statics.json), [bounds.json](bounds.json), runs/*.npz and runs/*.json, "
-            "[reproduce.json](reproduce.json), models/ (MJCF, scene, mesh assets)")
-        add("")
-        add("## Cabin mesh vs the design's inertia\n")
+        rows.append("- validation: [validation/report.md](validation/report.md)"
+                    + "".join(f", [{f.name}](validation/{f.name})" for f in vfig))
+        if "video" in self.results:
+            v = self.results["video"]
+            rows.append(f"- video: [video/elevator.mp4](video/elevator.mp4) ({v['frames']} frames {v['width']}×{v['height']} "
+                        f"at {v['fps']:g} fps; MuJoCo renderer {v['render_fps']:.0f} frames/s, end to end "
+                        f"{v['total_fps']:.0f} frames/s, {v['backend']})")
+        rows += ["- data: [statics.json](statics.json), [bounds.json](bounds.json), runs/*.npz and runs/*.json, "
+                 "[reproduce.json](reproduce.json), models/ (MJCF, scene, mesh assets)", ""]
+        return rows
+
+    def _mesh_section(self) -> list[str]:
+        m = self.results["models"]
         mp = m["cabin_mass_properties"]
-        add(f"The cabin mesh (deck + fuselage; the canopy counted massless) as a uniform solid of mass "
-            f"{mp['mass']:g} kg (volume {mp['volume']:.4f} m³, density {mp['density']:.1f} kg/m³) has its mass "
-            f"centre {mp['centre_of_mass'][2]:.3f} m above the origin of s. The MJCF uses the design's values "
-            "(the mesh is visual):\n")
-        add(m["cabin_mass_table"])
-        add("")
-        prov = provenance(self.design)
-        add(f"Made by tensegrity-mj {prov['tensegrity_mj_version']} with MuJoCo {prov['mujoco_version']} "
-            f"(design hash {prov['design_hash']}); wall time per stage: [timings.json](timings.json).")
-        add("")
-        return "\n".join(L) + "\n"
+        prov = provenance(self.design, self.command)
+        return ["## Cabin mesh vs the design's inertia\n",
+                f"The cabin mesh (deck + fuselage; the canopy counted massless) as a uniform solid of mass "
+                f"{mp['mass']:g} kg (volume {mp['volume']:.4f} m³, density {mp['density']:.1f} kg/m³) has its mass "
+                f"centre {mp['centre_of_mass'][2]:.3f} m above the origin of s. The MJCF uses the design's values "
+                "(the mesh is visual):\n",
+                m["cabin_mass_table"], "",
+                f"Made by tensegrity-mj {prov['tensegrity_mj_version']} with MuJoCo {prov['mujoco_version']} "
+                f"(design hash {prov['design_hash']}); wall time per stage: [timings.json](timings.json).", ""]
 
 
 def _json_default(x):
@@ -371,10 +388,19 @@ def _json_default(x):
     return str(x)
 
 
-def reproduce(out_dir, quick: bool = False, show_progress: bool = True) -> dict:
-    """Run every stage into ``out_dir``; returns the record written to ``reproduce.json``."""
+def default_command(out_dir, quick: bool) -> str:
+    """The CLI command equivalent to ``reproduce(out_dir, quick)`` (recorded when none is given)."""
+    from ..provenance import cli_command
+
+    return cli_command(["reproduce", "-o", str(out_dir), *(["--quick"] if quick else [])])
+
+
+def reproduce(out_dir, quick: bool = False, show_progress: bool = True, command=None) -> dict:
+    """Run every stage into ``out_dir``; returns the record written to ``reproduce.json``.
+
+    ``command`` is recorded in every output (default: the equivalent ``tensegrity-mj reproduce``)."""
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise TensegrityError(f"output {str(out)!r} exists and is not a folder")
     check_writable(out / "index.md")
-    return Job(out, quick).run(show_progress)
+    return Job(out, quick, command).run(show_progress)

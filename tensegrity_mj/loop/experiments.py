@@ -17,6 +17,7 @@ import time
 
 import numpy as np
 
+from ..checks import positive
 from ..control import ACTIVE_SADDLES, ControllerParams, ControllerSetup, RobustTracker, TrackingController, spring_tensions
 from ..errors import ControllerError, TensegrityError
 from ..flight import aircraft as ac
@@ -97,7 +98,7 @@ def design_tracker(nominal_plant, nominal: Design, active, params: ControllerPar
     tension_g = spring_tensions(rn.lengths, nominal.prestress.rest_lengths, k)
     idx = np.array(active) - 1
     a_act = rn.jacobian[:, idx]
-    cond = np.linalg.cond(a_act)
+    cond = np.linalg.cond(a_act, 1)  # the 1-norm, as the loop's monitor (SINGULAR_COND)
     if cond > SINGULAR_COND:
         raise ControllerError(f"active set {list(active)} is singular at the equilibrium (cond(A^a) = {cond:.3g})")
     return RobustTracker(params, tuple(active), a_act @ tension_g[idx], k[idx])
@@ -137,8 +138,7 @@ def prepare_flight(name: str, *, backend: str = "mujoco", variant: str = "rigid"
     from ..plants import make_plant
 
     scenario_name, factor = experiment(name)
-    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
-        raise TensegrityError(f"duration must be positive and finite (s), got {duration!r}")
+    duration = positive("duration", duration, "s")
     nominal = design or Design.paper()
     plant_design = perturbed(nominal, factor)
     active = parse_active(active) if not isinstance(active, tuple) else active

@@ -1,11 +1,14 @@
 """MJCF generator: a MuJoCo model of the two-stage tensegrity simulator for any :class:`Design`.
 
-Why XML text rather than ``MjSpec``: the file is the product users read, diff and edit, so
-it is written menagerie-style with a comment beside every derived number, in a stable
-order that makes golden-file tests meaningful; MuJoCo compiles it in the generator before
-it is returned, so an invalid model never leaves this module.
+Why XML text rather than ``MjSpec`` for the model file: the file is the product users read,
+diff and edit, so it is written menagerie-style with a comment beside every derived number,
+in a stable order that makes golden-file tests meaningful (and ``MjSpec.to_xml`` keeps only
+six significant digits); MuJoCo compiles it in the generator before it is returned, so an
+invalid model never leaves this module. Models derived from it in memory (the scene, the
+render model's ghost) are built with ``MjSpec``: :meth:`GeneratedModel.spec`,
+:meth:`GeneratedModel.scene_spec`.
 
-Model layout (names are the project's public interface, see GUIDE §2):
+Model layout (names are the project's public interface, see docs/conventions.md):
 
 * body ``base`` (welded to the world, frame e): base plate, bars A_i1B_i1, sites A11..B31;
 * body ``cabin`` with free joint ``cabin`` (frame s): inertial (M_t, J) at its origin, deck,
@@ -28,10 +31,12 @@ import mujoco
 import numpy as np
 
 from ..errors import InfeasibleError
-from . import assets, geometry
+from . import assets, geometry, scene
 from .coordinates import q_from_qpos, qpos_from_q  # noqa: F401 (re-exported: the MJCF's coordinates)
 from .design import Design
 from .equilibrium import find_equilibrium, oscillation_frequencies
+from .xmltext import num as _f
+from .xmltext import nums as _v
 
 #: RK4 accuracy target: ω_max·dt ≤ 0.05 gives a per-step phase error (ω dt)⁵/120 ≈ 3e-9
 #: on the fastest passive mode; 1 ms caps dt at the controller's time scale (closed-loop
@@ -41,16 +46,6 @@ MAX_TIMESTEP = 1e-3
 
 SADDLE_RGBA = "0.90 0.45 0.10 1"
 DIAGONAL_RGBA = "0.15 0.45 0.85 1"
-
-
-def _f(x: float) -> str:
-    """A number as MJCF text: 12 significant digits (well below every tolerance that reads it)."""
-    s = f"{float(x):.12g}"
-    return "0" if s in ("-0", "0") else s
-
-
-def _v(xs) -> str:
-    return " ".join(_f(x) for x in xs)
 
 
 def choose_timestep(omega_max: float) -> float:
@@ -74,15 +69,25 @@ class GeneratedModel:
     qpos_prestress: np.ndarray  #: MuJoCo qpos at q0
     qpos_equilibrium: np.ndarray  #: MuJoCo qpos at the feasible equilibrium under gravity
     omega_max: float  #: fastest passive mode at the equilibrium, rad/s
+    command: str = ""  #: the command written into the header ("Regenerate: ...")
+
+    def spec(self):
+        """A fresh :class:`mujoco.MjSpec` of the model, to derive other models from."""
+        return mujoco.MjSpec.from_string(self.xml)
 
     def scene_xml(self, model_file: str = "tensegrity_simulator.xml") -> str:
-        """A scene that includes ``model_file`` (floor, lights, sky), menagerie style."""
-        return scene_xml(self.design, model_file)
+        """The text of a scene file that includes ``model_file`` (floor, lights, sky), menagerie style."""
+        return scene.scene_xml(self.design, model_file)
+
+    def scene_spec(self):
+        """The model with its scene (:func:`~tensegrity_mj.model.scene.add_scene`), as an MjSpec."""
+        return scene.add_scene(self.spec(), self.design)
 
     def standalone_scene_xml(self) -> str:
-        """One self-contained file with the model and the scene (no include)."""
-        body = _strip_root(self.xml)
-        return scene_xml(self.design, None).replace("  <!-- MODEL -->\n", body)
+        """One self-contained file with the model and its scene (no include): the model's sections
+        followed by the scene's, with every number and comment of the model file."""
+        return _model_xml(self.design, self.timestep, self.qpos_prestress, self.qpos_equilibrium, self.omega_max,
+                          self.command, scene_of=scene.SCENE_MODEL_NAME)
 
 
 def _version() -> str:
@@ -92,154 +97,157 @@ def _version() -> str:
         return "dev"
 
 
-def _model_xml(design: Design, timestep: float, qpos_prestress, qpos_equilibrium, omega_max: float,
-               command: str) -> str:
-    ps = design.prestress
+def _header_lines(design: Design, command: str) -> list[str]:
+    """The comment that says what made the file, how to regenerate it and from which design."""
     l, b, r = design.bar_length, design.base_side, design.bar_radius
-    base = geometry.base_nodes(design)
-    cabin = geometry.cabin_nodes(design)
-    circum = b / math.sqrt(3.0)
-    scale = 2 * l * math.cos(design.delta) + l  # overall height scale for cameras and the cockpit
-    j1, j2, j3 = design.inertia
-    lines = []
-    add = lines.append
-    add('<mujoco model="tensegrity_simulator">')
-    add(f"  <!-- Two-stage tensegrity flight simulator (Sultan, Corless, Skelton), generated by tensegrity-mj {_version()} "
-        f"with MuJoCo {mujoco.__version__}.")
-    add(f"       Regenerate: {command}")
-    add(f"       Design: alpha={_f(math.degrees(design.alpha))} deg, delta={_f(math.degrees(design.delta))} deg, "
-        f"l={_f(l)} m, b={_f(b)} m, k={_f(design.stiffness)} N, P={_f(design.pretension)},")
-    add(f"       M_t={_f(design.mass)} kg, J={_v(design.inertia)} kg m^2, g={_f(design.gravity)} m/s^2, "
-        f"bar radius={_f(r)} m (design hash {design.digest()}). -->")
-    add('  <compiler angle="radian" autolimits="true"/>')
-    add(f"  <!-- timestep: fastest passive mode omega_max = {_f(omega_max)} rad/s at the equilibrium;"
-        f" omega_max*dt <= {OMEGA_DT} (RK4 phase error per step ~(omega dt)^5/120), capped at {MAX_TIMESTEP} s. -->")
-    add(f'  <option timestep="{_f(timestep)}" integrator="RK4" gravity="0 0 {_f(-design.gravity)}">')
-    add('    <flag contact="disable"/>  <!-- bars are lines; clearance is monitored, not resolved -->')
-    add("  </option>")
-    add('  <visual>')
-    add('    <global offwidth="1280" offheight="960"/>')
-    add('    <map znear="0.01"/>')
-    add('  </visual>')
-    add("  <default>")
-    add('    <default class="tensegrity">')
-    add('      <geom contype="0" conaffinity="0" density="0" group="2"/>')
-    add(f'      <site type="sphere" size="{_f(1.6 * r)}" rgba="0.85 0.85 0.85 1" group="2"/>')
-    add('      <default class="bar">')
-    add(f'        <geom type="capsule" size="{_f(r)}" material="bar"/>  <!-- bar radius (Design.bar_radius) -->')
-    add("      </default>")
-    add('      <default class="saddle">')
-    add(f'        <tendon width="{_f(0.5 * r)}" rgba="{SADDLE_RGBA}"/>')
-    add("      </default>")
-    add('      <default class="diagonal">')
-    add(f'        <tendon width="{_f(0.5 * r)}" rgba="{DIAGONAL_RGBA}"/>')
-    add("      </default>")
-    add("    </default>")
-    add("  </default>")
-    add("  <asset>")
-    add('    <material name="bar" rgba="0.75 0.76 0.78 1" specular="0.6" shininess="0.8"/>')
-    add('    <material name="plate" rgba="0.30 0.32 0.36 1" specular="0.2"/>')
-    add('    <material name="deck" rgba="0.55 0.57 0.60 1" specular="0.3"/>')
-    add('    <material name="fuselage" rgba="0.93 0.93 0.95 1" specular="0.5" shininess="0.6"/>')
-    add('    <material name="canopy" rgba="0.15 0.25 0.40 0.85" specular="1" shininess="1"/>')
-    # Meshes generated with trimesh (tensegrity_mj.model.assets; the same shapes are saved as STL in
-    # assets/ beside the model). Inlined so that the model compiles from its text alone.
-    add(f"    <!-- base_plate: truncated triangle 1.25x the base circumradius b/sqrt(3) = {_f(circum)} m, "
-        f"{_f(0.04 * l)} m thick; cabin_deck 1.1x, {_f(0.02 * l)} m thick; cabin_fuselage: body of revolution "
-        "about s1 (nose at +s1); cabin_canopy: glass. Visual only: the cabin's inertia is the design's. -->")
-    for name, mesh in assets.meshes(design).items():
-        add(f'    <mesh name="{name}" {assets.mjcf_mesh_attributes(mesh)}/>')
-    add("  </asset>")
-    add("  <worldbody>")
-    cam_d = 0.75 * scale
-    add(f'    <camera name="track" mode="targetbody" target="cabin" pos="{_v((cam_d, -cam_d, 0.55 * scale))}"/>')
-    add(f'    <camera name="side" mode="fixed" pos="{_v((0, -1.15 * scale, 0.2 * scale))}" xyaxes="1 0 0 0 0.05 1"/>')
-    add('    <body name="base" childclass="tensegrity">  <!-- first stage, welded to the world; frame e -->')
-    add('      <geom name="base_plate" type="mesh" mesh="base_plate" material="plate"/>')
-    for i in range(3):
-        a_, b_ = f"A{i + 1}1", f"B{i + 1}1"
-        add(f'      <geom name="bar_{a_}{b_}" class="bar" fromto="{_v(base[a_])} {_v(base[b_])}"/>')
-    for name in geometry.BASE_NODES:
-        add(f'      <site name="{name}" pos="{_v(base[name])}"/>')
-    add("    </body>")
-    # The body's pose is qpos0, where MuJoCo's plain viewer and mj_resetData start: the
-    # equilibrium under gravity, so the model opens at rest (q0 is the 'prestress' keyframe).
-    add(f'    <body name="cabin" childclass="tensegrity" pos="{_v(qpos_equilibrium[:3])}" '
-        f'quat="{_v(qpos_equilibrium[3:])}">  <!-- second stage at its equilibrium under gravity (keyframe '
-        f"'equilibrium'); q0: psi = 300 deg, Z0 = {_f(ps.z0)} m -->")
-    add('      <freejoint name="cabin"/>')
-    add(f'      <inertial pos="0 0 0" mass="{_f(design.mass)}" diaginertia="{_v((j1, j2, j3))}"/>'
-        "  <!-- M_t and J (eq 51): mass centre at the centre of B12B22B32 -->")
-    # A cockpit on the deck (fuselage along s1, canopy); visual only (inertia above).
-    add('      <geom name="cabin_deck" type="mesh" mesh="cabin_deck" material="deck"/>')
-    add('      <geom name="fuselage" type="mesh" mesh="cabin_fuselage" material="fuselage"/>')
-    add('      <geom name="canopy" type="mesh" mesh="cabin_canopy" material="canopy"/>')
-    for i in range(3):
-        a_, b_ = f"A{i + 1}2", f"B{i + 1}2"
-        add(f'      <geom name="bar_{a_}{b_}" class="bar" fromto="{_v(cabin[a_])} {_v(cabin[b_])}"/>')
-    for name in geometry.CABIN_NODES:
-        add(f'      <site name="{name}" pos="{_v(cabin[name])}"/>')
-    add("    </body>")
-    add("  </worldbody>")
-    add("  <tendon>")
-    add(f"    <!-- rest lengths (eq 25): S_r = {_f(ps.saddle_rest_length)} m, D_r = {_f(ps.diagonal_rest_length)} m;"
-        f" stiffness k/l_r; prestress tensions T_S = {_f(ps.saddle_tension)} N, T_D = {_f(ps.diagonal_tension)} N -->")
-    rest = ps.rest_lengths
-    for t in geometry.TENDONS:
-        lr = rest[t.number - 1]
-        add(f'    <spatial name="{t.name}" class="{t.kind}" stiffness="{_f(design.stiffness / lr)}" '
-            f'springlength="0 {_f(lr)}">  <!-- {t.nodes[0]}{t.nodes[1]}, {t.kind} {t.group} -->')
-        add(f'      <site site="{t.nodes[0]}"/>')
-        add(f'      <site site="{t.nodes[1]}"/>')
-        add("    </spatial>")
-    add("  </tendon>")
-    add("  <keyframe>")
-    add(f'    <key name="prestress" qpos="{_v(qpos_prestress)}"/>  <!-- q0, an equilibrium without gravity -->')
-    add(f'    <key name="equilibrium" qpos="{_v(qpos_equilibrium)}"/>  <!-- feasible equilibrium under gravity -->')
-    add("  </keyframe>")
-    add("</mujoco>")
-    return "\n".join(lines) + "\n"
+    return [
+        f"  <!-- Two-stage tensegrity flight simulator (Sultan, Corless, Skelton), generated by tensegrity-mj {_version()} "
+        f"with MuJoCo {mujoco.__version__}.",
+        f"       Regenerate: {command}",
+        f"       Design: alpha={_f(math.degrees(design.alpha))} deg, delta={_f(math.degrees(design.delta))} deg, "
+        f"l={_f(l)} m, b={_f(b)} m, k={_f(design.stiffness)} N, P={_f(design.pretension)},",
+        f"       M_t={_f(design.mass)} kg, J={_v(design.inertia)} kg m^2, g={_f(design.gravity)} m/s^2, "
+        f"bar radius={_f(r)} m (design hash {design.digest()}). -->",
+    ]
 
 
-def _strip_root(xml: str) -> str:
-    """The children of <mujoco> of a model file, for inlining into a scene."""
-    body = xml.split("\n", 1)[1]
-    return body[: body.rindex("</mujoco>")]
+def _option_lines(design: Design, timestep: float, omega_max: float) -> list[str]:
+    """Compiler, simulation options (timestep and why, RK4, gravity, no contacts) and offscreen size."""
+    return [
+        '  <compiler angle="radian" autolimits="true"/>',
+        f"  <!-- timestep: fastest passive mode omega_max = {_f(omega_max)} rad/s at the equilibrium;"
+        f" omega_max*dt <= {OMEGA_DT} (RK4 phase error per step ~(omega dt)^5/120), capped at {MAX_TIMESTEP} s. -->",
+        f'  <option timestep="{_f(timestep)}" integrator="RK4" gravity="0 0 {_f(-design.gravity)}">',
+        '    <flag contact="disable"/>  <!-- bars are lines; clearance is monitored, not resolved -->',
+        "  </option>",
+        "  <visual>",
+        '    <global offwidth="1280" offheight="960"/>',
+        '    <map znear="0.01"/>',
+        "  </visual>",
+    ]
 
 
-def scene_xml(design: Design, model_file: str | None) -> str:
-    """Floor, sky and lights around the model; includes ``model_file`` (or a placeholder to inline)."""
+def _default_lines(r: float) -> list[str]:
+    """Default classes: visual-only geoms and sites, bars of radius r, saddle and diagonal tendons."""
+    return [
+        "  <default>",
+        '    <default class="tensegrity">',
+        '      <geom contype="0" conaffinity="0" density="0" group="2"/>',
+        f'      <site type="sphere" size="{_f(1.6 * r)}" rgba="0.85 0.85 0.85 1" group="2"/>',
+        '      <default class="bar">',
+        f'        <geom type="capsule" size="{_f(r)}" material="bar"/>  <!-- bar radius (Design.bar_radius) -->',
+        "      </default>",
+        '      <default class="saddle">',
+        f'        <tendon width="{_f(0.5 * r)}" rgba="{SADDLE_RGBA}"/>',
+        "      </default>",
+        '      <default class="diagonal">',
+        f'        <tendon width="{_f(0.5 * r)}" rgba="{DIAGONAL_RGBA}"/>',
+        "      </default>",
+        "    </default>",
+        "  </default>",
+    ]
+
+
+def _asset_lines(design: Design) -> list[str]:
+    """Materials and the trimesh meshes, inlined (vertex=, face=) so the model compiles from its text alone."""
     l = design.bar_length
-    scale = 2 * l * math.cos(design.delta) + l
-    floor = 4.0 * scale
-    include = f'  <include file="{model_file}"/>\n' if model_file else "  <!-- MODEL -->\n"
-    return (
-        '<mujoco model="tensegrity_simulator scene">\n'
-        + include
-        + f"  <statistic center=\"0 0 {_f(0.5 * scale)}\" extent=\"{_f(scale)}\"/>\n"
-        + "  <visual>\n"
-        + '    <headlight diffuse="0.6 0.6 0.6" ambient="0.3 0.3 0.3" specular="0 0 0"/>\n'
-        + '    <rgba haze="0.15 0.25 0.35 1"/>\n'
-        + '    <global azimuth="135" elevation="-20"/>\n'
-        + "  </visual>\n"
-        + "  <asset>\n"
-        + '    <texture type="skybox" builtin="gradient" rgb1="0.3 0.5 0.7" rgb2="0 0 0" width="512" height="3072"/>\n'
-        + '    <texture type="2d" name="groundplane" builtin="checker" mark="edge" rgb1="0.2 0.3 0.4" '
-        'rgb2="0.1 0.2 0.3" markrgb="0.8 0.8 0.8" width="300" height="300"/>\n'
-        + '    <material name="groundplane" texture="groundplane" texuniform="true" texrepeat="5 5" reflectance="0.2"/>\n'
-        + "  </asset>\n"
-        + "  <worldbody>\n"
-        + f'    <light pos="0 0 {_f(2.5 * scale)}" dir="0 0 -1" directional="true"/>\n'
-        + f'    <light pos="{_f(scale)} {_f(-scale)} {_f(2 * scale)}" dir="-1 1 -2" diffuse="0.4 0.4 0.4"/>\n'
-        + f'    <geom name="floor" size="{_f(floor)} {_f(floor)} 0.05" pos="0 0 {_f(-0.04 * l)}" type="plane" '
-        'material="groundplane" contype="0" conaffinity="0"/>\n'
-        + "  </worldbody>\n"
-        + "</mujoco>\n"
-    )
+    circum = design.base_side / math.sqrt(3.0)
+    lines = [
+        "  <asset>",
+        '    <material name="bar" rgba="0.75 0.76 0.78 1" specular="0.6" shininess="0.8"/>',
+        '    <material name="plate" rgba="0.30 0.32 0.36 1" specular="0.2"/>',
+        '    <material name="deck" rgba="0.55 0.57 0.60 1" specular="0.3"/>',
+        '    <material name="fuselage" rgba="0.93 0.93 0.95 1" specular="0.5" shininess="0.6"/>',
+        '    <material name="canopy" rgba="0.15 0.25 0.40 0.85" specular="1" shininess="1"/>',
+        f"    <!-- base_plate: truncated triangle 1.25x the base circumradius b/sqrt(3) = {_f(circum)} m, "
+        f"{_f(0.04 * l)} m thick; cabin_deck 1.1x, {_f(0.02 * l)} m thick; cabin_fuselage: body of revolution "
+        "about s1 (nose at +s1); cabin_canopy: glass. Visual only: the cabin's inertia is the design's. -->",
+    ]
+    lines += [f'    <mesh name="{name}" {assets.mjcf_mesh_attributes(mesh)}/>' for name, mesh in assets.meshes(design).items()]
+    return lines + ["  </asset>"]
 
 
-def default_command(design: Design, scene: bool = False, output: str = "models/tensegrity_simulator.xml") -> str:
-    """The CLI command that regenerates this design's model (written into the file header)."""
+def _bar_and_site_lines(nodes: dict, bars, node_names) -> list[str]:
+    lines = [f'      <geom name="bar_{a}{b}" class="bar" fromto="{_v(nodes[a])} {_v(nodes[b])}"/>' for a, b in bars]
+    return lines + [f'      <site name="{name}" pos="{_v(nodes[name])}"/>' for name in node_names]
+
+
+def _worldbody_lines(design: Design, qpos_equilibrium) -> list[str]:
+    """Cameras, the base (welded, frame e) and the cabin (free joint, frame s) with bars and sites.
+
+    The cabin body's pose is qpos0, where MuJoCo's plain viewer and mj_resetData start: the
+    equilibrium under gravity, so the model opens at rest (q0 is the 'prestress' keyframe)."""
+    ps = design.prestress
+    scale = 2 * design.bar_length * math.cos(design.delta) + design.bar_length  # overall height scale
+    cam_d = 0.75 * scale
+    lines = [
+        "  <worldbody>",
+        f'    <camera name="track" mode="targetbody" target="cabin" pos="{_v((cam_d, -cam_d, 0.55 * scale))}"/>',
+        f'    <camera name="side" mode="fixed" pos="{_v((0, -1.15 * scale, 0.2 * scale))}" xyaxes="1 0 0 0 0.05 1"/>',
+        '    <body name="base" childclass="tensegrity">  <!-- first stage, welded to the world; frame e -->',
+        '      <geom name="base_plate" type="mesh" mesh="base_plate" material="plate"/>',
+        *_bar_and_site_lines(geometry.base_nodes(design), geometry.BARS[:3], geometry.BASE_NODES),
+        "    </body>",
+        f'    <body name="cabin" childclass="tensegrity" pos="{_v(qpos_equilibrium[:3])}" '
+        f'quat="{_v(qpos_equilibrium[3:])}">  <!-- second stage at its equilibrium under gravity (keyframe '
+        f"'equilibrium'); q0: psi = 300 deg, Z0 = {_f(ps.z0)} m -->",
+        '      <freejoint name="cabin"/>',
+        f'      <inertial pos="0 0 0" mass="{_f(design.mass)}" diaginertia="{_v(design.inertia)}"/>'
+        "  <!-- M_t and J (eq 51): mass centre at the centre of B12B22B32 -->",
+        # a cockpit on the deck (fuselage along s1, canopy): visual only (the inertia is above)
+        '      <geom name="cabin_deck" type="mesh" mesh="cabin_deck" material="deck"/>',
+        '      <geom name="fuselage" type="mesh" mesh="cabin_fuselage" material="fuselage"/>',
+        '      <geom name="canopy" type="mesh" mesh="cabin_canopy" material="canopy"/>',
+        *_bar_and_site_lines(geometry.cabin_nodes(design), geometry.BARS[3:], geometry.CABIN_NODES),
+        "    </body>",
+        "  </worldbody>",
+    ]
+    return lines
+
+
+def _tendon_lines(design: Design) -> list[str]:
+    """The 12 spatial tendons (paper numbering): stiffness k/l_r, dead band springlength 0 l_r."""
+    ps = design.prestress
+    lines = ["  <tendon>",
+             f"    <!-- rest lengths (eq 25): S_r = {_f(ps.saddle_rest_length)} m, D_r = {_f(ps.diagonal_rest_length)} m;"
+             f" stiffness k/l_r; prestress tensions T_S = {_f(ps.saddle_tension)} N, T_D = {_f(ps.diagonal_tension)} N -->"]
+    for t in geometry.TENDONS:
+        lr = ps.rest_lengths[t.number - 1]
+        lines += [f'    <spatial name="{t.name}" class="{t.kind}" stiffness="{_f(design.stiffness / lr)}" '
+                  f'springlength="0 {_f(lr)}">  <!-- {t.nodes[0]}{t.nodes[1]}, {t.kind} {t.group} -->',
+                  f'      <site site="{t.nodes[0]}"/>', f'      <site site="{t.nodes[1]}"/>', "    </spatial>"]
+    return lines + ["  </tendon>"]
+
+
+def _keyframe_lines(qpos_prestress, qpos_equilibrium) -> list[str]:
+    return ["  <keyframe>",
+            f'    <key name="prestress" qpos="{_v(qpos_prestress)}"/>  <!-- q0, an equilibrium without gravity -->',
+            f'    <key name="equilibrium" qpos="{_v(qpos_equilibrium)}"/>  <!-- feasible equilibrium under gravity -->',
+            "  </keyframe>"]
+
+
+def _model_lines(design: Design, timestep: float, qpos_prestress, qpos_equilibrium, omega_max: float,
+                 command: str) -> list[str]:
+    """The children of ``<mujoco>`` of the model file, section by section."""
+    return [*_header_lines(design, command), *_option_lines(design, timestep, omega_max),
+            *_default_lines(design.bar_radius), *_asset_lines(design), *_worldbody_lines(design, qpos_equilibrium),
+            *_tendon_lines(design), *_keyframe_lines(qpos_prestress, qpos_equilibrium)]
+
+
+def _model_xml(design: Design, timestep: float, qpos_prestress, qpos_equilibrium, omega_max: float,
+               command: str, scene_of: str | None = None) -> str:
+    """The model file's text; with ``scene_of`` (the scene's model name) a standalone scene: the
+    model's sections followed by the scene's (:func:`~tensegrity_mj.model.scene.scene_lines`)."""
+    body = _model_lines(design, timestep, qpos_prestress, qpos_equilibrium, omega_max, command)
+    if scene_of is None:
+        return "\n".join(['<mujoco model="tensegrity_simulator">', *body, "</mujoco>"]) + "\n"
+    return "\n".join([f'<mujoco model="{scene_of}">', *body, *scene.scene_lines(design), "</mujoco>"]) + "\n"
+
+
+def default_command(design: Design, scene: bool | str | None = False,
+                    output: str = "models/tensegrity_simulator.xml") -> str:
+    """The CLI command that regenerates this design's model (written into the file header);
+    ``scene`` True or 'include' adds ``--scene``, 'standalone' ``--scene standalone``."""
     ref = Design.paper()
     parts = ["tensegrity-mj generate", f"-o {output}"]
     opts = (
@@ -256,7 +264,7 @@ def default_command(design: Design, scene: bool = False, output: str = "models/t
     if design.inertia != ref.inertia:
         parts.append("--inertia " + _v(design.inertia))
     if scene:
-        parts.append("--scene")
+        parts.append("--scene standalone" if scene == "standalone" else "--scene")
     return " ".join(parts)
 
 
@@ -285,4 +293,4 @@ def generate(design: Design | None = None, *, command: str | None = None) -> Gen
     timestep = choose_timestep(omega_max)
     xml = _model_xml(design, timestep, qpos0, qpos_eq, omega_max, command)
     mujoco.MjModel.from_xml_string(xml)  # never hand out a model MuJoCo refuses
-    return GeneratedModel(design, xml, timestep, qpos0, qpos_eq, omega_max)
+    return GeneratedModel(design, xml, timestep, qpos0, qpos_eq, omega_max, command)

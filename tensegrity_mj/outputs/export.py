@@ -26,7 +26,7 @@ import numpy as np
 import trimesh
 
 from ..errors import TensegrityError
-from ..io import atomic_path, check_writable
+from ..io import Reservation, atomic_path, check_writable
 from ..model import assets, geometry
 from ..model.design import Design
 from ..model.rotations import euler312_to_matrix
@@ -106,27 +106,29 @@ def _colour(name: str) -> tuple:
     return COLOURS[name]
 
 
-def export_structure(output, design: Design | None = None, pose: str = "equilibrium") -> dict:
+def export_structure(output, design: Design | None = None, pose: str = "equilibrium", *, command=None) -> dict:
     """Write the structure at ``pose`` to ``output`` (.glb scene with named, coloured parts, or
-    one merged .stl / .obj mesh); atomic. Returns a summary (parts, bounds, watertightness)."""
+    one merged .stl / .obj mesh); atomic. ``command`` is recorded as provenance (glTF extras,
+    OBJ comment). Returns a summary (parts, bounds, watertightness)."""
     out = Path(output)
     fmt = out.suffix.lower()
     if fmt not in FORMATS:
         raise TensegrityError(f"export output {str(out)!r} must end in .glb, .stl or .obj")
     if pose not in POSES:
         raise TensegrityError(f"unknown pose {pose!r}: choose one of {', '.join(POSES)}")
-    check_writable(out)
+    if not isinstance(output, Reservation):
+        check_writable(out)  # tried before the work, not after
     design = design or Design.paper()
     parts = structure(design, pose)
     merged = trimesh.util.concatenate(list(parts.values()))
-    with atomic_path(out) as tmp:
+    with atomic_path(output) as tmp:
         if fmt == ".glb":
             scene = trimesh.Scene()
             for name, mesh in parts.items():
                 mesh = mesh.copy()
                 mesh.visual = trimesh.visual.ColorVisuals(mesh, face_colors=_colour(name))
                 scene.add_geometry(mesh, geom_name=name, node_name=name)
-            scene.metadata["provenance"] = provenance(design)  # glTF "extras"
+            scene.metadata["provenance"] = provenance(design, command)  # glTF "extras"
             tmp.write_bytes(scene.export(file_type="glb"))
         elif fmt == ".stl":  # binary STL: the 80-byte header carries the provenance
             data = bytearray(merged.export(file_type="stl"))
@@ -134,7 +136,7 @@ def export_structure(output, design: Design | None = None, pose: str = "equilibr
             tmp.write_bytes(bytes(data))
         else:  # OBJ: a comment line
             body = merged.export(file_type="obj")
-            tmp.write_text(f"# {json.dumps(provenance(design), sort_keys=True)}\n{body}")
+            tmp.write_text(f"# {json.dumps(provenance(design, command), sort_keys=True)}\n{body}")
     return {"output": str(out), "pose": pose, "q": pose_q(design, pose).tolist(), "parts": len(parts),
             "faces": int(len(merged.faces)), "bounds": merged.bounds.tolist(),
             "all_parts_watertight": all(m.is_watertight for m in parts.values())}

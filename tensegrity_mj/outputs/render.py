@@ -1,11 +1,12 @@
 """Offscreen rendering of a flown manoeuvre: MP4 (imageio-ffmpeg) and GIF (pillow), headless.
 
 The experiment is run first (:func:`tensegrity_mj.loop.experiments.run_experiment`); its recorded
-states are then replayed at the video frame rate on a *render model*: the standalone scene
-(model + floor and lights) plus a mocap body ``ghost`` with translucent copies of the cabin
-geoms, placed at the desired pose q^d(t). Nothing is simulated while rendering: each frame
-sets qpos from the recorded q (:func:`~tensegrity_mj.model.mjcf.qpos_from_q`), the ghost from q^d,
-the tendon colours from the recorded tensions, and calls ``mj_forward``.
+states are then replayed at the video frame rate on a *render model*, derived from the model
+with :class:`mujoco.MjSpec` (:func:`render_spec`): the scene (floor, sky, lights) plus a mocap
+body ``ghost`` with translucent copies of the cabin geoms, placed at the desired pose q^d(t).
+Nothing is simulated while rendering: each frame sets qpos from the recorded q
+(:func:`~tensegrity_mj.model.mjcf.qpos_from_q`), the ghost from q^d, the tendon colours from
+the recorded tensions, and calls ``mj_forward``.
 
 What a frame shows:
 
@@ -16,8 +17,10 @@ What a frame shows:
   (black) and simulated (red, dashed) heave, pitch and surge accelerations.
 
 OpenGL: ``MUJOCO_GL=egl`` or ``osmesa`` picks the backend; when it is unset, EGL is probed
-in a subprocess and OSMesa is the fallback (``make system-deps`` installs either). Shadows
-and reflections are off and multisampling is off (``offsamples = 0``), which keeps a CPU
+in a subprocess and OSMesa is the fallback (``make system-deps`` installs either). The
+context classes ``mujoco.egl.GLContext`` / ``mujoco.osmesa.GLContext`` are imported directly;
+``os.environ`` is left as it was found (see ``docs/rendering.md`` for what MuJoCo itself reads).
+Shadows and reflections are off and multisampling is off (``offsamples = 0``), which keeps a CPU
 (Mesa llvmpipe) renderer at a few hundred frames per second at 640×360.
 """
 
@@ -35,8 +38,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..checks import positive
 from ..errors import TensegrityError
-from ..io import atomic_path, check_writable
+from ..io import Reservation, atomic_path, check_writable
 from ..provenance import provenance
 
 CAMERAS = ("auto", "track", "side")  #: 'auto' frames the whole run from a fixed free camera
@@ -45,19 +49,17 @@ MAX_SIZE = (3840, 2160)
 MIN_SIZE = (160, 120)
 MAX_FPS = 120.0
 PANEL_FRACTION = 0.36  #: share of the frame width given to the acceleration panel
-GHOST_RGBA = "0.2 0.85 0.35 0.28"
+GHOST_RGBA = (0.2, 0.85, 0.35, 0.28)
 SLACK_RGBA = (0.95, 0.08, 0.08, 1.0)
 SLACK_WIDTH = 0.45  #: slack tendons drawn at this fraction of the normal width
 TAUT_WIDTH = 1.3  #: taut tendons drawn at this multiple of the model's width (readable colours)
 GIF_MAX_WIDTH = 480
 GIF_MAX_FPS = 15.0
 
-_BACKEND: str | None = None
-
-
 # ------------------------------------------------------------------------------------- checks
-def check_options(output, *, width: int, height: int, fps: float, camera: str, duration: float | None) -> Path:
-    """Validate the rendering options (one-line :class:`TensegrityError`); returns the output path."""
+def check_options(output, *, width: int, height: int, fps: float, camera: str, duration: float | None):
+    """Validate the rendering options (one-line :class:`TensegrityError`); returns the output path
+    (tried: its folder takes a new file), or ``output`` itself if it is a :class:`~tensegrity_mj.io.Reservation`."""
     out = Path(output)
     if out.suffix.lower() not in VIDEO_SUFFIXES:
         raise TensegrityError(f"video output {str(out)!r} must end in .mp4 or .gif")
@@ -67,17 +69,23 @@ def check_options(output, *, width: int, height: int, fps: float, camera: str, d
         if not lo <= value <= hi or value % 2:
             raise TensegrityError(f"--{name} must be an even number of pixels in [{lo}, {hi}] (H.264 needs even sizes), "
                                   f"got {value}")
-    if not (isinstance(fps, (int, float)) and math.isfinite(fps) and 1.0 <= fps <= MAX_FPS):
+    fps_ok = not isinstance(fps, bool) and isinstance(fps, (int, float)) and math.isfinite(fps)
+    if not (fps_ok and 1.0 <= fps <= MAX_FPS):
         raise TensegrityError(f"--fps must be in [1, {MAX_FPS:g}] frames per second, got {fps!r}")
     if camera not in CAMERAS:
         raise TensegrityError(f"unknown camera {camera!r}: choose one of {', '.join(CAMERAS)}")
-    if duration is not None and not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
-        raise TensegrityError(f"--duration must be positive (s), got {duration!r}")
-    return check_writable(out)
+    if duration is not None:
+        positive("--duration", duration, "s")
+    return output if isinstance(output, Reservation) else check_writable(out)
 
 
 # ------------------------------------------------------------------------------------- OpenGL
+_PROBED: dict[str, bool] = {}  #: backend -> whether a context could be made (probed once per process)
+
+
 def _probe(backend: str) -> bool:
+    """Whether ``backend`` can make a context, tried in a child process (its environment, not ours):
+    PyOpenGL fixes its platform when first imported, so a failed try here could not be undone."""
     code = (f"from mujoco.{backend} import GLContext\n"
             "c = GLContext(16, 16)\nc.make_current()\nc.free()\n")
     env = dict(os.environ, MUJOCO_GL=backend, PYOPENGL_PLATFORM=backend)
@@ -88,36 +96,42 @@ def _probe(backend: str) -> bool:
 
 
 def gl_backend() -> str:
-    """The headless OpenGL backend: ``MUJOCO_GL`` if set to egl/osmesa, else EGL if it works, else OSMesa."""
-    global _BACKEND
-    if _BACKEND:
-        return _BACKEND
-    env = os.environ.get("MUJOCO_GL", "").strip().lower()
-    if env in ("egl", "osmesa"):
-        _BACKEND = env
-    elif env:
-        raise TensegrityError(f"offscreen rendering needs MUJOCO_GL=egl or MUJOCO_GL=osmesa, got MUJOCO_GL={env!r}")
-    else:
-        for backend in ("egl", "osmesa"):
-            if _probe(backend):
-                _BACKEND = backend
-                break
+    """The headless OpenGL backend: ``MUJOCO_GL`` (or else ``PYOPENGL_PLATFORM``) if it names egl or
+    osmesa, else EGL if it works here, else OSMesa. Reads the environment; never writes it."""
+    requested = (os.environ.get("MUJOCO_GL") or os.environ.get("PYOPENGL_PLATFORM") or "").strip().lower()
+    if requested in ("egl", "osmesa"):
+        return requested
+    if requested:
+        raise TensegrityError(f"offscreen rendering needs MUJOCO_GL=egl or MUJOCO_GL=osmesa, got MUJOCO_GL={requested!r}")
+    for backend in ("egl", "osmesa"):
+        if backend not in _PROBED:
+            _PROBED[backend] = _probe(backend)
+        if _PROBED[backend]:
+            return backend
+    raise TensegrityError("no headless OpenGL: neither EGL nor OSMesa works here; install libegl1 and "
+                          "libgl1-mesa-dri, or libosmesa6 (`make system-deps`)")
+
+
+def _context_class(backend: str):
+    """``mujoco.egl.GLContext`` or ``mujoco.osmesa.GLContext``, imported without leaving a trace in
+    ``os.environ``: those modules set ``PYOPENGL_PLATFORM`` when it is unset (PyOpenGL reads it once,
+    when it is first imported), so the variable is restored to what it was once the import is done."""
+    import importlib
+
+    before = os.environ.get("PYOPENGL_PLATFORM")
+    try:
+        return importlib.import_module(f"mujoco.{backend}").GLContext
+    finally:
+        if before is None:
+            os.environ.pop("PYOPENGL_PLATFORM", None)
         else:
-            raise TensegrityError("no headless OpenGL: neither EGL nor OSMesa works here; install libegl1 and "
-                                  "libgl1-mesa-dri, or libosmesa6 (`make system-deps`)")
-        os.environ["MUJOCO_GL"] = _BACKEND
-    os.environ.setdefault("PYOPENGL_PLATFORM", _BACKEND)
-    return _BACKEND
+            os.environ["PYOPENGL_PLATFORM"] = before
 
 
 def _gl_context(width: int, height: int):
     backend = gl_backend()
     try:
-        if backend == "egl":
-            from mujoco.egl import GLContext
-        else:
-            from mujoco.osmesa import GLContext
-        ctx = GLContext(width, height)
+        ctx = _context_class(backend)(width, height)
         ctx.make_current()
     except Exception as exc:  # ImportError, OSError, OpenGL errors: all mean "no GL here"
         raise TensegrityError(f"cannot create a headless OpenGL context with MUJOCO_GL={backend}: "
@@ -127,25 +141,28 @@ def _gl_context(width: int, height: int):
 
 
 # ------------------------------------------------------------------------------------- model
-def render_model_xml(generated) -> str:
-    """The standalone scene of ``generated`` plus the mocap ``ghost`` (desired cabin pose), for rendering only."""
-    xml = generated.standalone_scene_xml()
-    ghost = ['    <body name="ghost" mocap="true">  <!-- desired cabin pose q^d (rendering only) -->']
-    for mesh in ("cabin_deck", "cabin_fuselage"):
-        ghost.append(f'      <geom name="ghost_{mesh}" type="mesh" mesh="{mesh}" rgba="{GHOST_RGBA}" '
-                     'contype="0" conaffinity="0" density="0" group="1"/>')
+def render_spec(generated):
+    """The scene of ``generated`` plus a mocap body ``ghost`` (desired cabin pose, rendering only),
+    built with :class:`mujoco.MjSpec`: translucent copies of the deck, fuselage and cabin bars."""
+    import mujoco
+
     from ..model import geometry
 
+    spec = generated.scene_spec()
+    ghost = spec.worldbody.add_body(name="ghost", mocap=True)
+    look = dict(rgba=GHOST_RGBA, contype=0, conaffinity=0, density=0.0, group=1)
+    for mesh in ("cabin_deck", "cabin_fuselage"):
+        ghost.add_geom(name=f"ghost_{mesh}", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=mesh, **look)
     cabin = geometry.cabin_nodes(generated.design)
-    r = generated.design.bar_radius
     for a, b in geometry.BARS[3:]:
-        pa, pb = cabin[a], cabin[b]
-        ghost.append(f'      <geom name="ghost_bar_{a}{b}" type="capsule" size="{1.4 * r:.6g}" fromto="'
-                     + " ".join(f"{x:.9g}" for x in (*pa, *pb))
-                     + f'" rgba="{GHOST_RGBA}" contype="0" conaffinity="0" density="0" group="1"/>')
-    ghost.append("    </body>")
-    head, tail = xml.rsplit("  </worldbody>", 1)
-    return head + "\n".join(ghost) + "\n  </worldbody>" + tail
+        ghost.add_geom(name=f"ghost_bar_{a}{b}", type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+                       size=(1.4 * generated.design.bar_radius, 0.0, 0.0), fromto=(*cabin[a], *cabin[b]), **look)
+    return spec
+
+
+def render_model(generated):
+    """The compiled :func:`render_spec` (an :class:`mujoco.MjModel`)."""
+    return render_spec(generated).compile()
 
 
 @dataclasses.dataclass
@@ -239,11 +256,9 @@ class Panel:
     """Acceleration traces drawn once with matplotlib; a time cursor and a fade of the future per frame."""
 
     def __init__(self, exp, width: int, height: int, t_end: float, t_max_tension: float):
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
         from matplotlib import cm, colors
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
 
         from .plots import surge_axis
 
@@ -256,7 +271,8 @@ class Panel:
                 ("surge (m/s²)", r.qdd_des[:n, 3:5] @ axis, r.qdd[:n, 3:5] @ axis))
         dpi = 100
         small = 6 if height < 300 else 6.5 if height < 400 else 8
-        fig = plt.figure(figsize=(width / dpi, height / dpi), dpi=dpi)
+        fig = Figure(figsize=(width / dpi, height / dpi), dpi=dpi)
+        canvas = FigureCanvasAgg(fig)  # an Agg canvas for this figure only; no backend is chosen
         gs = fig.add_gridspec(4, 1, height_ratios=[1, 1, 1, 0.12], hspace=0.7, left=0.24, right=0.96, top=0.93,
                               bottom=0.07)
         self.axes = []
@@ -276,15 +292,14 @@ class Panel:
         fig.colorbar(cm.ScalarMappable(colors.Normalize(0, t_max_tension), "viridis"), cax=cax, orientation="horizontal")
         cax.tick_params(labelsize=small - 1)
         cax.set_title("tension (N); red = slack", fontsize=small)
-        fig.canvas.draw()
-        self.background = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+        canvas.draw()
+        self.background = np.asarray(canvas.buffer_rgba())[..., :3].copy()
         h = self.background.shape[0]
         self.spans = []  # (row0, row1, col0, col1) of each axes, and its t → column map
         for ax in self.axes:
             x0, y0, x1, y1 = ax.get_window_extent().extents
             self.spans.append((int(h - y1), int(h - y0), int(x0), int(x1)))
         self.x_of = lambda tt: float(self.axes[0].transData.transform((tt, 0.0))[0])
-        plt.close(fig)
         self.frame = np.empty_like(self.background)
 
     def at(self, t: float) -> np.ndarray:
@@ -353,96 +368,139 @@ def _gif_frames(frames: list, fps: float):
     return out, fps / step
 
 
-def render_experiment(exp, output, *, width: int = 640, height: int = 360, fps: float = 30.0, camera: str = "auto",
-                      duration: float | None = None, gif: bool = False, panel: bool = True,
-                      generated=None) -> RenderStats:
-    """Replay ``exp`` (an :class:`~tensegrity_mj.loop.experiments.Experiment`) into ``output`` (.mp4 or .gif).
+class Replay:
+    """Puts the render model in the recorded state of one step: pose, ghost, tendons.
 
-    ``gif=True`` with an .mp4 output also writes the same stem as .gif (at most
-    :data:`GIF_MAX_WIDTH` wide and :data:`GIF_MAX_FPS`). Every file is written atomically.
+    Each frame writes, besides qpos and the ghost's mocap pose, the rest lengths l_r the run
+    held at that instant (``RunResult.rest_lengths``, held over [t_k, t_k+1)) into
+    ``tendon_lengthspring[:, 1]`` and the spring rates k/l_r into ``tendon_stiffness``: MuJoCo
+    draws a pull-only tendon shorter than its spring length as a hanging catenary, so without
+    them every tendon shorter than its *prestress* rest length would be drawn slack, whatever it
+    carries. Colours follow the recorded tensions (viridis up to ``tension_max``; slack red, thin).
     """
-    out = check_options(output, width=width, height=height, fps=fps, camera=camera, duration=duration)
-    start = time.perf_counter()
+
+    def __init__(self, model, exp, tension_max: float):
+        import mujoco
+        from matplotlib import colormaps
+
+        self.mujoco, self.model, self.exp = mujoco, model, exp
+        self.data = mujoco.MjData(model)
+        self.ghost = model.body("ghost").mocapid[0]
+        self.stiffness = np.full(model.ntendon, float(exp.nominal.stiffness))  #: k (N), the loop's
+        self.tension_max = tension_max
+        self.lut = colormaps["viridis"](np.linspace(0.0, 1.0, 256))
+        self.width0 = model.tendon_width.copy()
+        self.rest0 = model.tendon_lengthspring[:, 1].copy()
+
+    def show(self, i: int) -> int:
+        """Set the state of recorded step ``i`` and run ``mj_forward``; returns the number of slack tendons."""
+        from ..model.mjcf import qpos_from_q
+        from ..model.rotations import euler312_to_quat
+
+        r, m, d = self.exp.result, self.model, self.data
+        d.qpos[:] = qpos_from_q(r.q[i])
+        qd = r.q_des[i] if np.all(np.isfinite(r.q_des[i])) else r.q[i]
+        d.mocap_pos[self.ghost] = qd[3:6]
+        d.mocap_quat[self.ghost] = euler312_to_quat(*qd[:3])
+        rest = r.rest_lengths[i] if np.all(np.isfinite(r.rest_lengths[i])) else self.rest0
+        m.tendon_lengthspring[:, 1] = rest  # whole arrays: the model's live views
+        m.tendon_stiffness[:] = self.stiffness / rest
+        tens = np.nan_to_num(r.tensions[i], nan=0.0)
+        slack = r.slack[i] | (tens <= 0.0)
+        rgba = self.lut[np.clip((tens / self.tension_max * 255).astype(int), 0, 255)]
+        rgba[slack] = SLACK_RGBA
+        m.tendon_rgba[:] = rgba
+        m.tendon_width[:] = np.where(slack, SLACK_WIDTH, TAUT_WIDTH) * self.width0
+        self.mujoco.mj_forward(m, d)
+        return int(slack.sum())
+
+
+def _tension_max(result, last: int) -> float:
+    """The largest recorded tension up to step ``last`` (the top of the colour scale), N."""
+    tens = result.tensions[: last + 1]
+    return max(float(np.nanmax(tens)) if np.isfinite(tens).any() else 1.0, 1e-9)
+
+
+def _draw_frames(replay: Replay, renderer: FrameRenderer, times, idx, panel) -> tuple[list, float]:
+    """One frame per (time, step): the 3-D view with its captions, and the panel beside it."""
+    frames, render_s = [], 0.0
+    for tk, i in zip(times, idx):
+        n_slack = replay.show(int(i))
+        t0 = time.perf_counter()
+        view = renderer.render(replay.data, f"{replay.exp.name}   t = {tk:4.2f} s",
+                               f"green ghost: desired cabin pose\nslack tendons (red): {n_slack}")
+        render_s += time.perf_counter() - t0
+        frames.append(np.concatenate([view, panel.at(tk)], axis=1) if panel else view.copy())
+    return frames, render_s
+
+
+def _write_video(frames: list, out, fps: float, gif: bool, comment: str) -> list[Path]:
+    """Encode ``frames`` as ``out`` (.mp4 with ``comment`` as metadata, or .gif), plus a GIF beside an
+    MP4 when ``gif``; every file atomic (all or none)."""
     import imageio.v2 as imageio
-    import mujoco
-
-    from ..model.mjcf import generate, qpos_from_q
-    from ..model.rotations import euler312_to_quat
-
-    r = exp.result
-    times, idx, t_video = _frame_indices(r, fps, duration)
-    gen = generated or generate(exp.design)
-    model = mujoco.MjModel.from_xml_string(render_model_xml(gen))
-    data = mujoco.MjData(model)
-    ghost = model.body("ghost").mocapid[0]
-    tension_max = float(np.nanmax(r.tensions[: idx[-1] + 1])) if np.isfinite(r.tensions[: idx[-1] + 1]).any() else 1.0
-    tension_max = max(tension_max, 1e-9)
-    from matplotlib import colormaps
-
-    lut = colormaps["viridis"](np.linspace(0.0, 1.0, 256))
-    width0 = model.tendon_width.copy()
-    panel_w = 2 * int(round(PANEL_FRACTION * width / 2)) if panel else 0
-    view_w = width - panel_w
-    pan = Panel(exp, panel_w, height, t_video, tension_max) if panel else None
-
-    renderer = FrameRenderer(model, view_w, height)
-    render_s = 0.0
-    try:
-        if camera == "auto":
-            lookat, dist = _auto_camera(model, data, r.q[idx], model.vis.global_.fovy, view_w / height)
-            renderer.set_camera("auto", lookat, dist, azimuth=side_azimuth(exp.q_g[0]))
-        else:
-            renderer.set_camera(camera)
-        frames = []
-        for tk, i in zip(times, idx):
-            data.qpos[:] = qpos_from_q(r.q[i])
-            qd = r.q_des[i] if np.all(np.isfinite(r.q_des[i])) else r.q[i]
-            data.mocap_pos[ghost] = qd[3:6]
-            data.mocap_quat[ghost] = euler312_to_quat(*qd[:3])
-            tens = np.nan_to_num(r.tensions[i], nan=0.0)
-            slack = r.slack[i] | (tens <= 0.0)
-            rgba = lut[np.clip((tens / tension_max * 255).astype(int), 0, 255)]
-            rgba[slack] = SLACK_RGBA
-            model.tendon_rgba[:] = rgba
-            model.tendon_width[:] = np.where(slack, SLACK_WIDTH, TAUT_WIDTH) * width0
-            mujoco.mj_forward(model, data)
-            t0 = time.perf_counter()
-            view = renderer.render(data, f"{exp.name}   t = {tk:4.2f} s",
-                                   f"green ghost: desired cabin pose\nslack tendons (red): {int(slack.sum())}")
-            render_s += time.perf_counter() - t0
-            frames.append(np.concatenate([view, pan.at(tk)], axis=1) if pan else view.copy())
-    finally:
-        renderer.close()
+    import imageio.v3 as iio
 
     outputs = []
+    suffix = Path(out).suffix.lower()
     with contextlib.ExitStack() as stack:
-        if out.suffix.lower() == ".mp4":
+        if suffix == ".mp4":
             tmp = stack.enter_context(atomic_path(out))
             writer = imageio.get_writer(str(tmp), format="FFMPEG", mode="I", fps=fps, codec="libx264",
                                         pixelformat="yuv420p", macro_block_size=1, quality=7,
-                                        ffmpeg_log_level="error",
-                                        output_params=["-metadata", f"comment={json.dumps(provenance(exp.design))}"])
+                                        ffmpeg_log_level="error", output_params=["-metadata", f"comment={comment}"])
             try:
                 for f in frames:
                     writer.append_data(f)
             finally:
                 writer.close()
-            outputs.append(out)
-        if out.suffix.lower() == ".gif" or gif:
-            gif_path = out.with_suffix(".gif")
-            tmp = stack.enter_context(atomic_path(gif_path))
+            outputs.append(Path(out))
+        if suffix == ".gif" or gif:
+            gif_path = Path(out).with_suffix(".gif")
+            tmp = stack.enter_context(atomic_path(out if suffix == ".gif" else gif_path))
             small, gif_fps = _gif_frames(frames, fps)
-            import imageio.v3 as iio
-
             iio.imwrite(tmp, small, extension=".gif", duration=1000.0 / gif_fps, loop=0)
             outputs.append(gif_path)
+    return outputs
+
+
+def render_experiment(exp, output, *, width: int = 640, height: int = 360, fps: float = 30.0, camera: str = "auto",
+                      duration: float | None = None, gif: bool = False, panel: bool = True,
+                      generated=None, command=None) -> RenderStats:
+    """Replay ``exp`` (an :class:`~tensegrity_mj.loop.experiments.Experiment`) into ``output`` (.mp4 or .gif).
+
+    ``gif=True`` with an .mp4 output also writes the same stem as .gif (at most
+    :data:`GIF_MAX_WIDTH` wide and :data:`GIF_MAX_FPS`). Every file is written atomically;
+    ``command`` is recorded in the MP4's provenance comment.
+    """
+    out = check_options(output, width=width, height=height, fps=fps, camera=camera, duration=duration)
+    start = time.perf_counter()
+    from ..model.mjcf import generate
+
+    r = exp.result
+    times, idx, t_video = _frame_indices(r, fps, duration)
+    replay = Replay(render_model(generated or generate(exp.design)), exp, _tension_max(r, idx[-1]))
+    panel_w = 2 * int(round(PANEL_FRACTION * width / 2)) if panel else 0
+    view_w = width - panel_w
+    pan = Panel(exp, panel_w, height, t_video, replay.tension_max) if panel else None
+    renderer = FrameRenderer(replay.model, view_w, height)
+    try:
+        if camera == "auto":
+            lookat, dist = _auto_camera(replay.model, replay.data, r.q[idx], replay.model.vis.global_.fovy,
+                                        view_w / height)
+            renderer.set_camera("auto", lookat, dist, azimuth=side_azimuth(exp.q_g[0]))
+        else:
+            renderer.set_camera(camera)
+        frames, render_s = _draw_frames(replay, renderer, times, idx, pan)
+    finally:
+        renderer.close()
+    outputs = _write_video(frames, out, fps, gif, json.dumps(provenance(exp.design, command)))
     return RenderStats(len(frames), width, height, float(fps), float(t_video), render_s, time.perf_counter() - start,
                        gl_backend(), outputs)
 
 
 def render_scenario(scenario: str, output, *, design=None, duration: float | None = 2.0, width: int = 640,
                     height: int = 360, fps: float = 30.0, camera: str = "auto", gif: bool = False,
-                    panel: bool = True, flight_duration: float | None = None):
+                    panel: bool = True, flight_duration: float | None = None, command=None):
     """Fly ``scenario`` on MuJoCo and render it; returns (experiment, :class:`RenderStats`)."""
     from ..loop.experiments import experiment, run_experiment
 
@@ -450,7 +508,7 @@ def render_scenario(scenario: str, output, *, design=None, duration: float | Non
     check_options(output, width=width, height=height, fps=fps, camera=camera, duration=duration)
     exp = run_experiment(scenario, design=design, duration=flight_duration or duration or 3.0)
     return exp, render_experiment(exp, output, width=width, height=height, fps=fps, camera=camera,
-                                  duration=duration, gif=gif, panel=panel)
+                                  duration=duration, gif=gif, panel=panel, command=command)
 
 
 def render_still(output, *, design=None, key: str = "equilibrium", width: int = 960, height: int = 600,
@@ -467,7 +525,7 @@ def render_still(output, *, design=None, key: str = "equilibrium", width: int = 
     check_options(out.with_suffix(".mp4"), width=width, height=height, fps=30, camera=camera, duration=None)
     check_writable(out)
     gen = generate(design)
-    model = mujoco.MjModel.from_xml_string(render_model_xml(gen))
+    model = render_model(gen)
     model.geom_rgba[[model.geom(f"ghost_{n}").id for n in ("cabin_deck", "cabin_fuselage")]] = 0.0
     for i in range(model.ngeom):
         if model.geom(i).name.startswith("ghost_"):

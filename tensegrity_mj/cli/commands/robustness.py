@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 from pathlib import Path
 
 import numpy as np
@@ -46,16 +45,14 @@ def summarize_run(result, params) -> dict:
             "min_bar_distance": float(np.nanmin(result.min_bar_distance)), "stop_reason": result.stop_reason}
 
 
-def _plot(rows, path, scenario):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def _plot(rows, path, scenario, command=None):
+    from matplotlib.figure import Figure
 
     ok = [r for r in rows if r["steps"]]
     fm = np.array([r["mass_factor"] for r in ok])
     fj = np.array([r["inertia_factor"] for r in ok])
-    fig, axes = plt.subplots(1, 3, figsize=(14, 4), constrained_layout=True)
+    fig = Figure(figsize=(14, 4), layout="constrained")
+    axes = fig.subplots(1, 3)
     for ax, key, label in zip(axes, ("max_tracking_error", "min_tension", "slack_events"),
                               ("max ‖q̃‖", "min tendon tension (N)", "slack events")):
         v = np.array([r[key] for r in ok], dtype=float)
@@ -67,31 +64,36 @@ def _plot(rows, path, scenario):
     fig.suptitle(f"nominal controller on {len(rows)} cabins (±50 % mass and inertia), {scenario}")
     from ...io import save_figure
 
-    save_figure(fig, path, dpi=110)
+    save_figure(fig, path, dpi=110, command=command)
 
 
 def _cmd(args: argparse.Namespace) -> int:
-    import csv
-    import io
-
+    from ...checks import positive, whole
     from ...errors import TensegrityError
-    from ...io import check_writable, write_text_atomic
-    from ...loop.batch import run_batch
-    from ...provenance import provenance
+    from ...io import reserved
     from ..main import design_from_args
 
-    if not isinstance(args.samples, int) or args.samples < 1:
-        raise TensegrityError(f"--samples must be an integer >= 1, got {args.samples!r}")
-    if not (math.isfinite(args.duration) and args.duration > 0):
-        raise TensegrityError(f"--duration must be positive (s), got {args.duration:g}")
+    whole("--samples", args.samples, 1)
+    positive("--duration", args.duration, "s")
     if args.scenario not in SCENARIOS:
         raise TensegrityError(f"--scenario must be one of {', '.join(SCENARIOS)}, got {args.scenario!r}")
     out = Path(args.output)
     if out.exists() and not out.is_dir():
         raise TensegrityError(f"output {str(out)!r} must be a folder")
-    for name in ("robustness.json", "robustness.csv", "robustness.png"):
-        check_writable(out / name)
     nominal = design_from_args(args)
+    with reserved(*(out / name for name in ("robustness.csv", "robustness.json", "robustness.png"))) as files:
+        return _fly_and_write(args, nominal, files, out)
+
+
+def _fly_and_write(args, nominal, files, out) -> int:
+    """Fly the batch and write the CSV, JSON and PNG into the reserved ``files``."""
+    import csv
+    import io
+
+    from ...io import write_text_atomic
+    from ...loop.batch import run_batch
+    from ...provenance import provenance
+
     factors, designs = draw_samples(nominal, args.samples, args.seed)
     run = run_batch(designs, nominal, scenario=args.scenario, duration=args.duration, nthread=args.threads)
     rows = []
@@ -110,16 +112,17 @@ def _cmd(args: argparse.Namespace) -> int:
         "samples_with_slack": int((nslack > 0).sum()), "slack_events_total": int(nslack.sum()),
         "guarantee_holds_all": bool(all(r["guarantee_holds"] for r in rows)),
         "within_r_all": bool(np.all(err <= run.params.r)),
-        "rows": rows, "provenance": provenance(nominal),
+        "rows": rows, "provenance": provenance(nominal, args.invocation),
     }
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=COLUMNS, lineterminator="\n")
     w.writeheader()
     for r in rows:
         w.writerow({k: ("" if r[k] is None else r[k]) for k in COLUMNS})
-    write_text_atomic(out / "robustness.csv", buf.getvalue())
-    write_text_atomic(out / "robustness.json", json.dumps(summary, indent=1) + "\n")
-    _plot(rows, out / "robustness.png", args.scenario)
+    csv_file, json_file, png_file = files
+    write_text_atomic(csv_file, buf.getvalue())
+    write_text_atomic(json_file, json.dumps(summary, indent=1) + "\n")
+    _plot(rows, png_file, args.scenario, args.invocation)
     print(f"{args.samples} cabins, {args.scenario}, {args.duration:g} s: max |q~| median {summary['max_tracking_error'][50]:.3g} "
           f"(max {err.max():.3g}, r = {run.params.r:g}), min tension min {tmin.min():.4g} N, "
           f"{summary['samples_with_slack']} with slack; {run.steps} steps in {run.wall_s:.2f} s; wrote {out}")
@@ -127,17 +130,21 @@ def _cmd(args: argparse.Namespace) -> int:
 
 
 def register(sub, add_design_arguments) -> None:
-    p = sub.add_parser("robustness", help="the nominal controller on N random cabins (+/-50%% mass, inertia), batched",
-                       description="Draws N cabins with mass and inertia within +/-50%% of the design's (seeded), flies "
-                                   "them all at once in a MuJoCo batch with the controller designed for the nominal "
-                                   "cabin, and reports the tracking error, minimum tension and slack events "
-                                   "(robustness.json, robustness.csv, robustness.png).")
-    p.add_argument("--samples", type=int, required=True, metavar="N", help="number of cabins")
-    p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed")
-    p.add_argument("--duration", type=float, default=3.0, metavar="S", help="seconds to fly")
-    p.add_argument("--scenario", default="robust-nominal", metavar="|".join(SCENARIOS),
-                   help="desired motion (default robust-nominal: the 5 deg elevator of Fig. 11)")
-    p.add_argument("--threads", type=int, default=0, metavar="N", help="batch threads (0: all CPUs)")
-    p.add_argument("-o", "--output", required=True, metavar="DIR", help="folder for the outputs")
-    add_design_arguments(p)
-    p.set_defaults(func=_cmd)
+    from ..parsing import add_subcommand, option
+
+    add_subcommand(
+        sub, "robustness", func=_cmd, help="the nominal controller on N random cabins (+/-50%% mass, inertia), batched",
+        description="Draws N cabins with mass and inertia within +/-50%% of the design's (seeded), flies them all at "
+                    "once in a MuJoCo batch with the controller designed for the nominal cabin, and reports the "
+                    "tracking error, minimum tension and slack events (robustness.json, robustness.csv, "
+                    "robustness.png).",
+        examples=("tensegrity-mj robustness --samples 64 -o robustness",
+                  "tensegrity-mj robustness --samples 16 --seed 3 --scenario elevator --duration 2 -o rob-elevator"),
+        options=(option("--samples", type=int, required=True, metavar="N", help="number of cabins"),
+                 option("--seed", type=int, default=0, metavar="S", help="random seed"),
+                 option("--duration", type=float, default=3.0, metavar="S", help="seconds to fly"),
+                 option("--scenario", default="robust-nominal", metavar="|".join(SCENARIOS),
+                        help="desired motion (robust-nominal: the 5 deg elevator of Fig. 11)"),
+                 option("--threads", type=int, default=0, metavar="N", help="batch threads (0: all CPUs)"),
+                 option("-o", "--output", required=True, metavar="DIR", help="folder for the outputs")),
+        design_arguments=add_design_arguments)
