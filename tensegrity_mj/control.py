@@ -27,6 +27,7 @@ from typing import Protocol
 
 import numpy as np
 
+from .checks import positive
 from .errors import ControllerError
 
 ACTIVE_SADDLES = (1, 2, 3, 4, 5, 6)  #: the paper's active set (eq 38 onwards)
@@ -81,11 +82,12 @@ class ControllerParams:
 
     def __post_init__(self) -> None:
         for name in ("gamma", "r", "epsilon"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ControllerError(f"{name} must be positive and finite, got {v!r}")
-        beta = tuple(float(b) for b in self.beta)
-        if len(beta) != 4 or not all(math.isfinite(b) and b > 0 for b in beta):
+            object.__setattr__(self, name, positive(name, getattr(self, name), error=ControllerError))
+        try:
+            beta = tuple(positive("beta", b, error=ControllerError) for b in self.beta)
+        except (ControllerError, TypeError):
+            beta = ()
+        if len(beta) != 4:
             raise ControllerError(f"beta must be four positive finite bounds (beta0..beta3), got {self.beta!r}")
         if beta[0] > beta[1]:
             raise ControllerError(f"beta0 <= beta1 is required (eq 40: beta0 I <= M <= beta1 I), got {beta[0]} > {beta[1]}")

@@ -138,3 +138,13 @@ def test_standalone_scene_is_one_self_contained_file(tmp_path, capsys):
     scene = mujoco.MjModel.from_xml_path(str(elsewhere))
     assert scene.ngeom == mujoco.MjModel.from_xml_path(str(out)).ngeom + 1 and scene.nkey == 2
     assert "Regenerate: tensegrity-mj generate -o " + str(out) + " --scene standalone" in text
+
+
+def test_a_dependency_that_refuses_the_environment_is_one_line_exit_2(tmp_path):
+    import os
+
+    out = tmp_path / "m.xml"
+    r = subprocess.run([sys.executable, "-m", "tensegrity_mj", "generate", "-o", str(out)], capture_output=True,
+                       text=True, env={**os.environ, "MUJOCO_GL": "bogus"})
+    assert r.returncode == 2 and "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert "MUJOCO_GL" in r.stderr and not out.exists()

@@ -431,6 +431,24 @@ def main(argv: list[str] | None = None) -> int:
         where = f" {exc.filename!r}" if exc.filename else ""
         print(f"tensegrity-mj {args.command}: error: {exc.strerror or type(exc).__name__}{where}", file=sys.stderr)
         return 2
+    except (ImportError, RuntimeError) as exc:
+        if not _raised_while_importing(exc):
+            raise
+        # a package that cannot be loaded here (missing, or refusing the environment, e.g. MUJOCO_GL=bogus)
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        print(f"tensegrity-mj {args.command}: error: cannot load a dependency: {first} "
+              "(check the installed packages and MUJOCO_GL)", file=sys.stderr)
+        return 2
+
+
+def _raised_while_importing(exc: BaseException) -> bool:
+    """Whether ``exc`` came out of an import statement (a module failing to load), not out of our code's logic."""
+    tb = exc.__traceback__
+    while tb is not None:  # a frame running a module's body: the error came from loading that module
+        if tb.tb_frame.f_code.co_name == "<module>":
+            return True
+        tb = tb.tb_next
+    return isinstance(exc, ImportError)
 
 
 if __name__ == "__main__":  # pragma: no cover

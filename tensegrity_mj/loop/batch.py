@@ -15,11 +15,11 @@ reference loop runs them (tests/test_batch.py).
 from __future__ import annotations
 
 import dataclasses
-import math
 import time
 
 import numpy as np
 
+from ..checks import positive
 from ..control import ACTIVE_SADDLES, ControllerParams, TrackingController
 from ..errors import TensegrityError
 from ..flight import aircraft as ac
@@ -77,8 +77,7 @@ def _check(designs, nominal: Design, scenario: str, duration) -> None:
         raise TensegrityError("designs must hold at least one cabin")
     if scenario not in EXPERIMENTS:
         experiment(scenario)  # raises with the list
-    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
-        raise TensegrityError(f"duration must be positive and finite (s), got {duration!r}")
+    positive("duration", duration, "s")
     for d in designs:
         if dataclasses.replace(nominal, mass=d.mass, inertia=d.inertia) != d:
             raise TensegrityError("batched cabins may differ from the nominal design only in mass and inertia")

@@ -23,6 +23,7 @@ import math
 import mujoco
 import numpy as np
 
+from ..checks import positive
 from ..errors import SimulationError, TensegrityError
 from ..model.coordinates import paper_acceleration, paper_jacobian, paper_state, qpos_from_q, qvel_from_qd
 from ..model.geometry import BARS
@@ -100,9 +101,7 @@ class MujocoPlant:
         self.generated = generated or generate(design)
         self.model = model if model is not None else mujoco.MjModel.from_xml_string(self.generated.xml)
         if dt is not None:
-            if not (dt > 0 and np.isfinite(dt)):
-                raise TensegrityError(f"timestep must be positive and finite (s), got {dt!r}")
-            self.model.opt.timestep = dt
+            self.model.opt.timestep = positive("timestep", dt, "s")
         if integrator is not None:
             if integrator not in INTEGRATORS:
                 raise TensegrityError(f"unknown integrator {integrator!r}: choose one of {', '.join(INTEGRATORS)}")
