@@ -9,7 +9,9 @@ its run ends when that motion leaves its D, on divergence (the others go on) or 
 With numba the whole batch is one compiled call, the cabins spread over every core
 (:mod:`.fast_path`); each cabin's result equals what :func:`~.experiments.run_experiment`
 would give alone (the same kernel on the same MuJoCo state), and without numba the plain
-reference loop runs them (tests/test_batch.py).
+reference loop runs them (tests/test_batch.py). ``backend='mujoco-warp'`` flies the cabins as
+the worlds of one MuJoCo Warp model instead, the controller on the device, in float32
+(:mod:`.warp_batch`; tests/test_warp_batch.py checks it against this batch).
 """
 
 from __future__ import annotations
@@ -43,6 +45,12 @@ class BatchRun:
     dt: float
     wall_s: float  #: seconds in the loop (all simulations)
     steps: int  #: simulation-steps taken in the loop (sum over simulations)
+    backend: str = "mujoco"  #: one of :data:`BACKENDS`
+    precision: str = "float64"  #: the engine's and controller's floating point
+    device: str = "cpu"  #: where the loop ran (a Warp device name for mujoco-warp)
+
+
+BACKENDS = ("mujoco", "mujoco-warp")  #: MuJoCo C (numba fast path or reference loop); MuJoCo Warp
 
 
 def nominal_tracker(nominal: Design, active=ACTIVE_SADDLES, params: ControllerParams | None = None,
@@ -72,7 +80,18 @@ def cabin_plants(designs, nominal: Design, dt: float):
     return plants
 
 
-def _check(designs, nominal: Design, scenario: str, duration) -> None:
+def check_backend(backend: str) -> None:
+    """A one-line error for a backend that is not one of :data:`BACKENDS` or whose packages are missing."""
+    if backend not in BACKENDS:
+        raise TensegrityError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
+    if backend == "mujoco-warp":
+        from .warp_batch import modules
+
+        modules()
+
+
+def _check(designs, nominal: Design, scenario: str, duration, backend: str = "mujoco") -> None:
+    check_backend(backend)
     if not designs:
         raise TensegrityError("designs must hold at least one cabin")
     if scenario not in EXPERIMENTS:
@@ -85,7 +104,8 @@ def _check(designs, nominal: Design, scenario: str, duration) -> None:
 
 def run_batch(designs, nominal: Design | None = None, *, scenario: str = "robust-nominal", duration: float = 3.0,
               active=ACTIVE_SADDLES, params: ControllerParams | None = None, nthread: int = 0,
-              surge: str = "cabin", record: bool = True, controller=None) -> BatchRun:
+              surge: str = "cabin", record: bool = True, controller=None, backend: str = "mujoco",
+              device: str | None = None) -> BatchRun:
     """Fly every cabin of ``designs`` (they may differ from ``nominal`` only in mass and inertia).
 
     ``scenario`` names the desired motion as in :data:`~tensegrity_mj.loop.experiments.EXPERIMENTS`
@@ -93,23 +113,38 @@ def run_batch(designs, nominal: Design | None = None, *, scenario: str = "robust
     cabins are those given. ``nthread`` caps the worker threads (0: every core).
     ``record=False`` keeps only what the loop needs (for timing). ``controller`` replaces the
     paper's controller by any :class:`~tensegrity_mj.control.Controller` (reference loop).
+    ``backend`` 'mujoco' (MuJoCo C, float64) or 'mujoco-warp' (MuJoCo Warp, float32, the
+    paper's controller on the device: :mod:`.warp_batch`, the ``engines`` extra) on Warp
+    ``device`` ('cpu', 'cuda:0'; None: a GPU if Warp finds one).
     """
     nominal = nominal or Design.paper()
     designs = list(designs)
-    _check(designs, nominal, scenario, duration)
+    _check(designs, nominal, scenario, duration, backend)
+    if backend == "mujoco-warp" and controller is not None:
+        raise TensegrityError("the mujoco-warp backend flies the paper's controller only (controller=None)")
     tracker, nominal_plant = nominal_tracker(nominal, active, params)
     dt = nominal_plant.dt
-    plants = cabin_plants(designs, nominal, dt)
-    q_g = np.stack([p.read().q for p in plants])
+    if backend == "mujoco-warp":
+        from .warp_batch import PRECISION, WarpCabins
+
+        cabins = WarpCabins(designs, dt, device)
+        q_g = cabins.q_g
+    else:
+        plants = cabin_plants(designs, nominal, dt)
+        q_g = np.stack([p.read().q for p in plants])
     traj = ac.run_scenario(experiment(scenario)[0], t_end=duration + dt)
-    desired = [DesiredMotion(traj, q_g[s], surge=surge).sample(dt, t_end=duration) for s in range(len(plants))]
+    desired = [DesiredMotion(traj, q_g[s], surge=surge).sample(dt, t_end=duration) for s in range(len(designs))]
     track = DesiredTrack(desired[0][0], *(np.stack([d[k] for d in desired]) for k in (1, 2, 3)))
-    domains = [Domain.paper(q_g[s], nominal.base_side) for s in range(len(plants))]
+    domains = [Domain.paper(q_g[s], nominal.base_side) for s in range(len(designs))]
     k = np.full(12, nominal.stiffness)
     ctrl = controller or TrackingController(tracker, nominal.prestress.rest_lengths, k)
     start = time.perf_counter()
-    results = run_cabins(plants, ctrl, track, domains, bar_diameter=2 * nominal.bar_radius, t_end=duration,
-                         record=record, threads=nthread or None)
-    wall = time.perf_counter() - start
+    if backend == "mujoco-warp":
+        results = cabins.run(ctrl, track, domains, bar_diameter=2 * nominal.bar_radius, t_end=duration, record=record)
+        wall, where = cabins.loop_wall_s, (PRECISION, cabins.device)  # the steps, not the device set-up
+    else:
+        results = run_cabins(plants, ctrl, track, domains, bar_diameter=2 * nominal.bar_radius, t_end=duration,
+                             record=record, threads=nthread or None)
+        wall, where = time.perf_counter() - start, ("float64", "cpu")
     steps = sum(max(len(r.t) - 1, 0) for r in results)
-    return BatchRun(designs, nominal, results, q_g, tracker.params, tracker.active, dt, wall, steps)
+    return BatchRun(designs, nominal, results, q_g, tracker.params, tracker.active, dt, wall, steps, backend, *where)

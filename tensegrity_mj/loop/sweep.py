@@ -9,7 +9,8 @@ Per design point (every combination of the ranges):
   with ``mass_max=None``) and why it ends (a tendon slackens or bars touch);
 * ``active_set`` / ``sigma_min``: the best six active tendons at q_g (design mass) and σ_min of
   A^a there (analytic.statics.active_tendon_selection on the analytic Jacobian);
-* with ``closed_loop``: the elevator onset on MuJoCo (max ‖q̃‖, min tension, slack events).
+* with ``closed_loop``: the elevator onset on MuJoCo (max ‖q̃‖, min tension, slack events);
+  with ``backend='mujoco-warp'`` on MuJoCo Warp (a batch of one, float32: :mod:`.warp_batch`).
 
 Every point is a pure function of its parameters, so the executors ('local': a process pool;
 'dask': a distributed cluster) return the same numbers bit for bit; results come back in
@@ -75,6 +76,7 @@ class Point:
     overrides: tuple = ()  #: other Design fields (name, value), shared by all points
     closed_loop: bool = False
     duration: float = 1.5
+    backend: str = "mujoco"  #: closed-loop engine: 'mujoco' or 'mujoco-warp'
 
 
 def evaluate(p: Point) -> dict:
@@ -115,22 +117,34 @@ def evaluate(p: Point) -> dict:
     except TensegrityError as exc:
         row["reason"] = f"statics failed: {exc}"
     if p.closed_loop and row["mass_ok"]:
-        from .experiments import run_experiment
-
         try:
-            s = run_experiment("elevator", design=design, duration=p.duration).summary()
-            row["max_tracking_error"], row["min_tension"] = s["max_tracking_error"], s["min_tension"]
-            row["slack_events"] = len(s["slack_events"])
+            row.update(_closed_loop(design, p))
         except TensegrityError as exc:
             row["reason"] = f"closed loop failed: {exc}"
     row["seconds"] = time.perf_counter() - start
     return row
 
 
+def _closed_loop(design, p: Point) -> dict:
+    """The elevator onset's max ‖q̃‖, min tension and slack events on ``p.backend``."""
+    if p.backend == "mujoco-warp":
+        from .batch import run_batch
+
+        r = run_batch([design], design, scenario="elevator", duration=p.duration, backend="mujoco-warp").results[0]
+        return {"max_tracking_error": float(np.linalg.norm(r.q - r.q_des, axis=1).max()),
+                "min_tension": float(np.nanmin(r.tensions)),
+                "slack_events": sum(f.kind == "slack" for f in r.faults)}
+    from .experiments import run_experiment
+
+    s = run_experiment("elevator", design=design, duration=p.duration).summary()
+    return {"max_tracking_error": s["max_tracking_error"], "min_tension": s["min_tension"],
+            "slack_events": len(s["slack_events"])}
+
+
 def grid_points(alpha, delta, bar_length=(5.0,), base_side=(3.33,), *, overrides=(), closed_loop=False,
-                duration=1.5) -> list[Point]:
-    return [Point(float(a), float(d), float(lb), float(bs), tuple(overrides), bool(closed_loop), float(duration))
-            for a, d, lb, bs in itertools.product(alpha, delta, bar_length, base_side)]
+                duration=1.5, backend="mujoco") -> list[Point]:
+    return [Point(float(a), float(d), float(lb), float(bs), tuple(overrides), bool(closed_loop), float(duration),
+                  str(backend)) for a, d, lb, bs in itertools.product(alpha, delta, bar_length, base_side)]
 
 
 def check_executor(executor: str, workers, scheduler) -> None:

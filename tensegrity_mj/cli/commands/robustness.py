@@ -77,6 +77,9 @@ def _cmd(args: argparse.Namespace) -> int:
     positive("--duration", args.duration, "s")
     if args.scenario not in SCENARIOS:
         raise TensegrityError(f"--scenario must be one of {', '.join(SCENARIOS)}, got {args.scenario!r}")
+    from ...loop.batch import check_backend
+
+    check_backend(args.backend)
     out = Path(args.output)
     if out.exists() and not out.is_dir():
         raise TensegrityError(f"output {str(out)!r} must be a folder")
@@ -95,7 +98,8 @@ def _fly_and_write(args, nominal, files, out) -> int:
     from ...provenance import provenance
 
     factors, designs = draw_samples(nominal, args.samples, args.seed)
-    run = run_batch(designs, nominal, scenario=args.scenario, duration=args.duration, nthread=args.threads)
+    run = run_batch(designs, nominal, scenario=args.scenario, duration=args.duration, nthread=args.threads,
+                    backend=args.backend)
     rows = []
     for s, (res, (fm, fj), d) in enumerate(zip(run.results, factors, designs)):
         rows.append({"sample": s, "mass_factor": float(fm), "inertia_factor": float(fj), "mass": d.mass,
@@ -106,6 +110,7 @@ def _fly_and_write(args, nominal, files, out) -> int:
     pct = lambda v: {p: float(np.percentile(v, p)) for p in (0, 5, 50, 95, 100)}  # noqa: E731
     summary = {
         "scenario": args.scenario, "samples": args.samples, "seed": args.seed, "duration": args.duration,
+        "backend": run.backend, "precision": run.precision, "device": run.device,
         "draw": "mass x f_m, inertia x f_J, f_m, f_J ~ U[0.5, 1.5] independent (numpy default_rng(seed))",
         "controller": {"designed_for": nominal.as_dict(), "active": list(run.active), "r": run.params.r},
         "max_tracking_error": pct(err), "min_tension": pct(tmin),
@@ -125,7 +130,8 @@ def _fly_and_write(args, nominal, files, out) -> int:
     _plot(rows, png_file, args.scenario, args.invocation)
     print(f"{args.samples} cabins, {args.scenario}, {args.duration:g} s: max |q~| median {summary['max_tracking_error'][50]:.3g} "
           f"(max {err.max():.3g}, r = {run.params.r:g}), min tension min {tmin.min():.4g} N, "
-          f"{summary['samples_with_slack']} with slack; {run.steps} steps in {run.wall_s:.2f} s; wrote {out}")
+          f"{summary['samples_with_slack']} with slack; {run.steps} steps in {run.wall_s:.2f} s on {run.backend} "
+          f"({run.precision}, {run.device}); wrote {out}")
     return 0
 
 
@@ -146,5 +152,8 @@ def register(sub, add_design_arguments) -> None:
                  option("--scenario", default="robust-nominal", metavar="|".join(SCENARIOS),
                         help="desired motion (robust-nominal: the 5 deg elevator of Fig. 11)"),
                  option("--threads", type=int, default=0, metavar="N", help="batch threads (0: all CPUs)"),
+                 option("--backend", default="mujoco", metavar="mujoco|mujoco-warp",
+                        help="engine: MuJoCo C (float64) or MuJoCo Warp (float32, the controller on a GPU if Warp "
+                             "finds one, else on Warp's CPU device; the engines extra)"),
                  option("-o", "--output", required=True, metavar="DIR", help="folder for the outputs")),
         design_arguments=add_design_arguments)

@@ -19,13 +19,18 @@ def _cmd(args: argparse.Namespace) -> int:
     base_side = sw.parse_range(args.base_side, "--base-side")
     positive("--duration", args.duration, "s")
     sw.check_executor(args.executor, args.workers, args.scheduler)
+    from ...loop.batch import check_backend
+
+    check_backend(args.backend)
+    if args.backend != "mujoco" and not args.closed_loop:
+        raise TensegrityError(f"--backend {args.backend} needs --closed-loop (the statics are analytic)")
     out = Path(args.output)
     if out.exists() and not out.is_dir():
         raise TensegrityError(f"output {str(out)!r} must be a folder")
     overrides = (("stiffness", args.stiffness), ("pretension", args.pretension), ("mass", args.mass),
                  ("inertia", tuple(args.inertia)), ("gravity", args.gravity), ("bar_radius", args.bar_radius))
     points = sw.grid_points(alpha, delta, bar_length, base_side, overrides=overrides, closed_loop=args.closed_loop,
-                            duration=args.duration)
+                            duration=args.duration, backend=args.backend)
     with reserved(*(out / name for name in ("sweep.csv", "sweep.json", "sweep_maps.png"))) as (csv_file, json_file, png):
         start = time.perf_counter()
         rows = sw.run_points(points, args.executor, workers=args.workers, scheduler=args.scheduler)
@@ -52,6 +57,8 @@ def register(sub, add_design_arguments) -> None:
                   "tensegrity-mj sweep --alpha 50:70:3 --delta 60 --closed-loop --duration 1 -o sweep-cl"),
         options=(option("--closed-loop", action="store_true", help="also fly the elevator onset on MuJoCo per design"),
                  option("--duration", type=float, default=1.5, metavar="S", help="closed-loop seconds"),
+                 option("--backend", default="mujoco", metavar="mujoco|mujoco-warp",
+                        help="closed-loop engine: MuJoCo C or MuJoCo Warp (float32; the engines extra)"),
                  option("--executor", default="local", metavar="local|dask", help="process pool or a Dask cluster"),
                  option("--scheduler", default=None, metavar="ADDRESS", help="Dask scheduler (tcp://host:port)"),
                  option("--workers", type=int, default=None, metavar="N",
