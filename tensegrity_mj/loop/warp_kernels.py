@@ -39,6 +39,10 @@ import warp as wp
 
 from . import kernels as kn
 
+#: loops stay loops: unrolling the 6×12 Gauss–Jordan triples the CPU compile (7 s → 20 s here); the
+#: kernel is one of ~100 launches a step, so its speed is not what limits the loop's
+wp.set_module_options({"max_unroll": 0})
+
 vec6 = wp.types.vector(length=6, dtype=float)
 mat6x12 = wp.types.matrix(shape=(6, 12), dtype=float)
 
@@ -67,7 +71,7 @@ def _bad(x: float) -> bool:
 def state_is_bad(qpos: wp.array2d(dtype=float), qvel: wp.array2d(dtype=float), qacc: wp.array2d(dtype=float),
                  w: int) -> bool:
     """A non-finite or huge (> mjMAXVAL) entry in the world's qpos, qvel or qacc."""
-    bad = False
+    bad = wp.bool(False)
     for j in range(7):
         bad = bad or _bad(qpos[w, j])
     for j in range(6):
