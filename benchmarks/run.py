@@ -125,6 +125,30 @@ def scaling(ns=(1, 4, 16, 64, 256, 1024, 4096), cabin_steps=2e5, plot=None):
     return {"scaling": out, "scaling_saturates_at_n": saturation, "scaling_plot": str(plot) if plot else None}
 
 
+def warp_batch_throughput(n=None, steps=None, device=None):
+    """Closed-loop cabin-steps/s of the MuJoCo Warp batch (record=False) on ``device`` (Warp's preferred one:
+    a GPU if there is one), and which device gave the figure. N = 4096 cabins and 1000 steps on a GPU (the
+    goal there: >= 1e6 steps/s), 64 and 100 on Warp's CPU device (launch-bound, ~ms per step). A warm-up run
+    compiles or loads the kernels first; the figure times the steps and the final copy, not the set-up."""
+    from tensegrity_mj.errors import TensegrityError
+    from tensegrity_mj.loop import warp_batch as wb
+    from tensegrity_mj.loop.batch import run_batch
+    from tensegrity_mj.model.design import Design
+
+    try:
+        where = wb.device_name(device)
+    except TensegrityError as exc:
+        return {"warp_device": None, "warp_batch_steps_per_s": None, "warp_n": n, "warp_error": str(exc)}
+    gpu = where.startswith("cuda")
+    n = n or (4096 if gpu else 64)
+    steps = steps or (1000 if gpu else 100)
+    d = Design.paper()
+    run_batch([d] * 2, d, duration=0.002, backend="mujoco-warp", device=where, record=False)
+    b = run_batch([d] * n, d, duration=steps * 1e-3, backend="mujoco-warp", device=where, record=False)
+    return {"warp_device": b.device, "warp_batch_steps_per_s": b.steps / b.wall_s, "warp_n": n, "warp_steps": steps,
+            "warp_precision": b.precision}
+
+
 def bounds(sample=50, repeats=1, seed=0):
     from analytic.bounds import BoundsGrid, controller_bounds, naive_point_values
     from analytic.statics import equilibrium
@@ -236,6 +260,7 @@ def main(argv=None) -> int:
     res.update(batch_throughput(ns=(2, 4) if q else (64, 256), duration=0.02 if q else 0.5, repeats=1 if q else 3))
     res.update(scaling(ns=(1, 4) if q else (1, 4, 16, 64, 256, 1024, 4096), cabin_steps=200 if q else 2e5,
                        plot=None if q else Path(args.out) / "scaling.png"))
+    res.update(warp_batch_throughput(n=2 if q else None, steps=5 if q else None))
     res.update(bounds(sample=3 if q else 50))
     res.update(analytic_rhs(n=20 if q else 2000, duration=0.02 if q else 0.5, repeats=1 if q else 3))
     res.update(statics(repeats=1 if q else 3))
