@@ -52,8 +52,10 @@ PRECISION = "float32"
 EXTRA = "engines"  #: the pip extra that installs mujoco-warp and warp-lang
 HISTORY_BUDGET = 256 * 2**20  #: bytes of device memory for the history buffer (rows × 97 × N float32)
 #: model fields that may differ between worlds without being batched: the keyframes (each world
-#: starts from its own, set here), and what only the renderer reads
+#: starts from its own, set here)
 UNBATCHED_OK = ("key_qpos", "key_qvel", "key_act", "key_mpos", "key_mquat", "key_ctrl", "key_time")
+#: ... and fields MuJoCo Warp reads only for sleeping bodies (the velocity-norm weights), while sleep is off
+UNBATCHED_WITHOUT_SLEEP = ("dof_length",)
 DIVERGENCE = "a non-finite or huge (> 1e10) entry in qpos, qvel or qacc"
 
 
@@ -150,9 +152,11 @@ class WarpCabins:
 
     def _differing_fields(self) -> list[str]:
         """Names of the device-model fields whose values differ between the cabins' models."""
+        import mujoco
         from mujoco_warp._src import types as mjw_types
         from mujoco_warp._src import warp_util
 
+        sleep = bool(self.template.opt.enableflags & mujoco.mjtEnableBit.mjENBL_SLEEP)
         out = []
         for f in dataclasses.fields(mjw_types.Model):
             if not warp_util.is_array_spec(f.type) or not hasattr(self.template, f.name):
@@ -162,7 +166,7 @@ class WarpCabins:
                 continue
             if getattr(f.type, "shape", ("",))[0] == "*":
                 out.append(f.name)
-            elif f.name not in UNBATCHED_OK:
+            elif not (f.name in UNBATCHED_OK or (f.name in UNBATCHED_WITHOUT_SLEEP and not sleep)):
                 raise SimulationError(f"the cabins' models differ in {f.name!r}, which MuJoCo Warp cannot batch per world")
         return out
 
