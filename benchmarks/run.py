@@ -128,7 +128,7 @@ def scaling(ns=(1, 4, 16, 64, 256, 1024, 4096), cabin_steps=2e5, plot=None):
 def warp_batch_throughput(n=None, steps=None, device=None):
     """Closed-loop cabin-steps/s of the MuJoCo Warp batch (record=False) on ``device`` (Warp's preferred one:
     a GPU if there is one), and which device gave the figure. N = 4096 cabins and 1000 steps on a GPU (the
-    goal there: >= 1e6 steps/s), 64 and 100 on Warp's CPU device (launch-bound, ~ms per step). A warm-up run
+    goal there: >= 1e6 steps/s), 64 and 100 on Warp's CPU device (one thread: ~0.2 ms + ~25 us per cabin a step). A warm-up run
     compiles or loads the kernels first; the figure times the steps and the final copy, not the set-up."""
     from tensegrity_mj.errors import TensegrityError
     from tensegrity_mj.loop import warp_batch as wb

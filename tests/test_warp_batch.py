@@ -29,7 +29,7 @@ from tensegrity_mj.loop import experiments as ex  # noqa: E402
 from tensegrity_mj.loop import kernels as kn  # noqa: E402
 from tensegrity_mj.loop import warp_batch as wb  # noqa: E402
 from tensegrity_mj.loop.batch import nominal_tracker, run_batch  # noqa: E402
-from tensegrity_mj.loop.closed_loop import DesiredTrack  # noqa: E402
+from tensegrity_mj.loop.closed_loop import DesiredTrack, Domain  # noqa: E402
 from tensegrity_mj.model.design import Design  # noqa: E402
 
 EPS32 = float(np.finfo(np.float32).eps)
@@ -258,6 +258,24 @@ def test_record_false_keeps_the_last_row_of_the_recorded_run():
     for a, b in zip(full.results, last.results):
         for name in ("q", "qd", "qdd", "rest_lengths", "requested_tensions", "control"):
             np.testing.assert_array_equal(getattr(a, name)[-1:], getattr(b, name))
+
+
+def test_the_captured_step_equals_launching_every_kernel():
+    """The graph replayed each step (the default) does exactly what launching each kernel from Python does."""
+    d = Design.paper()
+    cabins = [ex.perturbed(d, 0.8), ex.perturbed(d, 1.2)]
+    tracker, plant = nominal_tracker(d)
+    ctrl = TrackingController(tracker, d.prestress.rest_lengths, np.full(12, d.stiffness))
+    base = run_batch(cabins, d, duration=0.03, backend="mujoco-warp", device="cpu")
+    track = DesiredTrack(base.results[0].t, *(np.stack([getattr(r, k) for r in base.results])
+                                              for k in ("q_des", "qd_des", "qdd_des")))
+    domains = [Domain.paper(q, d.base_side) for q in base.q_g]
+    runs = [wb.WarpCabins(cabins, plant.dt, "cpu").run(ctrl, track, domains, bar_diameter=2 * d.bar_radius, t_end=0.03,
+                                                       graph=g) for g in (True, False)]
+    for a, b, c in zip(*runs, base.results):
+        for name, x in a.arrays().items():
+            np.testing.assert_array_equal(x, getattr(b, name), err_msg=name)
+            np.testing.assert_array_equal(x, getattr(c, name), err_msg=name)
 
 
 # ------------------------------------------------------------------------------- bad input
