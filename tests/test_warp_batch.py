@@ -161,6 +161,63 @@ def test_left_limit_acceleration_equals_mujoco_c_with_the_old_tendons(one_step):
         assert np.all(err <= tol), (w, err, tol)
 
 
+def test_gauss_jordan_inverts_and_reports_a_singular_matrix():
+    """[A | I] → [I | A⁻¹] in float32, and a zero pivot column marked NaN.
+
+    Gauss–Jordan with partial pivoting on n = 6 (growth factor ~1 here) leaves ≲ n ε32 cond₁(A) of
+    A⁻¹'s scale (observed: 1/30 of that).
+    """
+    wp = wb.modules()[0]
+    wk = wb.modules()[2]
+
+    @wp.kernel
+    def invert(aug: wp.array(dtype=wk.mat6x12), out: wp.array(dtype=wk.mat6x12)):
+        i = wp.tid()
+        out[i] = wk.gauss_jordan(aug[i])
+
+    rng = np.random.default_rng(3)
+    mats = [rng.standard_normal((6, 6)) + 3 * np.eye(6) for _ in range(20)]
+    singular = np.eye(6)
+    singular[:, 2] = 0.0
+    aug = np.stack([np.hstack([a, np.eye(6)]) for a in [*mats, singular]]).astype(np.float32)
+    with wb.quiet_warp(wp), wp.ScopedDevice("cpu"):
+        src = wp.array(aug, dtype=wk.mat6x12)
+        out = wp.zeros_like(src)
+        wp.launch(invert, dim=len(aug), inputs=[src, out])
+        res = out.numpy().astype(float)
+    for a, r in zip(mats, res):
+        a32 = a.astype(np.float32).astype(float)
+        inv = np.linalg.inv(a32)
+        bound = 6 * EPS32 * np.linalg.cond(a32, 1)
+        assert np.abs(r[:, :6] - np.eye(6)).max() <= bound
+        assert np.abs(r[:, 6:] - inv).max() <= bound * np.abs(inv).max()
+    assert np.isnan(res[-1][0, 0])
+
+
+def test_divergence_is_reported_for_its_world_only(monkeypatch):
+    """A world started above MuJoCo's 1e10 bound on qvel diverges in its first step (one row, as on MuJoCo C);
+    the other world flies on unchanged."""
+    d = Design.paper()
+    cabins = [ex.perturbed(d, 0.8), ex.perturbed(d, 1.2)]
+    base = run_batch(cabins, d, duration=0.005, backend="mujoco-warp", device="cpu")
+    original = wb.WarpCabins._device_data
+
+    def kicked(self, m):
+        data = original(self, m)
+        qvel = data.qvel.numpy()
+        qvel[1, 5] = 2e10
+        data.qvel.assign(qvel)
+        return data
+
+    monkeypatch.setattr(wb.WarpCabins, "_device_data", kicked)
+    run = run_batch(cabins, d, duration=0.005, backend="mujoco-warp", device="cpu")
+    bad = run.results[1]
+    assert len(bad.t) == 1 and bad.faults[-1].kind == "divergence"
+    assert bad.stop_reason == "MuJoCo Warp diverged in the step ending at t = 0.001 s (" + wb.DIVERGENCE + ")"
+    for name, x in base.results[0].arrays().items():
+        np.testing.assert_array_equal(x, getattr(run.results[0], name), err_msg=name)
+
+
 # ------------------------------------------------------------------------------- a whole flight
 @pytest.fixture(scope="module")
 def flights():

@@ -267,7 +267,7 @@ def control_step(
         dforce[w, j] = 0.0
     if status[w] == RUNNING and i >= last[w]:
         status[w] = DONE
-    if status[w] == RUNNING and state_is_bad(qpos, qvel, qacc, w):
+    if status[w] == RUNNING and i > 0 and state_is_bad(qpos, qvel, qacc, w):
         status[w] = DIVERGED  # in the step that ended at row i: rows 0..i-1 stand
         last[w] = i
     if status[w] != RUNNING:
