@@ -15,12 +15,18 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 PACKAGES = ("tensegrity_mj", "analytic", "validation")
 
-#: Runs in the child. MuJoCo, matplotlib and numpy are imported first and the state is
-#: snapshotted after them: what *they* do at import (e.g. ``import mujoco`` with
-#: MUJOCO_GL=egl sets PYOPENGL_PLATFORM, docs/rendering.md) is theirs, not ours.
+#: Runs in the child. MuJoCo, matplotlib, numpy and the optional engines' packages are imported
+#: first and the state is snapshotted after them: what *they* do at import (``import mujoco``
+#: with MUJOCO_GL=egl sets PYOPENGL_PLATFORM, docs/rendering.md; ``import gymnasium`` sets
+#: PYGAME_HIDE_SUPPORT_PROMPT) is theirs, not ours.
 _CHILD = r"""
 import importlib, json, os, pkgutil, sys
 import matplotlib, mujoco, numpy
+for third_party in ("gymnasium", "warp", "mujoco_warp", "pydrake", "pybullet", "jsbsim", "osqp"):
+    try:
+        importlib.import_module(third_party)
+    except ImportError:
+        pass
 
 def state():
     return {"env": dict(os.environ), "warning_handler": repr(mujoco.get_mju_user_warning()),
