@@ -1,0 +1,377 @@
+"""Motion cueing: from the aircraft's motion to the cabin motion (q^d, q̇^d, q̈^d) the controller tracks.
+
+Algorithms (:data:`ALGORITHMS`): ``none`` (the paper's exact tracking of the motion relative
+to the trim; it leaves the domain D within seconds), ``classical`` (Reid & Nahon classical
+washout, :class:`ClassicalParams`) and ``mpc`` (model-predictive cueing with the vestibular
+model in the prediction, :mod:`.cueing_mpc`).
+
+Cueing coordinates c = [x, y, z, roll, pitch, yaw]: the cabin's displacement from its
+equilibrium q_g along its own forward, left and up axes at q_g (s1, s2, s3 at rest), and its
+rotation angles about those axes, all relative to q_g. They map linearly onto the paper's
+q = [ψ, φ, θ, X, Y, Z] (:meth:`Workspace.paper_map`):
+
+    ψ = ψ_g + yaw,  φ = φ_g + roll,  θ = θ_g + pitch,  (X, Y) = (X_g, Y_g) + R3(ψ_g)(x, y),  Z = Z_g + z
+
+(R = R3(ψ)R1(φ)R2(θ): φ rotates about the cabin's forward axis — positive lowers the right
+side — and θ about its left axis — positive lowers the nose). In the pilot's frame p
+(x forward, y left, z up) the cabin's specific force at small angles is
+
+    f_x ≈ a_x − g·pitch + h θ̈,   f_y ≈ a_y + g·roll − h φ̈,   f_z ≈ g + a_z
+
+for a head at height h above the cabin's mass centre; ω_p ≈ (roll rate, pitch rate, yaw rate).
+So a sustained forward specific force is given by pitching the nose up (pitch < 0) and a
+sustained leftward one by rolling right (roll > 0): tilt coordination.
+
+Every algorithm produces **knots**: the cabin state (c, ċ, c̈) at its update instants
+(:class:`CabinKnots`). Between knots the motion is the quintic that matches position,
+velocity and acceleration at both ends (:func:`sample_knots`), so q^d is C² (q̈^d continuous
+and bounded) and q̇^d, q̈^d are exactly the derivatives of q^d on the controller's grid.
+A knot computed from the aircraft sample at t_k describes the cabin at t_k + h (one update
+period later: the interval [t_k, t_k + h] is flown toward it), which makes ``none`` and
+``classical`` causal; the MPC plans that interval itself, so its knots are not delayed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+
+import numpy as np
+from scipy import signal
+
+from ..errors import TensegrityError
+from .vestibular import VestibularModel
+
+ALGORITHMS = ("none", "classical", "mpc")
+AXES = ("x", "y", "z", "roll", "pitch", "yaw")
+
+
+# ----------------------------------------------------------------------------------- workspace
+@dataclasses.dataclass(frozen=True)
+class Workspace:
+    """What the cabin may do: the domain D less a margin, and poses and accelerations that keep the tendons taut.
+
+    ``lower``/``upper``: D in the paper's coordinates. The tendon tensions are linearized
+    about the rest at q_g in cueing coordinates: T ≈ T_g + K_c c + K_a c̈ with
+    ``tension`` T_g (12,), ``tension_pose`` K_c (12, 6) (static tensions at nearby poses) and
+    ``tension_accel`` K_a (12, 6) (what accelerating the cabin asks of the active tendons);
+    every tendon must stay above ``tension_floor`` (12,). Built by
+    :func:`tensegrity_mj.loop.flight.workspace`. ``margin`` is the fraction of D's half-width
+    (measured from q_g) kept free for the controller's tracking error; ``head`` the pilot's
+    head in the cabin frame s (m).
+    """
+
+    q_g: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    tension: np.ndarray
+    tension_pose: np.ndarray
+    tension_accel: np.ndarray
+    tension_floor: np.ndarray
+    head: np.ndarray = dataclasses.field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
+    gravity: float = 9.81
+    margin: float = 0.1
+
+    def paper_map(self) -> np.ndarray:
+        """M (6, 6) with q − q_g = M c for cueing coordinates c = [x, y, z, roll, pitch, yaw]."""
+        return paper_map(self.q_g[0])
+
+    def room(self) -> np.ndarray:
+        """Symmetric bounds on |c| (6,) from D less its margin: translations such that the box rotated by ψ_g
+        fits D's X–Y box (|cos ψ x − sin ψ y| ≤ (|cos ψ| + |sin ψ|) max(|x|, |y|)), angles as D's."""
+        q_g = np.asarray(self.q_g, dtype=float)
+        room = (1.0 - self.margin) * np.minimum(self.upper - q_g, q_g - self.lower)
+        c, s = abs(math.cos(q_g[0])), abs(math.sin(q_g[0]))
+        xy = min(room[3], room[4]) / (c + s)
+        return np.array([xy, xy, room[5], room[1], room[2], room[0]])
+
+    def budget(self) -> np.ndarray:
+        """Tension each tendon may lose before reaching its floor (12,), N."""
+        return np.asarray(self.tension) - np.asarray(self.tension_floor)
+
+    def box(self, pose_share: float = 0.7, simultaneity: float = 0.5):
+        """Per-axis bounds (|c| ≤ c_max, |c̈| ≤ a_max) for algorithms without constraints (classical washout).
+
+        Single-axis limits: the largest |c_j| (either sign) that costs no tendon more than
+        ``pose_share`` of its budget (capped by :meth:`room`), and the largest |c̈_j| costing no
+        more than the rest; both scaled by ``simultaneity`` (1: one axis at a time). The box
+        whose every corner is safe would need the scale min_i share·budget_i / Σ_j |K_ij| c_j,
+        far smaller: classical washout is tuned for manoeuvres, not for the worst input.
+        """
+        budget = self.budget()
+        room = self.room()
+        pose = np.array([min(room[j], float(np.min(pose_share * budget / np.maximum(np.abs(self.tension_pose[:, j]),
+                                                                                     1e-300)))) for j in range(6)])
+        acc = np.array([float(np.min((1 - pose_share) * budget / np.maximum(np.abs(self.tension_accel[:, j]), 1e-300)))
+                        for j in range(6)])
+        if not (np.all(pose > 0) and np.all(acc > 0)):
+            raise TensegrityError("the tendons leave no room to move the cabin at q_g (tension floor too high)")
+        return simultaneity * pose, simultaneity * acc
+
+    def to_paper(self, c, cd, cdd):
+        """(q, q̇, q̈) in the paper's coordinates for cueing-coordinate (c, ċ, c̈) arrays (..., 6)."""
+        m = self.paper_map()
+        return self.q_g + c @ m.T, cd @ m.T, cdd @ m.T
+
+
+def paper_map(psi_g: float) -> np.ndarray:
+    """M (6, 6): q − q_g = M c (see the module docstring)."""
+    c, s = math.cos(psi_g), math.sin(psi_g)
+    m = np.zeros((6, 6))
+    m[0, 5] = m[1, 3] = m[2, 4] = m[5, 2] = 1.0
+    m[3, 0], m[3, 1], m[4, 0], m[4, 1] = c, -s, s, c
+    return m
+
+
+# ----------------------------------------------------------------------------------- knots
+@dataclasses.dataclass
+class CabinKnots:
+    """Cabin states at update instants, cueing coordinates: t (K,), c, ċ, c̈ (K, 6)."""
+
+    t: np.ndarray
+    c: np.ndarray
+    cd: np.ndarray
+    cdd: np.ndarray
+
+
+@dataclasses.dataclass
+class CueingResult:
+    """Knots plus what the algorithm reports (e.g. the MPC's solve time per update)."""
+
+    algorithm: str
+    knots: CabinKnots
+    solve_times: np.ndarray | None = None  #: s per update (mpc)
+    info: dict = dataclasses.field(default_factory=dict)
+
+
+def sample_knots(knots: CabinKnots, dt: float, t_end: float):
+    """(t, c, ċ, c̈) on the grid t_j = j dt ≤ t_end: the C² quintic Hermite interpolant of the knots.
+
+    On [t_k, t_k+1] with τ = (t − t_k)/Δ: c = Σ c_i τ^i, i = 0..5, with c_0 = c_k, c_1 = Δ ċ_k,
+    c_2 = Δ² c̈_k/2 and, for P = c_k+1 − c_0 − c_1 − c_2, V = Δ ċ_k+1 − c_1 − 2c_2,
+    A = Δ² c̈_k+1 − 2c_2: c_3 = 10P − 4V + A/2, c_4 = −15P + 7V − A, c_5 = 6P − 3V + A/2.
+    """
+    n = int(math.floor(t_end / dt * (1 + 1e-12))) + 1
+    t = dt * np.arange(n)
+    tk = knots.t
+    if t[-1] > tk[-1] * (1 + 1e-12) + 1e-12:
+        raise TensegrityError(f"cueing knots end at {tk[-1]:g} s, before the requested {t_end:g} s")
+    k = np.clip(np.searchsorted(tk, t, side="right") - 1, 0, len(tk) - 2)
+    h = (tk[k + 1] - tk[k])[:, None]
+    tau = (t - tk[k])[:, None] / h
+    c0, c1, c2 = knots.c[k], h * knots.cd[k], 0.5 * h * h * knots.cdd[k]
+    p = knots.c[k + 1] - c0 - c1 - c2
+    v = h * knots.cd[k + 1] - c1 - 2 * c2
+    a = h * h * knots.cdd[k + 1] - 2 * c2
+    c3, c4, c5 = 10 * p - 4 * v + 0.5 * a, -15 * p + 7 * v - a, 6 * p - 3 * v + 0.5 * a
+    q = c0 + tau * (c1 + tau * (c2 + tau * (c3 + tau * (c4 + tau * c5))))
+    qd = (c1 + tau * (2 * c2 + tau * (3 * c3 + tau * (4 * c4 + 5 * tau * c5)))) / h
+    qdd = (2 * c2 + tau * (6 * c3 + tau * (12 * c4 + 20 * tau * c5))) / (h * h)
+    return t, q, qd, qdd
+
+
+def _delayed(t, c, cd, cdd, delay: float) -> CabinKnots:
+    """Knots at t + delay, with the rest state prepended at t = 0 (the cabin waits at q_g meanwhile)."""
+    zero = np.zeros((1, 6))
+    return CabinKnots(np.concatenate([[0.0], t + delay]), np.vstack([zero, c]), np.vstack([zero, cd]),
+                      np.vstack([zero, cdd]))
+
+
+# ----------------------------------------------------------------------------------- none
+def cue_none(motion, workspace: Workspace) -> CueingResult:
+    """The paper's exact tracking: the cabin repeats the aircraft's motion relative to its trim.
+
+    Translation = the aircraft's displacement from its trimmed uniform translation (trim-heading
+    axes: forward, left, up); roll = φ − φ_0, pitch = −(θ − θ_0), yaw = −(ψ − ψ_0) (the cabin's
+    angles are about its forward, left and up axes; aviation pitch is nose-up positive and yaw
+    nose-right positive), one angle at a time (exact for rotations about one axis, as in the
+    paper's longitudinal case).
+    """
+    sign = np.array([1.0, -1.0, -1.0])
+    c = np.hstack([motion.position, (motion.attitude - motion.attitude[0]) * sign])
+    cd = np.hstack([motion.velocity, motion.attitude_rate * sign])
+    cdd = np.hstack([motion.acceleration, motion.attitude_acceleration * sign])
+    return CueingResult("none", _delayed(motion.t, c, cd, cdd, motion.dt))
+
+
+# ----------------------------------------------------------------------------------- classical
+@dataclasses.dataclass(frozen=True)
+class ClassicalParams:
+    """Classical washout (Reid & Nahon 1985, 1986; Nahon & Reid 1990). SI units, radians.
+
+    Translation, each axis i of the pilot's frame: ũ_i = K_i L_i tanh(Δf_i / L_i) (scaled,
+    smoothly limited deviation of the specific force from trim), then the third-order
+    high-pass s³/((s² + 2ζω_n s + ω_n²)(s + ω_b)) gives the cabin acceleration, integrated
+    twice into displacement. ω_n is not a free constant: it is the smallest value for which
+    any input with |ũ| ≤ K L keeps the displacement inside the workspace,
+    ω_n = sqrt(c K L / x_max) with c = ∫|h₁| the L1 norm of the position impulse response at
+    ω_n = 1 (ω_b = ``break_ratio`` ω_n), x_max from the domain D (:meth:`Workspace.limits`).
+
+    Tilt coordination (x, y): the target tilt β* = asin(ũ/g) (pitch −asin(ũ_x/g), roll
+    +asin(ũ_y/g)), softly limited to ``tilt_fraction`` of the angle room, is followed by a
+    critically damped second-order loop (natural frequency ``tilt_frequency``) whose commanded
+    rate is smoothly saturated below ``tilt_rate_fraction`` of the pilot's rotation threshold
+    (vestibular model): the pilot does not perceive the tilt as a rotation.
+
+    Rotation, each axis: ω̃ = K_ω L_ω tanh(ω/L_ω) through the second-order high-pass
+    s²/(s² + 2ω_r s + ω_r²) (ζ = 1), integrated into angle; ω_r is again the smallest value
+    keeping the angle within the room left by the tilt: ∫|h| = 2/(e ω_r) for this filter.
+    """
+
+    scale: tuple[float, float, float] = (0.6, 0.6, 0.6)
+    limit: tuple[float, float, float] = (2.0, 2.0, 3.0)  #: m/s², on the unscaled deviation
+    damping: float = 1.0
+    break_ratio: float = 0.1
+    tilt_fraction: float = 0.5
+    tilt_frequency: float = 1.0  #: rad/s
+    tilt_rate_fraction: float = 0.8
+    rotation_scale: tuple[float, float, float] = (0.6, 0.6, 0.6)
+    rotation_limit: tuple[float, float, float] = (math.radians(20.0),) * 3  #: rad/s
+    pose_share: float = 0.7  #: of each tendon's tension budget, for poses (the rest for accelerations)
+    simultaneity: float = 0.5  #: scale on single-axis pose limits (:meth:`Workspace.box`)
+
+
+@functools.lru_cache(maxsize=16)
+def position_gain(damping: float, break_ratio: float) -> float:
+    """c = ∫|h₁(t)| dt for H₁(s) = s/((s² + 2ζs + 1)(s + r)): displacement per unit input of the washout at ω_n = 1."""
+    den = np.polymul([1.0, 2 * damping, 1.0], [1.0, break_ratio])
+    slowest = min(break_ratio, damping - math.sqrt(damping**2 - 1) if damping >= 1 else damping)  # decay rates
+    t = np.linspace(0.0, 40.0 / slowest, 400001)  # e^-40: the tail is below round-off
+    _, h = signal.impulse(([1.0, 0.0], den), T=t)
+    return float(np.trapezoid(np.abs(h), t))
+
+
+@functools.lru_cache(maxsize=16)
+def acceleration_gain(damping: float, break_ratio: float) -> float:
+    """∫|h| of the high-pass s³/((s² + 2ζs + 1)(s + r)) (its unit feedthrough included): peak |a| per unit |ũ|."""
+    den = np.polymul([1.0, 2 * damping, 1.0], [1.0, break_ratio])
+    num = np.polysub([1.0, 0.0, 0.0, 0.0], den)  # strictly proper part: H = 1 + num/den
+    slowest = min(break_ratio, damping - math.sqrt(damping**2 - 1) if damping >= 1 else damping)
+    t = np.linspace(0.0, 40.0 / slowest, 400001)
+    _, h = signal.impulse((num, den), T=t)
+    return 1.0 + float(np.trapezoid(np.abs(h), t))
+
+
+def _zoh(a, b, c, d, dt):
+    ad, bd, cd, dd, _ = signal.cont2discrete((a, b, c, d), dt, method="zoh")
+    return ad, bd, cd, dd
+
+
+def translation_filter(omega_n: float, damping: float, break_ratio: float, dt: float):
+    """Discrete (A, B, C, D): input ũ, state [high-pass (3), velocity, displacement], outputs [p, v, a]."""
+    num = [1.0, 0.0, 0.0, 0.0]
+    den = np.polymul([1.0, 2 * damping * omega_n, omega_n**2], [1.0, break_ratio * omega_n])
+    ah, bh, ch, dh = signal.tf2ss(num, den)
+    a = np.zeros((5, 5))
+    a[:3, :3], a[3, :3], a[4, 3] = ah, ch[0], 1.0
+    b = np.concatenate([bh[:, 0], dh[0], [0.0]])[:, None]
+    c = np.zeros((3, 5))
+    c[0, 4], c[1, 3], c[2, :3] = 1.0, 1.0, ch[0]
+    d = np.array([[0.0], [0.0], [dh[0, 0]]])
+    return _zoh(a, b, c, d, dt)
+
+
+def rotation_filter(omega_r: float, dt: float):
+    """Discrete (A, B, C, D): input ω̃, state [high-pass (2), angle], outputs [angle, rate, acceleration]."""
+    ah, bh, ch, dh = signal.tf2ss([1.0, 0.0, 0.0], [1.0, 2 * omega_r, omega_r**2])
+    a = np.zeros((3, 3))
+    a[:2, :2], a[2, :2] = ah, ch[0]
+    b = np.concatenate([bh[:, 0], dh[0]])[:, None]
+    c = np.zeros((3, 3))
+    c[0, 2], c[1, :2], c[2, :2] = 1.0, ch[0], ch[0] @ ah  # rate = C x + D u; its derivative for constant u
+    d = np.array([[0.0], [dh[0, 0]], [ch[0] @ bh[:, 0]]])
+    return _zoh(a, b, c, d, dt)
+
+
+def _run_filter(ad, bd, cd, dd, u):
+    """Outputs (N, m) of the discrete system for the scalar input sequence u (N,), from rest."""
+    x = np.zeros(ad.shape[0])
+    out = np.empty((len(u), cd.shape[0]))
+    for k, uk in enumerate(u):
+        out[k] = cd @ x + dd[:, 0] * uk
+        x = ad @ x + bd[:, 0] * uk
+    return out
+
+
+def classical_design(params: ClassicalParams, workspace: Workspace, model: VestibularModel) -> dict:
+    """Break frequencies, limits, tilt limits and rates derived from the workspace (see :class:`ClassicalParams`)."""
+    lim, acc = workspace.box(params.pose_share, params.simultaneity)
+    c = position_gain(params.damping, params.break_ratio)
+    c_acc = acceleration_gain(params.damping, params.break_ratio)
+    # the smooth limit K L: at most what the acceleration bound allows through the high-pass
+    kl = np.minimum(np.array(params.scale) * np.array(params.limit), acc[:3] / c_acc)
+    omega_n = np.sqrt(c * kl / lim[:3])
+    tilt_max = params.tilt_fraction * lim[3:5]  # roll, pitch
+    rot_room = lim[3:] - np.array([tilt_max[0], tilt_max[1], 0.0])
+    klw = np.array(params.rotation_scale) * np.array(params.rotation_limit)
+    omega_r = 2.0 * klw / (math.e * rot_room)
+    rate_max = params.tilt_rate_fraction * np.array(model.thresholds[3:5])
+    return {"omega_n": omega_n, "omega_r": omega_r, "tilt_max": tilt_max, "tilt_rate_max": rate_max,
+            "limits": lim, "accel_limits": acc, "input_limit": kl, "position_gain": c, "acceleration_gain": c_acc}
+
+
+def _tilt(target, rate_max: float, omega: float, dt: float):
+    """Rate-limited critically damped tilt: β̈ = (r* − β̇)/τ, r* = r_max tanh(k (β* − β)/r_max), k = 1/(4τ), τ = 1/(2ω).
+
+    r* is held over each period and the first-order rate lag solved exactly, so |β̇| < r_max at every sample.
+    """
+    tau = 0.5 / omega
+    k = 0.25 / tau
+    e = math.exp(-dt / tau)
+    beta = rate = 0.0
+    out = np.empty((len(target), 3))
+    for i, tgt in enumerate(target):
+        r_cmd = rate_max * math.tanh(k * (tgt - beta) / rate_max)
+        out[i] = beta, rate, (r_cmd - rate) / tau
+        beta += r_cmd * dt + (rate - r_cmd) * tau * (1.0 - e)
+        rate = r_cmd + (rate - r_cmd) * e
+    return out
+
+
+def cue_classical(motion, workspace: Workspace, params: ClassicalParams | None = None,
+                  model: VestibularModel | None = None) -> CueingResult:
+    """Classical washout of the aircraft's trim-relative specific force and angular velocity."""
+    params = params or ClassicalParams()
+    model = model or VestibularModel()
+    des = classical_design(params, workspace, model)
+    g, dt = workspace.gravity, motion.dt
+    stim = motion.stimulus(g)
+    df = stim[:, :3] - np.array([0.0, 0.0, g])
+    lim_f = des["input_limit"] / np.array(params.scale)  # L, reduced where the acceleration bound asks
+    u = des["input_limit"] * np.tanh(df / lim_f)
+    n = len(motion.t)
+    c, cd, cdd = np.zeros((n, 6)), np.zeros((n, 6)), np.zeros((n, 6))
+    for i in range(3):
+        out = _run_filter(*translation_filter(des["omega_n"][i], params.damping, params.break_ratio, dt), u[:, i])
+        c[:, i], cd[:, i], cdd[:, i] = out.T
+    lim_w = np.array(params.rotation_limit)
+    w = np.array(params.rotation_scale) * lim_w * np.tanh(stim[:, 3:] / lim_w)
+    for i in range(3):
+        out = _run_filter(*rotation_filter(des["omega_r"][i], dt), w[:, i])
+        c[:, 3 + i], cd[:, 3 + i], cdd[:, 3 + i] = out.T
+    # tilt: roll from the leftward force, pitch (nose down positive) from the forward force
+    for axis, comp, sign in ((3, 1, 1.0), (4, 0, -1.0)):
+        tmax = des["tilt_max"][axis - 3]
+        target = sign * np.arcsin(np.clip(u[:, comp] / g, -1.0, 1.0))
+        target = tmax * np.tanh(target / tmax)
+        tilt = _tilt(target, des["tilt_rate_max"][axis - 3], params.tilt_frequency, dt)
+        c[:, axis] += tilt[:, 0]
+        cd[:, axis] += tilt[:, 1]
+        cdd[:, axis] += tilt[:, 2]
+    info = {k: np.asarray(v).tolist() if isinstance(v, np.ndarray) else v for k, v in des.items()}
+    return CueingResult("classical", _delayed(motion.t, c, cd, cdd, dt), info=info)
+
+
+# ----------------------------------------------------------------------------------- dispatch
+def cue(algorithm: str, motion, workspace: Workspace, params=None, model: VestibularModel | None = None) -> CueingResult:
+    """Run cueing ``algorithm`` (one of :data:`ALGORITHMS`) on an :class:`~.sources.AircraftMotion`."""
+    if algorithm == "none":
+        return cue_none(motion, workspace)
+    if algorithm == "classical":
+        return cue_classical(motion, workspace, params, model)
+    if algorithm == "mpc":
+        from .cueing_mpc import cue_mpc
+
+        return cue_mpc(motion, workspace, params, model)
+    raise TensegrityError(f"unknown cueing {algorithm!r}: choose one of {', '.join(ALGORITHMS)}")

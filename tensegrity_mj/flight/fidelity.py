@@ -1,0 +1,137 @@
+"""What the pilot feels in the simulator, and how close it is to what the pilot of the aircraft feels.
+
+Simulator side (:func:`head_motion`): from the cabin's q = [ψ, φ, θ, X, Y, Z] and its
+derivatives (3-1-2 Euler angles, R = R3(ψ)R1(φ)R2(θ) from the cabin frame s to e, e3 up),
+
+    ω = Ω(φ, θ) [ψ̇, φ̇, θ̇],   ω̇ = Ω [ψ̈, φ̈, θ̈] + Ω̇ [ψ̇, φ̇, θ̇]   (body axes s)
+    f = Rᵀ (Ẍ + g e3) + ω̇ × r + ω × (ω × r)                    (specific force at the head r, axes s)
+
+and the cabin frame s (forward s1, left s2, up s3) is the pilot's frame p.
+
+Metrics per channel (:func:`channel_metrics`) between the aircraft-perceived signal a_k and
+the simulator-perceived signal s_k (vestibular model of :mod:`.vestibular` applied to both):
+
+* ``rmse`` = sqrt(mean (s − a)²);
+* ``correlation``: Pearson's r of s and a (None when either is constant);
+* ``delay_s``: the lag τ maximizing the cross-correlation Σ (s_k − s̄)(a_{k−τ} − ā) over
+  |τ| ≤ ``max_lag`` (positive: the simulator lags), refined by a parabola through the peak
+  and its neighbours (None when either is constant);
+* ``false_cue_fraction``: fraction of samples where the simulator's perceived deviation from
+  trim exceeds the perception threshold and has the opposite sign of the aircraft's.
+
+Workspace use (:func:`workspace_use`): |q_i − q_g,i| / (half-width of D on that side) per
+coordinate, its maximum over the run, and the maximum over coordinates.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .vestibular import CHANNELS, VestibularModel
+
+
+def _omega(phi, theta):
+    """Ω(φ, θ) stacked (N, 3, 3) (the paper's eq 3: ω = Ω [ψ̇, φ̇, θ̇])."""
+    cp, sp, ct, st = np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta)
+    z, o = np.zeros_like(phi), np.ones_like(phi)
+    return np.stack([np.stack([-cp * st, ct, z], -1), np.stack([sp, z, o], -1), np.stack([cp * ct, st, z], -1)], -2)
+
+
+def _omega_dot(phi, theta, phid, thetad):
+    """dΩ/dt = ∂Ω/∂φ φ̇ + ∂Ω/∂θ θ̇ (N, 3, 3)."""
+    cp, sp, ct, st = np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta)
+    z = np.zeros_like(phi)
+    return np.stack([np.stack([sp * st * phid - cp * ct * thetad, -st * thetad, z], -1),
+                     np.stack([cp * phid, z, z], -1),
+                     np.stack([-sp * ct * phid - cp * st * thetad, ct * thetad, z], -1)], -2)
+
+
+def _rotation(psi, phi, theta):
+    """R = R3(ψ) R1(φ) R2(θ) stacked (N, 3, 3)."""
+    cs, ss, cp, sp, ct, st = np.cos(psi), np.sin(psi), np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta)
+    return np.stack([
+        np.stack([cs * ct - ss * sp * st, -ss * cp, cs * st + ss * sp * ct], -1),
+        np.stack([ss * ct + cs * sp * st, cs * cp, ss * st - cs * sp * ct], -1),
+        np.stack([-cp * st, sp, cp * ct], -1)], -2)
+
+
+def head_motion(q, qd, qdd, head, gravity: float):
+    """(specific force (N, 3), angular velocity (N, 3)) at the head, cabin axes, from cabin states (N, 6)."""
+    q, qd, qdd = (np.asarray(x, dtype=float) for x in (q, qd, qdd))
+    r = np.asarray(head, dtype=float)
+    psi, phi, theta = q[:, 0], q[:, 1], q[:, 2]
+    om = _omega(phi, theta)
+    w = np.einsum("nij,nj->ni", om, qd[:, :3])
+    wd = np.einsum("nij,nj->ni", om, qdd[:, :3]) + np.einsum("nij,nj->ni", _omega_dot(phi, theta, qd[:, 1], qd[:, 2]),
+                                                              qd[:, :3])
+    acc = qdd[:, 3:] + np.array([0.0, 0.0, gravity])
+    f = np.einsum("nji,nj->ni", _rotation(psi, phi, theta), acc) + np.cross(wd, r) + np.cross(w, np.cross(w, r))
+    return f, w
+
+
+def _constant(x) -> bool:
+    return float(np.ptp(x)) <= 1e-12 * max(1.0, float(np.max(np.abs(x))))
+
+
+def estimate_delay(sim, ref, dt: float, max_lag: float = 2.0) -> float | None:
+    """Lag (s) of ``sim`` behind ``ref`` at the cross-correlation peak, parabola-refined; None for a constant signal."""
+    s, a = np.asarray(sim, float), np.asarray(ref, float)
+    if len(s) < 3 or _constant(s) or _constant(a):
+        return None
+    s, a = s - s.mean(), a - a.mean()
+    n = len(s)
+    lags = np.arange(-min(n - 1, int(round(max_lag / dt))), min(n - 1, int(round(max_lag / dt))) + 1)
+    xc = np.array([np.dot(s[lag:], a[:n - lag]) if lag >= 0 else np.dot(s[:n + lag], a[-lag:]) for lag in lags])
+    k = int(np.argmax(xc))
+    shift = 0.0
+    if 0 < k < len(lags) - 1:
+        y0, y1, y2 = xc[k - 1], xc[k], xc[k + 1]
+        den = y0 - 2 * y1 + y2
+        if den < 0:
+            shift = 0.5 * (y0 - y2) / den
+    return float((lags[k] + shift) * dt)
+
+
+def channel_metrics(sim, ref, dt: float, threshold: float, max_lag: float = 2.0) -> dict:
+    """rmse, correlation, delay_s, false_cue_fraction of one channel (see the module docstring)."""
+    s, a = np.asarray(sim, float), np.asarray(ref, float)
+    corr = None if _constant(s) or _constant(a) else float(np.corrcoef(s, a)[0, 1])
+    ds, da = s - s[0], a - a[0]
+    false = (np.abs(ds) > threshold) & (ds * da < 0)
+    return {"rmse": float(np.sqrt(np.mean((s - a) ** 2))), "correlation": corr,
+            "delay_s": estimate_delay(s, a, dt, max_lag), "false_cue_fraction": float(np.mean(false))}
+
+
+def perceived_metrics(sim_stimulus, air_stimulus, dt: float, model: VestibularModel | None = None,
+                      max_lag: float = 2.0) -> tuple[dict, np.ndarray, np.ndarray]:
+    """Metrics per channel, and the perceived signals (simulator, aircraft), from stimuli (N, 6) sampled every dt.
+
+    Both stimuli start at the same trim value (0, 0, g, 0, 0, 0) (the simulator at rest at q_g), so the
+    vestibular model starts both at that steady state.
+    """
+    model = model or VestibularModel()
+    vest = model.discrete(dt)
+    air, _ = vest.simulate(air_stimulus)
+    sim, _ = vest.simulate(sim_stimulus, x0=vest.steady_state(air_stimulus[0]))
+    out = {name: channel_metrics(sim[:, i], air[:, i], dt, model.thresholds[i], max_lag) for i, name in enumerate(CHANNELS)}
+    return out, sim, air
+
+
+def workspace_use(q, q_g, lower, upper, names=("psi", "phi", "theta", "X", "Y", "Z")):
+    """(per-coordinate maximum use dict with 'max', use over time (N,)) of cabin states q (N, 6) in D."""
+    q = np.asarray(q, float)
+    dev = q - np.asarray(q_g, float)
+    room = np.where(dev >= 0, np.asarray(upper) - q_g, np.asarray(q_g) - np.asarray(lower))
+    use = np.abs(dev) / room
+    per = {n: float(np.nanmax(use[:, i])) if len(use) else 0.0 for i, n in enumerate(names)}
+    per["max"] = max(per.values()) if per else 0.0
+    return per, np.nanmax(use, axis=1) if len(use) else np.zeros(0)
+
+
+def degrees_per_channel(values: np.ndarray) -> np.ndarray:
+    """Angular-velocity channels (columns 3..5) in °/s for reports; specific force unchanged."""
+    out = np.array(values, dtype=float, copy=True)
+    out[..., 3:] *= 180.0 / math.pi
+    return out
