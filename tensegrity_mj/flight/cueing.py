@@ -90,6 +90,12 @@ class Workspace:
         """Tension each tendon may lose before reaching its floor (12,), N."""
         return np.asarray(self.tension) - np.asarray(self.tension_floor)
 
+    def taut_range(self, share: float = 1.0) -> np.ndarray:
+        """Largest |c_j| (either sign), one axis at a time, that costs no tendon more than ``share`` of its budget (6,)."""
+        budget = self.budget()
+        return np.array([float(np.min(share * budget / np.maximum(np.abs(self.tension_pose[:, j]), 1e-300)))
+                         for j in range(6)])
+
     def box(self, pose_share: float = 0.7, simultaneity: float = 0.5):
         """Per-axis bounds (|c| ≤ c_max, |c̈| ≤ a_max) for algorithms without constraints (classical washout).
 
@@ -100,9 +106,7 @@ class Workspace:
         far smaller: classical washout is tuned for manoeuvres, not for the worst input.
         """
         budget = self.budget()
-        room = self.room()
-        pose = np.array([min(room[j], float(np.min(pose_share * budget / np.maximum(np.abs(self.tension_pose[:, j]),
-                                                                                     1e-300)))) for j in range(6)])
+        pose = np.minimum(self.room(), self.taut_range(pose_share))
         acc = np.array([float(np.min((1 - pose_share) * budget / np.maximum(np.abs(self.tension_accel[:, j]), 1e-300)))
                         for j in range(6)])
         if not (np.all(pose > 0) and np.all(acc > 0)):
@@ -246,7 +250,7 @@ def position_gain(damping: float, break_ratio: float) -> float:
 def acceleration_gain(damping: float, break_ratio: float) -> float:
     """∫|h| of the high-pass s³/((s² + 2ζs + 1)(s + r)) (its unit feedthrough included): peak |a| per unit |ũ|."""
     den = np.polymul([1.0, 2 * damping, 1.0], [1.0, break_ratio])
-    num = np.polysub([1.0, 0.0, 0.0, 0.0], den)  # strictly proper part: H = 1 + num/den
+    num = np.trim_zeros(np.polysub([1.0, 0.0, 0.0, 0.0], den), "f")  # strictly proper part: H = 1 + num/den
     slowest = min(break_ratio, damping - math.sqrt(damping**2 - 1) if damping >= 1 else damping)
     t = np.linspace(0.0, 40.0 / slowest, 400001)
     _, h = signal.impulse((num, den), T=t)

@@ -22,9 +22,11 @@ Cost (each term integrated over the step's length τ_i): perceived-error² in un
 perception thresholds, plus washout terms — position / x_max, velocity / (x_max ω_w),
 acceleration / ā — and jerk / (ā ω_j), with the weights of :class:`MPCParams`.
 Constraints on every predicted step: |c_d| ≤ D less its margin (:meth:`.cueing.Workspace.room`)
-and every tendon above its floor, T_g + K_c c + K_a c̈ ≥ T_floor (the workspace's linearized
-tensions: poses and accelerations together, so one axis may use the whole budget when the
-others rest); at the horizon's end velocity and acceleration are zero, so the plan ends at
+and ≤ the axis' own taut range (:meth:`.cueing.Workspace.taut_range`, where the
+tensions' linearization about q_g holds), and every tendon between its floor and a ceiling,
+T_floor ≤ T_g + K_c c + K_a c̈ ≤ T_g + ``tension_ceiling`` (T_g − T_floor) (the workspace's
+linearized tensions: poses and accelerations together, so one axis may use the whole budget
+when the others rest; the ceiling bounds the accelerations that would pull harder on every tendon); at the horizon's end velocity and acceleration are zero, so the plan ends at
 rest inside the taut workspace (a state from which staying there is always feasible). If a solve fails (status other than solved / solved inaccurate), the previous
 plan's next input is flown instead and counted in ``info['fallbacks']``.
 """
@@ -60,11 +62,16 @@ class MPCParams:
     jerk_weight: float = 0.001
     washout_frequency: float = 0.5  #: ω_w, rad/s: velocity scale x_max ω_w
     jerk_frequency: float = 10.0  #: ω_j, rad/s: jerk scale ā ω_j
+    excursion: float = 2.0  #: pose bound in units of each axis' own taut range
+    tension_ceiling: float = 1.0  #: tendons may gain at most this many budgets (T_g − T_floor) of tension
+    rotation_weight: float = 4.0  #: weight of the angular channels' errors relative to the specific force's (false rotation cues count double)
+    stimulus_weight: float = 0.5  #: weight of the raw stimulus error (threshold units), beside the perceived one
+    reference_decay: float | None = None  #: s: the aircraft's stimulus is predicted to decay to trim as e^(−t/τ); None holds it
     tolerance: float = 1e-3  #: OSQP eps_abs = eps_rel (the cost is in threshold units, the constraints carry margins)
     max_iter: int = 10000
 
 
-def _osqp():
+def require_osqp():
     try:
         import osqp
     except ImportError:
@@ -115,29 +122,41 @@ class MPCCueing:
     def __init__(self, workspace: Workspace, params: MPCParams, model: VestibularModel, period: float):
         self.params, self.model, self.workspace, self.period = params, model, workspace, float(period)
         self.steps = np.array([period] * params.fine_steps + [period * params.coarse_factor] * params.coarse_steps)
-        self.lim = workspace.room()
         self.scale_c, self.acc = workspace.box(simultaneity=1.0)  # normalization scales of the cost
+        # poses: inside D less its margin, and within each axis' own taut range (where the tensions'
+        # linearization about q_g holds: it must not buy tension on one axis with a far excursion on another)
+        self.lim = np.minimum(workspace.room(), params.excursion * workspace.taut_range())
         self.a_c, self.b_c, self.c_y = continuous_model(workspace, model)
         self.nz = self.a_c.shape[0]
         self._build()
 
     def _build(self):
+        phi, gam, ref_x, ref_u = self._prediction()
+        self._cost(phi, gam, ref_x, ref_u)
+        self._constraints(phi, gam)
+        self._setup()
+
+    def _prediction(self):
+        """Condensed prediction z_i = Φ_i z_0 + Γ_i U (i = 1..N) and the reference r_i = R^x_i x_air + R^u_i u_air."""
         p, n, nz = self.params, len(self.steps), self.nz
         disc = {tau: _discretize(self.a_c, self.b_c, tau) for tau in set(self.steps.tolist())}
         vest = {tau: self.model.discrete(tau) for tau in disc}
         self.a0, self.b0 = disc[self.steps[0]]
+        nv = vest[self.steps[0]].a.shape[0]
         phi, gam = np.zeros((n, nz, nz)), np.zeros((n, nz, n * NDOF))
-        ra_x, ra_u = np.zeros((n, 6, vest[self.steps[0]].a.shape[0])), np.zeros((n, 6, 6))
+        ref_x, ref_u = np.zeros((n, 6, nv)), np.zeros((n, 6, 6))
         cur_phi, cur_gam = np.eye(nz), np.zeros((nz, n * NDOF))
-        xa, ua = np.eye(ra_x.shape[2]), np.zeros((ra_x.shape[2], 6))
+        xa, ua = np.eye(nv), np.zeros((nv, 6))
+        ends = np.cumsum(self.steps)
+        decay = (lambda t: 1.0) if p.reference_decay is None else (lambda t: math.exp(-t / p.reference_decay))
         for i, tau in enumerate(self.steps):
             ad, bd = disc[tau]
             cur_phi, cur_gam = ad @ cur_phi, ad @ cur_gam
             cur_gam[:, i * NDOF:(i + 1) * NDOF] += bd
             phi[i], gam[i] = cur_phi, cur_gam
             v = vest[tau]
-            xa, ua = v.a @ xa, v.a @ ua + v.b
-            ra_x[i], ra_u[i] = v.c @ xa, v.c @ ua + v.d
+            xa, ua = v.a @ xa, v.a @ ua + v.b * decay(ends[i] - 0.5 * tau)
+            ref_x[i], ref_u[i] = v.c @ xa, v.c @ ua + v.d * decay(ends[i])
         # decision variables: the accelerations at the end of each step (far better conditioned than
         # the jerks): jerk = D U + E z0, j_i = (U_i − U_{i−1})/τ_i with U_{−1} = the current acceleration
         self.jerk_u, self.jerk_z = np.zeros((n * NDOF, n * NDOF)), np.zeros((n * NDOF, nz))
@@ -150,29 +169,34 @@ class MPCCueing:
         for i in range(n):
             phi[i] = phi[i] + gam[i] @ self.jerk_z
             gam[i] = gam[i] @ self.jerk_u
+        return phi, gam, ref_x, ref_u
+
+    def _cost(self, phi, gam, ref_x, ref_u):
+        """Residual rows L_U U + L_z z0 + L_x x_air + L_u u_air; OSQP's P = 2 L_Uᵀ L_U, q = 2 L_Uᵀ (the rest)."""
+        p, n, nz = self.params, len(self.steps), self.nz
+        nv = ref_x.shape[2]
         thr = np.array(self.model.thresholds)
         scale_z = np.concatenate([[1 / lim, 1 / (lim * p.washout_frequency), 1 / acc]
                                   for lim, acc in zip(self.scale_c, self.acc)])
         w_z = np.tile([p.position_weight, p.velocity_weight, p.acceleration_weight], NDOF)
-        rows_u, rows_z, rows_r = [], [], []
+        stim = np.hstack([stimulus_matrix(self.workspace), np.zeros((6, nz - NPLAT))])
+        channel_w = np.array([1.0] * 3 + [p.rotation_weight] * 3)
+        blocks = []  # (L_U, L_z, L_x, L_u)
         for i, tau in enumerate(self.steps):
             sq = math.sqrt(tau)
-            ey = (sq / thr)[:, None] * (self.c_y @ gam[i]), (sq / thr)[:, None] * (self.c_y @ phi[i])
-            rows_u.append(ey[0]), rows_z.append(ey[1])
-            rr = np.zeros((6, n * 6))
-            rr[:, i * 6:(i + 1) * 6] = -np.diag(sq / thr)
-            rows_r.append(rr)
+            w = (sq * np.sqrt(channel_w) / thr)[:, None]
+            blocks.append((w * (self.c_y @ gam[i]), w * (self.c_y @ phi[i]), -w * ref_x[i], -w * ref_u[i]))
+            if p.stimulus_weight > 0:  # the stimulus itself (Δf, ω) against the aircraft's held stimulus
+                ws = math.sqrt(p.stimulus_weight) * w
+                blocks.append((ws * (stim @ gam[i]), ws * (stim @ phi[i]), np.zeros((6, nv)), -ws * np.eye(6)))
             wz = (sq * np.sqrt(w_z) * scale_z)[:, None]
-            rows_u.append(wz * gam[i][:NPLAT]), rows_z.append(wz * phi[i][:NPLAT]), rows_r.append(np.zeros((NPLAT, n * 6)))
+            blocks.append((wz * gam[i][:NPLAT], wz * phi[i][:NPLAT], np.zeros((NPLAT, nv)), np.zeros((NPLAT, 6))))
         jerk = np.concatenate([math.sqrt(p.jerk_weight * tau) / (self.acc * p.jerk_frequency) for tau in self.steps])
-        rows_u.append(jerk[:, None] * self.jerk_u), rows_z.append(jerk[:, None] * self.jerk_z)
-        rows_r.append(np.zeros((n * NDOF, n * 6)))
-        lu, lz, lr = np.vstack(rows_u), np.vstack(rows_z), np.vstack(rows_r)
+        blocks.append((jerk[:, None] * self.jerk_u, jerk[:, None] * self.jerk_z, np.zeros((n * NDOF, nv)),
+                       np.zeros((n * NDOF, 6))))
+        lu, lz, lx, la = (np.vstack(part) for part in zip(*blocks))
         self.hessian = 2 * lu.T @ lu
-        ref_x, ref_u = ra_x.reshape(n * 6, -1), ra_u.reshape(n * 6, 6)
-        self.q_z, self.q_x, self.q_u = 2 * lu.T @ lz, 2 * lu.T @ lr @ ref_x, 2 * lu.T @ lr @ ref_u
-        self._constraints(phi, gam)
-        self._setup()
+        self.q_z, self.q_x, self.q_u = 2 * lu.T @ lz, 2 * lu.T @ lx, 2 * lu.T @ la
 
     def _constraints(self, phi, gam):
         n, ws = len(self.steps), self.workspace
@@ -182,20 +206,21 @@ class MPCCueing:
         rows_g = [np.vstack([g[pos], tension @ g]) for g in gam] + [gam[-1][vel], gam[-1][acc]]
         rows_p = [np.vstack([f[pos], tension @ f]) for f in phi] + [phi[-1][vel], phi[-1][acc]]
         self.c_gam, self.c_phi = np.vstack(rows_g), np.vstack(rows_p)
-        lo = np.concatenate([-self.lim, np.asarray(ws.tension_floor) - np.asarray(ws.tension)])
-        hi = np.concatenate([self.lim, np.full(12, np.inf)])
+        budget = ws.budget()
+        lo = np.concatenate([-self.lim, -budget])
+        hi = np.concatenate([self.lim, self.params.tension_ceiling * budget])
         self.c_lo = np.concatenate([np.tile(lo, n), np.zeros(2 * NDOF)])
         self.c_hi = np.concatenate([np.tile(hi, n), np.zeros(2 * NDOF)])
 
     def _setup(self):
         import scipy.sparse as sp
 
-        osqp = _osqp()
+        osqp = require_osqp()
         p = self.params
         self.solver = osqp.OSQP()
         self.solver.setup(sp.triu(sp.csc_matrix(self.hessian), format="csc"), np.zeros(self.hessian.shape[0]),
                           sp.csc_matrix(self.c_gam), self.c_lo, self.c_hi, verbose=False, eps_abs=p.tolerance,
-                          eps_rel=p.tolerance, max_iter=p.max_iter, polish=False, warm_starting=True)
+                          eps_rel=p.tolerance, max_iter=p.max_iter, polishing=False, warm_starting=True)
         self._ok = {osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE}
         self._previous = np.zeros(self.hessian.shape[0])
 
@@ -204,7 +229,7 @@ class MPCCueing:
         q = self.q_z @ z + self.q_x @ x_air + self.q_u @ u_air
         off = self.c_phi @ z
         self.solver.update(q=q, l=self.c_lo - off, u=self.c_hi - off)
-        res = self.solver.solve()
+        res = self.solver.solve(raise_error=False)
         ok = res.info.status_val in self._ok and np.all(np.isfinite(res.x))
         self.last_status = res.info.status
         self._previous = res.x if ok else np.concatenate([self._previous[NDOF:], np.zeros(NDOF)])
@@ -237,6 +262,6 @@ def cue_mpc(motion, workspace: Workspace, params: MPCParams | None = None,
     t = np.arange(len(knots)) * mpc.period
     c, cd, cdd = knots[:, 0::3], knots[:, 1::3], knots[:, 2::3]
     info = {"period": mpc.period, "horizon_s": float(mpc.steps.sum()), "updates": len(updates),
-            "fallbacks": len(updates) - ok_count, "solve_time_mean_s": float(times.mean()),
+            "fallbacks": int(len(updates) - ok_count), "solve_time_mean_s": float(times.mean()),
             "limits": mpc.lim.tolist(), "cost_scales": mpc.scale_c.tolist(), "accel_scales": mpc.acc.tolist()}
     return CueingResult("mpc", CabinKnots(t, c, cd, cdd), solve_times=times, info=info)

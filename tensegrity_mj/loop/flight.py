@@ -290,3 +290,114 @@ def save(run: FlightRun, npz_path, summary_path=None, command=None) -> dict:
 
 
 CHANNEL_LABELS = dict(zip(CHANNELS, ("f_x", "f_y", "f_z", "ω_x", "ω_y", "ω_z")))
+
+
+# ------------------------------------------------------------------------------------------ results table
+TABLE_AIRCRAFT = ("c172p", "A320")
+TABLE_CUEING = ("classical", "mpc")
+
+
+def table_rows(aircraft=TABLE_AIRCRAFT, cueings=TABLE_CUEING, duration: float = 60.0, backend: str = "mujoco",
+               progress=None) -> list[dict]:
+    """Fly every manoeuvre × cueing × aircraft; one row per flight (its record and wall times)."""
+    rows = []
+    for ac in aircraft:
+        for man in mv.NAMES:
+            for cue in cueings:
+                start = time.perf_counter()
+                run = fly(ac, man, duration, cue, backend)
+                row = run.record()
+                row["wall_s"] = time.perf_counter() - start
+                row["wall"] = run.wall
+                rows.append(row)
+                if progress:
+                    progress(row)
+    return rows
+
+
+def specific_force_rmse(row: dict) -> float:
+    """RMS over the three specific-force channels of their perceived RMSE (the 3-vector's RMS error), m/s²."""
+    return math.sqrt(sum(row["perceived"][f"specific_force_{a}"]["rmse"] ** 2 for a in "xyz") / 3)
+
+
+def false_cues(row: dict) -> float:
+    """Mean false-cue fraction over the six channels."""
+    return sum(v["false_cue_fraction"] for v in row["perceived"].values()) / 6
+
+
+def _fmt(x, spec=".3g"):
+    return "–" if x is None else format(x, spec)
+
+
+def table_markdown(rows: list[dict]) -> str:
+    """The results table (one line per flight) and the target checks, as Markdown."""
+    head = ("| aircraft | manoeuvre | cueing | completed | slack | inside D | min T (N) | min bar dist (m) | D use | "
+            + " | ".join(f"{CHANNEL_LABELS[c]} RMSE / r / delay (s) / false %" for c in CHANNELS) + " | solve max (ms) |")
+    lines = [head, "|" + "---|" * (10 + len(CHANNELS))]
+    for r in rows:
+        cells = []
+        for c in CHANNELS:
+            m = r["perceived"][c]
+            scale = 1.0 if c.startswith("specific") else 180.0 / math.pi
+            cells.append(f"{_fmt(m['rmse'] * scale)} / {_fmt(m['correlation'], '.2f')} / {_fmt(m['delay_s'], '.2f')} / "
+                         f"{100 * m['false_cue_fraction']:.1f}")
+        solve = r["solve_time_max_s"]
+        lines.append(f"| {r['aircraft']} | {r['manoeuvre']} | {r['cueing']} | {'yes' if r['completed'] else 'NO'} | "
+                     f"{len(r['slack_events'])} | {'yes' if r['inside_domain'] else 'NO'} | {_fmt(r['min_tension'], '.1f')} | "
+                     f"{_fmt(r['min_bar_distance'], '.3f')} | {r['workspace_use']['max']:.2f} | " + " | ".join(cells)
+                     + f" | {_fmt(None if solve is None else 1e3 * solve, '.1f')} |")
+    return "\n".join(lines) + "\n\n" + targets_markdown(rows)
+
+
+def targets_markdown(rows: list[dict]) -> str:
+    """The issue's targets, checked on the rows."""
+    out = []
+    ok = [r for r in rows if r["cueing"] in ("classical", "mpc")]
+    bad = [f"{r['aircraft']}/{r['manoeuvre']}/{r['cueing']}" for r in ok
+           if not (r["completed"] and not r["slack_events"] and r["inside_domain"])]
+    out.append(f"* Every flight completed, without slack, inside D: {'yes' if not bad else 'NO: ' + ', '.join(bad)}.")
+    for ac in sorted({r["aircraft"] for r in rows}):
+        by = {(r["manoeuvre"], r["cueing"]): r for r in rows if r["aircraft"] == ac}
+        mans = [m for m in mv.NAMES if (m, "classical") in by and (m, "mpc") in by]
+        if not mans:
+            continue
+        cl = sum(specific_force_rmse(by[(m, "classical")]) for m in mans) / len(mans)
+        mp = sum(specific_force_rmse(by[(m, "mpc")]) for m in mans) / len(mans)
+        per = sum(1 - specific_force_rmse(by[(m, "mpc")]) / specific_force_rmse(by[(m, "classical")]) for m in mans) / len(mans)
+        fc = sum(false_cues(by[(m, "classical")]) for m in mans) / len(mans)
+        fm = sum(false_cues(by[(m, "mpc")]) for m in mans) / len(mans)
+        out.append(f"* {ac}: perceived specific-force RMSE (RMS over x, y, z) averaged over the manoeuvres: classical "
+                   f"{cl:.3f} m/s², mpc {mp:.3f} m/s², {100 * (1 - mp / cl):.1f} % lower (mean of the per-manoeuvre "
+                   f"reductions {100 * per:.1f} %); mean false-cue fraction classical {100 * fc:.2f} %, mpc {100 * fm:.2f} %.")
+        walls = [r for r in rows if r["aircraft"] == ac and r["cueing"] == "mpc"]
+        if walls:
+            worst = max(r["wall_s"] / r["duration"] for r in walls)
+            solve = max(r["solve_time_max_s"] for r in walls)
+            out.append(f"* {ac}, mpc: slowest flight took {worst:.2f} s of wall time per simulated second (aircraft, "
+                       f"cueing, closed loop and metrics; one process); worst MPC solve {1e3 * solve:.1f} ms against a "
+                       f"{1e3 * walls[0]['cueing_info']['period']:.0f} ms update period.")
+    return "\n".join(out) + "\n"
+
+
+def main(argv=None) -> int:
+    import argparse
+    import sys
+
+    parser = argparse.ArgumentParser(prog="python -m tensegrity_mj.loop.flight",
+                                     description="Fly every manoeuvre x cueing x aircraft and write the results table.")
+    parser.add_argument("--table", required=True, metavar="FILE.md", help="Markdown table to write (JSON beside it)")
+    parser.add_argument("--duration", type=float, default=60.0)
+    parser.add_argument("--aircraft", default=",".join(TABLE_AIRCRAFT))
+    args = parser.parse_args(argv)
+    rows = table_rows(tuple(args.aircraft.split(",")), duration=args.duration,
+                      progress=lambda r: print(f"{r['aircraft']} {r['manoeuvre']} {r['cueing']}: "
+                                               f"{r['wall_s']:.1f} s", file=sys.stderr, flush=True))
+    write_text_atomic(args.table, table_markdown(rows))
+    from pathlib import Path
+
+    write_text_atomic(Path(args.table).with_suffix(".json"), json.dumps(rows, indent=1, default=float) + "\n")
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

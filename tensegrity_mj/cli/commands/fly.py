@@ -1,0 +1,101 @@
+"""`tensegrity-mj fly`: an aircraft's manoeuvre on the simulator with motion cueing; what the pilot feels."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+
+from ...errors import TensegrityError
+
+
+def _finite(kind: str):
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number ({kind}), got {text!r}") from None
+        if not math.isfinite(v):
+            raise argparse.ArgumentTypeError(f"expected a finite number ({kind}), got {text!r}")
+        return v
+
+    return parse
+
+
+def _run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from ...flight import cueing, manoeuvres
+    from ...flight.sources import check_aircraft
+    from ...io import check_writable
+    from ...loop import flight
+    from ..main import design_from_args
+
+    if not args.duration > 0:
+        raise TensegrityError(f"--duration must be positive (s), got {args.duration:g}")
+    for name, value in (("--altitude", args.altitude), ("--speed", args.speed)):
+        if value is not None and not value > 0:
+            raise TensegrityError(f"{name} must be positive, got {value:g}")
+    check_aircraft(args.aircraft)
+    manoeuvres.check(args.manoeuvre, args.aircraft)
+    if args.cueing not in cueing.ALGORITHMS:
+        raise TensegrityError(f"unknown cueing {args.cueing!r}: choose one of {', '.join(cueing.ALGORITHMS)}")
+    if args.cueing == "mpc":
+        from ...flight.cueing_mpc import require_osqp
+
+        require_osqp()
+    out = Path(args.output)
+    if out.suffix.lower() != ".npz":
+        raise TensegrityError(f"output {str(out)!r} must end in .npz")
+    check_writable(out)
+    if args.summary_json:
+        check_writable(args.summary_json)
+    design = design_from_args(args)
+    run = flight.fly(args.aircraft, args.manoeuvre, args.duration, args.cueing, args.backend, design,
+                     altitude=args.altitude, speed=args.speed, seed=args.seed, realtime=args.realtime)
+    record = flight.save(run, out, args.summary_json)
+    if args.plot:
+        from ...outputs.flight_plots import flight_figures
+
+        flight_figures(run, args.plot)
+    s = run.summary()
+    f_rmse = [s["perceived"][c]["rmse"] for c in ("specific_force_x", "specific_force_y", "specific_force_z")]
+    line = (f"{args.aircraft} {args.manoeuvre} with {args.cueing} cueing on {args.backend}: flew {s['duration_flown']:.3g} s "
+            f"of {args.duration:g}, slack events {len(s['slack_events'])}, min tension {s['min_tension']:.4g} N, "
+            f"workspace use {s['workspace_use']['max']:.2f}, perceived specific-force RMSE "
+            f"{', '.join(f'{x:.3g}' for x in f_rmse)} m/s^2")
+    if s["solve_time_max_s"] is not None:
+        line += f", MPC solve max {1e3 * s['solve_time_max_s']:.3g} ms"
+    if run.realtime is not None:
+        rt = run.realtime
+        line += f"; realtime: {rt['late_chunks']} of {rt['chunks']} chunks late (worst {1e3 * rt['worst_lag_s']:.3g} ms)"
+    if s["stopped_reason"]:
+        line += f"; stopped: {s['stopped_reason']}"
+    print(line)
+    if args.json:
+        print(json.dumps(record, indent=2))
+    return 0
+
+
+def register(sub, add_design_arguments) -> None:
+    p = sub.add_parser("fly", help="fly an aircraft's manoeuvre with motion cueing; what the pilot feels",
+                       description="Trim an aircraft (paper, or any the jsbsim package ships), fly a manoeuvre, turn "
+                                   "its motion into cabin motion with a cueing algorithm, fly that in closed loop and "
+                                   "compare what the pilot perceives (vestibular model) in the aircraft and in the "
+                                   "simulator. JSBSim aircraft and the mpc cueing need the extra 'flight'.")
+    p.add_argument("--aircraft", default="c172p", metavar="NAME", help="paper, or a JSBSim aircraft (c172p, 737, A320...)")
+    p.add_argument("--manoeuvre", required=True, metavar="NAME",
+                   help="elevator, flap, throttle, turn, climb, approach, takeoff, turbulence")
+    p.add_argument("--duration", type=_finite("s"), default=60.0, metavar="S", help="seconds to fly")
+    p.add_argument("--cueing", default="classical", metavar="ALG", help="none, classical or mpc")
+    p.add_argument("--backend", choices=("mujoco", "analytic"), default="mujoco", help="plant")
+    p.add_argument("--altitude", type=_finite("m"), default=None, metavar="M", help="trim altitude (default per aircraft)")
+    p.add_argument("--speed", type=_finite("m/s"), default=None, metavar="MPS", help="trim true airspeed (default per aircraft)")
+    p.add_argument("--seed", type=int, default=1, help="turbulence seed")
+    p.add_argument("-o", "--output", required=True, metavar="RUN.npz", help="time histories to write")
+    p.add_argument("--summary-json", metavar="PATH", help="also write the summary as JSON")
+    p.add_argument("--plot", metavar="DIR", help="write plots (aircraft vs simulator vs perceived; workspace use) into DIR")
+    p.add_argument("--realtime", action="store_true", help="pace the closed loop to the wall clock; report late chunks")
+    p.add_argument("--json", action="store_true", help="also print the summary as JSON")
+    add_design_arguments(p)
+    p.set_defaults(func=_run)
