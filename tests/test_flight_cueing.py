@@ -102,7 +102,8 @@ def test_tilt_coordination_reproduces_a_sustained_force_by_tilt(workspace):
 
 def test_tilt_rate_limit_is_respected(workspace):
     # the rate-limited tilt loop on a target far beyond what it can reach in a second (0.3 rad): the rate stays
-    # below r_max at every sample (exact first-order rate lag toward |r*| < r_max) and gets within 5 % of it (the saturation is smooth);
+    # below r_max at every sample (exact first-order rate lag toward |r*| < r_max) and gets within 5 % of it
+    # (the saturation is smooth);
     # in the classical washout (the paper's design: its tilt room is small) the knots respect it too
     rmax = math.radians(3.0)
     tilt = cu._tilt(np.full(5000, 0.3), rmax, 1.0, H)

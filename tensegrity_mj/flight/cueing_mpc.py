@@ -19,15 +19,21 @@ the update instant, driven over the horizon by its current stimulus held constan
 future pilot inputs are unknown to a real-time cueing algorithm).
 
 Cost (each term integrated over the step's length τ_i): perceived-error² in units of the
-perception thresholds, plus washout terms — position / x_max, velocity / (x_max ω_w),
-acceleration / ā — and jerk / (ā ω_j), with the weights of :class:`MPCParams`.
+perception thresholds (angular channels weighted by ``rotation_weight``), the raw stimulus
+error² against the aircraft's held stimulus (``stimulus_weight``: without it the optimizer
+exploits the otoliths' lag with large, fast, wrong-signed stimuli), plus washout terms —
+position / x_max, velocity / (x_max ω_w), acceleration / ā — and jerk / (ā ω_j), with the
+weights of :class:`MPCParams`. The decision variables are the accelerations at the end of
+each step (jerks are their differences): far better conditioned than the jerks themselves.
 Constraints on every predicted step: |c_d| ≤ D less its margin (:meth:`.cueing.Workspace.room`)
-and ≤ the axis' own taut range (:meth:`.cueing.Workspace.taut_range`, where the
+and ≤ ``excursion`` × the axis' own taut range (:meth:`.cueing.Workspace.taut_range`, where the
 tensions' linearization about q_g holds), and every tendon between its floor and a ceiling,
 T_floor ≤ T_g + K_c c + K_a c̈ ≤ T_g + ``tension_ceiling`` (T_g − T_floor) (the workspace's
 linearized tensions: poses and accelerations together, so one axis may use the whole budget
-when the others rest; the ceiling bounds the accelerations that would pull harder on every tendon); at the horizon's end velocity and acceleration are zero, so the plan ends at
-rest inside the taut workspace (a state from which staying there is always feasible). If a solve fails (status other than solved / solved inaccurate), the previous
+when the others rest; the ceiling bounds the accelerations that would pull harder on every
+tendon); at the horizon's end velocity and acceleration are zero, so the plan ends at rest
+inside the taut workspace (a state from which staying there is always feasible). If a solve
+fails (status other than solved / solved inaccurate), the previous
 plan's next input is flown instead and counted in ``info['fallbacks']``.
 """
 
@@ -64,7 +70,7 @@ class MPCParams:
     jerk_frequency: float = 10.0  #: ω_j, rad/s: jerk scale ā ω_j
     excursion: float = 2.0  #: pose bound in units of each axis' own taut range
     tension_ceiling: float = 1.0  #: tendons may gain at most this many budgets (T_g − T_floor) of tension
-    rotation_weight: float = 4.0  #: weight of the angular channels' errors relative to the specific force's (false rotation cues count double)
+    rotation_weight: float = 4.0  #: weight of the angular channels' squared errors (false rotation cues count double)
     stimulus_weight: float = 0.5  #: weight of the raw stimulus error (threshold units), beside the perceived one
     reference_decay: float | None = None  #: s: the aircraft's stimulus is predicted to decay to trim as e^(−t/τ); None holds it
     tolerance: float = 1e-3  #: OSQP eps_abs = eps_rel (the cost is in threshold units, the constraints carry margins)

@@ -13,7 +13,7 @@ the simulator-perceived signal s_k (vestibular model of :mod:`.vestibular` appli
 
 * ``rmse`` = sqrt(mean (s − a)²);
 * ``correlation``: Pearson's r of s and a (None when either is constant);
-* ``delay_s``: the lag τ maximizing the cross-correlation Σ (s_k − s̄)(a_{k−τ} − ā) over
+* ``delay_s``: the lag τ maximizing the cross-correlation Σ_k (s_k − s̄)(a_{k−τ} − ā) (k over the overlap) for
   |τ| ≤ ``max_lag`` (positive: the simulator lags), refined by a parabola through the peak
   and its neighbours (None when either is constant);
 * ``false_cue_fraction``: fraction of samples where the simulator's perceived deviation from

@@ -236,7 +236,8 @@ class JSBSimAircraft:
                 lo = 0.0 if name == "flaps" else -1.0
                 f[self.CONTROLS[name]] = min(max(float(value), lo), 1.0)
             else:
-                raise TensegrityError(f"unknown control {name!r}: choose one of {', '.join([*self.CONTROLS, 'throttle', 'brakes'])}")
+                known = ", ".join([*self.CONTROLS, "throttle", "brakes"])
+                raise TensegrityError(f"unknown control {name!r}: choose one of {known}")
 
     def set_turbulence(self, severity: int = 4, windspeed_20ft: float = 30 * 0.514444, seed: int = 1) -> None:
         """JSBSim's MIL-F-8785C (Dryden) turbulence: severity 3 light, 4 moderate, 6 severe; wind at 20 ft in m/s.

@@ -7,8 +7,9 @@ shows the onset and a long one the whole manoeuvre.
 =============  ==============================================================================
 name           what the pilot does (JSBSim aircraft)
 =============  ==============================================================================
-elevator       hands off in pitch (wings held level, sideslip held zero); at 0.5 s the elevator steps by +0.1 (normalized, nose down, ≈ 2–3°)
-               through a first-order lag τ = 0.2 s (the paper's eq 55)
+elevator       hands off in pitch (wings held level, sideslip held zero); at 0.5 s the elevator
+               steps by +0.1 (normalized, nose down, ≈ 2–3°) through a first-order lag
+               τ = 0.2 s (the paper's eq 55)
 flap           as elevator; at 0.5 s the flaps go to the first notch (0.33), τ = 0.5 s (eq 57)
 throttle       as elevator; at 0.5 s the throttle opens by +0.25, τ = 0.5 s (eq 58)
 turn           altitude, speed and sideslip held; bank commanded to 30° at 5°/s from
@@ -156,7 +157,8 @@ class Pilot:
     def _pitch_for(self, r, tg: dict) -> float:
         g = self.g
         vs = -r.velocity_ned[2]
-        vs_cmd = tg["vs"] if tg["vs"] is not None else max(-g.climb_rate, min(g.climb_rate, g.alt_p * (tg["altitude"] - r.altitude)))
+        capture = max(-g.climb_rate, min(g.climb_rate, g.alt_p * (tg["altitude"] - r.altitude)))
+        vs_cmd = tg["vs"] if tg["vs"] is not None else capture
         err = vs_cmd - vs
         return self.theta0 + g.vs_p * err + g.vs_i * self._pi("vs", err, math.radians(10.0) / g.vs_i)
 

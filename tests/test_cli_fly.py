@@ -1,0 +1,71 @@
+"""`tensegrity-mj fly` end to end (a short flight), its outputs, and its one-line errors."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from tensegrity_mj.loop.flight import SUMMARY_KEYS
+from tensegrity_mj.outputs.inputs import load_run
+
+
+def run_cli(*args):
+    return subprocess.run([sys.executable, "-m", "tensegrity_mj", *args], capture_output=True, text=True)
+
+
+@pytest.mark.parametrize("cueing", ["classical", "mpc"])
+def test_fly_writes_a_run_a_summary_and_plots(tmp_path, cueing):
+    npz, js, plots = tmp_path / "run.npz", tmp_path / "s.json", tmp_path / "plots"
+    r = run_cli("fly", "--aircraft", "c172p", "--manoeuvre", "turn", "--duration", "3", "--cueing", cueing,
+                "-o", str(npz), "--summary-json", str(js), "--plot", str(plots))
+    assert r.returncode == 0, r.stderr
+    s = json.loads(js.read_text())
+    assert set(SUMMARY_KEYS) <= set(s) and s["experiment"] == "fly"
+    assert s["completed"] and s["stopped_reason"] is None and s["duration_flown"] == pytest.approx(3.0)
+    assert set(s["perceived"]) == {"specific_force_x", "specific_force_y", "specific_force_z", "angular_velocity_x",
+                                   "angular_velocity_y", "angular_velocity_z"}
+    assert set(s["perceived"]["specific_force_z"]) == {"rmse", "correlation", "delay_s", "false_cue_fraction"}
+    assert (s["solve_time_max_s"] is not None) == (cueing == "mpc")
+    data, summary = load_run(npz)  # the run loads like simulate's
+    assert data["q"].shape == (3001, 6) and summary["cueing"] == cueing
+    assert sorted(p.name for p in plots.iterdir()) == [f"c172p_turn_{cueing}_channels.png",
+                                                        f"c172p_turn_{cueing}_workspace.png"]
+
+
+def test_fly_none_leaves_the_domain_and_says_so(tmp_path):
+    # the paper's exact tracking of the paper's elevator step leaves D after about 2 s (docs/sign_conventions.md)
+    npz, js = tmp_path / "run.npz", tmp_path / "s.json"
+    r = run_cli("fly", "--aircraft", "paper", "--manoeuvre", "elevator", "--duration", "4", "--cueing", "none",
+                "-o", str(npz), "--summary-json", str(js))
+    assert r.returncode == 0, r.stderr
+    s = json.loads(js.read_text())
+    assert not s["completed"] and "left the design domain D" in s["stopped_reason"]
+    assert 1.5 < s["duration_flown"] < 3.0
+
+
+@pytest.mark.parametrize("args,message", [
+    (["--aircraft", "b52", "--manoeuvre", "turn"], "unknown aircraft 'b52': choose one of paper, 737"),
+    (["--manoeuvre", "loop"], "unknown manoeuvre 'loop': choose one of elevator"),
+    (["--manoeuvre", "turn", "--duration", "0"], "--duration must be positive"),
+    (["--manoeuvre", "turn", "--duration", "-3"], "--duration must be positive"),
+    (["--aircraft", "paper", "--manoeuvre", "turn"], "longitudinal only"),
+    (["--manoeuvre", "turn", "--cueing", "fuzzy"], "unknown cueing 'fuzzy'"),
+    (["--manoeuvre", "turn", "--speed", "-5"], "--speed must be positive"),
+])
+def test_bad_inputs_are_one_line_errors(tmp_path, args, message):
+    out = tmp_path / "run.npz"
+    r = run_cli("fly", *args, "-o", str(out))
+    assert r.returncode == 2
+    assert r.stderr.startswith("tensegrity-mj fly: error:") and message in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+def test_missing_extra_is_named(tmp_path):
+    # without jsbsim importable, a JSBSim aircraft names the extra to install (no traceback)
+    code = ("import sys; sys.modules['jsbsim'] = None\n"
+            "from tensegrity_mj.cli import main\n"
+            f"sys.exit(main(['fly', '--manoeuvre', 'turn', '-o', {str(tmp_path / 'r.npz')!r}]))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 2 and "pip install 'tensegrity-mj[flight]'" in r.stderr

@@ -1,0 +1,81 @@
+"""Fidelity metrics on synthetic signals with known answers, and the head kinematics against finite differences."""
+
+import math
+
+import numpy as np
+import pytest
+
+from tensegrity_mj.flight import fidelity as fd
+
+
+def test_delay_of_a_shifted_sine():
+    # a 0.3 Hz sine and its copy 0.25 s later, sampled at 10 ms: the cross-correlation peaks at the shift's
+    # sample (25); the parabola through it and its neighbours moves the estimate by the sum's overlap-length
+    # bias (the overlap shrinks with the lag: (n − |τ|)/n over a 60 s record), < dt/5 here
+    dt = 0.01
+    t = np.arange(0, 60, dt)
+    ref = np.sin(2 * np.pi * 0.3 * t)
+    assert fd.estimate_delay(np.sin(2 * np.pi * 0.3 * (t - 0.25)), ref, dt) == pytest.approx(0.25, abs=dt / 5)
+    assert fd.estimate_delay(np.sin(2 * np.pi * 0.3 * (t + 0.1)), ref, dt) == pytest.approx(-0.1, abs=dt / 5)
+    # a shift between samples (0.255 s): found to the same accuracy, not rounded to a sample
+    assert fd.estimate_delay(np.sin(2 * np.pi * 0.3 * (t - 0.255)), ref, dt) == pytest.approx(0.255, abs=dt / 5)
+    assert fd.estimate_delay(np.ones_like(t), ref, dt) is None
+
+
+def test_identical_signals_correlate_perfectly_and_have_no_error():
+    t = np.linspace(0, 10, 1001)
+    x = np.sin(t) + 0.3 * np.cos(3 * t)
+    m = fd.channel_metrics(x, x, 0.01, 0.1)
+    assert m["correlation"] == pytest.approx(1.0, abs=1e-12)
+    assert m["rmse"] == 0.0 and m["false_cue_fraction"] == 0.0
+    assert m["delay_s"] == pytest.approx(0.0, abs=1e-9)  # the sums at ±1 are equal: the parabola is centred
+
+
+def test_false_cue_fraction_of_a_sign_flipped_signal():
+    # s = −a for a = A sin(ω t): every sample with |a| > threshold is a false cue; the fraction of a period where
+    # |sin| > θ/A is 1 − (2/π) arcsin(θ/A); over 50 whole periods of 1000 samples the sampling error is < 1/1000
+    a_amp, thr = 1.0, 0.5
+    t = np.arange(50_000) / 1000.0
+    a = a_amp * np.sin(2 * np.pi * t)
+    m = fd.channel_metrics(-a, a, 0.001, thr)
+    assert m["false_cue_fraction"] == pytest.approx(1 - 2 / math.pi * math.asin(thr / a_amp), abs=2e-3)
+    assert m["correlation"] == pytest.approx(-1.0, abs=1e-12)
+    assert m["rmse"] == pytest.approx(2 * a_amp / math.sqrt(2), rel=1e-6)  # rms of 2A sin
+
+
+def test_workspace_use():
+    q_g = np.zeros(6)
+    lo, hi = -np.ones(6), 2 * np.ones(6)
+    q = np.zeros((3, 6))
+    q[1, 0], q[2, 0], q[2, 5] = 1.0, -0.5, 1.5
+    per, over_time = fd.workspace_use(q, q_g, lo, hi)
+    assert per["psi"] == 0.5 and per["Z"] == 0.75 and per["max"] == 0.75
+    np.testing.assert_allclose(over_time, [0.0, 0.5, 0.75])
+
+
+def test_head_motion_against_finite_differences_of_the_head_point():
+    # a smooth cabin trajectory q(t): the head at p(t) = X(t) + R(q(t)) r; f = Rᵀ(p̈ + g e3) in cabin axes and
+    # [ω]× = Rᵀ Ṙ. Central differences of step δ = 1e-4 s err by δ²|p⁽⁴⁾|/12 + ε|p|/δ² ~ 1e-7 m/s² (ω: 1e-9)
+    from tensegrity_mj.model.rotations import euler312_to_matrix
+
+    r = np.array([0.1, -0.2, 1.0])
+
+    def q_of(t):
+        return np.array([5.2 + 0.3 * math.sin(t), 0.2 * math.sin(1.3 * t), -0.25 * math.cos(0.7 * t),
+                         0.4 * math.sin(0.9 * t), -0.3 * math.cos(1.1 * t), 3.5 + 0.2 * math.sin(1.7 * t)])
+
+    def head(t):
+        q = q_of(t)
+        return q[3:] + euler312_to_matrix(*q[:3]) @ r
+
+    d = 1e-4
+    for t in (0.3, 1.7, 4.2):
+        qs = np.array([q_of(t + k * d) for k in (-1, 0, 1)])
+        q, qd, qdd = qs[1], (qs[2] - qs[0]) / (2 * d), (qs[2] - 2 * qs[1] + qs[0]) / d**2
+        f, w = fd.head_motion(q[None], qd[None], qdd[None], r, 9.81)
+        rot = euler312_to_matrix(*q[:3])
+        acc = (head(t + d) - 2 * head(t) + head(t - d)) / d**2
+        np.testing.assert_allclose(f[0], rot.T @ (acc + [0, 0, 9.81]), atol=2e-5)
+        rdot = (euler312_to_matrix(*q_of(t + d)[:3]) - euler312_to_matrix(*q_of(t - d)[:3])) / (2 * d)
+        skew = rot.T @ rdot
+        np.testing.assert_allclose(w[0], [skew[2, 1], skew[0, 2], skew[1, 0]], atol=1e-7)
