@@ -53,7 +53,7 @@ def _run(args: argparse.Namespace) -> int:
     design = design_from_args(args)
     run = flight.fly(args.aircraft, args.manoeuvre, args.duration, args.cueing, args.backend, design,
                      altitude=args.altitude, speed=args.speed, seed=args.seed, realtime=args.realtime)
-    record = flight.save(run, out, args.summary_json)
+    record = flight.save(run, out, args.summary_json, command=getattr(args, "invocation", None))
     if args.plot:
         from ...outputs.flight_plots import flight_figures
 
