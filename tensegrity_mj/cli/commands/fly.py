@@ -83,14 +83,20 @@ def register(sub, add_design_arguments) -> None:
                                    "its motion into cabin motion with a cueing algorithm, fly that in closed loop and "
                                    "compare what the pilot perceives (vestibular model) in the aircraft and in the "
                                    "simulator. JSBSim aircraft and the mpc cueing need the extra 'flight'.")
+    from ..parsing import examples_epilog
+
+    p.epilog = examples_epilog((
+        "tensegrity-mj fly --aircraft c172p --manoeuvre turn --cueing mpc -o turn.npz --summary-json turn.json",
+        "tensegrity-mj fly --aircraft A320 --manoeuvre takeoff --duration 60 --cueing classical -o t.npz --plot plots",
+        "tensegrity-mj fly --aircraft paper --manoeuvre elevator --duration 4 --cueing none -o e.npz"))
     p.add_argument("--aircraft", default="c172p", metavar="NAME", help="paper, or a JSBSim aircraft (c172p, 737, A320...)")
     p.add_argument("--manoeuvre", required=True, metavar="NAME",
                    help="elevator, flap, throttle, turn, climb, approach, takeoff, turbulence")
     p.add_argument("--duration", type=_finite("s"), default=60.0, metavar="S", help="seconds to fly")
     p.add_argument("--cueing", default="classical", metavar="ALG", help="none, classical or mpc")
     p.add_argument("--backend", choices=("mujoco", "analytic"), default="mujoco", help="plant")
-    p.add_argument("--altitude", type=_finite("m"), default=None, metavar="M", help="trim altitude (default per aircraft)")
-    p.add_argument("--speed", type=_finite("m/s"), default=None, metavar="MPS", help="trim true airspeed (default per aircraft)")
+    p.add_argument("--altitude", type=_finite("m"), default=None, metavar="M", help="trim altitude (default: per aircraft, e.g. c172p 1000 m, A320 3000 m)")
+    p.add_argument("--speed", type=_finite("m/s"), default=None, metavar="MPS", help="trim true airspeed (default: per aircraft, e.g. c172p 50 m/s, A320 130 m/s)")
     p.add_argument("--seed", type=int, default=1, help="turbulence seed")
     p.add_argument("-o", "--output", required=True, metavar="RUN.npz", help="time histories to write")
     p.add_argument("--summary-json", metavar="PATH", help="also write the summary as JSON")
