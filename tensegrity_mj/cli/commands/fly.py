@@ -95,8 +95,10 @@ def register(sub, add_design_arguments) -> None:
     p.add_argument("--duration", type=_finite("s"), default=60.0, metavar="S", help="seconds to fly")
     p.add_argument("--cueing", default="classical", metavar="ALG", help="none, classical or mpc")
     p.add_argument("--backend", choices=("mujoco", "analytic"), default="mujoco", help="plant")
-    p.add_argument("--altitude", type=_finite("m"), default=None, metavar="M", help="trim altitude (default: per aircraft, e.g. c172p 1000 m, A320 3000 m)")
-    p.add_argument("--speed", type=_finite("m/s"), default=None, metavar="MPS", help="trim true airspeed (default: per aircraft, e.g. c172p 50 m/s, A320 130 m/s)")
+    p.add_argument("--altitude", type=_finite("m"), default=None, metavar="M",
+                   help="trim altitude (default: per aircraft, e.g. c172p 1000 m, A320 3000 m)")
+    p.add_argument("--speed", type=_finite("m/s"), default=None, metavar="MPS",
+                   help="trim true airspeed (default: per aircraft, e.g. c172p 50 m/s, A320 130 m/s)")
     p.add_argument("--seed", type=int, default=1, help="turbulence seed")
     p.add_argument("-o", "--output", required=True, metavar="RUN.npz", help="time histories to write")
     p.add_argument("--summary-json", metavar="PATH", help="also write the summary as JSON")
