@@ -3,6 +3,10 @@
 State ``y = [q, q̇]`` (12,). Terminal events: a tendon going slack (``l_n − l_rn`` crossing 0
 downwards; the pull-only law has a kink there, so the run stops rather than stepping over it)
 and leaving a box domain ``lo ≤ q ≤ hi`` (optional).
+
+The right-hand side and the slack events use the compiled kernels of :mod:`.compiled` when
+numba is there and no extra force is given (``use_compiled``), else the numpy model; the two
+agree to round-off (tests/analytic/test_compiled.py).
 """
 
 from __future__ import annotations
@@ -14,6 +18,7 @@ from scipy.integrate import solve_ivp
 
 from tensegrity_mj.errors import SimulationError, TensegrityError
 
+from . import compiled
 from .dynamics import AnalyticModel
 from .kinematics import check_q
 
@@ -32,7 +37,8 @@ class Trajectory:
 
 def simulate(design, variant: str = "rigid", q0=None, qdot0=None, t_span=(0.0, 1.0), rest_lengths=None,
              t_eval=None, rtol: float = 1e-12, atol: float = 1e-12, box=None, stop_on_slack: bool = True,
-             extra_force=None, dense_output: bool = False, max_step: float = np.inf) -> Trajectory:
+             extra_force=None, dense_output: bool = False, max_step: float = np.inf,
+             use_compiled: bool | None = None) -> Trajectory:
     """Integrate M q̈ + C q̇ + A T + Ĝ = Q_extra from (q0, q̇0).
 
     Parameters
@@ -44,6 +50,7 @@ def simulate(design, variant: str = "rigid", q0=None, qdot0=None, t_span=(0.0, 1
     rest_lengths : (12,) optional override of the eq 25 rest lengths.
     box : (lo, hi), each (6,), optional domain; leaving it ends the run (status 'domain').
     extra_force : callable ``f(t, q, qd) -> (6,)`` generalized force, or a constant (6,) array.
+    use_compiled : the compiled right-hand side (default: when numba is there and no extra force).
     """
     model = AnalyticModel(design, variant, rest_lengths)
     q0 = np.asarray(design.prestress.q0 if q0 is None else check_q(q0, "q0"), float)
@@ -64,20 +71,28 @@ def simulate(design, variant: str = "rigid", q0=None, qdot0=None, t_span=(0.0, 1
             raise TensegrityError(f"extra_force must have shape (6,), got {f0.shape}")
         fext = lambda t, q, qd: f0  # noqa: E731
 
-    def rhs(t, y):
-        q, qd = y[:6], y[6:]
-        f = None if fext is None else fext(t, q, qd)
-        return np.concatenate([qd, model.qdd(q, qd, extra_force=f)])
+    fast = compiled.AVAILABLE and fext is None and (use_compiled is None or use_compiled)
+    if fast:
+        consts, rate = compiled.pack(design, variant), model.stiffness / lr
+        rhs = lambda t, y: compiled.rhs(y, lr, rate, consts, np.empty(12))  # noqa: E731
+        lengths = lambda q: compiled.lengths(np.ascontiguousarray(q), consts, np.empty(12))  # noqa: E731
+    else:
+        def rhs(t, y):
+            q, qd = y[:6], y[6:]
+            f = None if fext is None else fext(t, q, qd)
+            return np.concatenate([qd, model.qdd(q, qd, extra_force=f)])
+
+        lengths = model.tendon_lengths
 
     events = []
     if stop_on_slack:
         for n in range(12):
             def ev(t, y, n=n):
-                return float(model.tendon_lengths(y[:6])[n] - lr[n])
+                return float(lengths(y[:6])[n] - lr[n])
 
             ev.terminal, ev.direction = True, -1.0
             events.append(ev)
-        if np.any(model.tendon_lengths(q0) <= lr):
+        if np.any(lengths(q0) <= lr):
             raise TensegrityError("a tendon is slack at q0; pass stop_on_slack=False to integrate anyway")
     if box is not None:
         lo, hi = (np.asarray(x, float) for x in box)

@@ -28,10 +28,15 @@ class Engine:
     variants: tuple[str, ...] = ("rigid",)  #: structures it can simulate
 
 
-#: Engines by name (``make_plant``'s first argument).
+#: Engines by name (``make_plant``'s first argument); docs/engines.md says what each computes.
 ENGINES: dict[str, Engine] = {
     "mujoco": Engine("mujoco_plant", "MujocoPlant", ("rk4", "euler", "implicit", "implicitfast")),
-    "analytic": Engine("analytic_plant", "AnalyticPlant", ("dop853",), variants=("rigid", "paper")),
+    "mujoco-warp": Engine("warp_plant", "WarpPlant", ("rk4", "euler", "implicitfast"), packages=("warp", "mujoco_warp"),
+                          extra="engines"),
+    "drake": Engine("drake_plant", "DrakePlant", ("runge_kutta3", "runge_kutta2", "runge_kutta5", "semi_explicit_euler"),
+                    packages=("pydrake",), extra="engines"),
+    "pybullet": Engine("pybullet_plant", "PybulletPlant", ("semi_implicit_euler",), packages=("pybullet",), extra="engines"),
+    "analytic": Engine("analytic_plant", "AnalyticPlant", ("dop853", "rk4"), variants=("rigid", "paper")),
 }
 
 
