@@ -9,7 +9,7 @@ OUT ?= out
 $(BIN)/tensegrity-mj: pyproject.toml
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[test,dask,perf,gym]'
+	$(BIN)/pip install --quiet -e '.[test,dask,perf,gym,engines]'
 	@touch $@
 
 venv: $(BIN)/tensegrity-mj

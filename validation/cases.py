@@ -1,309 +1,355 @@
-"""The validation cases: MuJoCo (or any plant) against the independent analytic model.
+"""The validation cases: any engine against the independent analytic model.
 
-Each case takes a plant factory (see :mod:`.harness`) and returns a JSON-ready dict plus
-figure paths. Thresholds are derived where they are used and recorded with the verdict.
+Each case takes an :class:`~.engines.EngineUnderTest` and a :class:`Context` (the designs and
+the caches the engines share: linearisations, analytic references) and returns a JSON-ready
+dict whose every measured figure sits beside its threshold (from :mod:`.thresholds`) and
+verdict. Plants are driven through the Plant protocol only, so every case runs on every
+engine, the analytic plant included.
 """
 
 from __future__ import annotations
 
+import functools
 import math
-from pathlib import Path
 
 import numpy as np
 
 from analytic.dynamics import AnalyticModel
-from analytic.statics import active_tendon_selection, equilibrium
+from analytic.statics import equilibrium
 
-from .harness import REF_TOL, errors, free_response, observed_order, reference
+from . import thresholds as th
+from .engines import EngineUnderTest, Method, resolve_kind
+from .error_model import Linearisation, estimator_bias, frequency_error, predict_free_response, spectral_peak
+from .harness import errors, free_response, observed_order, reference
 
-EPS = np.finfo(float).eps
 #: perturbation exciting all six coordinates (rad, m) and their rates, about q_g; small enough
 #: that every tendon stays taut (checked), large enough to sit far above round-off
 PERTURBATION = np.array([0.03, 0.02, -0.025, 0.03, -0.02, 0.04])
 PERTURBATION_RATE = np.array([0.05, -0.04, 0.03, -0.05, 0.04, 0.06])
-SAMPLE = 0.02  #: s, a multiple of every timestep in the ladders
+MODE_AMPLITUDE = 1e-4  #: rad or m per mode in the small-oscillation run
+SLACK_KICK = np.array([0.0, 0.0, 0.0, 2.0, 0.0, 0.0])  #: a 2 m/s sideways kick: diagonal 8 slackens first
+CONTROL_DT = 1e-3  #: s, the closed loop's control period (the paper's)
 
 
-def _plt():
-    """``subplots`` on a plain matplotlib Figure: no pyplot, no backend chosen (no global state)."""
-    import types
+class Context:
+    """The designs of a run and what every engine is compared with (computed once, shared)."""
 
-    from matplotlib.figure import Figure
+    def __init__(self, designs: dict, quick: bool):
+        self.designs, self.quick = designs, quick
 
-    def subplots(*args, figsize=None, **kwargs):
-        fig = Figure(figsize=figsize)
-        return fig, fig.subplots(*args, **kwargs)
+    @functools.cache  # noqa: B019 (one Context per run)
+    def linearisation(self, name: str) -> Linearisation:
+        return Linearisation.of(self.designs[name])
 
-    return types.SimpleNamespace(subplots=subplots)
+    @functools.cache  # noqa: B019
+    def free_reference(self, name: str, duration: float, sample: float):
+        q_g = self.linearisation(name).q_g
+        t_eval = np.arange(int(round(duration / sample)) + 1) * sample
+        return reference(self.designs[name], q_g + PERTURBATION, PERTURBATION_RATE, t_eval, stop_on_slack=True)
+
+    @functools.cache  # noqa: B019
+    def slack_references(self, sample: float):
+        d = self.designs["paper"]
+        q_g = self.linearisation("paper").q_g
+        t_eval = np.arange(int(round(1.0 / sample)) + 1) * sample
+        return (reference(d, q_g, SLACK_KICK, t_eval, stop_on_slack=True),
+                reference(d, q_g, SLACK_KICK, t_eval, stop_on_slack=False))
+
+    def scale(self, name: str) -> float:
+        """Size S of the state (largest |q_g| entry, ψ ≈ 5.2 rad): what rounding is relative to."""
+        return float(np.abs(self.linearisation(name).q_g).max())
 
 
-def _save(fig, path):
-    from tensegrity_mj.io import save_figure
-
-    return str(save_figure(fig, path, dpi=110))
-
-
-def _mujoco_equilibrium_q(plant):
-    if hasattr(plant, "reset_keyframe"):
-        plant.reset_keyframe("equilibrium")
-    else:
-        plant.reset_equilibrium()
-    return plant.read().q
+def _plant(engine: EngineUnderTest, design, dt, method: Method | None = None):
+    method = method or engine.primary
+    plant = engine.factory(design, dt, method.integrator)
+    return plant, resolve_kind(method, plant)
 
 
 # ------------------------------------------------------------------------------------------ 1
-def equilibrium_case(designs: dict, factory, dt: float = 1e-3) -> dict:
-    """MuJoCo's equilibrium under gravity (generator, Newton on MuJoCo forces) vs the analytic one.
-
-    Both solve to force residuals ~1e-9 of the load; the generator's keyframe is printed to
-    12 digits, so agreement is expected to ~1e-10 m / rad (threshold 1e-8).
-    """
+def equilibrium_case(engine: EngineUnderTest, ctx: Context) -> dict:
+    """The engine's own equilibrium under gravity vs the analytic one, each within its residual."""
     rows = {}
-    for name, d in designs.items():
-        qm = _mujoco_equilibrium_q(factory(d, dt, "rk4"))
-        qa = equilibrium(d, variant="rigid").q
-        rows[name] = {"psi_mujoco_deg": math.degrees(qm[0]), "psi_analytic_deg": math.degrees(qa[0]),
-                      "z_mujoco": float(qm[5]), "z_analytic": float(qa[5]),
-                      "psi_err_rad": float(abs(qm[0] - qa[0])), "z_err_m": float(abs(qm[5] - qa[5])),
-                      "max_err_all_coordinates": float(np.abs(qm - qa).max())}
-    worst = max(max(r["psi_err_rad"], r["z_err_m"]) for r in rows.values())
+    for name, d in ctx.designs.items():
+        plant, _ = _plant(engine, d, None)
+        plant.reset_equilibrium()
+        qe, qdd = plant.read().q, plant.acceleration()
+        lin = ctx.linearisation(name)
+        ref_q = lin.q_g
+        k_eig = np.linalg.eigvalsh(lin.stiffness)
+        model = AnalyticModel(d, "rigid")
+        res_engine = float(np.linalg.norm(model.mass_matrix(qe) @ qdd))
+        force_scale = float(model.tensions(ref_q).sum() + d.mass * d.gravity)
+        rows[name] = {
+            "psi_plant_deg": math.degrees(qe[0]), "psi_analytic_deg": math.degrees(ref_q[0]),
+            "z_plant": float(qe[5]), "z_analytic": float(ref_q[5]),
+            "psi_err_rad": float(abs(qe[0] - ref_q[0])), "z_err_m": float(abs(qe[5] - ref_q[5])),
+            "max_err": float(np.abs(qe - ref_q).max()),
+            "threshold": th.equilibrium(res_engine, lin.residual, float(k_eig[0])),
+            "residual_plant": res_engine, "residual_analytic": lin.residual,
+            "residual_threshold": th.equilibrium_residual(plant.precision, force_scale, float(k_eig[-1]),
+                                                          ctx.scale(name), engine.stored_digits),
+        }
+    ok = all(r["max_err"] <= r["threshold"] and r["residual_plant"] <= r["residual_threshold"] for r in rows.values())
+    worst = max(rows.values(), key=lambda r: r["max_err"] / r["threshold"])
     return {"designs": rows, "psi_err_rad": max(r["psi_err_rad"] for r in rows.values()),
-            "z_err_m": max(r["z_err_m"] for r in rows.values()), "threshold": 1e-8, "pass": worst < 1e-8}
+            "z_err_m": max(r["z_err_m"] for r in rows.values()), "max_err": worst["max_err"],
+            "threshold": worst["threshold"], "pass": bool(ok)}
 
 
 # ------------------------------------------------------------------------------------------ 2, 3
-def free_response_case(designs: dict, factory, out: Path, *, duration: float = 2.0,
-                       rk4_dts=(4e-3, 2e-3, 1e-3, 5e-4, 2.5e-4), first_order_dts=(4e-3, 2e-3, 1e-3, 5e-4)) -> dict:
-    """Free response from a perturbation of q_g: error vs timestep, observed orders, energy drift.
+def free_response_case(engine: EngineUnderTest, ctx: Context, equilibria: dict | None = None) -> dict:
+    """Free response from a perturbation of q_g on every integrator over its ladder of steps.
 
-    Expected: RK4 error ∝ dt⁴ (observed order within ±0.5 of 4); MuJoCo's Euler (semi-implicit)
-    and implicitfast are first order (±0.3). At the finest RK4 step the error is bounded by
-    C·dt⁴ extrapolated from the coarsest step plus the reference's 1e-13 tolerance times the
-    number of steps; the issue's target is 1e-8 m and 1e-8 rad.
+    ``equilibria`` (case 1's result for this engine) gives each design's equilibrium offset,
+    part of the error floor (:func:`.thresholds.free_response`).
     """
-    plt = _plt()
-    result = {"duration": duration, "designs": {}}
-    fig, ax = plt.subplots(figsize=(6, 4.5))
-    for name, d in designs.items():
-        qg = equilibrium(d, variant="rigid").q
-        q0, qd0 = qg + PERTURBATION, PERTURBATION_RATE
+    duration = engine.duration[1 if ctx.quick else 0]
+    result = {"duration": duration, "sample": engine.sample, "designs": {}}
+    for name, d in ctx.designs.items():
+        ref = ctx.free_reference(name, duration, engine.sample)
         model = AnalyticModel(d, "rigid")
-        margin = float((model.tendon_lengths(q0) - d.prestress.rest_lengths).min())
-        t_eval = np.arange(0.0, duration + 1e-12, SAMPLE)
-        ref = reference(d, q0, qd0, t_eval, stop_on_slack=True)
-        entry = {"slack_margin_at_start_m": margin, "reference_status": ref.status}
+        q0 = ctx.linearisation(name).q_g + PERTURBATION
+        entry = {"slack_margin_at_start_m": float((model.tendon_lengths(q0) - d.prestress.rest_lengths).min()),
+                 "reference_status": ref.status}
         e_ref = model.energy(ref.q, ref.qd)
-        entry["energy_rel_drift_analytic"] = float(np.abs(e_ref - e_ref[0]).max() / abs(e_ref[0]))
-        for integ, dts in (("rk4", rk4_dts), ("euler", first_order_dts), ("implicitfast", first_order_dts)):
-            pos, ang, drift = [], [], []
-            for dt in dts:
-                plant = factory(d, dt, integ)
-                energy = _mujoco_energy(plant)
-                resp = free_response(plant, q0, qd0, duration, SAMPLE, energy=energy)
-                p, a = errors(resp, ref)
-                pos.append(p)
-                ang.append(a)
-                if energy is not None:
-                    drift.append(float(np.abs(resp.energy - resp.energy[0]).max() / abs(resp.energy[0])))
-            floor = REF_TOL * duration / min(dts) + 1e-12
-            entry[integ] = {"dt": list(dts), "max_pos_err_m": pos, "max_ang_err_rad": ang,
-                            "order": observed_order(dts, np.maximum(pos, ang), floor),
-                            "energy_rel_drift": drift}
-            style = {"rk4": "o-", "euler": "s--", "implicitfast": "^:"}[integ]
-            ax.loglog(dts, np.maximum(pos, ang), style, label=f"{name}: {integ}")
+        drift = float(np.abs(e_ref - e_ref[0]).max() / abs(e_ref[0]))
+        entry["reference_energy"] = {"rel_drift": drift, "threshold": th.energy_adaptive(th.REF_TOL, "float64", ref.nfev)}
+        offset = (equilibria or {}).get("designs", {}).get(name, {}).get("max_err", 0.0)
+        entry["equilibrium_offset"] = offset
+        for method in engine.methods:
+            entry[method.integrator or "default"] = _ladder(engine, method, ctx, name, ref, duration, offset)
         result["designs"][name] = entry
-    ax.set_xlabel("timestep dt (s)")
-    ax.set_ylabel("max error over the run (m or rad)")
-    ax.set_title(f"Free response, {duration:g} s: MuJoCo vs analytic reference", fontsize=10)
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=6, ncol=2)
-    fig.tight_layout()
-    result["figure"] = _save(fig, out / "free_response_convergence.png")
-    paper = next(iter(result["designs"].values()))
-    result["rk4"] = paper["rk4"]
-    result["euler"] = paper["euler"]
-    result["implicitfast"] = paper["implicitfast"]
-    orders = [e["rk4"]["order"] for e in result["designs"].values()]
-    finest = [max(e["rk4"]["max_pos_err_m"][-1], e["rk4"]["max_ang_err_rad"][-1]) for e in result["designs"].values()]
-    first = [e[k]["order"] for e in result["designs"].values() for k in ("euler", "implicitfast")]
-    result["pass"] = bool(all(abs(o - 4) < 0.5 for o in orders) and all(abs(o - 1) < 0.3 for o in first)
-                          and all(f < 1e-8 for f in finest))
-    result["finest_rk4_error"] = max(finest)
+    first = next(iter(result["designs"].values()))
+    for method in engine.methods:
+        result[method.integrator or "default"] = first[method.integrator or "default"]
+    runs = [e[m.integrator or "default"] for e in result["designs"].values() for m in engine.methods]
+    primary = [e[engine.primary.integrator or "default"] for e in result["designs"].values()]
+    worst = max(primary, key=lambda r: r["max_err"][-1] / (r["threshold"][-1] or float("inf")))
+    result["finest_error"], result["finest_threshold"] = worst["max_err"][-1], worst["threshold"][-1]
+    result["pass"] = bool(all(r["pass"] for r in runs))
     return result
 
 
-def _mujoco_energy(plant):
-    """Total energy (kinetic + tendon springs + gravity) from MuJoCo's own energy computation."""
-    if not hasattr(plant, "model"):
-        return None
-    import mujoco
+def _ladder(engine, method, ctx, name, ref, duration, offset) -> dict:
+    """One integrator over its ladder: errors, predictions, thresholds, observed order, energy, cost."""
+    d, lin, scale = ctx.designs[name], ctx.linearisation(name), ctx.scale(name)
+    rows = {k: [] for k in ("dt", "max_pos_err_m", "max_ang_err_rad", "max_err", "predicted", "threshold",
+                            "energy_rel_drift", "energy_predicted", "energy_threshold", "wall_s_per_sim_s")}
+    usable = []
+    for dt in method.ladder(ctx.quick):
+        plant, method = _plant(engine, d, dt, method)
+        resp = free_response(plant, lin.q_g + PERTURBATION, PERTURBATION_RATE, duration, engine.sample, energy=True)
+        p, a = errors(resp, ref)
+        steps = int(round(duration / dt))
+        e0 = abs(resp.energy[0])
+        if method.kind is not None:
+            pred = predict_free_response(lin, method.kind, dt, PERTURBATION, PERTURBATION_RATE, duration, engine.sample)
+            thr = th.free_response(pred.max_err, plant.precision, scale, steps, offset)
+            e_pred, e_thr = pred.energy_abs / e0, th.energy(pred.energy_abs / e0, plant.precision, steps)
+            usable.append(pred.max_err >= 3 * th.rounding_floor(plant.precision, scale, steps))
+        elif method.tolerance is not None:
+            pred, e_pred = None, None
+            thr = th.adaptive(method.tolerance, plant.precision, scale, steps, offset)
+            e_thr = th.energy_adaptive(method.tolerance, plant.precision, steps)
+        else:
+            pred = thr = e_pred = e_thr = None
+        for key, value in (("dt", dt), ("max_pos_err_m", p), ("max_ang_err_rad", a), ("max_err", max(p, a)),
+                           ("predicted", pred.max_err if pred else None), ("threshold", thr),
+                           ("energy_rel_drift", float(np.abs(resp.energy - resp.energy[0]).max() / e0)),
+                           ("energy_predicted", e_pred), ("energy_threshold", e_thr),
+                           ("wall_s_per_sim_s", resp.wall_s / duration)):
+            rows[key].append(value)
+    order = observed_order(rows["dt"], rows["max_err"], usable) if method.order else None
+    expected = observed_order(rows["dt"], rows["predicted"], usable) if order is not None else None
+    tol = th.order_tolerance(method.order) if method.order else None
+    order_ok = order is None or abs(order - expected) <= tol
+    err_ok = all(t is None or e <= t for e, t in zip(rows["max_err"], rows["threshold"]))
+    energy_ok = all(t is None or e <= t for e, t in zip(rows["energy_rel_drift"], rows["energy_threshold"]))
+    known = method.kind is not None or method.tolerance is not None
+    return dict(rows, integrator=method.integrator, kind=method.kind, tolerance=method.tolerance,
+                method_order=method.order, order=order, expected_order=expected, order_tolerance=tol,
+                precision=plant.precision,
+                error_pass=bool(err_ok and known), order_pass=bool(order_ok), energy_pass=bool(energy_ok and known),
+                **{"pass": bool(err_ok and order_ok and known)})
 
-    plant.model.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_ENERGY
-    return lambda p: float(p.data.energy.sum())
 
-
-def energy_case(free: dict) -> dict:
-    """Energy drift in the free response (case 3), taken from the free-response runs.
-
-    The analytic reference conserves energy to its tolerance (≲ 1e-11 relative); RK4 drifts
-    by O(dt⁴) (≲ 1e-9 relative at 1 ms); semi-implicit Euler stays bounded at O(dt).
-    """
-    paper = next(iter(free["designs"].values()))
-    rk4 = paper["rk4"]
-    i = rk4["dt"].index(1e-3) if 1e-3 in rk4["dt"] else -1
-    return {"rel_drift_mujoco": rk4["energy_rel_drift"][i], "rel_drift_mujoco_dt": rk4["dt"][i],
-            "rel_drift_analytic": paper["energy_rel_drift_analytic"],
-            "rel_drift_euler": paper["euler"]["energy_rel_drift"],
-            "pass": bool(rk4["energy_rel_drift"][i] < 1e-8 and paper["energy_rel_drift_analytic"] < 1e-10)}
+def energy_case(engine: EngineUnderTest, free: dict) -> dict:
+    """Energy drift of every free-response run (case 2), against its integrator's predicted drift."""
+    first = next(iter(free["designs"].values()))
+    primary = first[engine.primary.integrator or "default"]
+    i = primary["dt"].index(CONTROL_DT) if CONTROL_DT in primary["dt"] else len(primary["dt"]) - 1
+    runs = [e[m.integrator or "default"] for e in free["designs"].values() for m in engine.methods]
+    ref = first["reference_energy"]
+    return {"rel_drift_plant": primary["energy_rel_drift"][i], "rel_drift_plant_dt": primary["dt"][i],
+            "threshold": primary["energy_threshold"][i], "rel_drift_analytic": ref["rel_drift"],
+            "threshold_analytic": ref["threshold"],
+            "by_integrator": {m.integrator or "default": {"dt": first[m.integrator or "default"]["dt"],
+                                                          "rel_drift": first[m.integrator or "default"]["energy_rel_drift"],
+                                                          "threshold": first[m.integrator or "default"]["energy_threshold"]}
+                              for m in engine.methods},
+            "pass": bool(all(r["energy_pass"] for r in runs) and ref["rel_drift"] <= ref["threshold"])}
 
 
 # ------------------------------------------------------------------------------------------ 4
-def modes_case(designs: dict, factory, out: Path, *, duration: float = 30.0, dt: float = 1e-3,
-               sample: float = 0.01) -> dict:
-    """Eigenfrequencies of the linearization at q_g (analytic M⁻¹K) vs MuJoCo's spectrum.
+def modes_case(engine: EngineUnderTest, ctx: Context) -> dict:
+    """Eigenfrequencies of the linearisation at q_g (analytic M⁻¹K) vs the engine's spectrum.
 
-    Each analytic mode shape sets an initial displacement (amplitude 1e-4); MuJoCo's free
-    response is projected on nothing but its own coordinates: the frequency is the peak of
-    the Hann-windowed spectrum of the coordinate with the largest modal component, refined by
-    a parabola through the three highest bins. Resolution 1/duration, refined to ≲ 1 % of a bin
-    for a clean sinusoid; the threshold is 0.5 % of each frequency (the linearization error of
-    a 1e-4 amplitude is ~1e-8).
+    One run excites every mode (1e-4 along each analytic mode shape); the engine's response
+    is projected on the analytic modal coordinates η = Φᵀ M (q − mean q), and each η_j's
+    spectral peak (:func:`~.error_model.spectral_peak`) is the engine's frequency of mode j.
     """
-    plt = _plt()
-    result = {"designs": {}}
-    fig, axes = plt.subplots(len(designs), 1, figsize=(7, 2.6 * len(designs)), squeeze=False)
-    for (name, d), ax in zip(designs.items(), axes[:, 0]):
-        model = AnalyticModel(d, "rigid")
-        qg = equilibrium(d, variant="rigid").q
-        k = model.stiffness_matrix(qg)
-        m = model.mass_matrix(qg)
-        w2, shapes = np.linalg.eig(np.linalg.solve(m, k))
-        order = np.argsort(w2.real)
-        w2, shapes = w2.real[order], shapes.real[:, order]
-        f_analytic = np.sqrt(w2) / (2 * np.pi)
-        f_mujoco = []
-        for j in range(6):
-            shape = shapes[:, j] / np.abs(shapes[:, j]).max()
-            resp = free_response(factory(d, dt, "rk4"), qg + 1e-4 * shape, np.zeros(6), duration, sample)
-            c = int(np.argmax(np.abs(shape)))
-            x = resp.q[:, c] - resp.q[:, c].mean()
-            spec = np.abs(np.fft.rfft(x * np.hanning(len(x))))
-            freqs = np.fft.rfftfreq(len(x), sample)
-            i = int(np.argmax(spec[1:])) + 1
-            a, b, cc = np.log(spec[i - 1:i + 2] + 1e-300)
-            shift = 0.5 * (a - cc) / (a - 2 * b + cc)
-            f_mujoco.append(float(freqs[i] + shift * (freqs[1] - freqs[0])))
-            ax.semilogy(freqs, spec / spec.max(), lw=0.8)
-        for f in f_analytic:
-            ax.axvline(f, color="k", ls=":", lw=0.8)
-        ax.set_xlim(0, 1.3 * f_analytic[-1])
-        ax.set_ylabel(f"{name}\nspectrum", fontsize=8)
-        rel = np.abs(np.array(f_mujoco) - f_analytic) / f_analytic
-        result["designs"][name] = {"analytic_hz": f_analytic.tolist(), "mujoco_hz": f_mujoco,
-                                   "max_rel_err": float(rel.max())}
-    axes[-1, 0].set_xlabel("frequency (Hz); dotted: analytic eigenfrequencies")
-    fig.suptitle("Small oscillations: MuJoCo spectra of single-mode responses", fontsize=10)
-    fig.tight_layout()
-    result["figure"] = _save(fig, out / "modes_spectrum.png")
+    record = engine.modes_record[1 if ctx.quick else 0]
+    dt = engine.modes_dt
+    sample = max(0.01, dt)
+    result = {"record_s": record, "dt": dt, "designs": {}}
+    for name, d in ctx.designs.items():
+        lin = ctx.linearisation(name)
+        f_analytic = lin.omega / (2 * math.pi)
+        dq0 = MODE_AMPLITUDE * (lin.shapes / np.abs(lin.shapes).max(axis=0)).sum(axis=1)
+        plant, method = _plant(engine, d, dt)
+        resp = free_response(plant, lin.q_g + dq0, np.zeros(6), record, sample)
+        eta = (resp.q - resp.q.mean(axis=0)) @ (lin.mass @ lin.shapes)
+        f_plant = np.array([spectral_peak(eta[:, j], sample) for j in range(6)])
+        bins = estimator_bias(record, sample, 0.8 * f_analytic[0], 1.2 * f_analytic[-1])
+        method_err = [frequency_error(method.kind, dt, w) if method.kind else (method.tolerance or 0.0)
+                      for w in lin.omega]
+        thr = [th.mode_frequency(bins, record, f, e) for f, e in zip(f_analytic, method_err)]
+        rel = np.abs(f_plant - f_analytic) / f_analytic
+        result["designs"][name] = {"analytic_hz": f_analytic.tolist(), "plant_hz": f_plant.tolist(),
+                                   "rel_err": rel.tolist(), "threshold_rel": thr, "max_rel_err": float(rel.max()),
+                                   "estimator_bins": bins, "pass": bool(np.all(rel <= np.array(thr))),
+                                   "_plot": (eta, sample)}
     first = next(iter(result["designs"].values()))
-    result["analytic_hz"], result["mujoco_hz"] = first["analytic_hz"], first["mujoco_hz"]
-    result["threshold_rel"] = 5e-3
-    result["pass"] = all(r["max_rel_err"] < 5e-3 for r in result["designs"].values())
+    result.update(analytic_hz=first["analytic_hz"], plant_hz=first["plant_hz"],
+                  max_rel_err=max(r["max_rel_err"] for r in result["designs"].values()),
+                  threshold_rel=min(min(r["threshold_rel"]) for r in result["designs"].values()),
+                  **{"pass": all(r["pass"] for r in result["designs"].values())})
     return result
 
 
 # ------------------------------------------------------------------------------------------ 5
-def slack_case(design, factory, out: Path, *, duration: float = 1.0, dts=(2e-3, 1e-3, 5e-4, 2.5e-4)) -> dict:
+def slack_case(engine: EngineUnderTest, ctx: Context) -> dict:
     """A push large enough to slacken tendons: when and which, and how the dead band hurts convergence.
 
-    The analytic reference locates the first slack event exactly (DOP853 event, root to
-    machine precision); MuJoCo can only see it at a step, so agreement within one dt is the
-    expectation. Past a slack event the tendon force has a kink, so RK4's order drops
-    (observed order over the whole run, reported).
+    The analytic reference locates the first slack event exactly (a DOP853 event); an engine
+    sees it at the first step whose end finds the tendon at or below its rest length.
     """
-    plt = _plt()
-    qg = equilibrium(design, variant="rigid").q
-    q0 = qg.copy()
-    qd0 = np.array([0.0, 0.0, 0.0, 2.0, 0.0, 0.0])  # a 2 m/s sideways kick: diagonal 8 slackens first
-    t_eval = np.arange(0.0, duration + 1e-12, SAMPLE)
-    first = reference(design, q0, qd0, t_eval, stop_on_slack=True)
-    full = reference(design, q0, qd0, t_eval, stop_on_slack=False)
+    d = ctx.designs["paper"]
+    q_g = ctx.linearisation("paper").q_g
+    sample = max(SLACK_SAMPLE, max(engine.slack_dts[0]))
+    first, full = ctx.slack_references(sample)
+    n = first.slack_tendon - 1
+    length_rate = float(AnalyticModel(d, "rigid").jacobian(first.q[-1])[:, n] @ first.qd[-1]) if first.event_time else 0.0
     rows = []
-    for dt in dts:
-        resp = free_response(factory(design, dt, "rk4"), q0, qd0, duration, SAMPLE, detect_slack=True)
+    for dt in engine.slack_dts[1 if ctx.quick else 0]:
+        plant, _ = _plant(engine, d, dt)
+        resp = free_response(plant, q_g, SLACK_KICK, 1.0, sample, detect_slack=True)
         p, a = errors(resp, full)
-        rows.append({"dt": dt, "first_slack_time": resp.slack_first[0] if resp.slack_first else None,
-                     "first_slack_tendon": resp.slack_first[1] if resp.slack_first else None,
-                     "max_pos_err_m": p, "max_ang_err_rad": a})
+        t_slack, tendon = resp.slack_first if resp.slack_first else (None, None)
+        thr = th.slack_time(dt, max(p, a), length_rate)
+        late = None if t_slack is None or first.event_time is None else abs(t_slack - first.event_time)
+        rows.append({"dt": dt, "first_slack_time": t_slack, "first_slack_tendon": tendon, "time_err_s": late,
+                     "time_threshold_s": thr, "max_pos_err_m": p, "max_ang_err_rad": a,
+                     "pass": bool(late is not None and late <= thr and tendon == first.slack_tendon)})
     errs = [max(r["max_pos_err_m"], r["max_ang_err_rad"]) for r in rows]
-    order = observed_order(list(dts), errs, 1e-12)
-    fig, ax = plt.subplots(figsize=(6, 4))
-    ax.loglog(dts, errs, "o-", label=f"with slack (order {order:.2f})")
-    ax.set_xlabel("timestep dt (s)")
-    ax.set_ylabel("max error (m or rad)")
-    ax.set_title("Slack run: RK4 convergence through the dead band", fontsize=10)
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    fig_path = _save(fig, out / "slack_convergence.png")
-    agree = all(r["first_slack_tendon"] is not None and first.event_time is not None
-                and abs(r["first_slack_time"] - first.event_time) <= r["dt"] + 1e-12 for r in rows)
-    n_slack_analytic = int(np.sum(np.any(AnalyticModel(design, "rigid").tendon_lengths(full.q)
-                                         <= design.prestress.rest_lengths, axis=0)))
+    slack_any = AnalyticModel(d, "rigid").tendon_lengths(full.q) <= d.prestress.rest_lengths
     return {"analytic_first_slack_time": first.event_time, "analytic_first_slack_tendon": first.slack_tendon,
-            "tendons_slack_during_run_analytic": n_slack_analytic, "mujoco": rows, "order_with_slack": order,
-            "figure": fig_path,
-            "pass": bool(agree and all(r["first_slack_tendon"] == first.slack_tendon for r in rows))}
+            "length_rate_at_event_m_s": length_rate, "tendons_slack_during_run_analytic": int(np.sum(np.any(slack_any, axis=0))),
+            "plant": rows, "order_with_slack": observed_order([r["dt"] for r in rows], errs),
+            "max_time_err_s": max((r["time_err_s"] or math.inf) for r in rows),
+            "threshold_s": min(r["time_threshold_s"] for r in rows), "pass": all(r["pass"] for r in rows)}
+
+
+SLACK_SAMPLE = 0.02  #: s
 
 
 # ------------------------------------------------------------------------------------------ 6
-def closed_loop_case(factory_backend: str = "mujoco", *, duration: float = 1.5) -> dict:
-    """The elevator onset with the same controller and control period on both plants (ZOH at 1 ms).
+def fly_elevator(plant, design, duration: float):
+    """The elevator onset flown by the paper's controller on ``plant`` (designed on it, from its
+    own equilibrium, 1 ms zero-order hold), as :func:`tensegrity_mj.loop.experiments.run_experiment` does."""
+    from tensegrity_mj.control import ACTIVE_SADDLES, ControllerParams
+    from tensegrity_mj.flight import aircraft
+    from tensegrity_mj.flight.motion import DesiredMotion
+    from tensegrity_mj.loop.closed_loop import Domain, run_closed_loop
+    from tensegrity_mj.loop.experiments import design_tracker
 
-    Both plants hold the rest lengths over each period; MuJoCo's RK4 errs by ≲ (ω dt)⁴ ≈ 5e-8
-    of the excursion and the analytic plant by its rtol 1e-10, so the trajectories should agree
-    to ≲ 1e-8 (threshold).
-    """
-    from tensegrity_mj.loop.experiments import run_experiment
+    params = ControllerParams.paper()
+    tracker = design_tracker(plant, design, ACTIVE_SADDLES, params)
+    plant.reset_equilibrium()
+    q_g = plant.read().q
+    trajectory = aircraft.run_scenario("elevator", t_end=duration + plant.dt)
+    desired = DesiredMotion(trajectory, q_g, surge="cabin").sample(plant.dt, t_end=duration)
+    result = run_closed_loop(plant, tracker, desired, Domain.paper(q_g, design.base_side),
+                             passive_rest_lengths=design.prestress.rest_lengths, stiffness=np.full(12, design.stiffness),
+                             bar_diameter=2 * design.bar_radius, t_end=duration, on_fault="record")
+    return result, params
 
-    mj = run_experiment("elevator", backend=factory_backend, duration=duration)
-    an = run_experiment("elevator", backend="analytic", variant="rigid", duration=duration)
-    n = min(len(mj.result.t), len(an.result.t))
-    dq = np.abs(mj.result.q[:n] - an.result.q[:n])
-    out = {"duration": duration, "max_pos_err_m": float(dq[:, 3:].max()), "max_ang_err_rad": float(dq[:, :3].max()),
-           "max_rest_length_diff_m": float(np.abs(mj.result.rest_lengths[:n] - an.result.rest_lengths[:n]).max()),
-           "max_tension_diff_n": float(np.abs(mj.result.tensions[:n] - an.result.tensions[:n]).max()),
-           "mujoco_max_tracking_error": mj.summary()["max_tracking_error"],
-           "analytic_max_tracking_error": an.summary()["max_tracking_error"], "threshold": 1e-8}
-    out["pass"] = out["max_pos_err_m"] < 1e-8 and out["max_ang_err_rad"] < 1e-8
+
+@functools.cache
+def _closed_loop_reference(duration: float):
+    from tensegrity_mj.model.design import Design
+    from tensegrity_mj.plants import make_plant
+
+    d = Design.paper()
+    return fly_elevator(make_plant("analytic", d, dt=CONTROL_DT, integrator="dop853"), d, duration)[0]
+
+
+def closed_loop_case(engine: EngineUnderTest, ctx: Context) -> dict:
+    """The elevator onset with the same controller and control period on the engine and the analytic plant."""
+    duration = 0.8 if ctx.quick else 1.5
+    d = ctx.designs["paper"]
+    plant, method = _plant(engine, d, CONTROL_DT)
+    run, params = fly_elevator(plant, d, duration)
+    ref = _closed_loop_reference(duration)
+    n = min(len(run.t), len(ref.t))
+    dq = np.abs(run.q[:n] - ref.q[:n])
+    dq_step, dqd_step = one_step_errors(plant, ref, d, engine.one_step_stride)
+    offset = float(dq[0].max())
+    thr = th.closed_loop(offset, dq_step, dqd_step, plant.precision, ctx.scale("paper"), params.gamma, CONTROL_DT)
+    track = lambda r: float(np.linalg.norm(r.q - r.q_des, axis=1).max())  # noqa: E731
+    out = {"duration": duration, "dt": CONTROL_DT, "integrator": method.integrator,
+           "max_pos_err_m": float(dq[:, 3:].max()), "max_ang_err_rad": float(dq[:, :3].max()),
+           "max_rest_length_diff_m": float(np.abs(run.rest_lengths[:n] - ref.rest_lengths[:n]).max()),
+           "max_tension_diff_n": float(np.abs(run.tensions[:n] - ref.tensions[:n]).max()),
+           "plant_max_tracking_error": track(run), "analytic_max_tracking_error": track(ref),
+           "initial_offset": offset, "one_step_q_err": dq_step, "one_step_qd_err": dqd_step, "gamma": params.gamma,
+           "threshold": thr, "stop_reason": run.stop_reason, "faults": len(run.faults)}
+    out["pass"] = bool(out["max_pos_err_m"] <= thr and out["max_ang_err_rad"] <= thr and n == len(ref.t))
     return out
 
 
+def one_step_errors(plant, ref, design, stride: int = 1) -> tuple[float, float]:
+    """The engine's largest one-period error along the reference closed loop: from the reference
+    state at t_k with the reference's tendons of period k, one step, against the reference at t_k+1.
+    Returns (max |δq|, max |δq̇|) over every ``stride``-th period."""
+    k = design.stiffness
+    worst_q = worst_qd = 0.0
+    for i in range(0, len(ref.t) - 1, stride):
+        plant.reset(ref.q[i], ref.qd[i])
+        plant.set_tendons(ref.rest_lengths[i], k / ref.rest_lengths[i])
+        plant.step()
+        r = plant.read()
+        worst_q = max(worst_q, float(np.abs(r.q - ref.q[i + 1]).max()))
+        worst_qd = max(worst_qd, float(np.abs(r.qd - ref.qd[i + 1]).max()))
+    return worst_q, worst_qd
+
+
 # ------------------------------------------------------------------------------------------ 7
-def paper_vs_rigid_case(out: Path, *, duration: float = 1.5) -> dict:
+def paper_vs_rigid_case(out, *, duration: float = 1.5) -> dict:
     """The elevator onset on the analytic `paper` and `rigid` variants: what Appendix A changes."""
+    from analytic.statics import active_tendon_selection
     from tensegrity_mj.loop.experiments import run_experiment
     from tensegrity_mj.model.design import Design
 
-    plt = _plt()
+    from . import figures
+
     d = Design.paper()
     runs = {v: run_experiment("elevator", backend="analytic", variant=v, duration=duration) for v in ("rigid", "paper")}
     eq = {v: equilibrium(d, variant=v) for v in runs}
     act = {v: active_tendon_selection(AnalyticModel(d, v).jacobian(eq[v].q)) for v in runs}
     r, p = runs["rigid"].result, runs["paper"].result
     n = min(len(r.t), len(p.t))
-    fig, axes = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
-    for j in range(6):
-        axes[0].plot(r.t[:n], r.rest_lengths[:n, j], "-", lw=1, color=f"C{j}")
-        axes[0].plot(p.t[:n], p.rest_lengths[:n, j], "--", lw=1, color=f"C{j}")
-        axes[1].plot(r.t[:n], r.tensions[:n, j], "-", lw=1, color=f"C{j}", label=f"{j + 1}")
-        axes[1].plot(p.t[:n], p.tensions[:n, j], "--", lw=1, color=f"C{j}")
-    axes[0].set_ylabel("active rest length (m)")
-    axes[1].set_ylabel("active tension (N)")
-    axes[1].set_xlabel("t (s); solid rigid, dashed paper variant")
-    axes[1].legend(fontsize=7, ncol=6)
-    fig.suptitle("Elevator onset: rigid cabin vs the paper's Appendix A model", fontsize=10)
-    fig.tight_layout()
     return {
         "psi_g_deg": {v: eq[v].psi_deg for v in runs}, "z_g": {v: eq[v].z for v in runs},
         "psi_g_diff_deg": eq["paper"].psi_deg - eq["rigid"].psi_deg, "z_g_diff_m": eq["paper"].z - eq["rigid"].z,
@@ -312,7 +358,7 @@ def paper_vs_rigid_case(out: Path, *, duration: float = 1.5) -> dict:
         "max_tracking_error": {v: runs[v].summary()["max_tracking_error"] for v in runs},
         "active_set": {v: act[v].best for v in runs}, "active_sigma_min": {v: float(act[v].sigma_min[0]) for v in runs},
         "saddles_sigma_min": {v: _sigma_of(AnalyticModel(d, v).jacobian(eq[v].q), (1, 2, 3, 4, 5, 6)) for v in runs},
-        "figure": _save(fig, out / "paper_vs_rigid.png"),
+        "figure": figures.paper_vs_rigid(r, p, out),
     }
 
 

@@ -1,21 +1,23 @@
 """A plant-agnostic harness: run any :class:`~tensegrity_mj.plants.Plant` and compare it with the
 analytic reference.
 
-A *plant factory* is a callable ``factory(design, dt, integrator) -> Plant``. MuJoCo's is
-:func:`mujoco_factory`; another engine joins every case by supplying its own factory (see
-``docs/validation.md``). The reference is the analytic model integrated with DOP853 at
-rtol = atol = 1e-13 (:func:`reference`), whose error is below every threshold used here.
+A *plant factory* is a callable ``factory(design, dt, integrator) -> Plant``; every case
+drives plants through the Plant protocol only (reset, set_tendons, step, read, energy,
+reset_equilibrium), so an engine joins every case by supplying its factory
+(:mod:`.engines`, ``docs/validation.md``). The reference is the analytic model integrated
+with DOP853 at rtol = atol = 1e-13 (:func:`reference`).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import time
 
 import numpy as np
 
 from analytic.integrate import simulate
 
-REF_TOL = 1e-13  #: DOP853 rtol = atol of the reference
+from .thresholds import REF_TOL
 
 
 def mujoco_factory(design, dt: float, integrator: str = "rk4"):
@@ -30,16 +32,19 @@ class Response:
     q: np.ndarray
     qd: np.ndarray
     slack_first: tuple | None = None  #: (time, tendon number) of the first slack seen, if any
+    energy: np.ndarray | None = None  #: total energy at the samples (J), when asked for
+    wall_s: float = 0.0  #: wall time of the stepping loop (s), the plant's cost
 
 
-def free_response(plant, q0, qd0, duration: float, sample_period: float, *, energy=None,
+def free_response(plant, q0, qd0, duration: float, sample_period: float, *, energy: bool = False,
                   detect_slack: bool = False) -> Response:
     """Step ``plant`` from (q0, q̇0) with the prestress rest lengths held; sample every ``sample_period``.
 
     ``sample_period`` must be a whole number of steps. With ``detect_slack`` the plant is read
     at every step until a tendon is at or below its rest length, and that first step is recorded.
-    ``energy``, if given, is a callable on the plant
-    returning its total energy; it is sampled too (returned as ``Response.energy``).
+    With ``energy`` the plant's :meth:`~tensegrity_mj.plants.Plant.energy` is sampled too. One
+    step is taken and undone before the clock starts, so a compiling engine (numba, Warp)
+    is timed warm.
     """
     every = int(round(sample_period / plant.dt))
     if every < 1 or abs(every * plant.dt - sample_period) > 1e-9 * sample_period:
@@ -47,10 +52,13 @@ def free_response(plant, q0, qd0, duration: float, sample_period: float, *, ener
     n = int(round(duration / plant.dt))
     rest = plant.design.prestress.rest_lengths
     plant.reset(q0, qd0)
+    plant.step()  # warm-up (compilation), undone by the reset below
+    plant.reset(q0, qd0)
     plant.set_tendons(rest, plant.design.stiffness / rest)
     r = plant.read()
-    ts, qs, qds, es = [0.0], [r.q], [r.qd], [energy(plant)] if energy else []
+    ts, qs, qds, es = [0.0], [r.q], [r.qd], [plant.energy()] if energy else []
     slack = None if detect_slack else ()
+    start = time.perf_counter()
     for i in range(1, n + 1):
         plant.step()
         if slack is None or i % every == 0:
@@ -64,11 +72,10 @@ def free_response(plant, q0, qd0, duration: float, sample_period: float, *, ener
                 qs.append(r.q)
                 qds.append(r.qd)
                 if energy:
-                    es.append(energy(plant))
-    out = Response(np.array(ts), np.array(qs), np.array(qds), slack or None)
-    if energy:
-        out.energy = np.array(es)
-    return out
+                    es.append(plant.energy())
+    wall = time.perf_counter() - start
+    return Response(np.array(ts), np.array(qs), np.array(qds), slack or None,
+                    np.array(es) if energy else None, wall)
 
 
 def reference(design, q0, qd0, t_eval, *, variant: str = "rigid", stop_on_slack: bool = False):
@@ -84,10 +91,15 @@ def errors(resp: Response, ref) -> tuple[float, float]:
     return float(e[:, 3:].max()), float(e[:, :3].max())
 
 
-def observed_order(dts, errs, floor: float) -> float:
-    """Least-squares slope of log(error) vs log(dt) over the points well above the round-off floor."""
-    dts, errs = np.asarray(dts), np.asarray(errs)
-    keep = errs > 100 * floor
+def observed_order(dts, errs, usable=None) -> float | None:
+    """Least-squares slope of log(error) against log(dt) over the ``usable`` steps (all by default).
+
+    The caller picks the usable steps a priori (where the predicted truncation error stands
+    well above the rounding floor); with fewer than two the order is not observable (None).
+    """
+    dts, errs = np.asarray(dts, float), np.asarray(errs, float)
+    keep = np.ones(len(dts), bool) if usable is None else np.asarray(usable, bool)
+    keep &= errs > 0
     if keep.sum() < 2:
-        keep = np.argsort(dts)[-2:]
+        return None
     return float(np.polyfit(np.log(dts[keep]), np.log(errs[keep]), 1)[0])

@@ -29,10 +29,12 @@ from analytic.statics import equilibrium
 
 from ..errors import SimulationError, TensegrityError
 from .base import PlantReadings
+from .rigid_cabin import newton_equilibrium
 
 RTOL, ATOL = 1e-10, 1e-12
 DEFAULT_DT = 1e-3  #: same control period as the generated MuJoCo model
 INTEGRATORS = ("dop853", "rk4")
+EQUILIBRIUM_TOL = 1e-9  #: accept a residual acceleration (m/s², rad/s²) below this
 #: bar end points as indices into the per-tendon cabin nodes of the compiled kinematics
 #: (A12 is tendon 1's cabin node, A22 tendon 3's, A32 tendon 5's, B12 tendon 10's, ...)
 _CABIN_BAR_TENDON = ((0, 9), (2, 10), (4, 11))
@@ -67,8 +69,18 @@ class AnalyticPlant:
         self.set_tendons(rest, self.design.stiffness / rest)
 
     def reset_equilibrium(self) -> None:
+        """At rest in the model's equilibrium: the analytic statics' solution, polished by Newton on
+        this plant's own accelerations to their rounding floor."""
         if self._eq is None:
-            self._eq = equilibrium(self.design, variant=self.variant).q
+            start = equilibrium(self.design, variant=self.variant).q
+            rest = self.design.prestress.rest_lengths
+
+            def rest_acceleration(q):
+                self.reset(q, np.zeros(6))
+                return self.acceleration()
+
+            self._eq = newton_equilibrium(rest_acceleration, start, tol=EQUILIBRIUM_TOL)
+            self.set_tendons(rest, self.design.stiffness / rest)
         self.reset(self._eq, np.zeros(6))
 
     @property
