@@ -38,7 +38,7 @@ from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
 
 from ..errors import SimulationError, TensegrityError
-from ..model.rotations import omega_matrix
+from ..model.coordinates import paper_jacobian
 from . import rigid_cabin as rc
 from .base import PlantReadings
 
@@ -122,10 +122,10 @@ class DrakePlant:
     def reset(self, q, qd) -> None:
         q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
         rot, pos = rc.pose_from_q(q)
+        velocity, omega_body = rc.velocities(q, qd)
         self._root.SetTime(0.0)
         self._plant.SetFreeBodyPose(self._context, self._body, RigidTransform(RotationMatrix(rot), pos))
-        omega_world = rot @ rc.body_rate(q, qd)
-        self._plant.SetFreeBodySpatialVelocity(self._context, self._body, SpatialVelocity(omega_world, qd[3:]))
+        self._plant.SetFreeBodySpatialVelocity(self._context, self._body, SpatialVelocity(rot @ omega_body, velocity))
         rest = self.design.prestress.rest_lengths
         self.set_tendons(rest, self.design.stiffness / rest)
         self._psi_ref = float(q[0])
@@ -150,31 +150,30 @@ class DrakePlant:
         return pose.rotation().matrix(), pose.translation()
 
     def _state(self):
-        rot, pos = self._pose()
-        q = rc.q_from_pose(rot, pos, self._psi_ref)
-        self._psi_ref = float(q[0])
+        pose = self._plant.GetFreeBodyPose(self._context, self._body)
+        rot, pos = pose.rotation().matrix(), pose.translation()
         vel = self._plant.EvalBodySpatialVelocityInWorld(self._context, self._body)
-        qd = rc.qd_from_rates(q, rot.T @ vel.rotational(), vel.translational())
-        return q, qd, rot, pos
+        state = rc.state_of(pos, pose.rotation().ToQuaternion().wxyz(), vel.translational(), rot.T @ vel.rotational(),
+                            self._psi_ref)
+        self._psi_ref = float(state.q[0])
+        return state, rot, pos
 
     def read(self) -> PlantReadings:
-        q, qd, rot, pos = self._state()
+        state, rot, pos = self._state()
         _, _, lengths = self.tendons.geometry(rot, pos)
-        return PlantReadings(q, qd, lengths, self.jacobian(q, rot, pos), self.tendons.bars(rot, pos))
+        return PlantReadings(state.q.copy(), state.qd.copy(), lengths, self.jacobian(state, rot, pos),
+                             self.tendons.bars(rot, pos))
 
-    def jacobian(self, q, rot, pos) -> np.ndarray:
-        """A = ∂l/∂q from Drake's node Jacobian J_v (∂ẋ_n/∂v, v = [ω_W, v_W]): ∂l/∂v = u_nᵀ J_v,n,
-        ∂ω_W/∂q̇_rot = R Ω, ∂v_W/∂Ẋ = I."""
+    def jacobian(self, state, rot, pos) -> np.ndarray:
+        """A = ∂l/∂q from Drake's node Jacobian J_v (∂ẋ_n/∂v, v = [ω_e, v_e]): ∂l/∂v = u_nᵀ J_v,n, and
+        ∂l/∂ω_s = (∂l/∂ω_e) R, mapped to q by the one conversion."""
         plant = self._plant
         jv = plant.CalcJacobianTranslationalVelocity(self._context, JacobianWrtVariable.kV, self._body.body_frame(),
                                                      self.tendons.body_points.T, plant.world_frame(), plant.world_frame())
         _, r, lengths = self.tendons.geometry(rot, pos)
         u = r / lengths[:, None]
-        dl_dv = np.einsum("ni,nij->nj", u, jv.reshape(12, 3, 6))  # (12, 6)
-        a = np.empty((6, 12))
-        a[:3] = (rot @ omega_matrix(q[1], q[2])).T @ dl_dv[:, :3].T
-        a[3:] = dl_dv[:, 3:].T
-        return a
+        dl_dv = np.einsum("ni,nij->nj", u, jv.reshape(12, 3, 6))  # (12, 6): [∂l/∂ω_e, ∂l/∂v_e]
+        return paper_jacobian(np.hstack([dl_dv[:, 3:], dl_dv[:, :3] @ rot]), state)
 
     # -- actuation and stepping ------------------------------------------------------------
     def set_tendons(self, rest_lengths, spring_rates) -> None:
@@ -197,9 +196,9 @@ class DrakePlant:
         return self._diagram.EvalTimeDerivatives(self._root).get_vector().CopyToVector()[-6:]
 
     def acceleration(self) -> np.ndarray:
-        q, qd, rot, _ = self._state()
+        state, rot, _ = self._state()
         vdot = self._vdot()
-        return rc.qdd_from_rates(q, qd, rot.T @ vdot[:3], vdot[3:])
+        return rc.acceleration_of(state, vdot[3:], rot.T @ vdot[:3])
 
     def energy(self) -> float:
         """Drake's kinetic and gravitational energy plus the tendons' elastic energy (project's law)."""

@@ -28,7 +28,6 @@ import numpy as np
 import pybullet
 
 from ..errors import SimulationError, TensegrityError
-from ..model.rotations import quat_to_matrix
 from . import rigid_cabin as rc
 from .base import PlantReadings
 
@@ -85,9 +84,9 @@ class PybulletPlant:
         q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
         rot, _ = rc.pose_from_q(q)
         w, x, y, z = rc.quat_from_q(q)
+        velocity, omega_body = rc.velocities(q, qd)
         pybullet.resetBasePositionAndOrientation(self._body, q[3:6].tolist(), [x, y, z, w], physicsClientId=self._client)
-        pybullet.resetBaseVelocity(self._body, qd[3:6].tolist(), (rot @ rc.body_rate(q, qd)).tolist(),
-                                   physicsClientId=self._client)
+        pybullet.resetBaseVelocity(self._body, velocity.tolist(), (rot @ omega_body).tolist(), physicsClientId=self._client)
         rest = self.design.prestress.rest_lengths
         self.set_tendons(rest, self.design.stiffness / rest)
         self._psi_ref = float(q[0])
@@ -110,20 +109,26 @@ class PybulletPlant:
         force, torque, _ = self.tendons.wrench(rot, pos, self._rest, self._rates)
         return np.concatenate([torque, force + self._weight])
 
-    def _state(self):
+    def _pose(self):
+        """(R, p, quaternion [w x y z]) of Bullet's base (R by Bullet's own getMatrixFromQuaternion)."""
         pos, orn = pybullet.getBasePositionAndOrientation(self._body, physicsClientId=self._client)
-        lin, ang = pybullet.getBaseVelocity(self._body, physicsClientId=self._client)
+        rot = np.array(pybullet.getMatrixFromQuaternion(orn, physicsClientId=self._client)).reshape(3, 3)
         x, y, z, w = orn
-        rot, pos = quat_to_matrix(np.array([w, x, y, z])), np.array(pos)
-        q = rc.q_from_pose(rot, pos, self._psi_ref)
-        self._psi_ref = float(q[0])
+        return rot, np.array(pos), np.array([w, x, y, z])
+
+    def _state(self):
+        rot, pos, quat = self._pose()
+        lin, ang = pybullet.getBaseVelocity(self._body, physicsClientId=self._client)
         omega_body = rot.T @ np.array(ang)
-        return q, rc.qd_from_rates(q, omega_body, np.array(lin)), rot, pos, omega_body
+        state = rc.state_of(pos, quat, np.array(lin), omega_body, self._psi_ref)
+        self._psi_ref = float(state.q[0])
+        return state, rot, pos, omega_body
 
     def read(self) -> PlantReadings:
-        q, qd, rot, pos, _ = self._state()
+        state, rot, pos, _ = self._state()
         _, _, lengths = self.tendons.geometry(rot, pos)
-        return PlantReadings(q, qd, lengths, self.tendons.jacobian(q, rot, pos), self.tendons.bars(rot, pos))
+        return PlantReadings(state.q.copy(), state.qd.copy(), lengths, self.tendons.jacobian(state, rot, pos),
+                             self.tendons.bars(rot, pos))
 
     # -- actuation and stepping ------------------------------------------------------------
     def set_tendons(self, rest_lengths, spring_rates) -> None:
@@ -132,10 +137,9 @@ class PybulletPlant:
 
     def step(self) -> None:
         cid = self._client
-        pos, orn = pybullet.getBasePositionAndOrientation(self._body, physicsClientId=cid)
-        x, y, z, w = orn
-        force, torque, _ = self.tendons.wrench(quat_to_matrix(np.array([w, x, y, z])), np.array(pos), self._rest, self._rates)
-        pybullet.applyExternalForce(self._body, -1, force.tolist(), pos, pybullet.WORLD_FRAME, physicsClientId=cid)
+        rot, pos, _ = self._pose()
+        force, torque, _ = self.tendons.wrench(rot, pos, self._rest, self._rates)
+        pybullet.applyExternalForce(self._body, -1, force.tolist(), pos.tolist(), pybullet.WORLD_FRAME, physicsClientId=cid)
         pybullet.applyExternalTorque(self._body, -1, torque.tolist(), pybullet.WORLD_FRAME, physicsClientId=cid)
         pybullet.stepSimulation(physicsClientId=cid)
         self._steps += 1
@@ -145,17 +149,18 @@ class PybulletPlant:
 
     def acceleration(self) -> np.ndarray:
         """q̈ by Newton–Euler with the project's wrench: a = F/M_t + g, J ω̇_b = τ_b − ω_b × Jω_b."""
-        q, qd, rot, pos, omega = self._state()
+        state, rot, pos, omega = self._state()
         force, torque, _ = self.tendons.wrench(rot, pos, self._rest, self._rates)
         jw = self._inertia * omega
         omega_dot = (rot.T @ torque - np.cross(omega, jw)) / self._inertia
-        return rc.qdd_from_rates(q, qd, omega_dot, (force + self._weight) / self.design.mass)
+        return rc.acceleration_of(state, (force + self._weight) / self.design.mass, omega_dot)
 
     def energy(self) -> float:
         """½M_t v² + ½ω_bᵀJω_b + tendon springs + M_t g Z, from Bullet's state (the project's formula)."""
-        q, qd, rot, pos, omega = self._state()
+        state, rot, pos, omega = self._state()
         _, _, lengths = self.tendons.geometry(rot, pos)
-        kinetic = 0.5 * self.design.mass * float(qd[3:] @ qd[3:]) + 0.5 * float(omega @ (self._inertia * omega))
+        v = state.qd[3:]
+        kinetic = 0.5 * self.design.mass * float(v @ v) + 0.5 * float(omega @ (self._inertia * omega))
         return kinetic + self.tendons.elastic_energy(lengths, self._rest, self._rates) - float(self._weight[2]) * pos[2]
 
     @property

@@ -9,22 +9,20 @@ evaluated here, from the engine's pose of the cabin and the Design's geometry
     T_n = (k/l_r)_n (l_n − l_r,n)  if l_n > l_r,n, else 0     (pull-only, dead band below l_r)
     f_n = −T_n u_n on the cabin node;  F = Σ f_n,  τ = Σ (R s_n) × f_n  (about the mass centre, in e)
 
-Conversions between the paper's coordinates q = [ψ φ θ X Y Z] and a rigid-body state:
-R = R3(ψ) R1(φ) R2(θ), body angular velocity ω_b = Ω q̇_rot (the paper's Ω, det Ω = cos φ),
-world angular velocity ω_W = R ω_b; q̈_rot = Ω⁻¹ (ω̇_b − Ω̇ q̇_rot), with ω̇_b = Rᵀ ω̇_W.
+Conversions between the paper's coordinates q = [ψ φ θ X Y Z] and a rigid-body state use
+:mod:`tensegrity_mj.model.coordinates` (R = R3(ψ) R1(φ) R2(θ), ω_s = Ω q̇_rot); an engine that
+keeps its angular velocity in e converts with ω_s = Rᵀ ω_e (and ω̇_s = Rᵀ ω̇_e, since ω_e × ω_e = 0).
 """
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-from ..control import solve_vector, spring_tensions
+from ..control import spring_tensions
 from ..errors import InfeasibleError
 from ..model import geometry
-from ..model.prestress import PSI0
-from ..model.rotations import euler312_to_matrix, euler312_to_quat, matrix_to_euler312, omega_matrix
+from ..model.coordinates import PaperState, paper_acceleration, paper_jacobian, paper_state, qpos_from_q, qvel_from_qd
+from ..model.rotations import euler312_to_matrix
 
 
 class CabinTendons:
@@ -50,18 +48,12 @@ class CabinTendons:
         f = -(tensions / lengths)[:, None] * r
         return f.sum(axis=0), np.cross(lever, f).sum(axis=0), tensions
 
-    def jacobian(self, q, rot, pos) -> np.ndarray:
-        """A = ∂l/∂q (6, 12) by the Design geometry: A_rot,n = Ωᵀ (s_n × Rᵀ u_n), A_trans,n = u_n.
-
-        (δx_n = R(δθ_b × s_n) for a body-frame rotation δθ_b = Ω δq_rot.)
-        """
+    def jacobian(self, state: PaperState, rot, pos) -> np.ndarray:
+        """A = ∂l/∂q (6, 12) by the Design geometry: ∂l_n/∂v = u_n, ∂l_n/∂ω_s = s_n × Rᵀu_n
+        (δx_n = R(δθ × s_n) for a rotation δθ in s), mapped to q by the one conversion."""
         _, r, lengths = self.geometry(rot, pos)
         u = r / lengths[:, None]
-        lever_b = np.cross(self.body_points, u @ rot)  # s_n × Rᵀu_n, row n
-        a = np.empty((6, 12))
-        a[:3] = omega_matrix(q[1], q[2]).T @ lever_b.T
-        a[3:] = u.T
-        return a
+        return paper_jacobian(np.hstack([u, np.cross(self.body_points, u @ rot)]), state)
 
     def bars(self, rot, pos) -> np.ndarray:
         """Bar end points (6, 2, 3) in e: base bars A_i1B_i1, then cabin bars A_i2B_i2."""
@@ -75,6 +67,8 @@ class CabinTendons:
 
 
 # ------------------------------------------------------------------------------- conversions
+# The paper's coordinates ↔ a free rigid body go through tensegrity_mj.model.coordinates (the one
+# conversion), whose velocity convention is MuJoCo's: [v in e, ω in s].
 def pose_from_q(q) -> tuple[np.ndarray, np.ndarray]:
     """(R, p) of the paper's q = [ψ φ θ X Y Z]."""
     return euler312_to_matrix(q[0], q[1], q[2]), np.array(q[3:6], dtype=float)
@@ -82,39 +76,23 @@ def pose_from_q(q) -> tuple[np.ndarray, np.ndarray]:
 
 def quat_from_q(q) -> np.ndarray:
     """Unit quaternion [w, x, y, z] of q's rotation."""
-    return euler312_to_quat(q[0], q[1], q[2])
+    return qpos_from_q(q)[3:]
 
 
-def q_from_pose(rot, pos, psi_ref: float = PSI0) -> np.ndarray:
-    """q = [ψ φ θ X Y Z] of a pose, ψ on the branch nearest ``psi_ref``."""
-    psi, phi, theta = matrix_to_euler312(rot, psi_ref=psi_ref)
-    return np.array([psi, phi, theta, *np.asarray(pos, dtype=float)])
+def velocities(q, qd) -> tuple[np.ndarray, np.ndarray]:
+    """(v_e, ω_s): mass-centre velocity in e and body angular velocity ω_s = Ω q̇_rot."""
+    qvel = qvel_from_qd(q, qd)
+    return qvel[:3], qvel[3:]
 
 
-def body_rate(q, qd) -> np.ndarray:
-    """ω_b = Ω q̇_rot (rad/s, cabin frame)."""
-    return omega_matrix(q[1], q[2]) @ np.asarray(qd[:3], dtype=float)
+def state_of(position, quat_wxyz, velocity, omega_body, psi_ref: float) -> PaperState:
+    """The paper's state of a rigid-body state (position and velocity in e, ω in s), ψ near ``psi_ref``."""
+    return paper_state(np.concatenate([position, quat_wxyz]), np.concatenate([velocity, omega_body]), psi_ref)
 
 
-def qd_from_rates(q, omega_body, velocity) -> np.ndarray:
-    """q̇ = [Ω⁻¹ ω_b, v] from the body angular velocity and the mass-centre velocity in e."""
-    out = np.empty(6)
-    out[:3] = solve_vector(omega_matrix(q[1], q[2]), np.asarray(omega_body, dtype=float))
-    out[3:] = velocity
-    return out
-
-
-def qdd_from_rates(q, qd, omega_dot_body, acceleration) -> np.ndarray:
-    """q̈ = [Ω⁻¹(ω̇_b − Ω̇ q̇_rot), a] (the time derivative of ω_b = Ω q̇_rot solved for q̈_rot)."""
-    phi, theta = q[1], q[2]
-    cp, sp, ct, st = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
-    phid, thetad = qd[1], qd[2]
-    om_dot = np.array([[sp * st * phid - cp * ct * thetad, -st * thetad, 0.0], [cp * phid, 0.0, 0.0],
-                       [-sp * ct * phid - cp * st * thetad, ct * thetad, 0.0]])
-    out = np.empty(6)
-    out[:3] = solve_vector(omega_matrix(phi, theta), np.asarray(omega_dot_body) - om_dot @ np.asarray(qd[:3]))
-    out[3:] = acceleration
-    return out
+def acceleration_of(state: PaperState, acceleration, omega_dot_body) -> np.ndarray:
+    """q̈ from the mass-centre acceleration in e and ω̇ in s (q̈_rot = Ω⁻¹(ω̇ − Ω̇ q̇_rot))."""
+    return paper_acceleration(np.concatenate([acceleration, omega_dot_body]), state)
 
 
 # ------------------------------------------------------------------------------- statics

@@ -22,9 +22,9 @@ import mujoco
 import numpy as np
 
 from ..errors import SimulationError, TensegrityError
+from ..model.coordinates import paper_acceleration, paper_jacobian, paper_state, q_from_qpos, qpos_from_q, qvel_from_qd
 from ..model.geometry import BARS
 from ..model.mjcf import generate
-from ..model.rotations import omega_matrix, quat_to_matrix
 from . import rigid_cabin as rc
 from .base import PlantReadings
 
@@ -100,9 +100,7 @@ class WarpPlant:
     # -- state ---------------------------------------------------------------------------
     def reset(self, q, qd) -> None:
         q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
-        qpos = np.concatenate([q[3:6], rc.quat_from_q(q)])
-        qvel = np.concatenate([qd[3:6], rc.body_rate(q, qd)])
-        self._set_state(qpos, qvel)
+        self._set_state(qpos_from_q(q), qvel_from_qd(q, qd))
         rest = self.design.prestress.rest_lengths
         self.set_tendons(rest, self.design.stiffness / rest)
         self._psi_ref = float(q[0])
@@ -118,8 +116,7 @@ class WarpPlant:
     def reset_equilibrium(self) -> None:
         """At rest in MJWarp's own equilibrium: MuJoCo C's keyframe refined by Newton on MJWarp's forces."""
         if self._equilibrium is None:
-            qpos = self.generated.qpos_equilibrium
-            start = rc.q_from_pose(quat_to_matrix(qpos[3:7]), qpos[:3])
+            start = q_from_qpos(self.generated.qpos_equilibrium)
             self._equilibrium = rc.newton_equilibrium(self._rest_acceleration, start, fd_step=FD_STEP, tol=EQUILIBRIUM_TOL)
         self.reset(self._equilibrium, np.zeros(6))
 
@@ -136,23 +133,19 @@ class WarpPlant:
 
     def _state(self):
         self._forward()
-        qpos = self._d.qpos.numpy()[0].astype(float)
-        qvel = self._d.qvel.numpy()[0].astype(float)
-        q = rc.q_from_pose(quat_to_matrix(qpos[3:7]), qpos[:3], self._psi_ref)
-        self._psi_ref = float(q[0])
-        return q, rc.qd_from_rates(q, qvel[3:], qvel[:3])
+        state = paper_state(self._d.qpos.numpy()[0].astype(float), self._d.qvel.numpy()[0].astype(float), self._psi_ref)
+        self._psi_ref = float(state.q[0])
+        return state
 
     def read(self) -> PlantReadings:
         """Readings at the current state from MJWarp's own forward pass (lengths, ten_J, sites)."""
-        q, qd = self._state()
+        state = self._state()
         d, mjm = self._d, self._mjm
         mujoco.mju_sparse2dense(self._jac, d.ten_J.numpy()[0].astype(float), mjm.ten_J_rownnz, mjm.ten_J_rowadr,
                                 mjm.ten_J_colind)
-        a = np.empty((6, 12))
-        a[:3] = (self._jac[:, 3:] @ omega_matrix(q[1], q[2])).T
-        a[3:] = self._jac[:, :3].T
         bars = d.site_xpos.numpy()[0].astype(float)[self._site]
-        return PlantReadings(q, qd, d.ten_length.numpy()[0].astype(float), a, bars)
+        return PlantReadings(state.q.copy(), state.qd.copy(), d.ten_length.numpy()[0].astype(float),
+                             paper_jacobian(self._jac, state), bars)
 
     # -- actuation and stepping ------------------------------------------------------------
     def set_tendons(self, rest_lengths, spring_rates) -> None:
@@ -172,9 +165,8 @@ class WarpPlant:
             raise SimulationError(f"MuJoCo Warp diverged in the step ending at t = {self.time:.6g} s (non-finite state)")
 
     def acceleration(self) -> np.ndarray:
-        q, qd = self._state()
-        qacc = self._d.qacc.numpy()[0].astype(float)
-        return rc.qdd_from_rates(q, qd, qacc[3:], qacc[:3])
+        state = self._state()
+        return paper_acceleration(self._d.qacc.numpy()[0].astype(float), state)
 
     def energy(self) -> float:
         """Kinetic + tendon-spring + gravity energy computed by MJWarp (energy_pos, energy_vel)."""
