@@ -36,7 +36,7 @@ CHEAP = {"--duration": ["0.05", "0.1"], "--mass-max": ["50", "150"], "--steps": 
 OUTPUT_SUFFIX = {"generate": ".xml", "simulate": ".npz", "continuation": ".png", "robustness-figure": ".png",
                  "render": ".mp4", "export": ".stl"}
 #: subcommands whose shortest valid run still takes too long for a property test: hostile values only
-SLOW = {"reproduce", "validate", "sweep"}
+SLOW = {"reproduce", "validate", "sweep", "reference-data"}
 
 
 def subcommands():

@@ -128,22 +128,20 @@ def write_reference_data(out_dir, design, command: str | None = None) -> list[Pa
 
     out = Path(out_dir)
     check_writable(out / "design.json")
+    # everything is computed before the first file is written: a design that fails leaves no files
     exact = {"alpha_rad": design.alpha, "delta_rad": design.delta}  # the degrees above, without their rounding
-    written = [write_text_atomic(out / "design.json", json.dumps(dict(design.as_dict(), **exact, design_hash=design.digest(),
-                                                                     provenance=provenance(design)), indent=2) + "\n"),
-               write_text_atomic(out / "model.xml", generate(design).xml)]
-    index = {}
-    for name, spec in DATA_CASES.items():
+    files = {"design.json": json.dumps(dict(design.as_dict(), **exact, design_hash=design.digest(),
+                                            provenance=provenance(design)), indent=2) + "\n",
+             "model.xml": generate(design).xml}
+    for name in DATA_CASES:
         data = compute_case(design, name)
-        folder = out / name
         rows = np.column_stack([data["t"], data["q"], data["qd"], data["tensions"]])
-        written.append(write_text_atomic(folder / "reference.csv", _csv_text(COLUMNS, rows)))
-        written.append(write_text_atomic(folder / "rest_lengths.csv", _csv_text(REST_COLUMNS, data["rest"])))
-        written.append(write_text_atomic(folder / "initial_state.json", json.dumps(_initial_json(data), indent=2) + "\n"))
-        index[name] = dataclasses.asdict(spec)
-    written.append(write_text_atomic(out / "cases.json", json.dumps(index, indent=2) + "\n"))
-    written.append(write_text_atomic(out / "README.md", readme(design)))
-    return written
+        files[f"{name}/reference.csv"] = _csv_text(COLUMNS, rows)
+        files[f"{name}/rest_lengths.csv"] = _csv_text(REST_COLUMNS, data["rest"])
+        files[f"{name}/initial_state.json"] = json.dumps(_initial_json(data), indent=2) + "\n"
+    files["cases.json"] = json.dumps({n: dataclasses.asdict(s) for n, s in DATA_CASES.items()}, indent=2) + "\n"
+    files["README.md"] = readme(design)
+    return [write_text_atomic(out / name, text) for name, text in files.items()]
 
 
 def _initial_json(data) -> dict:
