@@ -1,6 +1,7 @@
 """Physical faults during a run: each is detected the step it happens and recorded with time and cause."""
 
 import math
+import os
 import signal
 import subprocess
 import sys
@@ -124,8 +125,10 @@ def test_identical_inputs_give_bit_identical_outputs(tmp_path):
 
 def test_ctrl_c_leaves_no_partial_output_and_says_so(tmp_path):
     out = tmp_path / "run.npz"
+    # the analytic plant's numpy path (no numba kernels) flies 3 s in ~8 s here: still running after 4 s
+    env = dict(os.environ, TENSEGRITY_MJ_NO_NUMBA="1")
     proc = subprocess.Popen([sys.executable, "-m", "tensegrity_mj", "simulate", "throttle", "--backend", "analytic",
-                             "--duration", "3", "-o", str(out)], stderr=subprocess.PIPE, text=True)
+                             "--duration", "3", "-o", str(out)], stderr=subprocess.PIPE, text=True, env=env)
     time.sleep(4.0)  # imports, model and trim done; the analytic loop is running
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
