@@ -108,6 +108,7 @@ def test_user_engine_from_a_factory_joins_every_case(run):
     assert user["all_pass"] and user["free_response"]["rk4"]["kind"] == "rk4"
     analytic = np.array(m["engines"]["analytic"]["free_response"]["rk4"]["max_err"])
     assert np.array_equal(np.array(user["free_response"]["rk4"]["max_err"]), analytic)  # the same plant, the same figures
+    assert m["engines"]["analytic"]["closed_loop"]["integrator"] == "rk4"  # the fast path against the dop853 reference
 
 
 def test_bad_engine_options_are_one_line_errors(tmp_path, capsys):

@@ -4,8 +4,9 @@ An :class:`EngineUnderTest` is a plant factory ``factory(design, dt, integrator)
 plus, for each integrator to validate, a :class:`Method`: its *kind* (which one-step matrix
 :mod:`.error_model` predicts its error with: ``rk4``, ``rk2``, ``rk5``, ``symplectic_euler``)
 or its tolerance when it is error-controlled, and the ladder of steps it is run on. The
-first method is the engine's default integrator; the cases that need one integrator
-(modes, slack, closed loop) use it.
+cases that need one integrator (modes, slack, closed loop) use the first method: the
+engine's default integrator, except for the analytic plant, whose compiled RK4 is checked
+there against its DOP853 reference.
 
 ``--engine-factory module:function`` adds a user's engine: ``function(design, dt, integrator)``
 returns a plant; an optional attribute ``function.validation_methods``, a list of
@@ -114,9 +115,11 @@ def _known() -> dict[str, EngineUnderTest]:
             Method("semi_explicit_euler", "symplectic_euler", *_FIRST))),
         "pybullet": EngineUnderTest("pybullet", _registered("pybullet"), (
             Method("semi_implicit_euler", "symplectic_euler", *_FIRST),)),
+        # rk4 first: the compiled fixed-step path is what the single-integrator cases check against the
+        # reference (DOP853 at 1e-13; the closed loop's reference is the dop853 plant)
         "analytic": EngineUnderTest("analytic", _registered("analytic"), (
-            Method("dop853", None, (4e-3, 2e-3, 1e-3), (2e-3, 1e-3), tolerance=ANALYTIC_RTOL),
-            Method("rk4", "rk4", *_FOURTH))),
+            Method("rk4", "rk4", *_FOURTH),
+            Method("dop853", None, (4e-3, 2e-3, 1e-3), (2e-3, 1e-3), tolerance=ANALYTIC_RTOL))),
     }
 
 
