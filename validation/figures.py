@@ -40,16 +40,17 @@ def work_precision(points: dict, out: Path) -> str:
     ``points`` maps a label ('engine: integrator') to (wall s per simulated s, max error) lists
     over the dt ladder; each line runs from the coarsest step (cheap, inaccurate) to the finest.
     """
-    fig = Figure(figsize=(7.5, 5))
+    fig = Figure(figsize=(9.5, 5))
     ax = fig.add_subplot()
-    for (label, (cost, err)), style in zip(points.items(), _STYLE * 8):
-        ax.loglog(cost, err, style, ms=4, lw=1, label=label)
+    colours = [f"C{i}" for i in range(10)] + ["k", "olive", "navy", "maroon", "teal"]
+    for (label, (cost, err)), style, colour in zip(points.items(), _STYLE * 8, colours * 4):
+        ax.loglog(cost, err, style, ms=4, lw=1, label=label, color=colour)
     ax.set_xlabel("wall time per simulated second (s/s); 1 = real time")
     ax.set_ylabel("max position error over the free response (m)")
     ax.axvline(1.0, color="k", lw=0.6, ls=":")
     ax.set_title("Work–precision: every engine and integrator over its dt ladder (paper design)", fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=6, ncol=2, loc="best")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))  # outside: the points stay visible
     fig.tight_layout()
     return _save(fig, out / "work_precision.png")
 
