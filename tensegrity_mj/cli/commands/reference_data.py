@@ -17,12 +17,15 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def register(sub, add_design_arguments) -> None:
-    p = sub.add_parser("reference-data", help="write the analytic reference of every case for engines outside Python",
-                       description="For each case (equilibrium, free_response, modes, slack, elevator): the initial "
-                                   "state, the rest lengths (a schedule for the elevator replay) and the analytic "
-                                   "solution at DOP853 tolerance 1e-13 as CSV with named columns (t, psi, phi, theta, "
-                                   "X, Y, Z, their rates, the 12 tensions; units in the header); plus design.json, "
-                                   "model.xml (MJCF) and a README defining coordinates and frames.")
-    p.add_argument("-o", "--output", required=True, metavar="DIR", help="folder for the dataset")
-    add_design_arguments(p)
-    p.set_defaults(func=_run)
+    from ..parsing import add_subcommand, option
+
+    add_subcommand(
+        sub, "reference-data", func=_run, help="write the analytic reference of every case for engines outside Python",
+        description="For each case (equilibrium, free_response, modes, slack, elevator): the initial state, the rest "
+                    "lengths (a schedule for the elevator replay) and the analytic solution at DOP853 tolerance 1e-13 "
+                    "as CSV with named columns (t, psi, phi, theta, X, Y, Z, their rates, the 12 tensions; units in "
+                    "the header); plus design.json, model.xml (MJCF) and a README defining coordinates and frames.",
+        examples=("tensegrity-mj reference-data -o reference", "tensegrity-mj reference-data -o compact --alpha 50 "
+                  "--delta 45 --bar-length 4 --base-side 3 --mass 80 --inertia 100 120 150 --pretension 1500"),
+        options=(option("-o", "--output", required=True, metavar="DIR", help="folder for the dataset"),),
+        design_arguments=add_design_arguments)

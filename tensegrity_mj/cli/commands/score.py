@@ -35,18 +35,21 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def register(sub, add_design_arguments) -> None:
-    p = sub.add_parser("score", help="score a trajectory (CSV) against a case's analytic reference",
-                       description="The metrics, thresholds and verdicts of the validation cases for a trajectory "
-                                   "from any engine: CSV with a header naming t, psi, phi, theta, X, Y, Z (and their "
-                                   "rates psi_dot ... Z_dot for the energy), sampled at the reference's times. "
-                                   "Thresholds need what produced it: --kind and --dt, or --tolerance. Exit 1 if a "
-                                   "verdict fails.")
-    p.add_argument("trajectory", metavar="TRAJ.csv", help="the trajectory to score")
-    p.add_argument("--case", required=True, help="equilibrium, free_response, modes, slack or elevator")
-    p.add_argument("--data", metavar="DIR", help="dataset from reference-data (default: the paper's design, computed now)")
-    p.add_argument("--kind", choices=("rk4", "rk2", "rk5", "symplectic_euler"), help="the engine's one-step method")
-    p.add_argument("--dt", type=float, metavar="S", help="its step (s)")
-    p.add_argument("--tolerance", type=float, metavar="TOL", help="its relative tolerance, if error-controlled")
-    p.add_argument("--precision", choices=("float64", "float32"), default="float64", help="its floating-point type")
-    p.add_argument("--json", action="store_true", help="print JSON")
-    p.set_defaults(func=_run)
+    from ..parsing import add_subcommand, option
+
+    add_subcommand(
+        sub, "score", func=_run, help="score a trajectory (CSV) against a case's analytic reference",
+        description="The metrics, thresholds and verdicts of the validation cases for a trajectory from any engine: "
+                    "CSV with a header naming t, psi, phi, theta, X, Y, Z (and their rates psi_dot ... Z_dot for the "
+                    "energy), sampled at the reference's times. Thresholds need what produced it: --kind and --dt, "
+                    "or --tolerance. Exit 1 if a verdict fails.",
+        examples=("tensegrity-mj score run.csv --case free_response --data reference --kind rk4 --dt 0.001",
+                  "tensegrity-mj score run.csv --case slack --kind symplectic_euler --dt 0.001 --json"),
+        options=(option("trajectory", metavar="TRAJ.csv", help="the trajectory to score"),
+                 option("--case", required=True, help="equilibrium, free_response, modes, slack or elevator"),
+                 option("--data", metavar="DIR", help="dataset from reference-data (else: the paper's design, computed now)"),
+                 option("--kind", choices=("rk4", "rk2", "rk5", "symplectic_euler"), help="the engine's one-step method"),
+                 option("--dt", type=float, metavar="S", help="its step (s)"),
+                 option("--tolerance", type=float, metavar="TOL", help="its relative tolerance, if error-controlled"),
+                 option("--precision", choices=("float64", "float32"), default="float64", help="its floating-point type"),
+                 option("--json", action="store_true", help="print JSON")))

@@ -42,7 +42,7 @@ def register(sub, add_design_arguments) -> None:
     p.add_argument("-o", "--output", required=True, metavar="DIR", help="folder for the report")
     p.add_argument("--quick", action="store_true", help="paper's design only, shorter runs and ladders")
     p.add_argument("--engines", default="mujoco", metavar="LIST",
-                   help="comma-separated engines: mujoco, mujoco-warp, drake, pybullet, analytic, or all (default mujoco)")
+                   help="comma-separated engines: mujoco, mujoco-warp, drake, pybullet, analytic, or all")
     p.add_argument("--engine-factory", metavar="MODULE:FUNCTION",
                    help="add your own engine: FUNCTION(design, dt, integrator) returns a plant (docs/validation.md)")
     p.set_defaults(func=_run)
