@@ -66,9 +66,6 @@ def test_state_round_trip_and_time(engine):
 
 def test_reset_restores_the_prestress_tendons(engine, request):
     plant, d, lin, _ = engine
-    if plant.name == "mujoco":
-        request.applymarker(pytest.mark.xfail(strict=True, reason="MujocoPlant.reset keeps the last set_tendons "
-                                                                  "(the Plant protocol says it restores the prestress)"))
     plant.reset(lin.q_g, np.zeros(6))
     before = plant.energy()
     plant.set_tendons(d.prestress.rest_lengths * 0.99, d.stiffness / (d.prestress.rest_lengths * 0.99))

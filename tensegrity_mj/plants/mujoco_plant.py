@@ -107,6 +107,9 @@ class MujocoPlant:
                 raise TensegrityError(f"unknown integrator {integrator!r}: choose one of {', '.join(INTEGRATORS)}")
             self.model.opt.integrator = INTEGRATORS.index(integrator)
         self.dt = float(self.model.opt.timestep)
+        #: the generated model's tendons (the prestress rest lengths and rates k/l_r): reset restores them
+        self._prestress_tendons = (self.model.tendon_lengthspring[:, 1].copy(), self.model.tendon_stiffness.copy())
+        self._tendons_changed = False  # set_tendons since the last forward: acceleration() must recompute
         self.data = mujoco.MjData(self.model)
         self._site = np.array([[self.model.site(n).id for n in bar] for bar in BARS])
         self._jac = np.zeros((self.model.ntendon, self.model.nv))
@@ -129,6 +132,8 @@ class MujocoPlant:
 
     # -- state ---------------------------------------------------------------------------
     def reset_keyframe(self, name: str) -> None:
+        """At rest in keyframe ``name``, the prestress tendons restored, time 0."""
+        self.set_tendons(*self._prestress_tendons)
         mujoco.mj_resetDataKeyframe(self.model, self.data, self.model.key(name).id)
         self._forwarded(PSI0)
         self.psi_branch = float(self._paper().q[0])
@@ -139,6 +144,7 @@ class MujocoPlant:
 
     def reset(self, q, qd) -> None:
         q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
+        self.set_tendons(*self._prestress_tendons)
         mujoco.mj_resetData(self.model, self.data)
         self.data.qpos[:] = qpos_from_q(q)
         self.data.qvel[:] = qvel_from_qd(q, qd)
@@ -154,6 +160,7 @@ class MujocoPlant:
         mj_forward has run at it; ψ continues from ``psi_branch``."""
         self._qpos_forwarded = self.data.qpos.tolist()
         self._state = None
+        self._tendons_changed = False
         self.psi_branch = float(psi_branch)
 
     def _paper(self):
@@ -176,6 +183,7 @@ class MujocoPlant:
         # column 1 of the whole live array (the per-tendon accessor model.tendon(i) misindexes lengthspring)
         self.model.tendon_lengthspring[:, 1] = rest_lengths
         self.model.tendon_stiffness[:] = spring_rates
+        self._tendons_changed = True
 
     def step(self) -> None:
         """One period with the model's integrator, then mj_forward at the new state.
@@ -214,6 +222,10 @@ class MujocoPlant:
         self._forwarded(self.psi_branch)
 
     def acceleration(self) -> np.ndarray:
+        """q̈ at the current state with the current tendons (recomputed if set_tendons came after the last forward)."""
+        if self._tendons_changed:  # the velocity and acceleration stages with the new tendons; qpos is unchanged
+            mujoco.mj_forwardSkip(self.model, self.data, _STAGE_POS, 0)
+            self._tendons_changed = False
         return paper_acceleration(self.data.qacc, self._paper())
 
     def energy(self) -> float:
