@@ -208,6 +208,33 @@ def analytic_rhs(n=2000, duration=0.5, repeats=3):
     return out
 
 
+def analytic_speed(repeats=3, duration=2.0):
+    """The analytic plant's real-time factor (compiled RK4, read every 1 ms step, as the loop reads it), the
+    closed loop on it (the reference loop: per-step Python around the plant), and the validation reference's
+    cost (DOP853 at 1e-13 over a free response), each the median of ``repeats``."""
+    from analytic.statics import equilibrium
+    from tensegrity_mj.loop import experiments as ex
+    from tensegrity_mj.model.design import Design
+    from tensegrity_mj.plants.analytic_plant import realtime_factor
+    from validation.harness import reference
+
+    d = Design.paper()
+    plant = [realtime_factor(d, duration=duration) for _ in range(repeats)]
+    loop = [duration / ex.run_experiment("elevator", backend="analytic", duration=duration).wall_s for _ in range(repeats)]
+    q_g = equilibrium(d).q
+    t_eval = np.arange(0.0, duration + 1e-12, 0.02)
+
+    def ref():
+        t = time.perf_counter()
+        reference(d, q_g + 0.01, np.full(6, 0.05), t_eval)
+        return (time.perf_counter() - t) / duration
+
+    return {"analytic_realtime_factor": statistics.median(p["analytic_realtime_factor"] for p in plant),
+            "analytic_plant_integrator": plant[0]["integrator"], "analytic_plant_compiled": plant[0]["compiled"],
+            "analytic_closed_loop_realtime_factor": statistics.median(loop),
+            "analytic_reference_s_per_sim_s": _median(ref, repeats)}
+
+
 def statics(repeats=3):
     from analytic.dynamics import AnalyticModel
     from analytic.statics import active_tendon_selection, continuation, equilibrium
@@ -263,6 +290,7 @@ def main(argv=None) -> int:
     res.update(warp_batch_throughput(n=2 if q else None, steps=5 if q else None))
     res.update(bounds(sample=3 if q else 50))
     res.update(analytic_rhs(n=20 if q else 2000, duration=0.02 if q else 0.5, repeats=1 if q else 3))
+    res.update(analytic_speed(repeats=1 if q else 3, duration=0.05 if q else 2.0))
     res.update(statics(repeats=1 if q else 3))
     res["sweep_designs_per_s_by_workers"] = sweep_scaling(workers=(1,) if q else (1, 2),
                                                           grid="60:60:1" if q else "40:80:4",
