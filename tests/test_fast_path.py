@@ -224,6 +224,9 @@ def test_physics_model_without_meshes_steps_bit_for_bit_like_the_full_model():
         for _ in range(100):
             p.step()
     assert np.array_equal(full.data.qpos, lean.data.qpos) and np.array_equal(full.data.qvel, lean.data.qvel)
+    # its small arena holds what a step needs with the 100× margin PHYSICS_MEMORY promises
+    used = lean.data.maxuse_arena + lean.data.maxuse_stack
+    assert 0 < used and 100 * used <= lean.model.narena, (used, lean.model.narena)
 
 
 @needs_numba

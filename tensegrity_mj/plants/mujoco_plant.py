@@ -51,13 +51,20 @@ class NativeHandles:
     nwarning: int
 
 
+#: arena + stack of each cabin's MjData in a batch (bytes). One step of the 1-body, 12-tendon,
+#: contact-free model uses ~2.6 kB (maxuse_arena + maxuse_stack); MuJoCo's default sizes ~13 MB
+#: per MjData, which thousands of cabins cannot afford. 100× margin, checked in tests/test_fast_path.py.
+PHYSICS_MEMORY = 256 * 1024
+
+
 def physics_model(generated: GeneratedModel) -> mujoco.MjModel:
-    """The model without its visual meshes (smaller: for many cabins at once).
+    """The model without its visual meshes and with a small arena (for many cabins at once).
 
     The mesh geoms are visual only (density 0, no contacts; the cabin's inertia is given
     explicitly), so the dynamics are the full model's bit for bit (tests/test_fast_path.py).
     """
     spec = mujoco.MjSpec.from_string(generated.xml)
+    spec.memory = PHYSICS_MEMORY
     for geom in list(spec.geoms):
         if geom.type == mujoco.mjtGeom.mjGEOM_MESH:
             spec.delete(geom)
