@@ -21,6 +21,7 @@ from tensegrity_mj.control import ControllerParams, TrackingController
 from tensegrity_mj.loop import experiments as ex
 from tensegrity_mj.loop import kernels
 from tensegrity_mj.loop.batch import nominal_tracker
+from tensegrity_mj.loop.monitors import min_cross_bar_distances
 from tensegrity_mj.model.coordinates import paper_acceleration, paper_jacobian, paper_state
 from tensegrity_mj.model.design import Design
 from tensegrity_mj.model.prestress import PSI0
@@ -70,7 +71,9 @@ def test_each_kernel_piece_equals_its_numpy_function_on_random_states(setup):
         np.testing.assert_array_equal(hist[kernels.SLACK:kernels.SLACK + 6] > 0.5, cmd.slack[ctrl.tracker.active_index])
         np.testing.assert_allclose(spring[:, 1], cmd.rest_lengths, rtol=1e3 * cmd.condition * EPS)
         np.testing.assert_allclose(stiff, ctrl.stiffness / spring[:, 1], rtol=EPS)
-        np.testing.assert_array_equal(hist[kernels.BARS:].reshape(6, 2, 3), r.bars)
+        np.testing.assert_array_equal(hist[kernels.BARS:kernels.BARS + 36].reshape(6, 2, 3), r.bars)
+        # the least cross-bar distance: sums of ~10 products of coordinates ~5 m, then a square root
+        assert hist[kernels.DIST] == pytest.approx(min_cross_bar_distances(r.bars), abs=1e2 * EPS * 10)
 
 
 @needs_numba
@@ -106,6 +109,26 @@ def test_left_limit_acceleration_from_the_new_tendons_equals_mujocos_with_the_ol
         kernels.left_limit_acceleration(fns, np.uint64(m._address), np.uint64(dd._address), dd.qacc, dd.ten_J,
                                         dd.ten_length, ip, old, new, wk, out)
         np.testing.assert_allclose(out, expected, rtol=0, atol=1e3 * EPS * np.abs(expected).max())
+
+
+@needs_numba
+def test_kernel_segment_distance_equals_the_geometry_function():
+    """Random segment pairs, with parallel, crossing, touching and end-to-end cases among them.
+
+    Both evaluate the same candidates (clipped stationary point, four edges) in another order:
+    the distances agree to ~1e2 ε of the coordinates' scale (≤ 4 here), absolute."""
+    from tensegrity_mj.model.geometry import segment_distances
+
+    rng = np.random.default_rng(8)
+    p0, p1, q0, q1 = (rng.uniform(-2, 2, (2000, 3)) for _ in range(4))
+    q1[:200] = q0[:200] + (p1[:200] - p0[:200]) * rng.uniform(0.2, 2, (200, 1))  # parallel
+    q0[200:300], q1[200:300] = p1[200:300], p1[200:300] + rng.uniform(-1, 1, (100, 3))  # touching end to end
+    mid = 0.5 * (p0[300:400] + p1[300:400])
+    q0[300:400], q1[300:400] = mid - rng.uniform(-1, 1, (100, 3)), mid + rng.uniform(-1, 1, (100, 3))  # crossing
+    ref = segment_distances(p0, p1, q0, q1)
+    u, v = np.zeros(3), np.zeros(3)
+    got = np.array([kernels.segment_distance(p0[i], p1[i], q0[i], q1[i], u, v) for i in range(len(p0))])
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e2 * EPS * 4)
 
 
 @needs_numba

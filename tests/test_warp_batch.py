@@ -127,7 +127,7 @@ def test_control_kernel_equals_the_numpy_controller_within_float32(one_step):
             "u": (h[kn.U:kn.U + 6], u, tol_u), "T": (h[kn.REQ:kn.REQ + 6], t_req, tol_t),
             "rest": (h[kn.REST:kn.REST + 12], rest, tol_rest),
             "cond": (h[kn.COND], cond, 16 * EPS32 * cond * (1 + cond)),
-            "bars": (h[kn.BARS:], r.bars.ravel(), 8 * EPS32 * np.abs(r.bars).max()),
+            "bars": (h[kn.BARS:kn.BARS + 36], r.bars.ravel(), 8 * EPS32 * np.abs(r.bars).max()),
             "lengths": (h[kn.LEN:kn.LEN + 12], r.lengths, 8 * EPS32 * r.lengths),
         }
         for name, (got, want, tol) in checks.items():

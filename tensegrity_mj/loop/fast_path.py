@@ -21,7 +21,7 @@ from ..control import TrackingController
 from ..errors import SimulationError
 from . import kernels as kn
 from .closed_loop import DesiredTrack, RunResult, singular_stop, steps_to_fly
-from .monitors import Fault, detect_faults, first_violations, min_cross_bar_distances
+from .monitors import Fault, detect_faults, first_violations
 
 
 def applies(plants, controller) -> bool:
@@ -123,7 +123,7 @@ def _result(h, track: DesiredTrack, s: int, status: int, end: Fault | None, plan
     tension = np.maximum(controller.stiffness / rest * (lengths - rest), 0.0)
     slack = tension <= 0.0
     slack[:, act] |= h[:, kn.SLACK:kn.SLACK + 6] > 0.5
-    dist = min_cross_bar_distances(col(kn.BARS, 36).reshape(last, 6, 2, 3))
+    dist = h[:, kn.DIST].copy()  # computed in the kernel (kernels.min_cross_distance)
     cond = h[:, kn.COND].copy()
     t = np.asarray(track.t[:last], dtype=float)
     faults, _ = detect_faults(t, slack, dist, first_violations(domain, q), cond, bar_diameter)

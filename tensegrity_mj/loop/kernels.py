@@ -12,7 +12,7 @@ does through the Python interfaces, on MuJoCo's own memory:
    and :class:`~tensegrity_mj.control.TrackingController`;
 4. the 12 rest lengths and spring rates k/l_r written into the model's ``tendon_lengthspring``
    and ``tendon_stiffness``, one history row (q, q̇, q̈, rest lengths, lengths, T^a, u, cond,
-   slack flags, bar ends);
+   slack flags, bar ends, the least base-bar/cabin-bar axis distance);
 5. the step MuJoCo's ``mj_step`` takes — mj_checkPos, mj_checkVel, then mj_forwardSkip from
    the position stage (the position stage only reads qpos and the model's geometry, which did
    not change since the last position stage; the velocity and acceleration stages compute the
@@ -59,8 +59,8 @@ except ImportError:  # pragma: no cover - exercised where numba is missing
 #: whether callers may use the kernels (tests set it False to force the reference path)
 ENABLED = numba is not None
 
-# History row layout (one float row per step)
-Q, QD, QDD, REST, LEN, REQ, U, COND, SLACK, BARS, WIDTH = 0, 6, 12, 18, 30, 42, 48, 54, 55, 61, 97
+# History row layout (one float row per step); DIST: least axis distance of a base bar and a cabin bar
+Q, QD, QDD, REST, LEN, REQ, U, COND, SLACK, BARS, DIST, WIDTH = 0, 6, 12, 18, 30, 42, 48, 54, 55, 61, 97, 98
 # fpar: Λ (36), Q (36), β1, β2, β3, ε, ψ0, u0 (6), k active (6), k all (12)
 FL, FQ, FB1, FB2, FB3, FEPS, FPSI0, FU0, FKA, FK, FN = 0, 36, 72, 73, 74, 75, 76, 77, 83, 89, 101
 # ipar: active (6), bar-end sites (12), ntendon, then ten_J's sparsity: rownnz, rowadr, colind
@@ -76,7 +76,7 @@ FN_CHECKPOS, FN_CHECKVEL, FN_FORWARDSKIP, FN_CHECKACC, FN_EULER, FN_RK4, FN_IMPL
 STAGE_POS = 1  #: mjtStage.mjSTAGE_POS
 INT_EULER, INT_RK4, INT_IMPLICIT, INT_IMPLICITFAST = 0, 1, 2, 3  #: mjtIntegrator
 RUNNING, DONE, DIVERGED, SINGULAR = 0, 1, 2, 3  #: per-cabin status after a run
-SCRATCH = 238  #: length of a cabin's work array
+SCRATCH = 244  #: length of a cabin's work array
 
 
 def enabled() -> bool:
@@ -283,6 +283,51 @@ if numba is not None:
         return True
 
     @_jit
+    def _segment_point_distance(p0, u, q0, v, s, t):
+        d2 = 0.0
+        for c in range(3):
+            x = (p0[c] + s * u[c]) - (q0[c] + t * v[c])
+            d2 += x * x
+        return math.sqrt(d2)
+
+    @_jit
+    def segment_distance(p0, p1, q0, q1, u, v):
+        """geometry.segment_distances for one pair: min over the box 0 ≤ s, t ≤ 1 of ‖p0 + s u − q0 − t v‖.
+
+        The unconstrained stationary point clipped to the box, then each edge's best point (the
+        optimum of a convex quadratic on a box is its interior stationary point or on an edge).
+        """
+        a = b = c_ = d = e = 0.0
+        for k in range(3):
+            u[k] = p1[k] - p0[k]
+            v[k] = q1[k] - q0[k]
+            w = p0[k] - q0[k]
+            a += u[k] * u[k]
+            b += u[k] * v[k]
+            c_ += v[k] * v[k]
+            d += u[k] * w
+            e += v[k] * w
+        den = a * c_ - b * b
+        s_int = (b * e - c_ * d) / den if den > 1e-14 * a * c_ else 0.0
+        t_int = (a * e - b * d) / den if den > 1e-14 * a * c_ else 0.0
+        best = _segment_point_distance(p0, u, q0, v, min(max(s_int, 0.0), 1.0), min(max(t_int, 0.0), 1.0))
+        for s in (0.0, 1.0):  # edges s = 0, 1: optimal t = (e + s b)/c clipped
+            best = min(best, _segment_point_distance(p0, u, q0, v, s, min(max((e + s * b) / c_, 0.0), 1.0)))
+        for tt in (0.0, 1.0):  # edges t = 0, 1: optimal s = (t b − d)/a clipped
+            best = min(best, _segment_point_distance(p0, u, q0, v, min(max((tt * b - d) / a, 0.0), 1.0), tt))
+        return best
+
+    @_jit
+    def min_cross_distance(xpos, ip, u, v):
+        """monitors.min_cross_bar_distances: least axis distance of a base bar (0–2) and a cabin bar (3–5)."""
+        best = np.inf
+        for i in range(3):
+            for j in range(3, 6):
+                best = min(best, segment_distance(xpos[ip[ISITE + 2 * i]], xpos[ip[ISITE + 2 * i + 1]],
+                                                  xpos[ip[ISITE + 2 * j]], xpos[ip[ISITE + 2 * j + 1]], u, v))
+        return best
+
+    @_jit
     def tendon_command(aug, u, fp, ip, tenlen, rest, h):
         """TrackingController.commands from [I | A^a⁻¹]: T^a, eq 38's active rest lengths, slack flags."""
         for r in range(6):
@@ -318,6 +363,7 @@ if numba is not None:
             sid = ip[ISITE + t]
             for c in range(3):
                 h[BARS + 3 * t + c] = xpos[sid, c]
+        h[DIST] = min_cross_distance(xpos, ip, wk[238:241], wk[241:244])
         if not invert(aug):
             for j in range(REST, SLACK + 6):
                 h[j] = np.nan
