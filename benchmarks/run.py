@@ -54,12 +54,12 @@ def raw_and_closed_loop(steps=1000, repeats=5):
     return statistics.median(raws), statistics.median(loops)
 
 
-def _closed_batch(n, duration, nthread):
+def _closed_batch(n, duration, nthread, record=False):
     from tensegrity_mj.loop.batch import run_batch
     from tensegrity_mj.model.design import Design
 
     d = Design.paper()
-    b = run_batch([d] * n, d, duration=duration, nthread=nthread, record=False)
+    b = run_batch([d] * n, d, duration=duration, nthread=nthread, record=record)
     return b.steps / b.wall_s
 
 
@@ -81,21 +81,27 @@ def _bare_batch(n, steps, nthread):
 
 
 def batch_throughput(ns=(64, 256), duration=0.5, repeats=3):
-    """Closed-loop cabin-steps/s (record=False) against bare Batch mj_step of the same model, every core,
-    interleaved; and the same with one thread."""
+    """Closed-loop cabin-steps/s against bare Batch mj_step of the same model, every core, interleaved.
+
+    The closed loop records its histories and runs its monitors (what robustness runs do);
+    ``..._lean`` keeps only the last row (record=False), ``..._one_thread`` uses one core.
+    """
     cores = os.cpu_count() or 1
     _closed_batch(2, 0.01, 0)  # warm-up: kernels, thread pool
     steps = int(round(duration / 1e-3))
-    closed, bare, one = {}, {}, {}
+    out = {k: {} for k in ("batch_steps_per_s", "bare_batch_steps_per_s", "batch_steps_per_s_lean",
+                           "batch_steps_per_s_one_thread")}
     for n in ns:
-        c, b, c1 = [], [], []
+        runs = {k: [] for k in out}
         for _ in range(repeats):
-            c.append(_closed_batch(n, duration, 0))
-            b.append(_bare_batch(n, steps, cores))
-            c1.append(_closed_batch(n, duration, 1))
-        closed[str(n)], bare[str(n)], one[str(n)] = (statistics.median(x) for x in (c, b, c1))
-    return {"batch_threads": cores, "batch_steps_per_s": closed, "bare_batch_steps_per_s": bare,
-            "batch_vs_bare_ratio": {k: closed[k] / bare[k] for k in closed}, "batch_steps_per_s_one_thread": one}
+            runs["batch_steps_per_s"].append(_closed_batch(n, duration, 0, record=True))
+            runs["bare_batch_steps_per_s"].append(_bare_batch(n, steps, cores))
+            runs["batch_steps_per_s_lean"].append(_closed_batch(n, duration, 0))
+            runs["batch_steps_per_s_one_thread"].append(_closed_batch(n, duration, 1, record=True))
+        for k in out:
+            out[k][str(n)] = statistics.median(runs[k])
+    ratio = {k: out["batch_steps_per_s"][k] / out["bare_batch_steps_per_s"][k] for k in out["batch_steps_per_s"]}
+    return {"batch_threads": cores, **out, "batch_vs_bare_ratio": ratio}
 
 
 def scaling(ns=(1, 4, 16, 64, 256, 1024, 4096), cabin_steps=2e5, plot=None):

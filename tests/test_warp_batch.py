@@ -70,7 +70,7 @@ def one_step():
         des.append(row)
         ref.append((r, qdd))
     des = np.array(des, dtype=float)
-    track = DesiredTrack(np.zeros(1), des[:, None, :6], des[:, None, 6:12], des[:, None, 12:])
+    track = DesiredTrack(np.zeros(1), des[:, None, :6], des[:, None, 6:12], des[:, None, 12:], np.arange(n_world))
     cabins = wb.WarpCabins([d] * n_world, plant.dt, device="cpu")
     wp = cabins.wp
     with wb.quiet_warp(wp), wp.ScopedDevice("cpu"):
@@ -325,7 +325,7 @@ def test_the_captured_step_equals_launching_every_kernel():
     ctrl = TrackingController(tracker, d.prestress.rest_lengths, np.full(12, d.stiffness))
     base = run_batch(cabins, d, duration=0.03, backend="mujoco-warp", device="cpu")
     track = DesiredTrack(base.results[0].t, *(np.stack([getattr(r, k) for r in base.results])
-                                              for k in ("q_des", "qd_des", "qdd_des")))
+                                              for k in ("q_des", "qd_des", "qdd_des")), np.arange(len(cabins)))
     domains = [Domain.paper(q, d.base_side) for q in base.q_g]
     runs = [wb.WarpCabins(cabins, plant.dt, "cpu").run(ctrl, track, domains, bar_diameter=2 * d.bar_radius, t_end=0.03,
                                                        graph=g) for g in (True, False)]

@@ -90,6 +90,15 @@ def check_backend(backend: str) -> None:
         modules()
 
 
+def _desired_track(designs, q_g, scenario: str, duration: float, dt: float, surge: str) -> DesiredTrack:
+    """The scenario's desired motion about each cabin's equilibrium, once per distinct design."""
+    traj = ac.run_scenario(experiment(scenario)[0], t_end=duration + dt)
+    first: dict[Design, int] = {}
+    index = np.array([first.setdefault(d, len(first)) for d in designs], dtype=np.int64)
+    motions = [DesiredMotion(traj, q_g[designs.index(d)], surge=surge).sample(dt, t_end=duration) for d in first]
+    return DesiredTrack(motions[0][0], *(np.stack([m[k] for m in motions]) for k in (1, 2, 3)), index)
+
+
 def _check(designs, nominal: Design, scenario: str, duration, backend: str = "mujoco") -> None:
     check_backend(backend)
     if not designs:
@@ -132,9 +141,7 @@ def run_batch(designs, nominal: Design | None = None, *, scenario: str = "robust
     else:
         plants = cabin_plants(designs, nominal, dt)
         q_g = np.stack([p.read().q for p in plants])
-    traj = ac.run_scenario(experiment(scenario)[0], t_end=duration + dt)
-    desired = [DesiredMotion(traj, q_g[s], surge=surge).sample(dt, t_end=duration) for s in range(len(designs))]
-    track = DesiredTrack(desired[0][0], *(np.stack([d[k] for d in desired]) for k in (1, 2, 3)))
+    track = _desired_track(designs, q_g, scenario, duration, dt, surge)
     domains = [Domain.paper(q_g[s], nominal.base_side) for s in range(len(designs))]
     k = np.full(12, nominal.stiffness)
     ctrl = controller or TrackingController(tracker, nominal.prestress.rest_lengths, k)

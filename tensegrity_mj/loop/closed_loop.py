@@ -76,24 +76,34 @@ class RunResult:
 
 @dataclasses.dataclass
 class DesiredTrack:
-    """Desired motion on the control grid for N cabins: t (n,), q, q̇, q̈ (N, n, 6)."""
+    """Desired motions on the control grid: t (n,), K motions q, q̇, q̈ (K, n, 6), and the motion
+    each of the N cabins flies, ``index`` (N,) (cabins that share a motion share its rows)."""
 
     t: np.ndarray
     q: np.ndarray
     qd: np.ndarray
     qdd: np.ndarray
+    index: np.ndarray
 
     @classmethod
     def of(cls, desired, n_cabins: int) -> DesiredTrack:
-        """From a (t, q^d, q̇^d, q̈^d) tuple with (n, 6) arrays (shared by all cabins) or (N, n, 6)."""
+        """From a (t, q^d, q̇^d, q̈^d) tuple with (n, 6) arrays (one motion for all cabins) or (N, n, 6)."""
         if isinstance(desired, DesiredTrack):
+            if len(desired.index) != n_cabins:
+                raise SimulationError(f"desired motions for {len(desired.index)} cabins, not {n_cabins}")
             return desired
         t, q, qd, qdd = (np.asarray(x, dtype=float) for x in desired)
         if q.ndim == 2:
-            q, qd, qdd = (np.broadcast_to(x, (n_cabins, *x.shape)) for x in (q, qd, qdd))
-        if q.shape[0] != n_cabins or not q.shape == qd.shape == qdd.shape or q.shape[1:] != (len(t), 6):
+            q, qd, qdd = q[None], qd[None], qdd[None]
+        if q.shape[0] not in (1, n_cabins) or not q.shape == qd.shape == qdd.shape or q.shape[1:] != (len(t), 6):
             raise SimulationError(f"desired motion of shape {q.shape} does not fit {n_cabins} cabins on {len(t)} steps")
-        return cls(t, q, qd, qdd)
+        index = np.zeros(n_cabins, dtype=np.int64) if q.shape[0] == 1 else np.arange(n_cabins)
+        return cls(t, q, qd, qdd, index)
+
+    def of_cabin(self, s: int, rows=slice(None)) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q^d, q̇^d, q̈^d) of cabin ``s`` on ``rows``."""
+        k = self.index[s]
+        return self.q[k, rows], self.qd[k, rows], self.qdd[k, rows]
 
 
 def as_controller(controller, passive_rest_lengths=None, stiffness=None):
@@ -165,7 +175,7 @@ def steps_to_fly(track: DesiredTrack, domains, dt: float, t_end: float) -> tuple
     n = min(len(track.t), int(round(t_end / dt)) + 1)
     n_run, ends = np.full(len(domains), n), []
     for s, domain in enumerate(domains):
-        viol = first_violations(domain, track.q[s, :n])
+        viol = first_violations(domain, track.of_cabin(s, slice(0, n))[0])
         hit = np.nonzero(viol >= 0)[0]
         if hit.size:
             n_run[s] = hit[0]
@@ -179,11 +189,12 @@ def _commands(controller, readings: list, track: DesiredTrack, live: list, i: in
     """Stacked tendon commands for the live cabins (rows in ``live`` order)."""
     if isinstance(controller, TrackingController):
         st = lambda name: np.stack([getattr(r, name) for r in readings])  # noqa: E731
-        return controller.commands(st("q"), st("qd"), st("lengths"), st("jacobian"), track.q[live, i],
-                                   track.qd[live, i], track.qdd[live, i])
+        k = track.index[live]
+        return controller.commands(st("q"), st("qd"), st("lengths"), st("jacobian"), track.q[k, i], track.qd[k, i],
+                                   track.qdd[k, i])
     rows = []
     for r, s in zip(readings, live):
-        out = controller(r, DesiredState(float(track.t[i]), track.q[s, i], track.qd[s, i], track.qdd[s, i]))
+        out = controller(r, DesiredState(float(track.t[i]), *track.of_cabin(s, i)))
         rows.append(_checked_command(out, float(track.t[i])))
     stack = lambda name, fill: np.stack([fill if getattr(c, name) is None else getattr(c, name) for c in rows])  # noqa: E731
     return TendonCommand(stack("rest_lengths", None), stack("spring_rates", None), stack("slack", np.zeros(12, bool)),
@@ -308,7 +319,8 @@ def _result(h: _History, s: int, last: int, track: DesiredTrack, faults: list, s
         faults = faults + [end]
     sl = slice(0, int(last))
     return RunResult(t=np.asarray(track.t[sl], dtype=float), q=h.q[s, sl], qd=h.qd[s, sl], qdd=h.qdd[s, sl],
-                     q_des=np.array(track.q[s, sl]), qd_des=np.array(track.qd[s, sl]), qdd_des=np.array(track.qdd[s, sl]),
+                     q_des=np.array(track.of_cabin(s, sl)[0]), qd_des=np.array(track.of_cabin(s, sl)[1]),
+                     qdd_des=np.array(track.of_cabin(s, sl)[2]),
                      rest_lengths=h.rest[s, sl], tensions=h.tension[s, sl], requested_tensions=h.req[s, sl],
                      slack=h.slack[s, sl], min_bar_distance=h.dist[s, sl], control=h.u[s, sl], faults=faults,
                      stop_reason=stop_reason, active=tuple(getattr(controller, "active", ())), dt=dt)

@@ -62,14 +62,10 @@ def _mujoco_functions() -> np.ndarray | None:
         return None
 
 
-def _desired_rows(track: DesiredTrack, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """(sets of [q^d q̇^d q̈^d] rows (k, n, 18), index of each cabin's set): cabins sharing a motion share rows."""
-    q = track.q[:, :n]
-    if q.strides[0] == 0:  # one motion broadcast to every cabin
-        rows = np.concatenate([track.q[0, :n], track.qd[0, :n], track.qdd[0, :n]], axis=-1)[None]
-        return np.ascontiguousarray(rows), np.zeros(len(q), dtype=np.int64)
+def desired_rows(track: DesiredTrack, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """([q^d q̇^d q̈^d] rows of each motion (K, n, 18), the motion of each cabin (N,)): cabins share rows."""
     rows = np.concatenate([track.q[:, :n], track.qd[:, :n], track.qdd[:, :n]], axis=-1)
-    return np.ascontiguousarray(rows), np.arange(len(q), dtype=np.int64)
+    return np.ascontiguousarray(rows), np.ascontiguousarray(track.index, dtype=np.int64)
 
 
 def run(plants, controller: TrackingController, track: DesiredTrack, domains, *, bar_diameter: float, t_end: float,
@@ -84,7 +80,7 @@ def run(plants, controller: TrackingController, track: DesiredTrack, domains, *,
     n, n_run, ends = steps_to_fly(track, domains, plants[0].dt, t_end)
     handles = [p.native() for p in plants]
     fp, ip = kn.pack(controller, PSI0, handles[0].sites, plants[0].model)
-    des, des_index = _desired_rows(track, n)
+    des, des_index = desired_rows(track, n)
     hist = np.full((n_cab, n if record else 1, kn.WIDTH), np.nan)
     st = np.empty((n_cab, 13))
     st[:, :12] = controller.passive_rest_lengths
@@ -106,7 +102,7 @@ def run(plants, controller: TrackingController, track: DesiredTrack, domains, *,
         for s, p in enumerate(plants):
             p.adopt(st[s, 12])
     if not record:
-        return [_timing_result(hist[s], int(last[s]), track, controller, plants[s].dt) for s in range(n_cab)]
+        return [timing_result(hist[s], int(last[s]), track, controller, plants[s].dt) for s in range(n_cab)]
     return [_result(hist[s, :last[s]], track, s, status[s], ends[s], plants[s], controller, domains[s], bar_diameter)
             for s in range(n_cab)]
 
@@ -138,13 +134,14 @@ def _result(h, track: DesiredTrack, s: int, status: int, end: Fault | None, plan
     elif end is not None:
         faults.append(end)
         stop_reason = end.detail
-    return RunResult(t=t, q=q, qd=col(kn.QD, 6), qdd=col(kn.QDD, 6), q_des=np.array(track.q[s, :last]),
-                     qd_des=np.array(track.qd[s, :last]), qdd_des=np.array(track.qdd[s, :last]), rest_lengths=rest,
+    q_des, qd_des, qdd_des = (np.array(x) for x in track.of_cabin(s, slice(0, last)))
+    return RunResult(t=t, q=q, qd=col(kn.QD, 6), qdd=col(kn.QDD, 6), q_des=q_des, qd_des=qd_des, qdd_des=qdd_des,
+                     rest_lengths=rest,
                      tensions=tension, requested_tensions=col(kn.REQ, 6), slack=slack, min_bar_distance=dist,
                      control=col(kn.U, 6), faults=faults, stop_reason=stop_reason, active=controller.active, dt=plant.dt)
 
 
-def _timing_result(h, last: int, track: DesiredTrack, controller, dt: float) -> RunResult:
+def timing_result(h, last: int, track: DesiredTrack, controller, dt: float) -> RunResult:
     """record=False: only the last row was kept; the result carries it (and the steps flown in ``t``)."""
     empty = np.empty((0, 6))
     return RunResult(t=np.asarray(track.t[:last], dtype=float), q=h[:, kn.Q:kn.Q + 6], qd=h[:, kn.QD:kn.QD + 6],

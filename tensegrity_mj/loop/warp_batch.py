@@ -204,9 +204,9 @@ class WarpCabins:
             status, last = loop.status.numpy(), loop.last.numpy()
             self.loop_wall_s = time.perf_counter() - start
         if not record:
-            from .fast_path import _timing_result
+            from .fast_path import timing_result
 
-            return [_timing_result(rows[s].astype(float), int(last[s]), track, controller, self.dt)
+            return [timing_result(rows[s].astype(float), int(last[s]), track, controller, self.dt)
                     for s in range(self.n_world)]
         return [_result(rows[s, :last[s]].astype(float), track, s, int(status[s]), ends[s], controller, domains[s],
                         bar_diameter, self.dt) for s in range(self.n_world)]
@@ -217,7 +217,7 @@ class _DeviceLoop:
 
     def __init__(self, cabins: WarpCabins, controller: TrackingController, track: DesiredTrack, n: int, n_run,
                  record: bool, graph: bool = True):
-        from .fast_path import _desired_rows
+        from .fast_path import desired_rows
 
         wp = cabins.wp
         self.cabins, self.n, self.record, self.graph = cabins, n, record, graph
@@ -225,7 +225,7 @@ class _DeviceLoop:
         self.m = cabins._device_model()
         self.d = cabins._device_data(self.m)
         fp, ip = kn.pack(controller, PSI0, cabins.sites, cabins.template)
-        des, des_index = _desired_rows(track, n)
+        des, des_index = desired_rows(track, n)
         self.chunk = max(1, min(n, HISTORY_BUDGET // (kn.WIDTH * nw * 4))) if record else 1
         f32 = lambda a: wp.array(np.ascontiguousarray(a, dtype=np.float32), dtype=float)  # noqa: E731
         i32 = lambda a: wp.array(np.ascontiguousarray(a, dtype=np.int32), dtype=int)  # noqa: E731
@@ -328,8 +328,9 @@ def _result(h, track: DesiredTrack, s: int, status: int, end: Fault | None, cont
     elif end is not None:
         faults.append(end)
         stop_reason = end.detail
-    return RunResult(t=t, q=q, qd=col(kn.QD, 6), qdd=col(kn.QDD, 6), q_des=np.array(track.q[s, :last]),
-                     qd_des=np.array(track.qd[s, :last]), qdd_des=np.array(track.qdd[s, :last]), rest_lengths=rest,
+    q_des, qd_des, qdd_des = (np.array(x) for x in track.of_cabin(s, slice(0, last)))
+    return RunResult(t=t, q=q, qd=col(kn.QD, 6), qdd=col(kn.QDD, 6), q_des=q_des, qd_des=qd_des, qdd_des=qdd_des,
+                     rest_lengths=rest,
                      tensions=tension, requested_tensions=col(kn.REQ, 6), slack=slack, min_bar_distance=dist,
                      control=col(kn.U, 6), faults=faults, stop_reason=stop_reason, active=controller.active, dt=dt)
 
