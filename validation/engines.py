@@ -138,15 +138,9 @@ def engine(name: str) -> EngineUnderTest:
 
 
 def _check_installed(name: str) -> None:
-    from tensegrity_mj.plants import ENGINES
+    from tensegrity_mj.plants import require_packages
 
-    spec = ENGINES[name]
-    for package in spec.packages:
-        try:
-            importlib.import_module(package)
-        except ImportError:
-            raise TensegrityError(f"the {name} engine needs the Python package {package!r}: "
-                                  f"pip install 'tensegrity-mj[{spec.extra}]'") from None
+    require_packages(name)
 
 
 def parse_engines(text: str) -> list[EngineUnderTest]:

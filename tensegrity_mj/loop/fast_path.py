@@ -109,26 +109,35 @@ def run(plants, controller: TrackingController, track: DesiredTrack, domains, *,
 
 def _result(h, track: DesiredTrack, s: int, status: int, end: Fault | None, plant, controller, domain,
             bar_diameter: float) -> RunResult:
-    """A cabin's RunResult from its history rows, with the monitors run on them."""
+    """A MuJoCo cabin's RunResult (its least bar distances come from the kernel)."""
     from ..plants.mujoco_plant import divergence_cause
 
+    def diverged(t_end: float) -> str:
+        return f"MuJoCo diverged in the step ending at t = {t_end:.6g} s ({divergence_cause(plant.data)})"
+
+    return history_result(h, track, s, status, end, controller, domain, bar_diameter, plant.dt,
+                          dist=h[:, kn.DIST].copy(), diverged=diverged)
+
+
+def history_result(h, track: DesiredTrack, s: int, status: int, end: Fault | None, controller, domain,
+                   bar_diameter: float, dt: float, *, dist, diverged) -> RunResult:
+    """A cabin's RunResult from its history rows (:mod:`.kernels`' layout), with the monitors run on them.
+
+    ``dist`` (n,) holds the least base-bar/cabin-bar distances; ``diverged(t_end)`` words a
+    divergence in the step ending at t_end. Shared by every compiled path (numba, Warp).
+    """
     last = len(h)
     col = lambda a, w: np.ascontiguousarray(h[:, a:a + w])  # noqa: E731
     q, rest, lengths = col(kn.Q, 6), col(kn.REST, 12), col(kn.LEN, 12)
-    act = controller.tracker.active_index
-    tension = np.maximum(controller.stiffness / rest * (lengths - rest), 0.0)
+    tension = np.maximum(controller.stiffness / rest * (lengths - rest), 0.0)  # rates k/l_r, as the reference's
     slack = tension <= 0.0
-    slack[:, act] |= h[:, kn.SLACK:kn.SLACK + 6] > 0.5
-    dist = h[:, kn.DIST].copy()  # computed in the kernel (kernels.min_cross_distance)
-    cond = h[:, kn.COND].copy()
+    slack[:, controller.tracker.active_index] |= h[:, kn.SLACK:kn.SLACK + 6] > 0.5
     t = np.asarray(track.t[:last], dtype=float)
-    faults, _ = detect_faults(t, slack, dist, first_violations(domain, q), cond, bar_diameter)
+    faults, _ = detect_faults(t, slack, dist, first_violations(domain, q), h[:, kn.COND].copy(), bar_diameter)
     stop_reason = None
     if status == kn.DIVERGED:
-        message = str(SimulationError(f"MuJoCo diverged in the step ending at t = {t[-1] + plant.dt:.6g} s "
-                                      f"({divergence_cause(plant.data)})"))
-        faults.append(Fault(float(t[-1]), "divergence", message))
-        stop_reason = message
+        stop_reason = str(SimulationError(diverged(float(t[-1]) + dt)))
+        faults.append(Fault(float(t[-1]), "divergence", stop_reason))
     elif status == kn.SINGULAR:
         stop_reason = singular_stop(float(t[-1]), faults)
     elif end is not None:
@@ -136,9 +145,9 @@ def _result(h, track: DesiredTrack, s: int, status: int, end: Fault | None, plan
         stop_reason = end.detail
     q_des, qd_des, qdd_des = (np.array(x) for x in track.of_cabin(s, slice(0, last)))
     return RunResult(t=t, q=q, qd=col(kn.QD, 6), qdd=col(kn.QDD, 6), q_des=q_des, qd_des=qd_des, qdd_des=qdd_des,
-                     rest_lengths=rest,
-                     tensions=tension, requested_tensions=col(kn.REQ, 6), slack=slack, min_bar_distance=dist,
-                     control=col(kn.U, 6), faults=faults, stop_reason=stop_reason, active=controller.active, dt=plant.dt)
+                     rest_lengths=rest, tensions=tension, requested_tensions=col(kn.REQ, 6), slack=slack,
+                     min_bar_distance=dist, control=col(kn.U, 6), faults=faults, stop_reason=stop_reason,
+                     active=controller.active, dt=dt)
 
 
 def timing_result(h, last: int, track: DesiredTrack, controller, dt: float) -> RunResult:

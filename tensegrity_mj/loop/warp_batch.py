@@ -40,14 +40,14 @@ import time
 
 import numpy as np
 
-from ..control import TrackingController, spring_tensions
+from ..control import TrackingController
 from ..errors import SimulationError, TensegrityError
 from ..model.coordinates import paper_state
 from ..model.geometry import BARS
 from ..model.prestress import PSI0
 from . import kernels as kn
 from .closed_loop import DesiredTrack, RunResult, steps_to_fly
-from .monitors import Fault, detect_faults, first_violations, min_cross_bar_distances
+from .monitors import Fault, min_cross_bar_distances
 
 PRECISION = "float32"
 EXTRA = "engines"  #: the pip extra that installs mujoco-warp and warp-lang
@@ -307,32 +307,13 @@ def _integrate(mjw, m, d) -> None:
 
 def _result(h, track: DesiredTrack, s: int, status: int, end: Fault | None, controller, domain, bar_diameter: float,
             dt: float) -> RunResult:
-    """A cabin's RunResult from its history rows, the monitors run on them (as fast_path._result)."""
-    last = len(h)
-    col = lambda a, w: np.ascontiguousarray(h[:, a:a + w])  # noqa: E731
-    q, rest, lengths = col(kn.Q, 6), col(kn.REST, 12), col(kn.LEN, 12)
-    tension = spring_tensions(lengths, rest, controller.stiffness)
-    slack = tension <= 0.0
-    slack[:, controller.tracker.active_index] |= h[:, kn.SLACK:kn.SLACK + 6] > 0.5
-    dist = min_cross_bar_distances(col(kn.BARS, 36).reshape(last, 6, 2, 3))
-    t = np.asarray(track.t[:last], dtype=float)
-    faults, _ = detect_faults(t, slack, dist, first_violations(domain, q), h[:, kn.COND].copy(), bar_diameter)
-    stop_reason = None
-    if status == kn.DIVERGED:
-        stop_reason = str(SimulationError(f"MuJoCo Warp diverged in the step ending at t = {t[-1] + dt:.6g} s "
-                                          f"({DIVERGENCE})"))
-        faults.append(Fault(float(t[-1]), "divergence", stop_reason))
-    elif status == kn.SINGULAR:
-        faults.append(Fault(float(t[-1]), "singular_active_set", "A^a has no inverse: the active tensions are undefined"))
-        stop_reason = f"stopped: the active tendon matrix A^a is singular at t = {t[-1]:.4g} s"
-    elif end is not None:
-        faults.append(end)
-        stop_reason = end.detail
-    q_des, qd_des, qdd_des = (np.array(x) for x in track.of_cabin(s, slice(0, last)))
-    return RunResult(t=t, q=q, qd=col(kn.QD, 6), qdd=col(kn.QDD, 6), q_des=q_des, qd_des=qd_des, qdd_des=qdd_des,
-                     rest_lengths=rest,
-                     tensions=tension, requested_tensions=col(kn.REQ, 6), slack=slack, min_bar_distance=dist,
-                     control=col(kn.U, 6), faults=faults, stop_reason=stop_reason, active=controller.active, dt=dt)
+    """A Warp cabin's RunResult (fast_path.history_result; bar distances from the recorded bar ends)."""
+    from .fast_path import history_result
+
+    dist = min_cross_bar_distances(np.ascontiguousarray(h[:, kn.BARS:kn.BARS + 36]).reshape(len(h), 6, 2, 3))
+    return history_result(h, track, s, status, end, controller, domain, bar_diameter, dt, dist=dist,
+                          diverged=lambda t_end: f"MuJoCo Warp diverged in the step ending at t = {t_end:.6g} s "
+                                                 f"({DIVERGENCE})")
 
 
 @functools.lru_cache(maxsize=1)

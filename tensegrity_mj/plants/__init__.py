@@ -13,7 +13,7 @@ import importlib
 
 from .base import Plant, PlantReadings
 
-__all__ = ["ENGINES", "Engine", "Plant", "PlantReadings", "make_plant"]
+__all__ = ["ENGINES", "Engine", "Plant", "PlantReadings", "make_plant", "require_packages"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -40,6 +40,19 @@ ENGINES: dict[str, Engine] = {
 }
 
 
+def require_packages(name: str) -> None:
+    """A one-line TensegrityError naming the extra to install if engine ``name``'s packages are missing."""
+    from ..errors import TensegrityError
+
+    engine = ENGINES[name]
+    for package in engine.packages:
+        try:
+            importlib.import_module(package)
+        except ImportError:
+            raise TensegrityError(f"the {name} engine needs the Python package {package!r}: "
+                                  f"pip install 'tensegrity-mj[{engine.extra}]'") from None
+
+
 def make_plant(name: str, design, *, dt: float | None = None, integrator: str | None = None, variant: str = "rigid"):
     """A plant of ``design`` on engine ``name`` (see :data:`ENGINES`).
 
@@ -58,12 +71,7 @@ def make_plant(name: str, design, *, dt: float | None = None, integrator: str | 
                               f"not {variant!r} (--model)")
     if integrator is not None and integrator not in engine.integrators:
         raise TensegrityError(f"unknown integrator {integrator!r} for {name}: choose one of {', '.join(engine.integrators)}")
-    for package in engine.packages:
-        try:
-            importlib.import_module(package)
-        except ImportError:
-            raise TensegrityError(f"the {name} engine needs the Python package {package!r}: "
-                                  f"pip install 'tensegrity-mj[{engine.extra}]'") from None
+    require_packages(name)
     cls = getattr(importlib.import_module(f".{engine.module}", __name__), engine.cls)
     kwargs = {"dt": dt, "integrator": integrator}
     if len(engine.variants) > 1:

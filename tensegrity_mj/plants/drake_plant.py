@@ -26,8 +26,6 @@ in the *world* frame (MuJoCo's is in the body frame), so ω_b = Rᵀ ω_W.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform, RotationMatrix
@@ -37,6 +35,7 @@ from pydrake.multibody.tree import JacobianWrtVariable, SpatialInertia, UnitIner
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
 
+from ..checks import positive
 from ..errors import SimulationError, TensegrityError
 from ..model.coordinates import paper_jacobian
 from . import rigid_cabin as rc
@@ -81,9 +80,7 @@ class DrakePlant:
 
     def __init__(self, design, *, dt: float | None = None, integrator: str | None = None, accuracy: float = ACCURACY):
         self.design = design
-        self.dt = float(DEFAULT_DT if dt is None else dt)
-        if not (self.dt > 0 and math.isfinite(self.dt)):
-            raise TensegrityError(f"timestep must be positive and finite (s), got {dt!r}")
+        self.dt = DEFAULT_DT if dt is None else positive("timestep", dt, "s")
         self.integrator = integrator or INTEGRATORS[0]
         if self.integrator not in INTEGRATORS:
             raise TensegrityError(f"unknown integrator {integrator!r} for drake: choose one of {', '.join(INTEGRATORS)}")

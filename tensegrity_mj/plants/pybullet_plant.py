@@ -22,11 +22,10 @@ angular velocity both in the world frame. PyBullet is built in double precision.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pybullet
 
+from ..checks import positive
 from ..errors import SimulationError, TensegrityError
 from . import rigid_cabin as rc
 from .base import PlantReadings
@@ -45,9 +44,7 @@ class PybulletPlant:
 
     def __init__(self, design, *, dt: float | None = None, integrator: str | None = None):
         self.design = design
-        self.dt = float(DEFAULT_DT if dt is None else dt)
-        if not (self.dt > 0 and math.isfinite(self.dt)):
-            raise TensegrityError(f"timestep must be positive and finite (s), got {dt!r}")
+        self.dt = DEFAULT_DT if dt is None else positive("timestep", dt, "s")
         self.integrator = integrator or INTEGRATORS[0]
         if self.integrator not in INTEGRATORS:
             raise TensegrityError(f"unknown integrator {integrator!r} for pybullet: choose one of {', '.join(INTEGRATORS)}")
