@@ -15,6 +15,7 @@ from pathlib import Path
 from ..checks import cli_number, positive
 from ..errors import TensegrityError
 from ..model.design import Design
+from ..plants import ENGINES
 from .parsing import Parser, VersionAction, add_subcommand, examples_epilog, option
 
 
@@ -182,7 +183,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                 check_writable(Path(args.plot) / f"{args.scenario}_{kind}.png")
         exp = ex.run_experiment(args.scenario, backend=args.backend, variant=args.model, design=design,
                                 duration=args.duration, active=active, surge=args.surge, on_fault=args.on_fault,
-                                controller_factory=factory)
+                                controller_factory=factory, integrator=args.integrator)
         summary = save_run(exp, out, extra[0] if extra else None, command=args.invocation)
     if args.plot:
         from ..outputs.plots import experiment_figures
@@ -360,11 +361,16 @@ def _flight_commands() -> list[dict]:
                          "first.",
              examples=("tensegrity-mj simulate elevator -o elevator.npz",
                        "tensegrity-mj simulate flap --backend analytic --duration 2 -o flap.csv --plot figures",
+                       "tensegrity-mj simulate throttle --backend drake --integrator runge_kutta2 -o throttle.npz",
                        "tensegrity-mj simulate elevator -o lf.npz --controller docs/examples/linear_feedback.py:make_controller"),
              options=(option("scenario", choices=list(EXPERIMENTS), metavar="SCENARIO", help=", ".join(EXPERIMENTS)),
-                      option("--backend", choices=("mujoco", "analytic"), default="mujoco", help="plant"),
+                      option("--backend", choices=tuple(ENGINES), default="mujoco",
+                             help="the engine that simulates the plant (docs/engines.md)"),
+                      option("--integrator", default=None, metavar="NAME",
+                             help="one of the engine's integrators (default: the engine's first; "
+                                  + "; ".join(f"{n}: {', '.join(e.integrators)}" for n, e in ENGINES.items()) + ")"),
                       option("--model", choices=("rigid", "paper"), default="rigid",
-                             help="analytic variant (mujoco: rigid)"),
+                             help="structure: rigid (every engine) or paper (Appendix A as printed: analytic only)"),
                       duration,
                       option("--active", default=None, metavar="LIST",
                              help="six active tendons, e.g. 1,2,3,4,5,6 (default: the saddles 1-6)"),
