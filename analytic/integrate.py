@@ -53,6 +53,27 @@ def simulate(design, variant: str = "rigid", q0=None, qdot0=None, t_span=(0.0, 1
     use_compiled : the compiled right-hand side (default: when numba is there and no extra force).
     """
     model = AnalyticModel(design, variant, rest_lengths)
+    q0, qd0, t_span = _initial(design, q0, qdot0, t_span)
+    fext = _extra_force(extra_force)
+    rhs, lengths = _right_hand_side(model, design, variant, fext, use_compiled)
+    events = _slack_events(lengths, model.rest_lengths, q0) if stop_on_slack else []
+    if box is not None:
+        events.append(_box_event(box, q0))
+    sol = solve_ivp(rhs, t_span, np.concatenate([q0, qd0]), method="DOP853", rtol=rtol, atol=atol,
+                    t_eval=t_eval, events=events or None, dense_output=dense_output, max_step=max_step)
+    if sol.status == -1:
+        raise SimulationError(f"integration failed: {sol.message}")
+    status, t_ev, slack_n = "done", None, None
+    if sol.status == 1:
+        i = next(i for i, te in enumerate(sol.t_events) if len(te))
+        t_ev = float(sol.t_events[i][0])
+        status, slack_n = ("slack", i + 1) if stop_on_slack and i < 12 else ("domain", None)
+    y = sol.y.T
+    return Trajectory(t=sol.t, q=y[:, :6], qd=y[:, 6:], status=status, event_time=t_ev, slack_tendon=slack_n,
+                      nfev=sol.nfev, sol=sol.sol if dense_output else None)
+
+
+def _initial(design, q0, qdot0, t_span):
     q0 = np.asarray(design.prestress.q0 if q0 is None else check_q(q0, "q0"), float)
     qd0 = np.zeros(6) if qdot0 is None else np.asarray(check_q(qdot0, "qdot0"), float)
     if q0.shape != (6,) or qd0.shape != (6,):
@@ -60,64 +81,55 @@ def simulate(design, variant: str = "rigid", q0=None, qdot0=None, t_span=(0.0, 1
     t_span = tuple(float(x) for x in t_span)
     if len(t_span) != 2 or not np.all(np.isfinite(t_span)) or t_span[1] <= t_span[0]:
         raise TensegrityError(f"t_span must be (t0, t1) with t1 > t0, got {t_span}")
-    lr = model.rest_lengths
-    if callable(extra_force):
-        fext = extra_force
-    elif extra_force is None:
-        fext = None
-    else:
-        f0 = np.asarray(extra_force, float)
-        if f0.shape != (6,):
-            raise TensegrityError(f"extra_force must have shape (6,), got {f0.shape}")
-        fext = lambda t, q, qd: f0  # noqa: E731
+    return q0, qd0, t_span
 
-    fast = compiled.AVAILABLE and fext is None and (use_compiled is None or use_compiled)
-    if fast:
+
+def _extra_force(extra_force):
+    """``f(t, q, q̇)`` from a callable, a constant (6,) force or None."""
+    if callable(extra_force) or extra_force is None:
+        return extra_force
+    f0 = np.asarray(extra_force, float)
+    if f0.shape != (6,):
+        raise TensegrityError(f"extra_force must have shape (6,), got {f0.shape}")
+    return lambda t, q, qd: f0
+
+
+def _right_hand_side(model, design, variant, fext, use_compiled):
+    """(rhs(t, y), tendon_lengths(q)): compiled when numba is there, no extra force acts and it is not refused."""
+    lr = model.rest_lengths
+    if compiled.AVAILABLE and fext is None and (use_compiled is None or use_compiled):
         consts, rate = compiled.pack(design, variant), model.stiffness / lr
         rhs = lambda t, y: compiled.rhs(y, lr, rate, consts, np.empty(12))  # noqa: E731
-        lengths = lambda q: compiled.lengths(np.ascontiguousarray(q), consts, np.empty(12))  # noqa: E731
-    else:
-        def rhs(t, y):
-            q, qd = y[:6], y[6:]
-            f = None if fext is None else fext(t, q, qd)
-            return np.concatenate([qd, model.qdd(q, qd, extra_force=f)])
+        return rhs, lambda q: compiled.lengths(np.ascontiguousarray(q), consts, np.empty(12))
 
-        lengths = model.tendon_lengths
+    def rhs(t, y):
+        q, qd = y[:6], y[6:]
+        f = None if fext is None else fext(t, q, qd)
+        return np.concatenate([qd, model.qdd(q, qd, extra_force=f)])
 
+    return rhs, model.tendon_lengths
+
+
+def _slack_events(lengths, lr, q0) -> list:
+    """Terminal events: tendon n's length crossing its rest length downwards (the pull-only law's kink)."""
+    if np.any(lengths(q0) <= lr):
+        raise TensegrityError("a tendon is slack at q0; pass stop_on_slack=False to integrate anyway")
     events = []
-    if stop_on_slack:
-        for n in range(12):
-            def ev(t, y, n=n):
-                return float(lengths(y[:6])[n] - lr[n])
+    for n in range(12):
+        def ev(t, y, n=n):
+            return float(lengths(y[:6])[n] - lr[n])
 
-            ev.terminal, ev.direction = True, -1.0
-            events.append(ev)
-        if np.any(lengths(q0) <= lr):
-            raise TensegrityError("a tendon is slack at q0; pass stop_on_slack=False to integrate anyway")
-    if box is not None:
-        lo, hi = (np.asarray(x, float) for x in box)
-        if lo.shape != (6,) or hi.shape != (6,) or np.any(lo >= hi):
-            raise TensegrityError("box must be (lo, hi) with lo < hi, each of shape (6,)")
-        if np.any(q0 < lo) or np.any(q0 > hi):
-            raise TensegrityError("q0 lies outside the box domain")
-        ev = lambda t, y: float(np.min(np.minimum(y[:6] - lo, hi - y[:6])))  # noqa: E731
         ev.terminal, ev.direction = True, -1.0
         events.append(ev)
+    return events
 
-    sol = solve_ivp(rhs, t_span, np.concatenate([q0, qd0]), method="DOP853", rtol=rtol, atol=atol,
-                    t_eval=t_eval, events=events or None, dense_output=dense_output, max_step=max_step)
-    if sol.status == -1:
-        raise SimulationError(f"integration failed: {sol.message}")
-    status, t_ev, slack_n = "done", None, None
-    if sol.status == 1:
-        for i, te in enumerate(sol.t_events):
-            if len(te):
-                t_ev = float(te[0])
-                if stop_on_slack and i < 12:
-                    status, slack_n = "slack", i + 1
-                else:
-                    status = "domain"
-                break
-    y = sol.y.T
-    return Trajectory(t=sol.t, q=y[:, :6], qd=y[:, 6:], status=status, event_time=t_ev, slack_tendon=slack_n,
-                      nfev=sol.nfev, sol=sol.sol if dense_output else None)
+
+def _box_event(box, q0):
+    lo, hi = (np.asarray(x, float) for x in box)
+    if lo.shape != (6,) or hi.shape != (6,) or np.any(lo >= hi):
+        raise TensegrityError("box must be (lo, hi) with lo < hi, each of shape (6,)")
+    if np.any(q0 < lo) or np.any(q0 > hi):
+        raise TensegrityError("q0 lies outside the box domain")
+    ev = lambda t, y: float(np.min(np.minimum(y[:6] - lo, hi - y[:6])))  # noqa: E731
+    ev.terminal, ev.direction = True, -1.0
+    return ev

@@ -234,6 +234,46 @@ def spring_tension(rate: float, length: float, rest: float) -> float:
     return wp.max(rate * (length - rest), 0.0)
 
 
+@wp.func
+def tendon_command(aug: mat6x12, u: vec6, fp: wp.array(dtype=float), ip: wp.array(dtype=int),
+                   ten_length: wp.array2d(dtype=float), rest: wp.array2d(dtype=float), hist: wp.array3d(dtype=float),
+                   s: int, w: int):
+    """T^a = A^a⁻¹(u0 − u) from [I | A^a⁻¹], eq 38's active rest lengths, slack flags (kernels.tendon_command)."""
+    for r in range(6):
+        t_req = wp.float32(0.0)
+        for c in range(6):
+            t_req += aug[r, 6 + c] * (fp[F_U0 + c] - u[c])
+        hist[s, H_REQ + r, w] = t_req
+        hist[s, H_U + r, w] = u[r]
+        slack = t_req <= 0.0
+        hist[s, H_SLACK + r, w] = wp.where(slack, 1.0, 0.0)
+        a = ip[I_ACT + r]
+        length = ten_length[w, a]
+        rest[w, a] = fp[F_KA + r] * length / (fp[F_KA + r] + wp.where(slack, 0.0, t_req))
+
+
+@wp.func
+def write_tendons(fp: wp.array(dtype=float), ip: wp.array(dtype=int), ten_length: wp.array2d(dtype=float),
+                  ten_J: wp.array2d(dtype=float), lengthspring: wp.array2d(dtype=wp.vec2),
+                  stiffness: wp.array2d(dtype=float), rest: wp.array2d(dtype=float), hist: wp.array3d(dtype=float),
+                  dforce: wp.array2d(dtype=float), s: int, w: int):
+    """The 12 rest lengths and rates k/l_r into the world's model, and Σ J_tᵀ(T_old − T_new) for the row's q̈."""
+    nt = ip[I_J]
+    for t in range(12):
+        length = ten_length[w, t]
+        old = lengthspring[w, t]
+        t_old = spring_tension(stiffness[w, t], length, old[1])
+        rate_new = fp[F_K + t] / rest[w, t]
+        t_new = spring_tension(rate_new, length, rest[w, t])
+        lengthspring[w, t] = wp.vec2(old[0], rest[w, t])
+        stiffness[w, t] = rate_new
+        hist[s, H_REST + t, w] = rest[w, t]
+        adr = ip[I_J + 1 + nt + t]
+        for e in range(adr, adr + ip[I_J + 1 + t]):
+            dof = ip[I_J + 1 + 2 * nt + e]
+            dforce[w, dof] = dforce[w, dof] + ten_J[w, e] * (t_old - t_new)
+
+
 @wp.kernel
 def control_step(
     step: wp.array(dtype=int),
@@ -301,32 +341,8 @@ def control_step(
         last[w] = i + 1
         return
     hist[s, H_COND, w] = norm_a * norm1(aug, 6)
-    for r in range(6):
-        t_req = wp.float32(0.0)
-        for c in range(6):
-            t_req += aug[r, 6 + c] * (fp[F_U0 + c] - u[c])
-        hist[s, H_REQ + r, w] = t_req
-        hist[s, H_U + r, w] = u[r]
-        slack = t_req <= 0.0
-        hist[s, H_SLACK + r, w] = wp.where(slack, 1.0, 0.0)
-        a = ip[I_ACT + r]
-        length = ten_length[w, a]
-        rest[w, a] = fp[F_KA + r] * length / (fp[F_KA + r] + wp.where(slack, 0.0, t_req))
-    # 4. writes, and Σ J_tᵀ(T_old − T_new) for the row's q̈
-    nt = ip[I_J]
-    for t in range(12):
-        length = ten_length[w, t]
-        old = lengthspring[w, t]
-        t_old = spring_tension(stiffness[w, t], length, old[1])
-        rate_new = fp[F_K + t] / rest[w, t]
-        t_new = spring_tension(rate_new, length, rest[w, t])
-        lengthspring[w, t] = wp.vec2(old[0], rest[w, t])
-        stiffness[w, t] = rate_new
-        hist[s, H_REST + t, w] = rest[w, t]
-        adr = ip[I_J + 1 + nt + t]
-        for e in range(adr, adr + ip[I_J + 1 + t]):
-            dof = ip[I_J + 1 + 2 * nt + e]
-            dforce[w, dof] = dforce[w, dof] + ten_J[w, e] * (t_old - t_new)
+    tendon_command(aug, u, fp, ip, ten_length, rest, hist, s, w)
+    write_tendons(fp, ip, ten_length, ten_J, lengthspring, stiffness, rest, hist, dforce, s, w)
 
 
 @wp.kernel
