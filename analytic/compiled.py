@@ -27,7 +27,7 @@ import os
 
 import numpy as np
 
-from .kinematics import _BASE_IDX, _CAB_IDX, base_nodes, cabin_body_points
+from .kinematics import _BASE_IDX, _CAB_IDX, _NODE, BARS, base_nodes, cabin_body_points
 
 try:
     if os.environ.get("TENSEGRITY_MJ_NO_NUMBA", "") not in ("", "0"):
@@ -39,8 +39,10 @@ except ImportError:  # pragma: no cover - exercised where numba is missing
 AVAILABLE = numba is not None  #: whether the compiled functions below exist
 
 # Constants layout of ``pack`` (one float array): per tendon body point s (36), e-fixed
-# offset o (36), base node b (36), then J1 J2 J3, M_t, g.
-_S, _O, _B, _J, _M, _G, _N = 0, 36, 72, 108, 111, 112, 113
+# offset o (36), base node b (36), then J1 J2 J3, M_t, g; then the bars (kinematics.BARS order):
+# the base bars' end points (3 bars × 2 ends × 3), the cabin bars' body points s and offsets o
+# (3 × 2 × 3 each).
+_S, _O, _B, _J, _M, _G, _BASE_BARS, _BAR_S, _BAR_O, _N = 0, 36, 72, 108, 111, 112, 113, 131, 149, 167
 
 
 def pack(design, variant: str = "rigid") -> np.ndarray:
@@ -53,6 +55,10 @@ def pack(design, variant: str = "rigid") -> np.ndarray:
     out[_B:_J] = base[_BASE_IDX].ravel()
     out[_J:_M] = design.inertia
     out[_M], out[_G] = design.mass, design.gravity
+    ends = np.array([[_NODE[a], _NODE[b]] for a, b in BARS])  # node index of each bar's bottom and top
+    out[_BASE_BARS:_BAR_S] = base[ends[:3]].ravel()
+    out[_BAR_S:_BAR_O] = s[ends[3:] - 6].ravel()  # cabin nodes are 6..11 in NODE_NAMES
+    out[_BAR_O:_N] = o[ends[3:] - 6].ravel()
     return out
 
 
@@ -158,11 +164,12 @@ def _rk4_steps(y, dt, n_steps, rest, rate, consts):
     return y
 
 
-def _kinematics(q, consts, lengths, jac, cabin):
-    """Tendon lengths (12), A = ∂l/∂q (6×12) and the 12 cabin-node positions per tendon in e.
+def _kinematics(q, consts, lengths, jac, bars):
+    """Tendon lengths (12), A = ∂l/∂q (6×12) and the bar end points (6 bars × (bottom, top) × 3) in e.
 
     Rotation rows A[:3, n] = Ωᵀ (s_n × Rᵀ u_n) (δx = R(δθ_b × s), δθ_b = Ω δq_rot),
-    translation rows A[3:, n] = u_n.
+    translation rows A[3:, n] = u_n. Bars in :data:`analytic.kinematics.BARS` order: the
+    base bars fixed, the cabin bars' ends at p + R s + o.
     """
     rot = np.empty((3, 3))
     node = np.empty((12, 3))
@@ -176,7 +183,13 @@ def _kinematics(q, consts, lengths, jac, cabin):
         jac[2, n] = b
         for i in range(3):
             jac[3 + i, n] = u[n, i]
-            cabin[n, i] = q[3 + i] + node[n, i] + consts[_O + 3 * n + i]
+    for k in range(18):
+        bars[k // 6, (k // 3) % 2, k % 3] = consts[_BASE_BARS + k]
+    for k in range(6):  # cabin bar 3 + k // 2, end k % 2
+        sx, sy, sz = consts[_BAR_S + 3 * k], consts[_BAR_S + 3 * k + 1], consts[_BAR_S + 3 * k + 2]
+        for i in range(3):
+            rs = rot[i, 0] * sx + rot[i, 1] * sy + rot[i, 2] * sz
+            bars[3 + k // 2, k % 2, i] = q[3 + i] + rs + consts[_BAR_O + 3 * k + i]
 
 
 def _lengths(q, consts, lengths):

@@ -188,18 +188,14 @@ class RobustTracker:
         ``singular='nan'`` NaN tensions and condition number for those rows.
         """
         a_active = np.asarray(a_active, dtype=float)
-        with np.errstate(all="ignore"):
-            try:
-                inv = np.linalg.inv(a_active)
-            except np.linalg.LinAlgError:
-                inv = np.full_like(a_active, np.nan)
+        inv = _inverses(a_active)
         bad = ~np.isfinite(inv).all(axis=(-1, -2))
-        if bad.any() and singular == "nan":
+        if bad.any():
+            if singular != "nan":
+                rows = np.nonzero(np.atleast_1d(bad))[0].tolist()
+                raise ControllerError(f"the active set {list(self.active)} is singular (A^a has no inverse)"
+                                      + (f" for cabins {rows}" if a_active.ndim > 2 else ""))
             inv = np.where(bad[..., None, None], np.nan, inv)
-        elif bad.any():
-            rows = np.nonzero(np.atleast_1d(bad))[0].tolist()
-            raise ControllerError(f"the active set {list(self.active)} is singular (A^a has no inverse)"
-                                  + (f" for cabins {rows}" if a_active.ndim > 2 else ""))
         cond = np.abs(a_active).sum(axis=-2).max(axis=-1) * np.abs(inv).sum(axis=-2).max(axis=-1)
         return (inv @ (self.u0 - u)[..., None])[..., 0], cond
 
@@ -208,6 +204,20 @@ class RobustTracker:
         slack = tensions <= 0.0
         t = np.where(slack, 0.0, tensions)
         return self.k * lengths / (self.k + t), slack
+
+
+def _inverses(a) -> np.ndarray:
+    """A⁻¹ of each matrix of a stack (..., 6, 6); NaN for those with no inverse.
+
+    numpy's inv raises LinAlgError (under its own error state) if any matrix of the stack is
+    exactly singular; then each is inverted alone, so one singular cabin leaves the others theirs.
+    """
+    try:
+        return np.linalg.inv(a)
+    except np.linalg.LinAlgError:
+        if a.ndim == 2:
+            return np.full_like(a, np.nan)
+        return np.stack([_inverses(m) for m in a.reshape(-1, *a.shape[-2:])]).reshape(a.shape)
 
 
 def _norm(v) -> np.ndarray:
@@ -296,7 +306,8 @@ class TrackingController:
         u = trk.control(q, qd, q_des, qd_des, qdd_des)
         t_req, cond = trk.active_tensions(u, jacobian[..., :, act], singular="nan")
         rest_act, slack_act = trk.rest_lengths(t_req, lengths[..., act])
-        rest = np.broadcast_to(self.passive_rest_lengths, lengths.shape).copy()
+        rest = np.empty_like(lengths)
+        rest[...] = self.passive_rest_lengths
         rest[..., act] = rest_act
         slack = np.zeros(lengths.shape, dtype=bool)
         slack[..., act] = slack_act

@@ -65,3 +65,19 @@ def test_rest_lengths_invert_the_spring_law_and_clamp():
 def test_bad_active_sets(active):
     with pytest.raises(ControllerError, match="six distinct tendon numbers"):
         RobustTracker(ControllerParams.paper(), active, np.zeros(6), 5000.0)
+
+
+def test_one_singular_cabin_leaves_the_others_their_tensions():
+    """numpy's inv refuses a whole stack if one matrix is singular: each cabin still gets its own row."""
+    trk = RobustTracker(ControllerParams.paper(), (1, 2, 3, 4, 5, 6), np.full(6, 100.0), 5000.0)
+    rng = np.random.default_rng(0)
+    a = rng.normal(size=(3, 6, 6)) + 3 * np.eye(6)
+    a[1, :, 2] = 0.0  # a zero column: no inverse
+    u = rng.normal(size=(3, 6))
+    t, cond = trk.active_tensions(u, a, singular="nan")
+    assert np.isnan(t[1]).all() and np.isnan(cond[1])
+    for i in (0, 2):  # bit for bit what the cabin gets alone
+        alone, cond_alone = trk.active_tensions(u[i], a[i])
+        assert np.array_equal(t[i], alone) and cond[i] == cond_alone
+    with pytest.raises(ControllerError, match=r"singular \(A\^a has no inverse\) for cabins \[1\]"):
+        trk.active_tensions(u, a)

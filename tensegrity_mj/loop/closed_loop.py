@@ -188,7 +188,7 @@ def steps_to_fly(track: DesiredTrack, domains, dt: float, t_end: float) -> tuple
 def _commands(controller, readings: list, track: DesiredTrack, live: list, i: int) -> TendonCommand:
     """Stacked tendon commands for the live cabins (rows in ``live`` order)."""
     if isinstance(controller, TrackingController):
-        st = lambda name: np.stack([getattr(r, name) for r in readings])  # noqa: E731
+        st = lambda name: np.array([getattr(r, name) for r in readings])  # noqa: E731
         k = track.index[live]
         return controller.commands(st("q"), st("qd"), st("lengths"), st("jacobian"), track.q[k, i], track.qd[k, i],
                                    track.qdd[k, i])
@@ -257,7 +257,8 @@ def run_cabins_reference(plants, controller, track: DesiredTrack, domains, *, ba
         cmd = _commands(controller, readings, track, live, i)
         for j, s in enumerate(live):
             r = readings[j]
-            if np.isfinite(cmd.rest_lengths[j]).all():
+            commanded = np.isfinite(cmd.rest_lengths[j]).all()  # NaN: A^a had no inverse
+            if commanded:
                 plants[s].set_tendons(cmd.rest_lengths[j], cmd.spring_rates[j])
             _record_row(h, s, i, r, cmd, j)
             if on_fault == "stop":
@@ -269,7 +270,7 @@ def run_cabins_reference(plants, controller, track: DesiredTrack, domains, *, ba
                 if new:
                     stop[s] = f"stopped on fault: {new[0].kind} at t = {track.t[i]:.4g} s ({new[0].detail})"
                     last[s] = i + 1
-            if not np.isfinite(cmd.rest_lengths[j]).all():
+            if not commanded:
                 stop[s], last[s] = "singular", i + 1
         for s in live:
             if i + 1 >= last[s] or i == n - 1:

@@ -1,16 +1,29 @@
-"""The compiled fast path of the closed loop: set-up around :func:`tensegrity_mj.loop.kernels.fly`.
+"""The compiled fast path of the closed loop: set-up around :mod:`tensegrity_mj.loop.kernels`' flights.
 
-It applies to MuJoCo plants (each with its own model: rest lengths are written into it)
-flown by the paper's controller (:class:`~tensegrity_mj.control.TrackingController`) with
-faults recorded, when numba is installed. The run is one compiled call: every cabin in
-parallel over the cores (numba's threads), every step with MuJoCo called from compiled code.
-The monitors then run on the recorded histories (:func:`~.monitors.detect_faults`, the same
-function the reference loop calls per step), so both paths report the same faults.
+One loop body (:func:`~.kernels.command_row`: the paper's controller and the monitors'
+inputs) with two plant back-ends, which differ only in reading the state and advancing one
+period:
+
+* MuJoCo plants (:func:`~.kernels.fly`): MuJoCo's C functions called by address on each
+  cabin's own model and data (rest lengths are written into the model, so cabins never share one);
+* analytic plants with the compiled RK4 (``integrator="rk4"``, :func:`~.kernels.fly_analytic`):
+  the state is q, q̇ itself; lengths, A and the bars come from ``analytic.compiled.kinematics``,
+  each period is ``analytic.compiled.rk4_steps``. The DOP853 analytic plant stays on the
+  reference loop: it is the tight-tolerance reference the others are checked against.
+
+Either applies when every cabin is of one kind, flown by the paper's controller
+(:class:`~tensegrity_mj.control.TrackingController`) with faults recorded, with numba
+installed. The run is one compiled call: every cabin in parallel over the cores (numba's
+threads). The monitors then run on the recorded histories (:func:`~.monitors.detect_faults`,
+the same function the reference loop calls per step), so both paths report the same faults.
+Afterwards each plant holds the state, time and tendons the reference loop would leave it with.
 """
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
+import dataclasses
 import functools
 import glob
 import os
@@ -26,12 +39,25 @@ from .monitors import Fault, detect_faults, first_violations
 
 def applies(plants, controller) -> bool:
     """Whether the compiled path can fly these plants with this controller."""
-    if not kn.enabled() or not isinstance(controller, TrackingController) or _mujoco_functions() is None:
-        return False
+    return kn.enabled() and isinstance(controller, TrackingController) and _backend(plants) is not None
+
+
+def _backend(plants) -> str | None:
+    """'mujoco' or 'analytic' when every plant is of that kind and the compiled path can fly them, else None."""
+    from ..plants.analytic_plant import AnalyticPlant
     from ..plants.mujoco_plant import MujocoPlant
 
-    if not all(type(p) is MujocoPlant for p in plants):
-        return False
+    if len({id(p) for p in plants}) != len(plants):
+        return None  # one plant flown twice
+    if all(type(p) is MujocoPlant for p in plants):
+        return "mujoco" if _mujoco_functions() is not None and _mujoco_plants_fit(plants) else None
+    if all(type(p) is AnalyticPlant and p.integrator == "rk4" and p.compiled and p.dt == plants[0].dt
+           for p in plants):
+        return "analytic"
+    return None
+
+
+def _mujoco_plants_fit(plants) -> bool:
     models = [p.model for p in plants]
     if len({id(m) for m in models}) != len(models):
         return False  # cabins sharing a model would share their rest lengths
@@ -68,55 +94,96 @@ def desired_rows(track: DesiredTrack, n: int) -> tuple[np.ndarray, np.ndarray]:
     return np.ascontiguousarray(rows), np.ascontiguousarray(track.index, dtype=np.int64)
 
 
+@contextlib.contextmanager
+def _threads(threads: int | None, n_cab: int):
+    """numba's worker threads capped at ``threads`` (default every core) and at the cabins, restored after."""
+    import numba
+
+    saved = numba.get_num_threads()
+    try:
+        numba.set_num_threads(max(1, min(threads or saved, saved, n_cab)))
+        yield
+    finally:
+        numba.set_num_threads(saved)
+
+
+@dataclasses.dataclass
+class _Flight:
+    """The arrays one compiled flight shares with the kernels (see :func:`run`)."""
+
+    n_run: np.ndarray  #: (N,) rows each cabin may fly
+    record: bool
+    des: np.ndarray  #: (K, n, 18) desired rows
+    des_index: np.ndarray  #: (N,) motion of each cabin
+    hist: np.ndarray  #: (N, n or 1, WIDTH) history rows
+    st: np.ndarray  #: (N, 13) rest lengths of the last command, ψ branch
+    status: np.ndarray  #: (N,) kernels.DONE, DIVERGED or SINGULAR
+    last: np.ndarray  #: (N,) rows recorded
+
+
 def run(plants, controller: TrackingController, track: DesiredTrack, domains, *, bar_diameter: float, t_end: float,
         record: bool = True, threads: int | None = None) -> list[RunResult]:
     """Fly every cabin in one compiled call; a RunResult per cabin (see the module docstring)."""
-    import numba
-
-    from ..model.prestress import PSI0
-    from ..plants.mujoco_plant import DIVERGENCE_WARNINGS, quiet_warnings
-
-    n_cab = len(plants)
+    n_cab, backend = len(plants), _backend(plants)
     n, n_run, ends = steps_to_fly(track, domains, plants[0].dt, t_end)
-    handles = [p.native() for p in plants]
-    fp, ip = kn.pack(controller, PSI0, handles[0].sites, plants[0].model)
     des, des_index = desired_rows(track, n)
-    hist = np.full((n_cab, n if record else 1, kn.WIDTH), np.nan)
     st = np.empty((n_cab, 13))
     st[:, :12] = controller.passive_rest_lengths
-    st[:, 12] = [p.psi_branch for p in plants]
-    status = np.zeros(n_cab, dtype=np.int64)
-    last = np.zeros(n_cab, dtype=np.int64)
-    addr = np.stack([h.addresses for h in handles])
-    dims = np.array([handles[0].nsite, handles[0].ten_j_nnz, handles[0].nwarning], dtype=np.int64)
-    integrator = np.array([h.integrator for h in handles], dtype=np.int64)
-    warn_cols = np.array(DIVERGENCE_WARNINGS, dtype=np.int64)
-    saved_threads = numba.get_num_threads()
-    try:
-        numba.set_num_threads(max(1, min(threads or saved_threads, saved_threads, n_cab)))
-        with quiet_warnings():
-            kn.fly(n_run.astype(np.int64), record, addr, dims, integrator, _mujoco_functions(), warn_cols, des,
-                   des_index, fp, ip, st, hist, status, last)
-    finally:
-        numba.set_num_threads(saved_threads)
-        for s, p in enumerate(plants):
-            p.adopt(st[s, 12])
+    st[:, 12] = [getattr(p, "psi_branch", 0.0) for p in plants]  # the analytic state's ψ needs no branch
+    f = _Flight(n_run.astype(np.int64), record, des, des_index, np.full((n_cab, n if record else 1, kn.WIDTH), np.nan),
+                st, np.zeros(n_cab, dtype=np.int64), np.zeros(n_cab, dtype=np.int64))
+    with _threads(threads, n_cab):
+        diverged = (_fly_mujoco if backend == "mujoco" else _fly_analytic)(plants, controller, f)
     if not record:
-        return [timing_result(hist[s], int(last[s]), track, controller, plants[s].dt) for s in range(n_cab)]
-    return [_result(hist[s, :last[s]], track, s, status[s], ends[s], plants[s], controller, domains[s], bar_diameter)
+        return [timing_result(f.hist[s], int(f.last[s]), track, controller, plants[s].dt) for s in range(n_cab)]
+    return [history_result(f.hist[s, :f.last[s]], track, s, f.status[s], ends[s], controller, domains[s], bar_diameter,
+                           plants[s].dt, dist=f.hist[s, :f.last[s], kn.DIST].copy(), diverged=diverged[s])
             for s in range(n_cab)]
 
 
-def _result(h, track: DesiredTrack, s: int, status: int, end: Fault | None, plant, controller, domain,
-            bar_diameter: float) -> RunResult:
-    """A MuJoCo cabin's RunResult (its least bar distances come from the kernel)."""
-    from ..plants.mujoco_plant import divergence_cause
+def _fly_mujoco(plants, controller: TrackingController, f: _Flight) -> list:
+    """MuJoCo cabins (kernels.fly); each plant adopts the state MuJoCo's data holds after. Returns the
+    wording of a divergence per cabin."""
+    from ..model.prestress import PSI0
+    from ..plants.mujoco_plant import DIVERGENCE_WARNINGS, divergence_cause, quiet_warnings
 
-    def diverged(t_end: float) -> str:
-        return f"MuJoCo diverged in the step ending at t = {t_end:.6g} s ({divergence_cause(plant.data)})"
+    handles = [p.native() for p in plants]
+    fp, ip = kn.pack(controller, PSI0, handles[0].sites, plants[0].model)
+    addr = np.stack([h.addresses for h in handles])
+    dims = np.array([handles[0].nsite, handles[0].ten_j_nnz, handles[0].nwarning], dtype=np.int64)
+    integrator = np.array([h.integrator for h in handles], dtype=np.int64)
+    try:
+        with quiet_warnings():
+            kn.fly(f.n_run, f.record, addr, dims, integrator, _mujoco_functions(), np.array(DIVERGENCE_WARNINGS,
+                   dtype=np.int64), f.des, f.des_index, fp, ip, f.st, f.hist, f.status, f.last)
+    finally:
+        for s, p in enumerate(plants):
+            p.adopt(f.st[s, 12])
 
-    return history_result(h, track, s, status, end, controller, domain, bar_diameter, plant.dt,
-                          dist=h[:, kn.DIST].copy(), diverged=diverged)
+    def worded(plant):
+        return lambda t_end: f"MuJoCo diverged in the step ending at t = {t_end:.6g} s ({divergence_cause(plant.data)})"
+
+    return [worded(p) for p in plants]
+
+
+def _fly_analytic(plants, controller: TrackingController, f: _Flight) -> list:
+    """Analytic rk4 cabins (kernels.fly_analytic); each plant adopts the state, time and tendons it
+    ends with. Returns the wording of a divergence per cabin."""
+    from ..plants.analytic_plant import NON_FINITE, integration_failure
+
+    native = [p.native() for p in plants]
+    y = np.stack([c.y for c in native])
+    tendons = np.stack([c.tendons for c in native])
+    kn.fly_analytic(f.n_run, f.record, y, float(plants[0].dt), np.stack([c.consts for c in native]), tendons, f.des,
+                    f.des_index, kn.pack_controller(controller, 0.0), kn.pack_active(controller), f.st, f.hist,
+                    f.status, f.last)
+    for s, p in enumerate(plants):
+        p.adopt(y[s], max(int(f.last[s]) - 1, 0), tendons[s, :12], tendons[s, 12:])
+
+    def worded(plant):  # the step that failed started at the plant's time now (it was not counted)
+        return lambda _t_end: str(integration_failure(plant.time, NON_FINITE))
+
+    return [worded(p) for p in plants]
 
 
 def history_result(h, track: DesiredTrack, s: int, status: int, end: Fault | None, controller, domain,

@@ -1,38 +1,55 @@
-"""The closed loop's compiled fast path (numba): the whole run in one call, MuJoCo called from it.
+"""The closed loop's compiled fast path (numba): the whole run in one call, the plant advanced from it.
 
-For each cabin (in parallel over cabins, one MuJoCo model and data each) and each step, the
-kernel does what the reference loop (:func:`~tensegrity_mj.loop.closed_loop.run_cabins_reference`)
-does through the Python interfaces, on MuJoCo's own memory:
+One loop body with two plant back-ends. Each step of each cabin (cabins in parallel, each
+with its own plant memory) does what the reference loop
+(:func:`~tensegrity_mj.loop.closed_loop.run_cabins_reference`) does through the Python interfaces:
 
-1. paper coordinates from MuJoCo's state (:mod:`tensegrity_mj.model.coordinates`): q (ψ
-   unwrapped next to the previous ψ), q̇_rot = Ω⁻¹ω, the left-limit q̈ of this step;
-2. A^a(q), the active columns of A = [(J_rot Ω)ᵀ; J_transᵀ], from MuJoCo's sparse ten_J;
-3. u of eq 41, T^a = A^a⁻¹(u0 − u) and ‖A^a‖₁‖A^a⁻¹‖₁ (one Gauss–Jordan inverse with partial
-   pivoting), eq 38's rest lengths with T ≤ 0 clamped — :class:`~tensegrity_mj.control.RobustTracker`
-   and :class:`~tensegrity_mj.control.TrackingController`;
-4. the 12 rest lengths and spring rates k/l_r written into the model's ``tendon_lengthspring``
-   and ``tendon_stiffness``, one history row (q, q̇, q̈, rest lengths, lengths, T^a, u, cond,
-   slack flags, bar ends, the least base-bar/cabin-bar axis distance);
-5. the step MuJoCo's ``mj_step`` takes — mj_checkPos, mj_checkVel, then mj_forwardSkip from
-   the position stage (the position stage only reads qpos and the model's geometry, which did
-   not change since the last position stage; the velocity and acceleration stages compute the
-   tendon forces with the new rest lengths), mj_checkAcc, the model's integrator — a
-   divergence check on MuJoCo's own warning counters and the state, and mj_fwdPosition at
-   the new state (the readings of the next row). So MuJoCo does per step exactly the work of
-   one mj_step.
+1. **read** the plant — the only step that differs per back-end:
+
+   * MuJoCo (:func:`step_row`): paper coordinates from MuJoCo's state
+     (:mod:`tensegrity_mj.model.coordinates`: q with ψ unwrapped next to the previous ψ,
+     q̇_rot = Ω⁻¹ω), A^a(q), the active columns of A = [(J_rot Ω)ᵀ; J_transᵀ], from MuJoCo's
+     sparse ten_J, the bar end points from its sites;
+   * analytic (:func:`analytic_row`): the state is q, q̇ itself; lengths, A and the bar end
+     points from ``analytic.compiled.kinematics`` (what ``AnalyticPlant.read`` calls);
+
+2. **control** (:func:`command_row`, shared): u of eq 41, T^a = A^a⁻¹(u0 − u) and
+   ‖A^a‖₁‖A^a⁻¹‖₁ (one Gauss–Jordan inverse with partial pivoting), eq 38's rest lengths with
+   T ≤ 0 clamped — :class:`~tensegrity_mj.control.RobustTracker` and
+   :class:`~tensegrity_mj.control.TrackingController` — and one history row (q, q̇, q̈, rest
+   lengths, lengths, T^a, u, cond, slack flags, bar ends, the least base-bar/cabin-bar axis distance);
+3. **write** the 12 rest lengths and spring rates k/l_r and **advance** one period:
+
+   * MuJoCo (:func:`fly_one`): into the model's ``tendon_lengthspring`` and
+     ``tendon_stiffness``, then the step ``mj_step`` takes — mj_checkPos, mj_checkVel, then
+     mj_forwardSkip from the position stage (the position stage only reads qpos and the
+     model's geometry, which did not change since the last position stage; the velocity and
+     acceleration stages compute the tendon forces with the new rest lengths), mj_checkAcc,
+     the model's integrator — a divergence check on MuJoCo's own warning counters and the
+     state, and mj_fwdPosition at the new state (the readings of the next row). So MuJoCo
+     does per step exactly the work of one mj_step;
+   * analytic (:func:`fly_analytic_one`): one ``analytic.compiled.rk4_steps`` step with them
+     held (``AnalyticPlant.step`` with integrator "rk4"), a non-finite state a divergence.
 
 The row's left-limit q̈ (the acceleration with the tendons of the period that just ended,
-which the reference loop gets from a full mj_forward after each step) comes from the
-acceleration with the new tendons, which the step computes anyway: only the tendon forces
-changed, so q̈_old = q̈_new − M⁻¹ Σ_t J_tᵀ (T_t,old − T_t,new) (mj_solveM on MuJoCo's
-factorized mass matrix), exact up to round-off.
+which the reference loop gets from ``Plant.acceleration()`` after each step):
+
+* MuJoCo: from the acceleration with the new tendons, which the step computes anyway: only
+  the tendon forces changed, so q̈_old = q̈_new − M⁻¹ Σ_t J_tᵀ (T_t,old − T_t,new)
+  (mj_solveM on MuJoCo's factorized mass matrix), exact up to round-off;
+* analytic: the model's q̈ (``analytic.compiled.qdd``) at the row's state with the old
+  tendons, what ``AnalyticPlant.acceleration`` computes — the same function, so the same numbers.
 
 MuJoCo's functions are called through their addresses in the loaded libmujoco (passed in at
 run time, so the compiled code caches across processes); arrays are views of MuJoCo's memory
-made from their addresses. The arithmetic is that of the numpy reference in another order
-(closed-form Ω⁻¹, explicit sums, Gauss–Jordan instead of LAPACK), so the two agree to
-round-off; ``tests/test_fast_path.py`` pins each piece to its numpy counterpart and the whole
-run to the reference loop.
+made from their addresses. The controller's arithmetic is that of the numpy reference in
+another order (closed-form Ω⁻¹, explicit sums, Gauss–Jordan instead of LAPACK), so the two
+agree to round-off; ``tests/test_fast_path.py`` and ``tests/test_fast_path_analytic.py`` pin
+each piece to its numpy counterpart and whole runs to the reference loop.
+
+numba caches the compiled functions per source file: the analytic back-end compiles
+``analytic/compiled.py``'s functions into this file's cache, and numba does not notice an edit
+there. After changing ``analytic/compiled.py``, delete this folder's ``__pycache__/kernels.*.nb*``.
 
 numba is optional (``pip install 'tensegrity-mj[perf]'``); without it, or with the
 environment variable ``TENSEGRITY_MJ_NO_NUMBA=1`` (read at import), :func:`enabled` is False
@@ -53,6 +70,8 @@ try:
     from llvmlite import ir
     from numba import types
     from numba.extending import intrinsic
+
+    from analytic import compiled as analytic_compiled
 except ImportError:  # pragma: no cover - exercised where numba is missing
     numba = None
 
@@ -83,8 +102,8 @@ def enabled() -> bool:
     return ENABLED and numba is not None
 
 
-def pack(controller, psi0: float, sites, model) -> tuple[np.ndarray, np.ndarray]:
-    """(fpar, ipar): the controller's constants and the model's index maps, for the kernels."""
+def pack_controller(controller, psi0: float) -> np.ndarray:
+    """fpar: the paper controller's constants (and the MuJoCo back-end's ψ0), for the kernels."""
     trk = controller.tracker
     fp = np.empty(FN)
     fp[FL:FL + 36] = np.asarray(trk.Lambda, dtype=float).ravel()
@@ -93,9 +112,19 @@ def pack(controller, psi0: float, sites, model) -> tuple[np.ndarray, np.ndarray]
     fp[FU0:FU0 + 6] = trk.u0
     fp[FKA:FKA + 6] = trk.k
     fp[FK:FK + 12] = controller.stiffness
-    ip = np.concatenate([np.asarray(trk.active_index), np.asarray(sites).ravel(), [model.ntendon], model.ten_J_rownnz,
+    return fp
+
+
+def pack_active(controller) -> np.ndarray:
+    """ipar of the analytic back-end: the active tendons only (it reads no sites or sparse Jacobian)."""
+    return np.asarray(controller.tracker.active_index).astype(np.int64)
+
+
+def pack(controller, psi0: float, sites, model) -> tuple[np.ndarray, np.ndarray]:
+    """(fpar, ipar) of the MuJoCo back-end: the controller's constants and the model's index maps."""
+    ip = np.concatenate([pack_active(controller), np.asarray(sites).ravel(), [model.ntendon], model.ten_J_rownnz,
                          model.ten_J_rowadr, model.ten_J_colind]).astype(np.int64)
-    return fp, ip
+    return pack_controller(controller, psi0), ip
 
 
 if numba is not None:
@@ -318,13 +347,16 @@ if numba is not None:
         return best
 
     @_jit
-    def min_cross_distance(xpos, ip, u, v):
-        """monitors.min_cross_bar_distances: least axis distance of a base bar (0–2) and a cabin bar (3–5)."""
+    def min_cross_distance(bars, u, v):
+        """monitors.min_cross_bar_distances: least axis distance of a base bar (0–2) and a cabin bar (3–5).
+
+        ``bars`` is a row's bar block (6 bars × (bottom, top) × 3, flat).
+        """
         best = np.inf
         for i in range(3):
             for j in range(3, 6):
-                best = min(best, segment_distance(xpos[ip[ISITE + 2 * i]], xpos[ip[ISITE + 2 * i + 1]],
-                                                  xpos[ip[ISITE + 2 * j]], xpos[ip[ISITE + 2 * j + 1]], u, v))
+                best = min(best, segment_distance(bars[6 * i:6 * i + 3], bars[6 * i + 3:6 * i + 6],
+                                                  bars[6 * j:6 * j + 3], bars[6 * j + 3:6 * j + 6], u, v))
         return best
 
     @_jit
@@ -342,17 +374,14 @@ if numba is not None:
             rest[a] = fp[FKA + r] * tenlen[a] / (fp[FKA + r] + (0.0 if slack else t_req))
 
     @_jit
-    def step_row(qpos, qvel, tenj, tenlen, xpos, spring, stiff, des, fp, ip, st, h, wk):
-        """One cabin, one step: history row ``h`` (all but q̈), tendon writes; st = [rest lengths (12), ψ_ref].
+    def command_row(q, qd, tenlen, des, fp, ip, st, h, wk):
+        """The row after the plant's reading, whatever the plant: TrackingController.commands and the monitors' inputs.
 
-        Leaves q, q̇ in wk[0:12] and (cos φ, sin φ, cos θ, sin θ) in wk[168:172]. Returns False
-        (the row's command NaN, nothing written) if A^a is singular.
+        On entry: q, q̇, the tendon lengths, [A^a | I] in wk[84:156] and the bar end points in
+        h[BARS:DIST]. Writes the history row ``h`` (all but q̈) and the command's 12 rest lengths
+        into st[:12]. Returns False (the row's command NaN, st unchanged) if A^a is singular.
         """
-        q, qd, jt, aug, u, eta = wk[0:6], wk[6:12], wk[12:18], wk[84:156], wk[156:162], wk[162:168]
-        cp, sp, ct, st_ = paper_state(qpos, qvel, fp[FPSI0], st[12], q, qd)
-        wk[168], wk[169], wk[170], wk[171] = cp, sp, ct, st_
-        st[12] = q[0]
-        active_matrix(tenj, ip, cp, sp, ct, st_, aug, jt)
+        aug, u, eta = wk[84:156], wk[156:162], wk[162:168]
         norm_a = norm1(aug, 0)
         control_law(q, qd, des, fp, u, eta)
         for j in range(6):
@@ -360,10 +389,7 @@ if numba is not None:
             h[QD + j] = qd[j]
         for t in range(12):
             h[LEN + t] = tenlen[t]
-            sid = ip[ISITE + t]
-            for c in range(3):
-                h[BARS + 3 * t + c] = xpos[sid, c]
-        h[DIST] = min_cross_distance(xpos, ip, wk[238:241], wk[241:244])
+        h[DIST] = min_cross_distance(h[BARS:DIST], wk[238:241], wk[241:244])
         if not invert(aug):
             for j in range(REST, SLACK + 6):
                 h[j] = np.nan
@@ -371,9 +397,31 @@ if numba is not None:
         h[COND] = norm_a * norm1(aug, 6)
         tendon_command(aug, u, fp, ip, tenlen, st, h)
         for t in range(12):
+            h[REST + t] = st[t]
+        return True
+
+    # -- plant back-end 1: MuJoCo (its memory by address) ---------------------------------
+    @_jit
+    def step_row(qpos, qvel, tenj, tenlen, xpos, spring, stiff, des, fp, ip, st, h, wk):
+        """One MuJoCo cabin, one step: history row ``h`` (all but q̈), tendon writes; st = [rest lengths (12), ψ_ref].
+
+        Leaves q, q̇ in wk[0:12] and (cos φ, sin φ, cos θ, sin θ) in wk[168:172]. Returns False
+        (the row's command NaN, nothing written) if A^a is singular.
+        """
+        q, qd, jt, aug = wk[0:6], wk[6:12], wk[12:18], wk[84:156]
+        cp, sp, ct, st_ = paper_state(qpos, qvel, fp[FPSI0], st[12], q, qd)
+        wk[168], wk[169], wk[170], wk[171] = cp, sp, ct, st_
+        st[12] = q[0]
+        active_matrix(tenj, ip, cp, sp, ct, st_, aug, jt)
+        for t in range(12):
+            sid = ip[ISITE + t]
+            for c in range(3):
+                h[BARS + 3 * t + c] = xpos[sid, c]
+        if not command_row(q, qd, tenlen, des, fp, ip, st, h, wk):
+            return False
+        for t in range(12):
             spring[t, 1] = st[t]
             stiff[t] = fp[FK + t] / st[t]
-            h[REST + t] = st[t]
         return True
 
     @_jit
@@ -476,3 +524,68 @@ if numba is not None:
         for s in numba.prange(n_run.size):
             last[s] = fly_one(s, n_run[s], record, addr, dims, integrator, fns, warn_cols, des[des_index[s]], fp, ip,
                               st, hist, status)
+
+    # -- plant back-end 2: the analytic model (analytic/compiled.py) ----------------------
+    @_jit
+    def active_columns(jac, ip, aug):
+        """[A^a | I] (6×12 row-major) from the dense A = ∂l/∂q (6×12) of the analytic kinematics."""
+        aug[:] = 0.0
+        for c in range(6):
+            for r in range(6):
+                aug[r * 12 + c] = jac[r, ip[IACT + c]]
+            aug[c * 12 + 6 + c] = 1.0
+
+    @_jit
+    def analytic_row(y, consts, des, fp, ip, st, h, wk, jac, bars):
+        """One analytic cabin, one step: history row ``h`` (all but q̈); st[:12] = the command's rest lengths.
+
+        The state y = [q, q̇] is the paper's coordinates already; lengths, A and the bar end
+        points come from ``analytic.compiled.kinematics``. Returns False if A^a is singular.
+        """
+        q, qd, tenlen = wk[0:6], wk[6:12], wk[190:202]
+        for j in range(6):
+            q[j] = y[j]
+            qd[j] = y[6 + j]
+        analytic_compiled.kinematics(q, consts, tenlen, jac, bars)
+        active_columns(jac, ip, wk[84:156])
+        for k in range(36):
+            h[BARS + k] = bars[k // 6, (k // 3) % 2, k % 3]
+        return command_row(q, qd, tenlen, des, fp, ip, st, h, wk)
+
+    @_jit
+    def fly_analytic_one(s, n_steps, record, y, dt, consts, tendons, des, fp, ip, st, hist, status):
+        """Analytic cabin ``s``: ``n_steps`` rows (the last one not stepped); status and rows recorded.
+
+        ``tendons[s]`` = [rest lengths (12), spring rates k/l_r (12)] held by the plant: on
+        entry its current ones, on return the last command's. Each period is one compiled RK4
+        step of y[s] with them held (AnalyticPlant.step); the row's left-limit q̈ is the model's
+        q̈ at the row's state with the tendons of the period that just ended (AnalyticPlant.acceleration).
+        """
+        wk = np.zeros(SCRATCH)
+        jac, bars = np.empty((6, 12)), np.empty((6, 2, 3))
+        ys, ten, cs = y[s], tendons[s], consts[s]
+        for i in range(n_steps):
+            h = hist[s, i if record else 0]
+            analytic_compiled.qdd(ys[:6], ys[6:], ten[:12], ten[12:], cs, h[QDD:QDD + 6])
+            if not analytic_row(ys, cs, des[i], fp, ip, st[s], h, wk, jac, bars):
+                status[s] = SINGULAR
+                return i + 1
+            for t in range(12):
+                ten[t] = st[s, t]
+                ten[12 + t] = fp[FK + t] / st[s, t]
+            if i == n_steps - 1:
+                break
+            analytic_compiled.rk4_steps(ys, dt, 1, ten[:12], ten[12:], cs)
+            for j in range(12):
+                if not math.isfinite(ys[j]):
+                    status[s] = DIVERGED
+                    return i + 1
+        status[s] = DONE
+        return n_steps
+
+    @numba.njit(cache=True, nogil=True, parallel=True)
+    def fly_analytic(n_run, record, y, dt, consts, tendons, des, des_index, fp, ip, st, hist, status, last):
+        """Every analytic cabin in parallel: ``last[s]`` rows recorded, ``status[s]`` why it ended."""
+        for s in numba.prange(n_run.size):
+            last[s] = fly_analytic_one(s, n_run[s], record, y, dt, consts, tendons, des[des_index[s]], fp, ip, st,
+                                       hist, status)

@@ -17,6 +17,7 @@ compiled kernels of :mod:`analytic.compiled`; without it, the numpy reference
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 
@@ -35,9 +36,6 @@ RTOL, ATOL = 1e-10, 1e-12
 DEFAULT_DT = 1e-3  #: same control period as the generated MuJoCo model
 INTEGRATORS = ("dop853", "rk4")
 EQUILIBRIUM_TOL = 1e-9  #: accept a residual acceleration (m/s², rad/s²) below this
-#: bar end points as indices into the per-tendon cabin nodes of the compiled kinematics
-#: (A12 is tendon 1's cabin node, A22 tendon 3's, A32 tendon 5's, B12 tendon 10's, ...)
-_CABIN_BAR_TENDON = ((0, 9), (2, 10), (4, 11))
 
 
 class AnalyticPlant:
@@ -58,7 +56,6 @@ class AnalyticPlant:
         self.compiled = compiled.AVAILABLE if use_compiled is None else bool(use_compiled and compiled.AVAILABLE)
         self._consts = compiled.pack(design, variant)
         self.rtol, self.atol = rtol, atol
-        self._base_bars = None
         self._eq = None
         self.reset(design.prestress.q0, np.zeros(6))
 
@@ -101,15 +98,8 @@ class AnalyticPlant:
             lengths, jac = self.model.kin.lengths_and_jacobian(q)
             a, b = self.model.kin.bar_endpoints(q)
             return PlantReadings(q, self._y[6:].copy(), lengths, jac, np.stack([a, b], axis=1))
-        lengths, jac, cabin = np.empty(12), np.empty((6, 12)), np.empty((12, 3))
-        compiled.kinematics(q, self._consts, lengths, jac, cabin)
-        if self._base_bars is None:
-            a, b = self.model.kin.bar_endpoints(q)
-            self._base_bars = np.stack([a[:3], b[:3]], axis=1)
-        bars = np.empty((6, 2, 3))
-        bars[:3] = self._base_bars
-        for i, (top, bottom) in enumerate(_CABIN_BAR_TENDON):
-            bars[3 + i, 0], bars[3 + i, 1] = cabin[top], cabin[bottom]
+        lengths, jac, bars = np.empty(12), np.empty((6, 12)), np.empty((6, 2, 3))
+        compiled.kinematics(q, self._consts, lengths, jac, bars)
         return PlantReadings(q, self._y[6:].copy(), lengths, jac, bars)
 
     def set_tendons(self, rest_lengths, spring_rates) -> None:
@@ -129,21 +119,54 @@ class AnalyticPlant:
                 compiled.rk4_steps(self._y, self.dt, 1, self.rest, self.rate, self._consts)
             else:
                 self._y = _rk4_numpy(self._rhs, self._y, self.dt)
-            ok, message = bool(np.all(np.isfinite(self._y))), "non-finite state"
+            ok, message = bool(np.all(np.isfinite(self._y))), NON_FINITE
         else:
             sol = solve_ivp(self._rhs, (t0, t0 + self.dt), self._y, method="DOP853", rtol=self.rtol, atol=self.atol)
             ok, message = sol.success and bool(np.all(np.isfinite(sol.y[:, -1]))), sol.message
             if ok:
                 self._y = sol.y[:, -1].copy()
         if not ok:
-            raise SimulationError(f"analytic integration failed in the step from t = {t0:.6g} s: {message}")
+            raise integration_failure(t0, message)
         self._steps += 1
+
+    def native(self) -> CompiledState:
+        """What the compiled closed loop (:mod:`tensegrity_mj.loop.fast_path`) flies: a copy of the
+        state, the kernels' constants and the tendons held now (needs ``compiled``)."""
+        if not self.compiled:
+            raise SimulationError("the analytic plant's compiled state needs numba (pip install 'tensegrity-mj[perf]')")
+        return CompiledState(self._y.copy(), self._consts, np.concatenate([self.rest, self.rate]))
+
+    def adopt(self, y, steps: int, rest_lengths, spring_rates) -> None:
+        """Take over a state the compiled loop computed from this plant's: ``y`` = [q, q̇] after
+        ``steps`` more periods, with these tendons held (as :meth:`step` and :meth:`set_tendons`
+        would have left it)."""
+        self._y = np.array(y, dtype=float)
+        self._steps += int(steps)
+        self.set_tendons(rest_lengths, spring_rates)
 
     def acceleration(self) -> np.ndarray:
         return self._rhs(0.0, self._y)[6:].copy()
 
     def energy(self) -> float:
         return float(self.model.energy(self._y[:6], self._y[6:], rest_lengths=self.rest, stiffness=self.k))
+
+
+@dataclasses.dataclass
+class CompiledState:
+    """An analytic plant as the compiled loop takes it over (see :meth:`AnalyticPlant.native`)."""
+
+    y: np.ndarray  #: (12,) [q, q̇], a copy
+    consts: np.ndarray  #: analytic.compiled.pack(design, variant)
+    tendons: np.ndarray  #: (24,) rest lengths and spring rates k/l_r held now
+
+
+def integration_failure(t0: float, message: str) -> SimulationError:
+    """The error of a step from ``t0`` that failed (one wording for the plant and the compiled loop)."""
+    return SimulationError(f"analytic integration failed in the step from t = {t0:.6g} s: {message}")
+
+
+#: why a compiled RK4 step fails: the state left the floating-point numbers
+NON_FINITE = "non-finite state"
 
 
 def _rk4_numpy(rhs, y, dt):

@@ -45,13 +45,18 @@ def test_compiled_acceleration_matches_the_lagrangian_reference(name, variant):
 def test_compiled_kinematics_match_the_reference(variant):
     d = Design.paper()
     model, consts = AnalyticModel(d, variant), compiled.pack(d, variant)
-    lengths, jac, cabin = np.empty(12), np.empty((6, 12)), np.empty((12, 3))
+    lengths, jac, bars = np.empty(12), np.empty((6, 12)), np.empty((6, 2, 3))
     for q, *_ in _states(d, np.random.default_rng(2)):
-        compiled.kinematics(q, consts, lengths, jac, cabin)
+        compiled.kinematics(q, consts, lengths, jac, bars)
         ref_l, ref_a = model.kin.lengths_and_jacobian(q)
         # lengths and unit vectors of size ≤ 10 m, a few dozen flops each: 32 ε × 10 m
         assert np.abs(lengths - ref_l).max() <= 32 * EPS * 10
         assert np.abs(jac - ref_a).max() <= 32 * EPS * 10
+        # bar end points p + R s + o (coordinates ≤ 10 m, a 3-term product per coordinate): 32 ε × 10 m;
+        # the base bars are the same numbers copied
+        a, b = model.kin.bar_endpoints(q)
+        assert np.abs(bars - np.stack([a, b], axis=1)).max() <= 32 * EPS * 10
+        assert np.array_equal(bars[:3], np.stack([a, b], axis=1)[:3])
         assert np.abs(compiled.lengths(q, consts, np.empty(12)) - ref_l).max() <= 32 * EPS * 10
 
 
