@@ -214,19 +214,47 @@ def analytic_rhs(n=2000, duration=0.5, repeats=3):
     return out
 
 
+def _analytic_closed_loop(integrator: str, fast: bool, duration: float):
+    """A function timing the elevator onset on the analytic plant (``integrator``), on the compiled fast
+    path or the reference loop; it returns simulated seconds per wall-clock second."""
+    from tensegrity_mj.control import TrackingController
+    from tensegrity_mj.loop import experiments as ex
+    from tensegrity_mj.loop.closed_loop import run_closed_loop
+
+    s = ex.prepare_flight("elevator", backend="analytic", integrator=integrator, duration=duration)
+    controller = TrackingController(s.tracker, s.passive_rest_lengths, s.stiffness)
+    q0, qd0 = s.plant.q, s.plant.qd
+
+    def one():
+        s.plant.reset(q0, qd0)
+        t = time.perf_counter()
+        r = run_closed_loop(s.plant, controller, s.desired, s.domain, bar_diameter=2 * s.nominal.bar_radius,
+                            t_end=duration, fast=fast)
+        return (len(r.t) - 1) * s.plant.dt / (time.perf_counter() - t)
+
+    return one
+
+
 def analytic_speed(repeats=3, duration=2.0):
     """The analytic plant's real-time factor (compiled RK4, read every 1 ms step, as the loop reads it), the
-    closed loop on it (the reference loop: per-step Python around the plant), and the validation reference's
-    cost (DOP853 at 1e-13 over a free response), each the median of ``repeats``."""
+    closed loop on it — the compiled fast path, and beside it the reference loop (per-step Python around the
+    plant) on the same plant, and the reference loop on the DOP853 plant (the tight-tolerance reference) — and
+    the validation reference's cost (DOP853 at 1e-13 over a free response), each the median of ``repeats``."""
     from analytic.statics import equilibrium
-    from tensegrity_mj.loop import experiments as ex
     from tensegrity_mj.model.design import Design
     from tensegrity_mj.plants.analytic_plant import realtime_factor
     from validation.harness import reference
 
     d = Design.paper()
     plant = [realtime_factor(d, duration=duration) for _ in range(repeats)]
-    loop = [duration / ex.run_experiment("elevator", backend="analytic", duration=duration).wall_s for _ in range(repeats)]
+    loops = {"fast": _analytic_closed_loop("rk4", True, duration), "reference": _analytic_closed_loop("rk4", False, duration),
+             "dop853": _analytic_closed_loop("dop853", False, duration)}
+    loops["fast"]()  # warm-up: loads (or compiles) the kernels outside the timing
+    rtf = {k: [] for k in loops}
+    for _ in range(repeats):  # interleaved
+        for k, f in loops.items():
+            rtf[k].append(f())
+    rtf = {k: statistics.median(v) for k, v in rtf.items()}
     q_g = equilibrium(d).q
     t_eval = np.arange(0.0, duration + 1e-12, 0.02)
 
@@ -235,9 +263,15 @@ def analytic_speed(repeats=3, duration=2.0):
         reference(d, q_g + 0.01, np.full(6, 0.05), t_eval)
         return (time.perf_counter() - t) / duration
 
+    step_us = {k: 1e-3 / v * 1e6 for k, v in rtf.items()}  # 1 ms steps
     return {"analytic_realtime_factor": statistics.median(p["analytic_realtime_factor"] for p in plant),
             "analytic_plant_integrator": plant[0]["integrator"], "analytic_plant_compiled": plant[0]["compiled"],
-            "analytic_closed_loop_realtime_factor": statistics.median(loop),
+            "analytic_closed_loop_realtime_factor": rtf["fast"],
+            "analytic_closed_loop_realtime_factor_reference_loop": rtf["reference"],
+            "analytic_closed_loop_fast_vs_reference_ratio": rtf["fast"] / rtf["reference"],
+            "analytic_closed_loop_step_us": step_us["fast"],
+            "analytic_closed_loop_reference_loop_step_us": step_us["reference"],
+            "analytic_closed_loop_realtime_factor_dop853": rtf["dop853"],
             "analytic_reference_s_per_sim_s": _median(ref, repeats)}
 
 

@@ -18,9 +18,10 @@ function, :func:`~.monitors.detect_faults`, that ``'stop'`` calls on every new r
 
 :func:`run_cabins_reference` is the plain loop, written once for N cabins (a single run is
 N = 1): every step for every cabin through the :class:`~tensegrity_mj.plants.base.Plant`
-and :class:`~tensegrity_mj.control.Controller` interfaces, monitors inline. MuJoCo plants
-flown by the paper's controller take the compiled fast path (:mod:`.fast_path`) instead,
-which computes the same maths and is checked against this loop (``tests/test_fast_path.py``).
+and :class:`~tensegrity_mj.control.Controller` interfaces, monitors inline. MuJoCo plants and
+analytic plants with the compiled RK4, flown by the paper's controller, take the compiled fast
+path (:mod:`.fast_path`) instead, which computes the same maths and is checked against this
+loop (``tests/test_fast_path.py``, ``tests/test_fast_path_analytic.py``).
 :func:`run_closed_loop` (one plant) and :func:`run_cabins` (several) choose between them.
 """
 
@@ -158,8 +159,8 @@ def run_cabins(plants, controller, desired, domains, *, passive_rest_lengths=Non
 
     eligible = on_fault == "record" and fast_path.applies(plants, controller)
     if fast and not eligible:
-        raise SimulationError("the compiled fast path needs MuJoCo plants, the paper's controller, on_fault='record' "
-                              "and numba (pip install 'tensegrity-mj[perf]')")
+        raise SimulationError("the compiled fast path needs MuJoCo plants or analytic plants with integrator 'rk4', "
+                              "the paper's controller, on_fault='record' and numba (pip install 'tensegrity-mj[perf]')")
     if eligible and fast is not False:
         return fast_path.run(plants, controller, track, domains, bar_diameter=bar_diameter, t_end=t_end,
                              record=record, threads=threads)

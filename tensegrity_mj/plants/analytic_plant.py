@@ -7,8 +7,10 @@ Integrators (``integrator=``):
   integrator's tolerance and a cross-check against an engine measures the engine's
   discretisation, not this one's.
 * ``rk4``: one classical Runge–Kutta step of dt per period, the same order as MuJoCo's RK4,
-  for runs where speed matters (the compiled path runs several hundred times faster than
-  real time; :func:`realtime_factor` measures it).
+  for runs where speed matters (the compiled path runs ~100× faster than real time with
+  a reading every step; :func:`realtime_factor` measures it). Flown by the paper's controller,
+  the closed loop on it takes the compiled fast path (:mod:`tensegrity_mj.loop.fast_path`:
+  :meth:`AnalyticPlant.native` hands it the state, :meth:`AnalyticPlant.adopt` takes it back).
 
 With numba (the ``perf`` extra) the right-hand side, the RK4 steps and the readings use the
 compiled kernels of :mod:`analytic.compiled`; without it, the numpy reference
