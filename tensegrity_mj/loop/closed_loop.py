@@ -18,9 +18,10 @@ function, :func:`~.monitors.detect_faults`, that ``'stop'`` calls on every new r
 
 :func:`run_cabins_reference` is the plain loop, written once for N cabins (a single run is
 N = 1): every step for every cabin through the :class:`~tensegrity_mj.plants.base.Plant`
-and :class:`~tensegrity_mj.control.Controller` interfaces, monitors inline. MuJoCo plants
-flown by the paper's controller take the compiled fast path (:mod:`.fast_path`) instead,
-which computes the same maths and is checked against this loop (``tests/test_fast_path.py``).
+and :class:`~tensegrity_mj.control.Controller` interfaces, monitors inline. MuJoCo plants and
+analytic plants with the compiled RK4, flown by the paper's controller, take the compiled fast
+path (:mod:`.fast_path`) instead, which computes the same maths and is checked against this
+loop (``tests/test_fast_path.py``, ``tests/test_fast_path_analytic.py``).
 :func:`run_closed_loop` (one plant) and :func:`run_cabins` (several) choose between them.
 """
 
@@ -158,8 +159,8 @@ def run_cabins(plants, controller, desired, domains, *, passive_rest_lengths=Non
 
     eligible = on_fault == "record" and fast_path.applies(plants, controller)
     if fast and not eligible:
-        raise SimulationError("the compiled fast path needs MuJoCo plants, the paper's controller, on_fault='record' "
-                              "and numba (pip install 'tensegrity-mj[perf]')")
+        raise SimulationError("the compiled fast path needs MuJoCo plants or analytic plants with integrator 'rk4', "
+                              "the paper's controller, on_fault='record' and numba (pip install 'tensegrity-mj[perf]')")
     if eligible and fast is not False:
         return fast_path.run(plants, controller, track, domains, bar_diameter=bar_diameter, t_end=t_end,
                              record=record, threads=threads)
@@ -188,7 +189,7 @@ def steps_to_fly(track: DesiredTrack, domains, dt: float, t_end: float) -> tuple
 def _commands(controller, readings: list, track: DesiredTrack, live: list, i: int) -> TendonCommand:
     """Stacked tendon commands for the live cabins (rows in ``live`` order)."""
     if isinstance(controller, TrackingController):
-        st = lambda name: np.stack([getattr(r, name) for r in readings])  # noqa: E731
+        st = lambda name: np.array([getattr(r, name) for r in readings])  # noqa: E731
         k = track.index[live]
         return controller.commands(st("q"), st("qd"), st("lengths"), st("jacobian"), track.q[k, i], track.qd[k, i],
                                    track.qdd[k, i])
@@ -257,7 +258,8 @@ def run_cabins_reference(plants, controller, track: DesiredTrack, domains, *, ba
         cmd = _commands(controller, readings, track, live, i)
         for j, s in enumerate(live):
             r = readings[j]
-            if np.isfinite(cmd.rest_lengths[j]).all():
+            commanded = np.isfinite(cmd.rest_lengths[j]).all()  # NaN: A^a had no inverse
+            if commanded:
                 plants[s].set_tendons(cmd.rest_lengths[j], cmd.spring_rates[j])
             _record_row(h, s, i, r, cmd, j)
             if on_fault == "stop":
@@ -269,7 +271,7 @@ def run_cabins_reference(plants, controller, track: DesiredTrack, domains, *, ba
                 if new:
                     stop[s] = f"stopped on fault: {new[0].kind} at t = {track.t[i]:.4g} s ({new[0].detail})"
                     last[s] = i + 1
-            if not np.isfinite(cmd.rest_lengths[j]).all():
+            if not commanded:
                 stop[s], last[s] = "singular", i + 1
         for s in live:
             if i + 1 >= last[s] or i == n - 1:
