@@ -277,6 +277,30 @@ def test_divergence_on_the_fast_path_is_reported_as_on_the_reference(monkeypatch
     assert "WARNING" not in captured.out + captured.err  # MuJoCo's own print is silenced; the fault says it
 
 
+@needs_numba
+@pytest.mark.parametrize("speed", [1e50, 1e150])
+def test_a_non_finite_command_stops_both_paths_alike(speed, monkeypatch):
+    """A state so far beyond round-off that the command overflows (an invertible A^a, NaN rest lengths)."""
+    from tensegrity_mj.loop.closed_loop import Domain, run_closed_loop
+
+    d = Design.paper()
+    out = []
+    for enabled in (True, False):
+        monkeypatch.setattr(kernels, "ENABLED", enabled)
+        plant = MujocoPlant(d)
+        tracker = ex.design_tracker(plant, d, (1, 2, 3, 4, 5, 6), ControllerParams.paper())
+        q_g = plant.read().q
+        plant.reset(q_g, [0, 0, 0, 0, 0, speed])
+        n = 5
+        desired = (np.arange(n) * plant.dt, np.tile(q_g, (n, 1)), np.zeros((n, 6)), np.zeros((n, 6)))
+        out.append(run_closed_loop(plant, tracker, desired, Domain.paper(q_g, d.base_side),
+                                   passive_rest_lengths=d.prestress.rest_lengths, stiffness=d.stiffness,
+                                   bar_diameter=2 * d.bar_radius, t_end=(n - 1) * plant.dt))
+    fast, ref = out
+    assert [f.as_dict() for f in fast.faults] == [f.as_dict() for f in ref.faults]
+    assert fast.stop_reason == ref.stop_reason and len(fast.t) == len(ref.t)
+
+
 def test_no_numba_environment_variable_forces_the_reference_path():
     import os
     import subprocess

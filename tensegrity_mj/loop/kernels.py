@@ -95,7 +95,7 @@ FN_CHECKPOS, FN_CHECKVEL, FN_FORWARDSKIP, FN_CHECKACC, FN_EULER, FN_RK4, FN_IMPL
 STAGE_POS = 1  #: mjtStage.mjSTAGE_POS
 INT_EULER, INT_RK4, INT_IMPLICIT, INT_IMPLICITFAST = 0, 1, 2, 3  #: mjtIntegrator
 RUNNING, DONE, DIVERGED, SINGULAR = 0, 1, 2, 3  #: per-cabin status after a run
-SCRATCH = 244  #: length of a cabin's work array
+SCRATCH = 256  #: length of a cabin's work array
 
 
 def enabled() -> bool:
@@ -395,7 +395,15 @@ if numba is not None:
                 h[j] = np.nan
             return False
         h[COND] = norm_a * norm1(aug, 6)
+        kept = wk[244:256]
+        kept[:] = st[:12]
         tendon_command(aug, u, fp, ip, tenlen, st, h)
+        for t in range(12):
+            if not math.isfinite(st[t]):  # an invertible A^a, a non-finite command (a state beyond round-off):
+                st[:12] = kept            # the reference loop stops it as singular, and so does this one
+                for j in range(REST, SLACK + 6):
+                    h[j] = np.nan
+                return False
         for t in range(12):
             h[REST + t] = st[t]
         return True
