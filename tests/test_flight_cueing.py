@@ -22,14 +22,14 @@ def workspace():
     from tensegrity_mj.control import ACTIVE_SADDLES, ControllerParams
     from tensegrity_mj.loop import flight
     from tensegrity_mj.loop.closed_loop import Domain
-    from tensegrity_mj.loop.experiments import _equilibrium_reading, design_tracker
+    from tensegrity_mj.loop.experiments import design_tracker, equilibrium_reading
     from tensegrity_mj.model.design import Design
     from tensegrity_mj.plants import make_plant
 
     d = Design.paper()
     plant = make_plant("mujoco", d)
     tracker = design_tracker(plant, d, ACTIVE_SADDLES, ControllerParams.paper())
-    q_g = _equilibrium_reading(plant).q.copy()
+    q_g = equilibrium_reading(plant).q.copy()
     return flight.workspace(plant, tracker, d, q_g, Domain.paper(q_g, d.base_side))
 
 

@@ -82,8 +82,11 @@ class Experiment:
         return summarize(self)
 
 
-def _equilibrium_reading(plant):
-    """Reset ``plant`` to its equilibrium under gravity; returns its readings there."""
+def equilibrium_reading(plant):
+    """Reset ``plant`` to its equilibrium under gravity (``plant.reset_equilibrium()``); returns its readings there.
+
+    Public: the flight loop (:mod:`.flight`) and the experiments start every run from it.
+    """
     plant.reset_equilibrium()
     return plant.read()
 
@@ -93,7 +96,7 @@ def design_tracker(nominal_plant, nominal: Design, active, params: ControllerPar
 
     Leaves ``nominal_plant`` at rest in that equilibrium. Refuses an active set that is singular there.
     """
-    rn = _equilibrium_reading(nominal_plant)
+    rn = equilibrium_reading(nominal_plant)
     k = np.full(12, nominal.stiffness)
     tension_g = spring_tensions(rn.lengths, nominal.prestress.rest_lengths, k)
     idx = np.array(active) - 1
@@ -149,7 +152,7 @@ def prepare_flight(name: str, *, backend: str = "mujoco", variant: str = "rigid"
     equilibrium = nominal_plant.read()  # design_tracker leaves it at rest in its equilibrium
     plant = nominal_plant if factor == 1.0 else make_plant(backend, plant_design, variant=variant, dt=dt,
                                                            integrator=integrator)
-    r0 = _equilibrium_reading(plant)
+    r0 = equilibrium_reading(plant)
     q_g = r0.q.copy()
     traj = ac.run_scenario(scenario_name, t_end=duration + plant.dt)
     desired = DesiredMotion(traj, q_g, surge=surge).sample(plant.dt, t_end=duration)

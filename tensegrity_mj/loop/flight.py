@@ -37,7 +37,7 @@ from ..model.design import Design
 from ..model.rotations import omega_matrix
 from ..provenance import provenance
 from .closed_loop import Domain, RunResult, run_closed_loop
-from .experiments import _equilibrium_reading, design_tracker
+from .experiments import design_tracker, equilibrium_reading
 
 HEAD = (0.0, 0.0, 1.0)  #: the pilot's head in the cabin frame s: 1 m above the cabin's mass centre
 TENSION_MARGIN = 0.2  #: the cueing keeps every tendon above this fraction of its equilibrium tension
@@ -91,7 +91,7 @@ def workspace(plant, tracker, design: Design, q_g, domain: Domain, *, head=HEAD,
     mass[3:, 3:] = design.mass * np.eye(3)
     k_a = np.zeros((12, 6))
     k_a[act] = -np.linalg.solve(a_g[:, act], mass @ pmap)
-    _equilibrium_reading(plant)
+    equilibrium_reading(plant)
     return cu.Workspace(np.asarray(q_g, float), domain.lower, domain.upper, t_g, k_c, k_a, tension_margin * t_g,
                         np.asarray(head, float), design.gravity, margin)
 
@@ -179,7 +179,7 @@ def fly(aircraft: str = "c172p", manoeuvre: str = "elevator", duration: float = 
     start = time.perf_counter()
     plant = make_plant(backend, design, dt=dt)
     tracker = design_tracker(plant, design, ACTIVE_SADDLES, ControllerParams.paper())
-    reading = _equilibrium_reading(plant)
+    reading = equilibrium_reading(plant)
     q_g = reading.q.copy()
     domain = Domain.paper(q_g, design.base_side)
     ws = workspace(plant, tracker, design, q_g, domain, tension_margin=tension_margin, margin=margin)
