@@ -78,6 +78,19 @@ def test_coordinated_turn_gives_g_over_cos_bank_along_body_z(turn):
     np.testing.assert_allclose(np.hypot(level[:, 0], level[:, 1]), v * psid, rtol=0.05)
 
 
+def test_coordinated_turn_holds_30_degrees_and_rolls_out(turn):
+    # the 40 s turn: bank commanded 0 → 30° at 5°/s from t1 = 4 s (there at 10 s), back to 0 from t2 = 24 s (level at
+    # 30 s). The aileron loop's integral (held while the command ramps) trims out the propeller's rolling moment
+    # that left a P-D loop 1.6° short. ±1°: the tolerance; observed 29.93–30.03° in the turn and ≤ 0.19°
+    # after the roll-out, while the loop without the integral gave 28.3–28.4° and 1.44° (it fails both checks)
+    phi = np.degrees(turn.attitude[:, 0])
+    steady = (turn.t >= 14.0) & (turn.t <= 24.0)
+    assert np.all(np.abs(phi[steady] - 30.0) < 1.0), (phi[steady].min(), phi[steady].max())
+    assert phi.max() < 31.0
+    rolled_out = turn.t >= 34.0
+    assert np.all(np.abs(phi[rolled_out]) < 1.0), np.abs(phi[rolled_out]).max()
+
+
 def test_body_rates_match_the_attitude_finite_differences(turn):
     # p = φ̇ − ψ̇ sin θ, q = θ̇ cos φ + ψ̇ cos θ sin φ, r = −θ̇ sin φ + ψ̇ cos θ cos φ (FRD); the pilot's frame flips
     # q and r. Central differences err by h²|d³/dt³|/6 (bounded from the data's own third differences);

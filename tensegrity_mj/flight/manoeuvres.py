@@ -33,7 +33,8 @@ with the paper's amplitudes (δ_e 2°, δ_f 5°, T_r +500 N; eqs 55, 57, 58).
 Autopilot loops (proportional–integral with rate damping), all in SI units and radians:
 elevator δ_e = K_θ (θ − θ_c) + K_q q + K_iθ ∫(θ − θ_c); θ_c = θ_0 + K_v (v̇_c − v̇) + K_iv ∫(...)
 with the vertical speed command v̇_c = clip(K_h (h_c − h), ±v_c); aileron
-δ_a = K_φ (φ_c − φ) − K_p p; rudder δ_r = −K_β β; throttle δ_t = δ_t0 + K_V (V_c − V) + K_iV ∫(...).
+δ_a = K_φ (φ_c − φ) − K_p (p − φ̇_c) + K_iφ ∫(φ_c − φ) (the integral held while φ_c ramps);
+rudder δ_r = −K_β β; throttle δ_t = δ_t0 + K_V (V_c − V) + K_iV ∫(...).
 Gains are set for two classes (light aircraft and airliners, told apart by the empty
 weight) and were checked on c172p and 737/A320.
 """
@@ -96,6 +97,7 @@ class Gains:
     alt_p: float  #: m/s of vertical speed per m of altitude error
     bank_p: float
     bank_d: float
+    bank_i: float  #: aileron per rad·s of bank error: trims out the propeller's torque and the roll asymmetries
     beta_p: float
     speed_p: float
     speed_i: float
@@ -104,9 +106,9 @@ class Gains:
     rotation_speed: float  #: V_r, m/s
 
 
-LIGHT = Gains(pitch_p=2.0, pitch_d=0.8, pitch_i=0.5, vs_p=0.02, vs_i=0.004, alt_p=0.15, bank_p=1.5, bank_d=0.4,
+LIGHT = Gains(pitch_p=2.0, pitch_d=0.8, pitch_i=0.5, vs_p=0.02, vs_i=0.004, alt_p=0.15, bank_p=1.5, bank_d=0.4, bank_i=0.3,
               beta_p=2.0, speed_p=0.05, speed_i=0.01, heading_p=3.0, climb_rate=2.5, rotation_speed=28.0)
-AIRLINER = Gains(pitch_p=4.0, pitch_d=3.0, pitch_i=1.0, vs_p=0.01, vs_i=0.002, alt_p=0.1, bank_p=2.0, bank_d=1.5,
+AIRLINER = Gains(pitch_p=4.0, pitch_d=3.0, pitch_i=1.0, vs_p=0.01, vs_i=0.002, alt_p=0.1, bank_p=2.0, bank_d=1.5, bank_i=0.4,
                  beta_p=3.0, speed_p=0.05, speed_i=0.01, heading_p=3.0, climb_rate=7.5, rotation_speed=75.0)
 
 
@@ -124,7 +126,7 @@ class Pilot:
         self.theta0 = math.radians(trim["theta_deg"])
         self.heading0 = math.radians(trim["heading_deg"])
         self.throttle0 = trim["throttle"]
-        self._int = {"pitch": 0.0, "vs": 0.0, "speed": 0.0}
+        self._int = {"pitch": 0.0, "vs": 0.0, "speed": 0.0, "bank": 0.0}
         self._rotating_since = None
 
     # ---------------------------------------------------------------- schedules
@@ -167,9 +169,14 @@ class Pilot:
         err = speed_cmd - r.airspeed
         return self.throttle0 + g.speed_p * err + g.speed_i * self._pi("speed", err, 1.0 / g.speed_i)
 
-    def _lateral(self, r, bank_cmd: float) -> dict:
+    def _lateral(self, r, bank_cmd: float, bank_rate_cmd: float = 0.0) -> dict:
+        """Aileron: PI on the bank error, damping on the roll rate's excess over the commanded bank rate; rudder:
+        sideslip to zero. The integral holds while the command moves (no wind-up on the roll-in's lag): it trims
+        out the steady rolling moments (propeller torque and slipstream, the turn's overbanking tendency)."""
         g = self.g
-        return {"aileron": g.bank_p * (bank_cmd - r.attitude[0]) - g.bank_d * r.body_rates_frd[0],
+        err = bank_cmd - r.attitude[0]
+        integral = self._pi("bank", err if bank_rate_cmd == 0.0 else 0.0, 0.2 / g.bank_i)
+        return {"aileron": g.bank_p * err - g.bank_d * (r.body_rates_frd[0] - bank_rate_cmd) + g.bank_i * integral,
                 "rudder": -g.beta_p * r.sideslip}
 
     def controls(self, t: float, r) -> dict:
@@ -187,7 +194,8 @@ class Pilot:
         tg = self.targets(t)
         out = {"elevator": self._elevator(r, self._pitch_for(r, tg)), "throttle": self._throttle(r, tg["speed"]),
                "flaps": tg["flaps"]}
-        out.update(self._lateral(r, tg["bank"]))
+        bank_rate = (self.targets(t + self.dt)["bank"] - tg["bank"]) / self.dt  # the schedule is piecewise linear
+        out.update(self._lateral(r, tg["bank"], bank_rate))
         return out
 
     def _takeoff(self, t: float, r) -> dict:
