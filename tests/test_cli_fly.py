@@ -25,7 +25,8 @@ def test_fly_writes_a_run_a_summary_and_plots(tmp_path, cueing):
     assert s["completed"] and s["stopped_reason"] is None and s["duration_flown"] == pytest.approx(3.0)
     assert set(s["perceived"]) == {"specific_force_x", "specific_force_y", "specific_force_z", "angular_velocity_x",
                                    "angular_velocity_y", "angular_velocity_z"}
-    assert set(s["perceived"]["specific_force_z"]) == {"rmse", "correlation", "delay_s", "false_cue_fraction"}
+    assert set(s["perceived"]["specific_force_z"]) == {"rmse", "correlation", "delay_s", "delay_reason",
+                                                           "false_cue_fraction"}
     assert (s["solve_time_max_s"] is not None) == (cueing == "mpc")
     data, summary = load_run(npz)  # the run loads like simulate's
     assert data["q"].shape == (3001, 6) and summary["cueing"] == cueing

@@ -15,11 +15,32 @@ def test_delay_of_a_shifted_sine():
     dt = 0.01
     t = np.arange(0, 60, dt)
     ref = np.sin(2 * np.pi * 0.3 * t)
-    assert fd.estimate_delay(np.sin(2 * np.pi * 0.3 * (t - 0.25)), ref, dt) == pytest.approx(0.25, abs=dt / 5)
-    assert fd.estimate_delay(np.sin(2 * np.pi * 0.3 * (t + 0.1)), ref, dt) == pytest.approx(-0.1, abs=dt / 5)
+    assert fd.estimate_delay(np.sin(2 * np.pi * 0.3 * (t - 0.25)), ref, dt) == (pytest.approx(0.25, abs=dt / 5), None)
+    assert fd.estimate_delay(np.sin(2 * np.pi * 0.3 * (t + 0.1)), ref, dt) == (pytest.approx(-0.1, abs=dt / 5), None)
     # a shift between samples (0.255 s): found to the same accuracy, not rounded to a sample
-    assert fd.estimate_delay(np.sin(2 * np.pi * 0.3 * (t - 0.255)), ref, dt) == pytest.approx(0.255, abs=dt / 5)
-    assert fd.estimate_delay(np.ones_like(t), ref, dt) is None
+    assert fd.estimate_delay(np.sin(2 * np.pi * 0.3 * (t - 0.255)), ref, dt) == (pytest.approx(0.255, abs=dt / 5), None)
+    assert fd.estimate_delay(np.ones_like(t), ref, dt) == (None, "a signal is constant")
+
+
+def test_delay_is_none_with_its_reason_where_it_means_nothing():
+    dt = 0.01
+    t = np.arange(0, 60, dt)
+    ref = np.sin(2 * np.pi * 0.3 * t)
+    # the same 0.25 s shift, but both signals below a threshold of 1 (std 0.5/√2 = 0.35): nothing perceivable
+    small = fd.estimate_delay(0.5 * np.sin(2 * np.pi * 0.3 * (t - 0.25)), 0.5 * ref, dt, threshold=1.0)
+    assert small[0] is None and "varies less than the perception threshold (std 0.354 < 1)" in small[1]
+    # ... above it (std 0.707 > 0.5) the lag is reported
+    assert fd.estimate_delay(np.sin(2 * np.pi * 0.3 * (t - 0.25)), ref, dt, threshold=0.5)[0] == pytest.approx(0.25, abs=dt / 5)
+    # a sustained signal: a step 3 s late, beyond the ±2 s window; the correlation grows up to the window's edge
+    step = (t >= 20.0).astype(float)
+    late = fd.estimate_delay((t >= 23.0).astype(float), step, dt)
+    assert late == (None, "the cross-correlation peaks at the window's edge (+2 s): no lag resolved")
+    # opposite signals of a period much longer than the window: negative correlation at every lag
+    slow = np.sin(2 * np.pi * t / 30.0)
+    assert fd.estimate_delay(-slow, slow, dt) == (None, "no positive correlation within ±2 s")
+    # channel_metrics carries the reason beside the None
+    m = fd.channel_metrics((t >= 23.0).astype(float), step, dt, 0.1)
+    assert m["delay_s"] is None and m["delay_reason"].startswith("the cross-correlation peaks at the window's edge")
 
 
 def test_identical_signals_correlate_perfectly_and_have_no_error():

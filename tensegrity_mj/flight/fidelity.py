@@ -15,7 +15,9 @@ the simulator-perceived signal s_k (vestibular model of :mod:`.vestibular` appli
 * ``correlation``: Pearson's r of s and a (None when either is constant);
 * ``delay_s``: the lag τ maximizing the cross-correlation Σ_k (s_k − s̄)(a_{k−τ} − ā) (k over the overlap) for
   |τ| ≤ ``max_lag`` (positive: the simulator lags), refined by a parabola through the peak
-  and its neighbours (None when either is constant);
+  and its neighbours; None, with ``delay_reason``, where a lag means nothing: a signal constant or
+  varying less than the perception threshold (standard deviation), the peak on the window's edge
+  (a sustained signal), or no positive correlation in the window (:func:`estimate_delay`);
 * ``false_cue_fraction``: fraction of samples where the simulator's perceived deviation from
   trim exceeds the perception threshold and has the opposite sign of the aircraft's.
 
@@ -75,33 +77,50 @@ def _constant(x) -> bool:
     return float(np.ptp(x)) <= 1e-12 * max(1.0, float(np.max(np.abs(x))))
 
 
-def estimate_delay(sim, ref, dt: float, max_lag: float = 2.0) -> float | None:
-    """Lag (s) of ``sim`` behind ``ref`` at the cross-correlation peak, parabola-refined; None for a constant signal."""
+def estimate_delay(sim, ref, dt: float, max_lag: float = 2.0, threshold: float = 0.0) -> tuple[float | None, str | None]:
+    """(lag (s) of ``sim`` behind ``ref`` at the cross-correlation peak, parabola-refined; None) — or (None, reason).
+
+    The lag is reported only where it means something; otherwise it is None with the reason:
+
+    * either signal is constant, or its standard deviation is below ``threshold`` (the channel's
+      perception threshold): there is no perceivable motion to be late;
+    * the peak lies on the window's edge (|τ| = ``max_lag``): no lag is resolved within the
+      window — the cross-correlation of a sustained signal (a held load factor, a washed-out cue)
+      keeps growing toward a long lag;
+    * the peak is not positive: the signals do not correlate at any lag in the window.
+    """
     s, a = np.asarray(sim, float), np.asarray(ref, float)
     if len(s) < 3 or _constant(s) or _constant(a):
-        return None
+        return None, "a signal is constant"
+    for name, x in (("aircraft's", a), ("simulator's", s)):
+        if float(np.std(x)) < threshold:
+            return None, f"the {name} perceived signal varies less than the perception threshold " \
+                         f"(std {np.std(x):.3g} < {threshold:.3g})"
     s, a = s - s.mean(), a - a.mean()
     n = len(s)
-    lags = np.arange(-min(n - 1, int(round(max_lag / dt))), min(n - 1, int(round(max_lag / dt))) + 1)
+    m = min(n - 1, int(round(max_lag / dt)))
+    lags = np.arange(-m, m + 1)
     xc = np.array([np.dot(s[lag:], a[:n - lag]) if lag >= 0 else np.dot(s[:n + lag], a[-lag:]) for lag in lags])
     k = int(np.argmax(xc))
-    shift = 0.0
-    if 0 < k < len(lags) - 1:
-        y0, y1, y2 = xc[k - 1], xc[k], xc[k + 1]
-        den = y0 - 2 * y1 + y2
-        if den < 0:
-            shift = 0.5 * (y0 - y2) / den
-    return float((lags[k] + shift) * dt)
+    if xc[k] <= 0.0:
+        return None, f"no positive correlation within ±{max_lag:g} s"
+    if k in (0, len(lags) - 1):
+        return None, f"the cross-correlation peaks at the window's edge ({lags[k] * dt:+.3g} s): no lag resolved"
+    y0, y1, y2 = xc[k - 1], xc[k], xc[k + 1]
+    den = y0 - 2 * y1 + y2
+    shift = 0.5 * (y0 - y2) / den if den < 0 else 0.0
+    return float((lags[k] + shift) * dt), None
 
 
 def channel_metrics(sim, ref, dt: float, threshold: float, max_lag: float = 2.0) -> dict:
-    """rmse, correlation, delay_s, false_cue_fraction of one channel (see the module docstring)."""
+    """rmse, correlation, delay_s (and delay_reason when it is None), false_cue_fraction of one channel (module docstring)."""
     s, a = np.asarray(sim, float), np.asarray(ref, float)
     corr = None if _constant(s) or _constant(a) else float(np.corrcoef(s, a)[0, 1])
     ds, da = s - s[0], a - a[0]
     false = (np.abs(ds) > threshold) & (ds * da < 0)
-    return {"rmse": float(np.sqrt(np.mean((s - a) ** 2))), "correlation": corr,
-            "delay_s": estimate_delay(s, a, dt, max_lag), "false_cue_fraction": float(np.mean(false))}
+    delay, why = estimate_delay(s, a, dt, max_lag, threshold)
+    return {"rmse": float(np.sqrt(np.mean((s - a) ** 2))), "correlation": corr, "delay_s": delay,
+            "delay_reason": why, "false_cue_fraction": float(np.mean(false))}
 
 
 def perceived_metrics(sim_stimulus, air_stimulus, dt: float, model: VestibularModel | None = None,
