@@ -4,6 +4,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from tensegrity_mj.loop.flight import SUMMARY_KEYS
@@ -70,3 +71,31 @@ def test_missing_extra_is_named(tmp_path):
             f"sys.exit(main(['fly', '--manoeuvre', 'turn', '-o', {str(tmp_path / 'r.npz')!r}]))")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.returncode == 2 and "pip install 'tensegrity-mj[flight]'" in r.stderr
+
+
+def test_fly_on_the_analytic_backend_agrees_with_mujoco(tmp_path):
+    # the paper's elevator step (at 0.5 s) through classical washout, 1 s, on the analytic plant from the command
+    # line and on MuJoCo in process: both integrate the same rigid structure with the same controller, so they
+    # agree within the validation suite's closed-loop cross-check threshold, 1e-8 (MuJoCo's RK4 at 1 ms errs by
+    # ≲ (ω dt)⁴ ≈ 5e-8 of the excursion, here ≲ 0.03 m; the analytic plant by its DOP853 rtol 1e-10).
+    # Classical cueing: a linear filter of the workspace, which both plants give alike to ~1e-12 (the MPC's
+    # iterative solver could take another iteration count on such a difference)
+    from tensegrity_mj.loop.flight import fly
+
+    npz = tmp_path / "an.npz"
+    r = run_cli("fly", "--aircraft", "paper", "--manoeuvre", "elevator", "--duration", "1", "--cueing", "classical",
+                "--backend", "analytic", "-o", str(npz))
+    assert r.returncode == 0, r.stderr
+    assert "on analytic" in r.stdout
+    an, summary = load_run(npz)
+    assert summary["backend"] == "analytic" and summary["completed"] and summary["slack_events"] == []
+    mj = fly("paper", "elevator", 1.0, "classical", "mujoco")
+    assert np.abs(mj.result.q - mj.q_g).max() > 1e-3  # the cabin moved
+    np.testing.assert_allclose(an["q"], mj.result.q, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(an["rest_lengths"], mj.result.rest_lengths, rtol=0, atol=1e-8)
+    # what the pilot perceives: the head's specific force is linear in q̈ (and g × the angles); a position error δ
+    # of a mode at ω is an acceleration error ω²δ ≤ 15.2² · 1e-8 ≈ 2.3e-6 m/s², and the vestibular filters' gains
+    # are ≤ 1 (otolith mid-band 0.99, canals 1): tolerance 3e-6 (observed ~2e-12)
+    np.testing.assert_allclose(an["simulator_perceived"], mj.simulator_perceived, rtol=0, atol=3e-6)
+    assert summary["perceived"]["specific_force_z"]["rmse"] == pytest.approx(
+        mj.summary()["perceived"]["specific_force_z"]["rmse"], abs=3e-6)
