@@ -53,3 +53,16 @@ def paper_model():
 
 def deg(x):
     return math.radians(x)
+
+
+@pytest.fixture(scope="session")
+def fly_run_file(tmp_path_factory):
+    """A short flight's run file (tensegrity-mj fly's format): c172p in turbulence, 2 s, MPC cueing (the cabin
+    moves from the start), for the tests that read fly runs back (render, view)."""
+    pytest.importorskip("jsbsim")
+    pytest.importorskip("osqp")
+    from tensegrity_mj.loop import flight
+
+    path = tmp_path_factory.mktemp("fly") / "turbulence.npz"
+    flight.save(flight.fly("c172p", "turbulence", 2.0, "mpc"), path)
+    return path

@@ -102,13 +102,15 @@ def test_still_png(gl, tmp_path):
     (["elevator", "-o", "{d}/v.mp4", "--duration", "-1"], "--duration must be positive"),
     (["elevator", "-o", "{d}/v.avi"], "must end in .mp4 or .gif"),
     (["elevator", "-o", "{d}/file.txt/v.mp4"], "cannot create the folder for output"),
+    (["{d}/missing.npz", "-o", "{d}/v.mp4"], "run file '{d}/missing.npz' does not exist"),
+    (["{d}/file.txt", "-o", "{d}/v.mp4"], "unknown scenario '{d}/file.txt'"),
 ])
 def test_bad_input_is_one_line_and_writes_nothing(tmp_path, capsys, args, message):
     (tmp_path / "file.txt").write_text("x")
     before = sorted(p.name for p in tmp_path.rglob("*"))
     assert main(["render", *[a.format(d=tmp_path) for a in args]]) == 2
     err = capsys.readouterr().err
-    assert message in err and err.count("\n") == 1 and err.startswith("tensegrity-mj render: error: ")
+    assert message.format(d=tmp_path) in err and err.count("\n") == 1 and err.startswith("tensegrity-mj render: error: ")
     assert sorted(p.name for p in tmp_path.rglob("*")) == before
 
 
@@ -165,3 +167,54 @@ def test_every_frame_is_drawn_with_the_rest_lengths_in_force(gl, flap, tmp_path,
         below_prestress_and_taut += int(np.sum(taut & (length < prestress_rest)))
     # the case the bug drew wrong occurs in this run: taut tendons shorter than their prestress rest length
     assert below_prestress_and_taut > 0
+
+
+def _spy_frames(monkeypatch):
+    """Record, per frame drawn, the rest lengths the render model holds (tendon_lengthspring[:, 1])."""
+    seen = []
+    original = render.FrameRenderer.render
+
+    def spy(self, data, top=None, bottom=None):
+        seen.append(self.model.tendon_lengthspring[:, 1].copy())
+        return original(self, data, top, bottom)
+
+    monkeypatch.setattr(render.FrameRenderer, "render", spy)
+    return seen
+
+
+def test_render_replays_a_fly_run_with_its_channels(gl, fly_run_file, tmp_path, monkeypatch):
+    from tensegrity_mj.outputs.inputs import load_run
+
+    seen = _spy_frames(monkeypatch)
+    out = tmp_path / "fly.mp4"
+    assert main(["render", str(fly_run_file), "-o", str(out), "--fps", "5", "--width", "320", "--height", "180"]) == 0
+    data, summary = load_run(fly_run_file)
+    frames = decoded(out)
+    assert len(frames) == len(seen) == 11 and frames[0].shape == (180, 320, 3)  # t = 0, 0.2, ..., 2 s: the whole run
+    for k, rest in enumerate(seen):  # each frame holds the rest lengths recorded at its instant
+        np.testing.assert_array_equal(rest, data["rest_lengths"][int(round(k / 5 / summary["dt"]))])
+    # the panel shows the flight's own channels: the specific force at the head, aircraft vs simulator
+    spec = render.file_recording(fly_run_file).panel
+    assert (spec.reference, spec.simulated) == ("aircraft", "simulator") and "c172p turbulence, mpc cueing" in spec.title
+    for i, (label, t, want, got) in enumerate(spec.rows):
+        assert label.startswith(f"f_{'xyz'[i]}")
+        np.testing.assert_array_equal(t, data["sample_t"])
+        np.testing.assert_array_equal(want, data["aircraft_stimulus"][:, i])
+        np.testing.assert_array_equal(got, data["simulator_stimulus"][:, i])
+    view_w = 320 - 2 * round(render.PANEL_FRACTION * 320 / 2)
+    assert np.abs(frames[-1][:, :view_w].astype(int) - frames[0][:, :view_w].astype(int)).mean() > 0.5  # it moved
+
+
+def test_render_replays_a_simulate_run_file(gl, flight, tmp_path, monkeypatch):
+    from tensegrity_mj.outputs.runfile import save_run
+
+    run = tmp_path / "elevator.npz"
+    save_run(flight, run)
+    seen = _spy_frames(monkeypatch)
+    stats = render.render_run_file(run, tmp_path / "e.mp4", width=160, height=120, fps=10, duration=0.5)
+    assert stats.frames == len(seen) == 6
+    for k, rest in enumerate(seen):
+        np.testing.assert_array_equal(rest, flight.result.rest_lengths[int(round(k / 10 / flight.result.dt))])
+    spec = render.file_recording(run).panel
+    assert spec.simulated == "MuJoCo" and spec.rows[0][0].startswith("heave")
+    np.testing.assert_array_equal(spec.rows[0][3], flight.result.qdd[:, 5])

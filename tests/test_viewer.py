@@ -141,6 +141,26 @@ def test_run_replays_with_its_recorded_rest_lengths(display, tmp_path):
     _check_screenshot(shot, _cabin_mask(replay.model, info["qpos"], info["camera"], info["screenshot_size"]))
 
 
+def test_fly_run_replays_with_its_rest_lengths_and_cues(display, tmp_path, fly_run_file):
+    from tensegrity_mj.outputs.inputs import load_run
+    from tensegrity_mj.outputs.viewer import _Replay
+
+    info, shot = _view(fly_run_file, display, tmp_path)
+    data, _ = load_run(fly_run_file)
+    assert info["kind"] == "run" and info["title"] == "c172p turbulence, mpc cueing replay"
+    # 4 s of wall time > the 2 s flight: the replay ends on its last recorded state, with its rest lengths
+    assert info["shown_s"] == pytest.approx(float(data["t"][-1] - data["t"][0]), abs=1e-12)
+    replay = _Replay(fly_run_file)
+    replay.advance(replay.duration)
+    np.testing.assert_array_equal(info["qpos"], replay.data.qpos)
+    np.testing.assert_array_equal(replay.model.tendon_lengthspring[:, 1], data["rest_lengths"][-1])
+    # the overlay names the specific force at the head then, aircraft vs simulator
+    last = replay.cues().splitlines()
+    assert last[1:] == [f"f_{a} aircraft {data['aircraft_stimulus'][-1, j]:+6.2f}  simulator "
+                        f"{data['simulator_stimulus'][-1, j]:+6.2f} m/s2" for j, a in enumerate("xyz")]
+    _check_screenshot(shot, _cabin_mask(replay.model, info["qpos"], info["camera"], info["screenshot_size"]))
+
+
 def test_scenario_flies_live_like_simulate(display, tmp_path):
     import mujoco
 

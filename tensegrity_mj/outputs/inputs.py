@@ -8,6 +8,7 @@ one-line message for a missing, corrupt or foreign file; nothing here trusts pic
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import zipfile
 from pathlib import Path
@@ -62,6 +63,69 @@ def load_run(path) -> tuple[dict, dict]:
         if target is None or data[key].ndim != 1 or len(data[key]) != width:
             raise TensegrityError(f"run file {str(p)!r}: {key} does not name the columns of {key[len('columns_'):]}")
     return data, summary
+
+
+#: what a ``fly`` run file adds (tensegrity_mj.loop.flight.save): the perceived-motion signals on the aircraft's grid
+FLY_ARRAYS = ("aircraft_stimulus", "simulator_stimulus", "aircraft_perceived", "simulator_perceived")
+
+
+@dataclasses.dataclass
+class RecordedRun:
+    """A run file (``simulate``'s or ``fly``'s) read back: its histories as a RunResult, its design and summary."""
+
+    path: Path
+    summary: dict
+    design: object  #: :class:`~tensegrity_mj.model.design.Design` the run was flown with
+    result: object  #: :class:`~tensegrity_mj.loop.closed_loop.RunResult` (faults as recorded in the summary)
+    q_g: np.ndarray  #: the equilibrium the run started from
+    arrays: dict  #: every array of the file
+
+    @property
+    def is_fly(self) -> bool:
+        return self.summary.get("experiment") == "fly"
+
+    @property
+    def title(self) -> str:
+        """"c172p turn, mpc cueing" for a flight, the scenario's name for a simulate run."""
+        s = self.summary
+        return f"{s['aircraft']} {s['manoeuvre']}, {s['cueing']} cueing" if self.is_fly else str(s["experiment"])
+
+
+def design_of(summary: dict, path) -> object:
+    """The :class:`~tensegrity_mj.model.design.Design` recorded in a run's summary (``Design.as_dict``)."""
+    from ..errors import DesignError
+    from ..model.design import Design
+
+    try:
+        d = dict(summary["design"])
+        return Design.from_degrees(d.pop("alpha_deg"), d.pop("delta_deg"), **{**d, "inertia": tuple(d["inertia"])})
+    except (KeyError, TypeError, ValueError, DesignError) as exc:
+        raise TensegrityError(f"run file {str(path)!r}: its summary does not hold a valid design ({exc})") from None
+
+
+def load_recorded(path) -> RecordedRun:
+    """:func:`load_run` plus what replaying needs: the design, the histories as a RunResult, and, for a
+    ``fly`` run, its perceived-motion arrays checked ((K, 6) on ``sample_t``)."""
+    from ..loop.closed_loop import RunResult
+
+    data, summary = load_run(path)
+    design = design_of(summary, path)
+    n = len(data["t"])
+    for key in ("requested_tensions", "control"):  # older files lack them; nothing replayed reads them
+        data.setdefault(key, np.full((n, 6), np.nan))
+    if summary.get("experiment") == "fly":
+        k = len(data.get("sample_t", ()))
+        bad = [a for a in FLY_ARRAYS if a not in data or data[a].shape != (k, 6)]
+        if "sample_t" not in data or bad:
+            raise TensegrityError(f"run file {str(path)!r} is a fly run without its perceived-motion arrays "
+                                  f"({', '.join(bad) or 'sample_t'})")
+    dt = float(summary.get("dt") or (data["t"][1] - data["t"][0] if n > 1 else 1.0))
+    active = tuple(int(a) for a in data.get("active", summary.get("active_tendons", (1, 2, 3, 4, 5, 6))))
+    fields = {f.name for f in dataclasses.fields(RunResult)} - {"faults", "stop_reason", "active", "dt"}
+    result = RunResult(**{k: data[k] for k in fields}, faults=[], stop_reason=summary.get("stop_reason",
+                       summary.get("stopped_reason")), active=active, dt=dt)
+    q_g = np.asarray(data["q_g"], float) if "q_g" in data else np.asarray(data["q"][0], float)
+    return RecordedRun(Path(path), summary, design, result, q_g, data)
 
 
 def load_run_csv(path) -> tuple[list[str], np.ndarray]:

@@ -1,7 +1,8 @@
 """Offscreen rendering of a flown manoeuvre: MP4 (imageio-ffmpeg) and GIF (pillow), headless.
 
-The experiment is run first (:func:`tensegrity_mj.loop.experiments.run_experiment`); its recorded
-states are then replayed at the video frame rate on a *render model*, derived from the model
+The experiment is run first (:func:`tensegrity_mj.loop.experiments.run_experiment`), or a run file of
+``simulate`` or ``fly`` is read (:func:`render_run_file`); the recorded states are then replayed at the
+video frame rate on a *render model*, derived from the model
 with :class:`mujoco.MjSpec` (:func:`render_spec`): the scene (floor, sky, lights) plus a mocap
 body ``ghost`` with translucent copies of the cabin geoms, placed at the desired pose q^d(t).
 Nothing is simulated while rendering: each frame sets qpos from the recorded q
@@ -14,7 +15,8 @@ What a frame shows:
   the side panel); a slack tendon is drawn red and thin;
 * the green translucent ghost: where the controller is asked to put the cabin;
 * a side panel (matplotlib, drawn once; only the time cursor changes per frame): desired
-  (black) and simulated (red, dashed) heave, pitch and surge accelerations.
+  (black) and simulated (red, dashed) heave, pitch and surge accelerations; for a ``fly`` run the
+  specific force at the pilot's head (forward, left, up), aircraft (black) and simulator (red, dashed).
 
 OpenGL: ``MUJOCO_GL=egl`` or ``osmesa`` picks the backend; when it is unset, EGL is probed
 in a subprocess and OSMesa is the fallback (``make system-deps`` installs either). The
@@ -252,23 +254,47 @@ class FrameRenderer:
 
 
 # ------------------------------------------------------------------------------------- panel
-class Panel:
-    """Acceleration traces drawn once with matplotlib; a time cursor and a fade of the future per frame."""
+@dataclasses.dataclass
+class PanelSpec:
+    """What the side panel plots: per row (y label, t, reference, simulated), and the legend's two names."""
 
-    def __init__(self, exp, width: int, height: int, t_end: float, t_max_tension: float):
+    title: str
+    rows: list
+    reference: str = "desired"
+    simulated: str = "MuJoCo"
+
+
+def experiment_panel(name: str, result, q_g, surge: str, backend: str = "mujoco") -> PanelSpec:
+    """Desired vs simulated heave, pitch and surge accelerations of a run of the paper's scenarios."""
+    from .plots import surge_axis
+
+    r = result
+    axis = surge_axis(q_g[0], surge)
+    rows = [("heave Z̈ (m/s²)", r.t, r.qdd_des[:, 5], r.qdd[:, 5]),
+            ("pitch θ̈ (deg/s²)", r.t, np.degrees(r.qdd_des[:, 2]), np.degrees(r.qdd[:, 2])),
+            ("surge (m/s²)", r.t, r.qdd_des[:, 3:5] @ axis, r.qdd[:, 3:5] @ axis)]
+    return PanelSpec(f"{name}: desired vs {_engine_name(backend)}", rows, "desired", _engine_name(backend))
+
+
+def flight_panel(name: str, sample_t, aircraft_stimulus, simulator_stimulus) -> PanelSpec:
+    """A ``fly`` run: the specific force at the pilot's head (frame p: forward, left, up), aircraft vs simulator."""
+    rows = [(f"f_{axis} (m/s²)", sample_t, aircraft_stimulus[:, i], simulator_stimulus[:, i])
+            for i, axis in enumerate("xyz")]
+    return PanelSpec(f"{name}: specific force at the pilot", rows, "aircraft", "simulator")
+
+
+def _engine_name(backend: str) -> str:
+    return {"mujoco": "MuJoCo", "analytic": "analytic"}.get(backend, backend)
+
+
+class Panel:
+    """Traces drawn once with matplotlib (:class:`PanelSpec`); a time cursor and a fade of the future per frame."""
+
+    def __init__(self, spec: PanelSpec, width: int, height: int, t_end: float, t_max_tension: float):
         from matplotlib import cm, colors
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
 
-        from .plots import surge_axis
-
-        r = exp.result
-        n = int(np.searchsorted(r.t, t_end + 1e-9))
-        t = r.t[:n]
-        axis = surge_axis(exp.q_g[0], exp.surge)
-        rows = (("heave Z̈ (m/s²)", r.qdd_des[:n, 5], r.qdd[:n, 5]),
-                ("pitch θ̈ (deg/s²)", np.degrees(r.qdd_des[:n, 2]), np.degrees(r.qdd[:n, 2])),
-                ("surge (m/s²)", r.qdd_des[:n, 3:5] @ axis, r.qdd[:n, 3:5] @ axis))
         dpi = 100
         small = 6 if height < 300 else 6.5 if height < 400 else 8
         fig = Figure(figsize=(width / dpi, height / dpi), dpi=dpi)
@@ -276,17 +302,18 @@ class Panel:
         gs = fig.add_gridspec(4, 1, height_ratios=[1, 1, 1, 0.12], hspace=0.7, left=0.24, right=0.96, top=0.93,
                               bottom=0.07)
         self.axes = []
-        for i, (label, want, got) in enumerate(rows):
+        for i, (label, t, want, got) in enumerate(spec.rows):
+            n = int(np.searchsorted(t, t_end + 1e-9))
             ax = fig.add_subplot(gs[i])
-            ax.plot(t, want, "k-", lw=1.2, label="desired")
-            ax.plot(t, got, "r--", lw=1.0, label="MuJoCo")
+            ax.plot(t[:n], want[:n], "k-", lw=1.2, label=spec.reference)
+            ax.plot(t[:n], got[:n], "r--", lw=1.0, label=spec.simulated)
             ax.set_xlim(0, t_end)
             ax.set_ylabel(label, fontsize=small)
             ax.tick_params(labelsize=small - 1)
             ax.grid(alpha=0.3)
             self.axes.append(ax)
         self.axes[0].legend(fontsize=small - 1, loc="upper right", ncol=2)
-        title = f"{exp.name}: desired vs MuJoCo (t in s)" if width >= 300 else f"{exp.name} (t in s)"
+        title = f"{spec.title} (t in s)" if width >= 300 else f"{spec.title.split(':')[0]} (t in s)"
         self.axes[0].set_title(title, fontsize=small + 0.5)
         cax = fig.add_subplot(gs[3])
         fig.colorbar(cm.ScalarMappable(colors.Normalize(0, t_max_tension), "viridis"), cax=cax, orientation="horizontal")
@@ -355,17 +382,46 @@ def side_azimuth(psi: float) -> float:
     return (math.degrees(psi) + 90.0 + 25.0) % 360.0
 
 
-def _gif_frames(frames: list, fps: float):
+def _gif_frame(frame: np.ndarray) -> np.ndarray:
+    """One GIF frame: at most :data:`GIF_MAX_WIDTH` wide, 128 colours (median cut)."""
     from PIL import Image
 
-    step = max(1, int(math.ceil(fps / GIF_MAX_FPS)))
-    out = []
-    for f in frames[::step]:
-        img = Image.fromarray(f)
-        if img.width > GIF_MAX_WIDTH:
-            img = img.resize((GIF_MAX_WIDTH, int(round(img.height * GIF_MAX_WIDTH / img.width))), Image.LANCZOS)
-        out.append(np.asarray(img.quantize(colors=128, method=Image.Quantize.MEDIANCUT).convert("RGB")))
-    return out, fps / step
+    img = Image.fromarray(frame)
+    if img.width > GIF_MAX_WIDTH:
+        img = img.resize((GIF_MAX_WIDTH, int(round(img.height * GIF_MAX_WIDTH / img.width))), Image.LANCZOS)
+    return np.asarray(img.quantize(colors=128, method=Image.Quantize.MEDIANCUT).convert("RGB"))
+
+
+@dataclasses.dataclass
+class Recording:
+    """What a video replays: one run's histories (a RunResult), the design it was flown with, its panel."""
+
+    name: str  #: in the captions
+    design: object
+    q_g: np.ndarray
+    result: object  #: t, q, q_des, rest_lengths, tensions, slack, dt
+    panel: PanelSpec
+
+
+def experiment_recording(exp) -> Recording:
+    """An :class:`~tensegrity_mj.loop.experiments.Experiment` just flown."""
+    return Recording(exp.name, exp.design, exp.q_g, exp.result,
+                     experiment_panel(exp.name, exp.result, exp.q_g, exp.surge, exp.backend))
+
+
+def file_recording(path) -> Recording:
+    """A run file of ``simulate`` or ``fly`` (:func:`~tensegrity_mj.outputs.inputs.load_recorded`); a fly run's
+    panel shows the specific force at the pilot's head, aircraft vs simulator."""
+    from .inputs import load_recorded
+
+    run = load_recorded(path)
+    a = run.arrays
+    if run.is_fly:
+        panel = flight_panel(run.title, a["sample_t"], a["aircraft_stimulus"], a["simulator_stimulus"])
+    else:
+        panel = experiment_panel(run.title, run.result, run.q_g, run.summary.get("surge", "cabin"),
+                                 run.summary.get("backend", "mujoco"))
+    return Recording(run.title, run.design, run.q_g, run.result, panel)
 
 
 class Replay:
@@ -379,14 +435,15 @@ class Replay:
     carries. Colours follow the recorded tensions (viridis up to ``tension_max``; slack red, thin).
     """
 
-    def __init__(self, model, exp, tension_max: float):
+    def __init__(self, model, recording: Recording, tension_max: float):
         import mujoco
         from matplotlib import colormaps
 
-        self.mujoco, self.model, self.exp = mujoco, model, exp
+        self.mujoco, self.model, self.recording = mujoco, model, recording
         self.data = mujoco.MjData(model)
         self.ghost = model.body("ghost").mocapid[0]
-        self.stiffness = np.full(model.ntendon, float(exp.nominal.stiffness))  #: k (N), the loop's
+        #: k (N), the loop's (a perturbed plant's design scales mass and inertia only: k is the nominal one)
+        self.stiffness = np.full(model.ntendon, float(recording.design.stiffness))
         self.tension_max = tension_max
         self.lut = colormaps["viridis"](np.linspace(0.0, 1.0, 256))
         self.width0 = model.tendon_width.copy()
@@ -397,7 +454,7 @@ class Replay:
         from ..model.mjcf import qpos_from_q
         from ..model.rotations import euler312_to_quat
 
-        r, m, d = self.exp.result, self.model, self.data
+        r, m, d = self.recording.result, self.model, self.data
         d.qpos[:] = qpos_from_q(r.q[i])
         qd = r.q_des[i] if np.all(np.isfinite(r.q_des[i])) else r.q[i]
         d.mocap_pos[self.ghost] = qd[3:6]
@@ -421,52 +478,66 @@ def _tension_max(result, last: int) -> float:
     return max(float(np.nanmax(tens)) if np.isfinite(tens).any() else 1.0, 1e-9)
 
 
-def _draw_frames(replay: Replay, renderer: FrameRenderer, times, idx, panel) -> tuple[list, float]:
-    """One frame per (time, step): the 3-D view with its captions, and the panel beside it."""
-    frames, render_s = [], 0.0
+def _draw_frames(replay: Replay, renderer: FrameRenderer, times, idx, panel, clock: dict):
+    """One frame per (time, step), yielded as drawn: the 3-D view with its captions and the panel beside it
+    (``clock['render_s']`` accumulates the time spent in MuJoCo's renderer)."""
     for tk, i in zip(times, idx):
         n_slack = replay.show(int(i))
         t0 = time.perf_counter()
-        view = renderer.render(replay.data, f"{replay.exp.name}   t = {tk:4.2f} s",
+        view = renderer.render(replay.data, f"{replay.recording.name}   t = {tk:4.2f} s",
                                f"green ghost: desired cabin pose\nslack tendons (red): {n_slack}")
-        render_s += time.perf_counter() - t0
-        frames.append(np.concatenate([view, panel.at(tk)], axis=1) if panel else view.copy())
-    return frames, render_s
+        clock["render_s"] += time.perf_counter() - t0
+        yield np.concatenate([view, panel.at(tk)], axis=1) if panel else view.copy()
 
 
-def _write_video(frames: list, out, fps: float, gif: bool, comment: str) -> list[Path]:
-    """Encode ``frames`` as ``out`` (.mp4 with ``comment`` as metadata, or .gif), plus a GIF beside an
-    MP4 when ``gif``; every file atomic (all or none)."""
+def _write_video(frames, out, fps: float, gif: bool, comment: str) -> tuple[list[Path], int]:
+    """Encode the iterable ``frames`` as ``out`` (.mp4 with ``comment`` as metadata, or .gif), plus a GIF
+    beside an MP4 when ``gif``; every file atomic (all or none). The MP4 is encoded as the frames come (a
+    minute-long flight is thousands of frames); a GIF keeps only its reduced frames (at most
+    :data:`GIF_MAX_FPS`). Returns (files written, frames encoded)."""
     import imageio.v2 as imageio
     import imageio.v3 as iio
 
-    outputs = []
     suffix = Path(out).suffix.lower()
-    with contextlib.ExitStack() as stack:
+    want_gif = suffix == ".gif" or gif
+    gif_path = Path(out).with_suffix(".gif")
+    gif_target = out if suffix == ".gif" else gif_path
+    step = max(1, int(math.ceil(fps / GIF_MAX_FPS)))
+    kept, count = [], 0
+    with contextlib.ExitStack() as stack:  # exits in reverse: the MP4 writer closes, then each file is moved in
+        gif_tmp = stack.enter_context(atomic_path(gif_target)) if want_gif else None
+        writer = None
         if suffix == ".mp4":
             tmp = stack.enter_context(atomic_path(out))
             writer = imageio.get_writer(str(tmp), format="FFMPEG", mode="I", fps=fps, codec="libx264",
                                         pixelformat="yuv420p", macro_block_size=1, quality=7,
                                         ffmpeg_log_level="error", output_params=["-metadata", f"comment={comment}"])
-            try:
-                for f in frames:
-                    writer.append_data(f)
-            finally:
-                writer.close()
-            outputs.append(Path(out))
-        if suffix == ".gif" or gif:
-            gif_path = Path(out).with_suffix(".gif")
-            tmp = stack.enter_context(atomic_path(out if suffix == ".gif" else gif_path))
-            small, gif_fps = _gif_frames(frames, fps)
-            iio.imwrite(tmp, small, extension=".gif", duration=1000.0 / gif_fps, loop=0)
-            outputs.append(gif_path)
-    return outputs
+            stack.callback(writer.close)
+        for f in frames:
+            if writer is not None:
+                writer.append_data(f)
+            if want_gif and count % step == 0:
+                kept.append(_gif_frame(f))
+            count += 1
+        if want_gif:
+            iio.imwrite(gif_tmp, kept, extension=".gif", duration=1000.0 * step / fps, loop=0)
+    return ([Path(out)] if suffix == ".mp4" else []) + ([gif_path] if want_gif else []), count
 
 
-def render_experiment(exp, output, *, width: int = 640, height: int = 360, fps: float = 30.0, camera: str = "auto",
-                      duration: float | None = None, gif: bool = False, panel: bool = True,
-                      generated=None, command=None) -> RenderStats:
-    """Replay ``exp`` (an :class:`~tensegrity_mj.loop.experiments.Experiment`) into ``output`` (.mp4 or .gif).
+def render_experiment(exp, output, **options) -> RenderStats:
+    """Replay ``exp`` (an :class:`~tensegrity_mj.loop.experiments.Experiment`) into ``output``: :func:`render_recording`."""
+    return render_recording(experiment_recording(exp), output, **options)
+
+
+def render_run_file(path, output, **options) -> RenderStats:
+    """Replay a run file of ``simulate`` or ``fly`` into ``output``: :func:`render_recording` of :func:`file_recording`."""
+    return render_recording(file_recording(path), output, **options)
+
+
+def render_recording(rec: Recording, output, *, width: int = 640, height: int = 360, fps: float = 30.0,
+                     camera: str = "auto", duration: float | None = None, gif: bool = False, panel: bool = True,
+                     generated=None, command=None) -> RenderStats:
+    """Replay ``rec`` into ``output`` (.mp4 or .gif); ``duration`` None: the whole run.
 
     ``gif=True`` with an .mp4 output also writes the same stem as .gif (at most
     :data:`GIF_MAX_WIDTH` wide and :data:`GIF_MAX_FPS`). Every file is written atomically;
@@ -476,26 +547,27 @@ def render_experiment(exp, output, *, width: int = 640, height: int = 360, fps: 
     start = time.perf_counter()
     from ..model.mjcf import generate
 
-    r = exp.result
+    r = rec.result
     times, idx, t_video = _frame_indices(r, fps, duration)
-    replay = Replay(render_model(generated or generate(exp.design)), exp, _tension_max(r, idx[-1]))
+    replay = Replay(render_model(generated or generate(rec.design)), rec, _tension_max(r, idx[-1]))
     panel_w = 2 * int(round(PANEL_FRACTION * width / 2)) if panel else 0
     view_w = width - panel_w
-    pan = Panel(exp, panel_w, height, t_video, replay.tension_max) if panel else None
+    pan = Panel(rec.panel, panel_w, height, t_video, replay.tension_max) if panel else None
     renderer = FrameRenderer(replay.model, view_w, height)
+    clock = {"render_s": 0.0}
     try:
         if camera == "auto":
             lookat, dist = _auto_camera(replay.model, replay.data, r.q[idx], replay.model.vis.global_.fovy,
                                         view_w / height)
-            renderer.set_camera("auto", lookat, dist, azimuth=side_azimuth(exp.q_g[0]))
+            renderer.set_camera("auto", lookat, dist, azimuth=side_azimuth(rec.q_g[0]))
         else:
             renderer.set_camera(camera)
-        frames, render_s = _draw_frames(replay, renderer, times, idx, pan)
+        outputs, frames = _write_video(_draw_frames(replay, renderer, times, idx, pan, clock), out, fps, gif,
+                                       json.dumps(provenance(rec.design, command)))
     finally:
         renderer.close()
-    outputs = _write_video(frames, out, fps, gif, json.dumps(provenance(exp.design, command)))
-    return RenderStats(len(frames), width, height, float(fps), float(t_video), render_s, time.perf_counter() - start,
-                       gl_backend(), outputs)
+    return RenderStats(frames, width, height, float(fps), float(t_video), clock["render_s"],
+                       time.perf_counter() - start, gl_backend(), outputs)
 
 
 def render_scenario(scenario: str, output, *, design=None, duration: float | None = 2.0, width: int = 640,

@@ -5,10 +5,11 @@ MuJoCo's ``simulate``) on one of three things:
 
 * a model file (``.xml`` with this project's structure): the standalone scene at its
   ``equilibrium`` keyframe, at rest (nothing is stepped; drag bodies with the mouse as usual);
-* a recorded run (``.npz`` written by ``simulate``): replayed at real speed, each frame with
-  the state recorded at that instant and the rest lengths and spring rates k/l_r in force
+* a recorded run (``.npz`` written by ``simulate`` or ``fly``): replayed at real speed, each frame
+  with the state recorded at that instant and the rest lengths and spring rates k/l_r in force
   then, so a taut tendon is drawn straight and a slack one (MuJoCo draws a tendon shorter
-  than its rest length sagging) only where the run was slack;
+  than its rest length sagging) only where the run was slack; a ``fly`` run also shows the
+  specific force at the pilot's head then, aircraft vs simulator;
 * a scenario (``elevator``, ``flap``, ...): flown live by the paper's controller on the MuJoCo
   plant, one control period per step, paced to the wall clock (the window shows the plant's
   own MjModel and MjData).
@@ -102,6 +103,10 @@ class _Show:
     def advance(self, t: float) -> None:  # pragma: no cover - interface
         """Bring model and data to simulated time ``t`` (called under the viewer's lock)."""
 
+    def cues(self) -> str:
+        """Extra lines for the overlay at the time shown (a fly run's specific force at the head)."""
+        return ""
+
 
 class _Still(_Show):
     def __init__(self, model, data, title: str):
@@ -109,20 +114,21 @@ class _Still(_Show):
 
 
 class _Replay(_Show):
-    """A recorded run: state, rest lengths and spring rates of the step in force at time t."""
+    """A recorded run (``simulate``'s or ``fly``'s): state, rest lengths and spring rates of the step in force at t.
+
+    A fly run also shows, beside the time, the specific force at the pilot's head then: aircraft vs simulator.
+    """
 
     def __init__(self, path):
         import mujoco
 
-        from ..model.design import Design
         from ..model.mjcf import generate
-        from .inputs import load_run
+        from .inputs import load_recorded
 
         self.mujoco = mujoco
-        data, summary = load_run(path)
-        d = dict(summary["design"])
-        design = Design.from_degrees(d.pop("alpha_deg"), d.pop("delta_deg"), **{**d, "inertia": tuple(d["inertia"])})
-        self.model = generate(design).scene_spec().compile()  # the scene, derived with MjSpec
+        run = load_recorded(path)
+        data = run.arrays
+        self.model = generate(run.design).scene_spec().compile()  # the scene, derived with MjSpec
         self.data = mujoco.MjData(self.model)
         ok = np.all(np.isfinite(data["q"]), axis=1) & np.all(np.isfinite(data["rest_lengths"]), axis=1)
         if not ok.any():
@@ -130,10 +136,12 @@ class _Replay(_Show):
         last = int(np.nonzero(ok)[0][-1])
         self.t = data["t"][: last + 1] - data["t"][0]
         self.q, self.rest = data["q"][: last + 1], data["rest_lengths"][: last + 1]
-        self.k = design.stiffness
+        self.k = run.design.stiffness
         self.duration = float(self.t[-1])
-        self.title = f"{summary['experiment']} replay"
+        self.title = f"{run.title} replay"
         self._spring = self.model.tendon_lengthspring.copy()
+        self._cues = (data["sample_t"] - data["t"][0], data["aircraft_stimulus"], data["simulator_stimulus"]) \
+            if run.is_fly else None
 
     def index(self, t: float) -> int:
         return int(np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, len(self.t) - 1))
@@ -149,6 +157,15 @@ class _Replay(_Show):
         self.model.tendon_stiffness[:] = self.k / self.rest[i]
         self.data.time = float(self.t[i])
         self.mujoco.mj_forward(self.model, self.data)
+
+    def cues(self) -> str:
+        """A fly run's specific force at the head at the time shown (aircraft vs simulator), else nothing."""
+        if self._cues is None:
+            return ""
+        t, air, sim = self._cues
+        k = int(np.clip(np.searchsorted(t, self.shown, side="right") - 1, 0, len(t) - 1))
+        return "\n" + "\n".join(f"f_{a} aircraft {air[k, j]:+6.2f}  simulator {sim[k, j]:+6.2f} m/s2"
+                                 for j, a in enumerate("xyz"))
 
 
 class _Live(_Show):
@@ -274,7 +291,8 @@ def run_viewer(show: _Show, *, close_after: float | None = None, screenshot: Pat
                 if show.duration:
                     show.advance(t)
             handle.set_texts((mujoco.mjtFontScale.mjFONTSCALE_150, mujoco.mjtGridPos.mjGRID_BOTTOMLEFT,
-                              f"{show.title}\nt = {show.shown:5.2f} s" + (f" / {show.duration:.2f} s" if show.duration else ""),
+                              f"{show.title}\nt = {show.shown:5.2f} s" + (f" / {show.duration:.2f} s" if show.duration else "")
+                              + show.cues(),
                               _status(show, clock.paused, t)))
             handle.sync()
             frames += 1

@@ -32,12 +32,15 @@ def register(sub, add_design_arguments) -> None:
     p = sub.add_parser("view", help="open MuJoCo's interactive viewer on a model, a run or a live flight",
                        description="Opens MuJoCo's viewer (a window; needs a display, e.g. Xvfb when headless). "
                                    "MODEL.xml: the model at its equilibrium keyframe, at rest. RUN.npz (from "
-                                   "simulate): replayed at real speed with the rest lengths recorded at each instant. "
+                                   "simulate or fly): replayed at real speed with the rest lengths recorded at each "
+                                   "instant (a fly run also shows the specific force at the pilot's head, aircraft vs "
+                                   "simulator). "
                                    f"SCENARIO ({', '.join(EXPERIMENTS)}): flown live by the paper's controller in real "
                                    "time. Space pauses a replay or a flight.")
     from ..parsing import examples_epilog
 
     p.epilog = examples_epilog(("tensegrity-mj view models/tensegrity_simulator_scene.xml", "tensegrity-mj view flap.npz",
+                                "tensegrity-mj view turn.npz --close-after 30",
                                 "tensegrity-mj view elevator --close-after 5 --screenshot view.png"))
     p.add_argument("target", metavar="TARGET", help="MODEL.xml, RUN.npz or a scenario name")
     p.add_argument("--duration", type=float, default=None, metavar="S",
