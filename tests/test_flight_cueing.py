@@ -176,3 +176,79 @@ def test_none_cueing_of_the_paper_aircraft_is_the_papers_desired_motion(workspac
     np.testing.assert_allclose(q[later], qe, atol=1e-9)
     np.testing.assert_allclose(qd[later], qde, atol=1e-7)
     np.testing.assert_allclose(qdd[later], qdde, atol=5e-5)
+
+
+def _perceived_plan(res, motion, workspace, t_end):
+    """Perceived (simulator, aircraft) (N, 6) of the MPC's planned cabin motion at the head."""
+    t, c, cd, cdd = cu.sample_knots(res.knots, H, t_end)
+    q, qd, qdd = workspace.to_paper(c, cd, cdd)
+    f, w = fd.head_motion(q, qd, qdd, workspace.head, G)
+    _, sim, air = fd.perceived_metrics(np.hstack([f, w]), motion.stimulus(G)[:len(t)], H)
+    return sim, air, c
+
+
+def test_mpc_tilts_for_a_sustained_force_without_a_perceived_rotation(workspace):
+    # 1 m/s² leftward from 0.5 s, no rotation: the MPC gives it by rolling right (tilt) and, with its dead band at
+    # 0.8 thresholds, keeps the pilot's perceived roll rate below the threshold: its soft-constraint weight bounds the
+    # excess over the band by ~0.2 threshold (MPCParams.false_cue_weight): < 1 threshold (observed 0.88). Without
+    # the band the same MPC tilts faster and the pilot perceives a roll the aircraft does not make (1.6 thresholds)
+    motion = synthetic(10.0, f=lambda t: np.outer(t >= 0.5, [0.0, 1.0, 0.0]))
+    thr = VestibularModel().thresholds[3]
+    out = {}
+    for w in (1000.0, 0.0):
+        res = cu.cue("mpc", motion, workspace, cm.MPCParams(false_cue_weight=w))
+        sim, air, c = _perceived_plan(res, motion, workspace, 9.9)
+        out[w] = np.abs(sim[:, 3]).max() / thr, sim[-1, 1], c[-1, 3]
+    assert out[1000.0][0] < 1.0 < 1.3 < out[0.0][0]
+    # both end on the same tilt (5.6°), giving the same perceived sustained force (the band costs no fidelity there;
+    # observed within 1 %), and that is the aircraft's own (0.532 against 0.516 m/s²: 3 %)
+    assert out[1000.0][1] == pytest.approx(out[0.0][1], rel=0.02) and out[1000.0][2] == pytest.approx(out[0.0][2], rel=0.02)
+    assert out[1000.0][2] > 0.0 and out[1000.0][1] == pytest.approx(air[-1, 1], rel=0.05)
+
+
+def test_mpc_dead_band_follows_the_aircrafts_cue():
+    # where the aircraft's predicted cue â ≥ b the simulator may perceive anything above −b; where â ≤ −b, anything
+    # below b; in between it must stay within ±b (b = 0.8 threshold): the rule on three reference values
+    class Fake:
+        band = np.full(3, 0.8)
+        ref_x, ref_u = np.zeros((3, 1)), np.diag([2.0, -2.0, 0.5])[:, :3]
+
+    lo, hi = cm.MPCCueing._false_cue_bounds(Fake(), np.zeros(1), np.ones(3))
+    np.testing.assert_array_equal(lo, [-0.8, -np.inf, -0.8])
+    np.testing.assert_array_equal(hi, [np.inf, 0.8, 0.8])
+
+
+def test_mpc_update_that_does_not_finish_flies_the_previous_plan_exactly(workspace):
+    # one solved update, then 15 that stop after one iteration (max iterations reached: a fallback each): the
+    # platform's acceleration follows the solved plan's piecewise-linear acceleration at every update instant, into
+    # its coarse steps (from the 11th), to round-off of the exact integrator (1e-12 of the acceleration scale)
+    model = VestibularModel()
+    period = 5 * H
+    mpc = cm.MPCCueing(workspace, cm.MPCParams(), model, period)
+    stim = np.array([1.0, -0.5, 0.8, math.radians(5.0), 0.0, 0.0])
+    x_air = np.zeros(model.discrete(H).a.shape[0])
+    z = np.zeros(mpc.nz)
+    jerk, (ok, info) = mpc.step(z, x_air, stim)
+    assert ok
+    plan_t, plan_a = mpc._plan_t.copy(), mpc._plan_a.copy()
+    z = mpc.a0 @ z + mpc.b0 @ jerk
+    mpc.solver.update_settings(max_iter=1)
+    for k in range(1, 16):
+        jerk, (ok, info) = mpc.step(z, x_air, stim)
+        assert not ok and info.status == "maximum iterations reached"
+        z = mpc.a0 @ z + mpc.b0 @ jerk
+        expected = [np.interp((k + 1) * period, plan_t, plan_a[:, d]) for d in range(6)]
+        np.testing.assert_allclose(z[2:cm.NPLAT:3], expected, rtol=0, atol=1e-12 * np.abs(plan_a).max())
+    # and the cabin stays inside the plan's pose bounds (the plan was feasible; D less its margin)
+    assert np.all(np.abs(z[0:cm.NPLAT:3]) <= mpc.lim * (1 + 1e-2))
+
+
+def test_mpc_reports_its_bounded_update_times(workspace):
+    # every update stops at OSQP's time limit (half the 40 ms period) at the latest; the run reports the
+    # distribution of the update times and the solver's statuses (no wall-clock assertion: timing is benchmarked)
+    motion = synthetic(2.0, f=lambda t: np.outer(t >= 0.5, [0.5, 0.5, 0.0]))
+    res = cu.cue("mpc", motion, workspace)
+    i = res.info
+    assert i["time_limit_s"] == pytest.approx(0.5 * i["period"]) and i["updates"] == len(res.solve_times) == 51
+    assert i["solve_time_mean_s"] <= i["solve_time_p99_s"] <= i["solve_time_max_s"] == res.solve_times.max()
+    assert sum(i["solver_status"].values()) == i["updates"] and i["fallbacks"] <= i["updates"]

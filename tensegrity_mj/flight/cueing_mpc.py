@@ -25,6 +25,15 @@ exploits the otoliths' lag with large, fast, wrong-signed stimuli), plus washout
 position / x_max, velocity / (x_max ω_w), acceleration / ā — and jerk / (ā ω_j), with the
 weights of :class:`MPCParams`. The decision variables are the accelerations at the end of
 each step (jerks are their differences): far better conditioned than the jerks themselves.
+
+False cues (``false_cue_band``, ``false_cue_weight``): every predicted perceived cue s_i (six
+channels, every step) has a dead band of b = 0.8 × its perception threshold: where the aircraft's
+predicted â_i ≥ b, s ≥ −b; where â_i ≤ −b, s ≤ b; in between |s| ≤ b. An excess v beyond the band
+(one more decision variable per cue, s − v inside the band) costs w (v/threshold)² per second; a
+cue inside the band, or along the aircraft's, is free. This is classical washout's tilt-rate limit
+in the perceived channel: a tilt that gives a sustained specific force may rotate the cabin only as
+fast as the pilot does not perceive (canal mid-band gain 1: tilt rate ≲ b), and the head's
+tangential acceleration of a fast tilt (h φ̈) cannot be sold as a lateral cue of the wrong sign.
 Constraints on every predicted step: |c_d| ≤ D less its margin (:meth:`.cueing.Workspace.room`)
 and ≤ ``excursion`` × the axis' own taut range (:meth:`.cueing.Workspace.taut_range`, where the
 tensions' linearization about q_g holds), and every tendon between its floor and a ceiling,
@@ -32,9 +41,15 @@ T_floor ≤ T_g + K_c c + K_a c̈ ≤ T_g + ``tension_ceiling`` (T_g − T_floor
 linearized tensions: poses and accelerations together, so one axis may use the whole budget
 when the others rest; the ceiling bounds the accelerations that would pull harder on every
 tendon); at the horizon's end velocity and acceleration are zero, so the plan ends at rest
-inside the taut workspace (a state from which staying there is always feasible). If a solve
-fails (status other than solved / solved inaccurate), the previous
-plan's next input is flown instead and counted in ``info['fallbacks']``.
+inside the taut workspace (a state from which staying there is always feasible).
+
+Each update is bounded: OSQP is warm-started from the previous plan shifted onto the new horizon,
+and stops after ``max_iter`` iterations or ``solve_budget`` × the period of wall time. If it
+does not return a solution (status other than solved / solved inaccurate), the previous plan is
+flown on — exactly: its acceleration is piecewise linear, evaluated at the next update instant,
+and at rest after its end. The cabin's state followed that plan exactly, so the rest of the plan
+is still feasible (it ends at rest inside the taut workspace). ``info`` counts the fallbacks and
+every solver status, and gives the update times (mean, p99, max: update, warm start and solve).
 """
 
 from __future__ import annotations
@@ -73,8 +88,18 @@ class MPCParams:
     rotation_weight: float = 4.0  #: weight of the angular channels' squared errors (false rotation cues count double)
     stimulus_weight: float = 0.5  #: weight of the raw stimulus error (threshold units), beside the perceived one
     reference_decay: float | None = None  #: s: the aircraft's stimulus is predicted to decay to trim as e^(−t/τ); None holds it
+    #: dead band of the perceived cues, in units of each channel's perception threshold: 0.8, the margin classical
+    #: washout keeps below the threshold for its tilt rate (room for the closed loop's tracking error)
+    false_cue_band: float = 0.8
+    #: weight of a perceived cue's excess beyond its band, per second, in threshold units² (0: no band). A soft
+    #: constraint: against a tracking term of weight w_t ≤ 4 whose error E (thresholds) an excess v would reduce,
+    #: the optimum excess is about w_t E/w per predicted cue; the errors of turbulence reach ~10 thresholds (the
+    #: A320's lateral gusts: stimulus std 8.4 thresholds), so 1000 keeps v ≲ 0.04 threshold per cue, within the
+    #: 0.2-threshold margin between band and threshold even where one excursion serves five predicted cues
+    false_cue_weight: float = 1000.0
     tolerance: float = 1e-3  #: OSQP eps_abs = eps_rel (the cost is in threshold units, the constraints carry margins)
-    max_iter: int = 10000
+    max_iter: int = 4000  #: OSQP iterations per update (deterministic bound; ~25-50 µs each)
+    solve_budget: float = 0.5  #: OSQP's wall-clock limit per update, as a fraction of the period; 0: none
 
 
 def require_osqp():
@@ -123,25 +148,38 @@ def _discretize(a, b, dt):
 
 
 class MPCCueing:
-    """The condensed QP of the MPC and its solver, set up once; :meth:`step` per update."""
+    """The condensed QP of the MPC and its solver, set up once; :meth:`step` per update.
+
+    Decision variables x = [U; v]: U (N·6) the accelerations at the end of each step, v (N·6) each
+    predicted perceived cue's excess beyond its dead band (see :meth:`_false_cue_bounds`).
+    """
 
     def __init__(self, workspace: Workspace, params: MPCParams, model: VestibularModel, period: float):
         self.params, self.model, self.workspace, self.period = params, model, workspace, float(period)
         self.steps = np.array([period] * params.fine_steps + [period * params.coarse_factor] * params.coarse_steps)
+        self.ends = np.cumsum(self.steps)
+        self.nu = len(self.steps) * NDOF
+        self.nv = self.nu if params.false_cue_weight > 0 else 0
         self.scale_c, self.acc = workspace.box(simultaneity=1.0)  # normalization scales of the cost
         # poses: inside D less its margin, and within each axis' own taut range (where the tensions'
         # linearization about q_g holds: it must not buy tension on one axis with a far excursion on another)
         self.lim = np.minimum(workspace.room(), params.excursion * workspace.taut_range())
         self.a_c, self.b_c, self.c_y = continuous_model(workspace, model)
         self.nz = self.a_c.shape[0]
+        self.band = np.tile(params.false_cue_band * np.array(model.thresholds), len(self.steps))
         self._build()
+        self._clock = 0.0  #: time of the next update since the first, s
+        self._plan_t = np.zeros(1)  #: the plan flown: accelerations (K, 6) at times (K,) (piecewise linear)
+        self._plan_a = np.zeros((1, NDOF))
 
     def _build(self):
         phi, gam, ref_x, ref_u = self._prediction()
+        self.perc_gam = np.vstack([self.c_y @ g for g in gam])  # predicted perceived cues = perc_gam U + perc_phi z0
+        self.perc_phi = np.vstack([self.c_y @ f for f in phi])
+        self.ref_x, self.ref_u = np.vstack(ref_x), np.vstack(ref_u)  # the aircraft's: ref_x x_air + ref_u u_air
         self._cost(phi, gam, ref_x, ref_u)
         self._constraints(phi, gam)
         self._setup()
-
     def _prediction(self):
         """Condensed prediction z_i = Φ_i z_0 + Γ_i U (i = 1..N) and the reference r_i = R^x_i x_air + R^u_i u_air."""
         p, n, nz = self.params, len(self.steps), self.nz
@@ -211,41 +249,86 @@ class MPCCueing:
         tension[:, pos], tension[:, acc] = ws.tension_pose, ws.tension_accel
         rows_g = [np.vstack([g[pos], tension @ g]) for g in gam] + [gam[-1][vel], gam[-1][acc]]
         rows_p = [np.vstack([f[pos], tension @ f]) for f in phi] + [phi[-1][vel], phi[-1][acc]]
-        self.c_gam, self.c_phi = np.vstack(rows_g), np.vstack(rows_p)
         budget = ws.budget()
         lo = np.concatenate([-self.lim, -budget])
         hi = np.concatenate([self.lim, self.params.tension_ceiling * budget])
+        c_gam, c_phi = np.vstack(rows_g), np.vstack(rows_p)
         self.c_lo = np.concatenate([np.tile(lo, n), np.zeros(2 * NDOF)])
         self.c_hi = np.concatenate([np.tile(hi, n), np.zeros(2 * NDOF)])
+        if not self.nv:
+            self.c_gam, self.c_phi = c_gam, c_phi
+            return
+        # hard rows act on U alone; the false-cue rows: s − v within the dead band (v free: the cue's excess)
+        self.c_gam = np.vstack([np.hstack([c_gam, np.zeros((len(c_gam), self.nv))]),
+                                np.hstack([self.perc_gam, -np.eye(self.nv)])])
+        self.c_phi = np.vstack([c_phi, self.perc_phi])
+
+    def _false_cue_bounds(self, x_air, u_air) -> tuple[np.ndarray, np.ndarray]:
+        """Dead band of each predicted perceived cue s_i (N·6): where the aircraft's â_i ≥ b it is s ≥ −b, where
+        â_i ≤ −b it is s ≤ b, and in between |s| ≤ b, with b = ``false_cue_band`` × the channel's threshold.
+
+        A cue beyond its band is a false one — perceived with the sign opposite the aircraft's, or where the
+        aircraft's pilot perceives none — and costs ``false_cue_weight`` (v/threshold)² per second (v = the
+        excess): a cue below the band, or along the aircraft's, is free. So a tilt that gives a sustained
+        specific force is not perceived as a rotation: its rate stays within the band, as classical washout's
+        tilt-rate limit does.
+        """
+        ref = self.ref_x @ x_air + self.ref_u @ u_air
+        b = self.band
+        return np.where(ref <= -b, -np.inf, -b), np.where(ref >= b, np.inf, b)
 
     def _setup(self):
         import scipy.sparse as sp
 
         osqp = require_osqp()
         p = self.params
+        thr = np.tile(np.array(self.model.thresholds), len(self.steps))
+        w_v = 2.0 * p.false_cue_weight * np.repeat(self.steps, NDOF) / thr**2 if self.nv else np.zeros(0)
+        hessian = sp.block_diag([sp.csc_matrix(self.hessian), sp.diags(w_v)], format="csc")
         self.solver = osqp.OSQP()
-        self.solver.setup(sp.triu(sp.csc_matrix(self.hessian), format="csc"), np.zeros(self.hessian.shape[0]),
-                          sp.csc_matrix(self.c_gam), self.c_lo, self.c_hi, verbose=False, eps_abs=p.tolerance,
-                          eps_rel=p.tolerance, max_iter=p.max_iter, polishing=False, warm_starting=True)
+        self.solver.setup(sp.triu(hessian, format="csc"), np.zeros(self.nu + self.nv), sp.csc_matrix(self.c_gam),
+                          *self._bounds(np.zeros(self.nz), None, None), verbose=False, eps_abs=p.tolerance,
+                          eps_rel=p.tolerance, max_iter=p.max_iter, polishing=False, warm_starting=True,
+                          time_limit=p.solve_budget * self.period)
         self._ok = {osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE}
-        self._previous = np.zeros(self.hessian.shape[0])
 
-    def step(self, z, x_air, u_air) -> tuple[np.ndarray, bool]:
-        """Jerks (6,) to fly over the next period from augmented state z, given the aircraft's vestibular state and stimulus."""
-        q = self.q_z @ z + self.q_x @ x_air + self.q_u @ u_air
+    def _bounds(self, z, x_air, u_air):
+        lo, hi = self.c_lo, self.c_hi
+        if self.nv:
+            flo, fhi = (-self.band, self.band) if x_air is None else self._false_cue_bounds(x_air, u_air)
+            lo, hi = np.concatenate([lo, flo]), np.concatenate([hi, fhi])
         off = self.c_phi @ z
-        self.solver.update(q=q, l=self.c_lo - off, u=self.c_hi - off)
+        return lo - off, hi - off
+
+    def _plan_at(self, t) -> np.ndarray:
+        """Accelerations (…, 6) of the plan flown at times t (its piecewise-linear interpolant; at rest after it)."""
+        t = np.atleast_1d(t)
+        return np.stack([np.interp(t, self._plan_t, self._plan_a[:, d], right=0.0) for d in range(NDOF)], axis=-1)
+
+    def step(self, z, x_air, u_air) -> tuple[np.ndarray, object]:
+        """Jerks (6,) to fly over the next period from augmented state z, given the aircraft's vestibular state and
+        stimulus, and the solver's result. If OSQP does not solve the QP within its iteration or time limit, the
+        previous plan — feasible for this state, which followed it exactly — is flown on (``ok`` False)."""
+        t0 = self._clock
+        acc_now = z[2:NPLAT:3]
+        q = np.concatenate([self.q_z @ z + self.q_x @ x_air + self.q_u @ u_air, np.zeros(self.nv)])
+        lo, hi = self._bounds(z, x_air, u_air)
+        self.solver.update(q=q, l=lo, u=hi)
+        shifted = self._plan_at(t0 + self.ends).ravel()  # the previous plan on this horizon: the warm start
+        self.solver.warm_start(x=np.concatenate([shifted, np.zeros(self.nv)]))
         res = self.solver.solve(raise_error=False)
-        ok = res.info.status_val in self._ok and np.all(np.isfinite(res.x))
-        self.last_status = res.info.status
-        self._previous = res.x if ok else np.concatenate([self._previous[NDOF:], np.zeros(NDOF)])
-        jerk = self.jerk_u[:NDOF] @ self._previous + self.jerk_z[:NDOF] @ z
-        return jerk, ok
+        ok = res.info.status_val in self._ok and bool(np.all(np.isfinite(res.x)))
+        if ok:
+            self._plan_t = t0 + np.concatenate([[0.0], self.ends])
+            self._plan_a = np.vstack([acc_now, res.x[:self.nu].reshape(-1, NDOF)])
+        self._clock = t0 + self.period
+        jerk = (self._plan_at(self._clock)[0] - acc_now) / self.period
+        return jerk, (ok, res.info)
 
 
 def cue_mpc(motion, workspace: Workspace, params: MPCParams | None = None,
             model: VestibularModel | None = None) -> CueingResult:
-    """MPC cueing of an :class:`~.sources.AircraftMotion`; knots every period, solve time per update measured."""
+    """MPC cueing of an :class:`~.sources.AircraftMotion`; knots every period, each update's wall time measured."""
     params = params or MPCParams()
     model = model or VestibularModel()
     h = motion.dt
@@ -255,19 +338,27 @@ def cue_mpc(motion, workspace: Workspace, params: MPCParams | None = None,
     _, x_air = model.discrete(h).simulate(stim)
     updates = range(0, len(motion.t), m)
     knots = np.zeros((len(updates) + 1, NPLAT))
-    times, ok_count = np.empty(len(updates)), 0
+    times, iters = np.empty(len(updates)), np.empty(len(updates), dtype=int)
+    status: dict[str, int] = {}
+    fallbacks = 0
     z = np.zeros(mpc.nz)
     for j, k in enumerate(updates):
         knots[j] = z[:NPLAT]
         start = time.perf_counter()
-        jerk, ok = mpc.step(z, x_air[k], stim[k])
+        jerk, (ok, info) = mpc.step(z, x_air[k], stim[k])
         times[j] = time.perf_counter() - start
-        ok_count += ok
+        iters[j] = info.iter
+        status[info.status] = status.get(info.status, 0) + 1
+        fallbacks += not ok
         z = mpc.a0 @ z + mpc.b0 @ jerk
     knots[-1] = z[:NPLAT]
     t = np.arange(len(knots)) * mpc.period
     c, cd, cdd = knots[:, 0::3], knots[:, 1::3], knots[:, 2::3]
     info = {"period": mpc.period, "horizon_s": float(mpc.steps.sum()), "updates": len(updates),
-            "fallbacks": int(len(updates) - ok_count), "solve_time_mean_s": float(times.mean()),
-            "limits": mpc.lim.tolist(), "cost_scales": mpc.scale_c.tolist(), "accel_scales": mpc.acc.tolist()}
+            "fallbacks": int(fallbacks), "solver_status": status,
+            "time_limit_s": params.solve_budget * mpc.period, "max_iter": params.max_iter,
+            "solve_time_mean_s": float(times.mean()), "solve_time_p99_s": float(np.percentile(times, 99)),
+            "solve_time_max_s": float(times.max()), "iterations_mean": float(iters.mean()),
+            "iterations_max": int(iters.max()), "limits": mpc.lim.tolist(), "cost_scales": mpc.scale_c.tolist(),
+            "accel_scales": mpc.acc.tolist()}
     return CueingResult("mpc", CabinKnots(t, c, cd, cdd), solve_times=times, info=info)
