@@ -310,6 +310,42 @@ def sweep_scaling(workers=(1, 2), grid="40:80:4", delta="40:70:3"):
     return out
 
 
+FLIGHT_CHILD = """
+import json, sys, time
+from tensegrity_mj.loop.flight import fly
+out = {}
+for ac, man in json.loads(sys.argv[1]):
+    start = time.perf_counter()
+    run = fly(ac, man, float(sys.argv[2]), "mpc")
+    wall = time.perf_counter() - start
+    i = run.cue.info
+    out[f"{ac}/{man}"] = {"wall_per_sim_s": wall / run.duration,
+                          **{k[:-2] + "_per_sim_s": v / run.duration for k, v in run.wall.items()},
+                          "update_mean_ms": 1e3 * i["solve_time_mean_s"], "update_p99_ms": 1e3 * i["solve_time_p99_s"],
+                          "update_max_ms": 1e3 * i["solve_time_max_s"], "updates": i["updates"],
+                          "fallbacks": i["fallbacks"], "solver_status": i["solver_status"]}
+print(json.dumps(out))
+"""
+
+
+def flight_realtime(duration=60.0, flights=(("c172p", "turbulence"), ("A320", "turbulence"))):
+    """Whole flights with MPC cueing (aircraft, cueing, closed loop, metrics) by the wall clock, single-threaded:
+    a child process with numba's, OpenMP's and BLAS's pools capped at one thread. Wall seconds per simulated
+    second (below 1: faster than real time), per stage, and the MPC's update-time distribution."""
+    import subprocess
+
+    try:
+        import jsbsim  # noqa: F401
+        import osqp  # noqa: F401
+    except ImportError:
+        return {"flight_realtime": "needs the flight extra"}
+    env = dict(os.environ, NUMBA_NUM_THREADS="1", OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    res = subprocess.run([sys.executable, "-c", FLIGHT_CHILD, json.dumps(flights), str(duration)], env=env,
+                         capture_output=True, text=True, check=True)
+    per = json.loads(res.stdout)
+    return {"flight_realtime": per, "flight_mpc_wall_per_sim_s_max": max(v["wall_per_sim_s"] for v in per.values())}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="tiny sizes (smoke test)")
@@ -332,6 +368,8 @@ def main(argv=None) -> int:
     res.update(analytic_rhs(n=20 if q else 2000, duration=0.02 if q else 0.5, repeats=1 if q else 3))
     res.update(analytic_speed(repeats=1 if q else 3, duration=0.05 if q else 2.0))
     res.update(statics(repeats=1 if q else 3))
+    res.update(flight_realtime(duration=1.0 if q else 60.0, flights=(("c172p", "turn"),) if q else
+                               (("c172p", "turbulence"), ("A320", "turbulence"))))
     res["sweep_designs_per_s_by_workers"] = sweep_scaling(workers=(1,) if q else (1, 2),
                                                           grid="60:60:1" if q else "40:80:4",
                                                           delta="60:60:1" if q else "40:70:3")

@@ -26,11 +26,16 @@ def test_delay_is_none_with_its_reason_where_it_means_nothing():
     dt = 0.01
     t = np.arange(0, 60, dt)
     ref = np.sin(2 * np.pi * 0.3 * t)
-    # the same 0.25 s shift, but both signals below a threshold of 1 (std 0.5/√2 = 0.35): nothing perceivable
-    small = fd.estimate_delay(0.5 * np.sin(2 * np.pi * 0.3 * (t - 0.25)), 0.5 * ref, dt, threshold=1.0)
-    assert small[0] is None and "varies less than the perception threshold (std 0.354 < 1)" in small[1]
-    # ... above it (std 0.707 > 0.5) the lag is reported
+    # the same 0.25 s shift, but the cues stay within a threshold of 1.2 of their start (peak deviation 1 from the
+    # aircraft's sin starting at 0): nothing perceivable to be late
+    small = fd.estimate_delay(np.sin(2 * np.pi * 0.3 * (t - 0.25)), ref, dt, threshold=1.2)
+    assert small == (None, "the aircraft's perceived cue stays below the perception threshold (1 < 1.2)")
+    # ... above it the lag is reported; and a brief cue in a long record counts (a Gaussian pulse of 3, σ = 0.4 s, in 60 s: its
+    # standard deviation, 0.32, is below the threshold 0.5, its peak is not)
     assert fd.estimate_delay(np.sin(2 * np.pi * 0.3 * (t - 0.25)), ref, dt, threshold=0.5)[0] == pytest.approx(0.25, abs=dt / 5)
+    pulse = 3.0 * np.exp(-0.5 * ((t - 30.0) / 0.4) ** 2)
+    late_pulse = 3.0 * np.exp(-0.5 * ((t - 30.3) / 0.4) ** 2)
+    assert pulse.std() < 0.5 and fd.estimate_delay(late_pulse, pulse, dt, threshold=0.5)[0] == pytest.approx(0.3, abs=dt / 5)
     # a sustained signal: a step 3 s late, beyond the ±2 s window; the correlation grows up to the window's edge
     step = (t >= 20.0).astype(float)
     late = fd.estimate_delay((t >= 23.0).astype(float), step, dt)

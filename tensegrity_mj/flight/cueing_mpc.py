@@ -358,7 +358,9 @@ def cue_mpc(motion, workspace: Workspace, params: MPCParams | None = None,
             "fallbacks": int(fallbacks), "solver_status": status,
             "time_limit_s": params.solve_budget * mpc.period, "max_iter": params.max_iter,
             "solve_time_mean_s": float(times.mean()), "solve_time_p99_s": float(np.percentile(times, 99)),
-            "solve_time_max_s": float(times.max()), "iterations_mean": float(iters.mean()),
+            "solve_time_max_s": float(times.max()),
+            "updates_over_time_limit": int(np.sum(times > params.solve_budget * mpc.period)) if params.solve_budget else 0,
+            "updates_over_period": int(np.sum(times > mpc.period)), "iterations_mean": float(iters.mean()),
             "iterations_max": int(iters.max()), "limits": mpc.lim.tolist(), "cost_scales": mpc.scale_c.tolist(),
             "accel_scales": mpc.acc.tolist()}
     return CueingResult("mpc", CabinKnots(t, c, cd, cdd), solve_times=times, info=info)

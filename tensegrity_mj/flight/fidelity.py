@@ -16,7 +16,7 @@ the simulator-perceived signal s_k (vestibular model of :mod:`.vestibular` appli
 * ``delay_s``: the lag τ maximizing the cross-correlation Σ_k (s_k − s̄)(a_{k−τ} − ā) (k over the overlap) for
   |τ| ≤ ``max_lag`` (positive: the simulator lags), refined by a parabola through the peak
   and its neighbours; None, with ``delay_reason``, where a lag means nothing: a signal constant or
-  varying less than the perception threshold (standard deviation), the peak on the window's edge
+  never departing from trim by more than the perception threshold, the peak on the window's edge
   (a sustained signal), or no positive correlation in the window (:func:`estimate_delay`);
 * ``false_cue_fraction``: fraction of samples where the simulator's perceived deviation from
   trim exceeds the perception threshold and has the opposite sign of the aircraft's.
@@ -82,8 +82,9 @@ def estimate_delay(sim, ref, dt: float, max_lag: float = 2.0, threshold: float =
 
     The lag is reported only where it means something; otherwise it is None with the reason:
 
-    * either signal is constant, or its standard deviation is below ``threshold`` (the channel's
-      perception threshold): there is no perceivable motion to be late;
+    * either signal is constant, or never departs from its initial (trim) value by more than
+      ``threshold`` (the channel's perception threshold): there is no perceivable cue to be late
+      (a standard deviation would miss a brief cue in a long record);
     * the peak lies on the window's edge (|τ| = ``max_lag``): no lag is resolved within the
       window — the cross-correlation of a sustained signal (a held load factor, a washed-out cue)
       keeps growing toward a long lag;
@@ -93,9 +94,9 @@ def estimate_delay(sim, ref, dt: float, max_lag: float = 2.0, threshold: float =
     if len(s) < 3 or _constant(s) or _constant(a):
         return None, "a signal is constant"
     for name, x in (("aircraft's", a), ("simulator's", s)):
-        if float(np.std(x)) < threshold:
-            return None, f"the {name} perceived signal varies less than the perception threshold " \
-                         f"(std {np.std(x):.3g} < {threshold:.3g})"
+        peak = float(np.max(np.abs(x - x[0])))
+        if peak < threshold:
+            return None, f"the {name} perceived cue stays below the perception threshold ({peak:.3g} < {threshold:.3g})"
     s, a = s - s.mean(), a - a.mean()
     n = len(s)
     m = min(n - 1, int(round(max_lag / dt)))

@@ -309,10 +309,31 @@ def table_rows(aircraft=TABLE_AIRCRAFT, cueings=TABLE_CUEING, duration: float = 
                 row = run.record()
                 row["wall_s"] = time.perf_counter() - start
                 row["wall"] = run.wall
+                row["threads"] = thread_settings()
                 rows.append(row)
                 if progress:
                     progress(row)
     return rows
+
+
+def thread_settings() -> dict:
+    """The thread settings the timings were taken with: numba's pool (one cabin's closed loop uses one of its
+    threads whatever its size) and the environment variables that cap the thread pools."""
+    import os
+
+    try:
+        import numba
+
+        nb = numba.get_num_threads()
+    except ImportError:  # pragma: no cover - numba is in the perf extra
+        nb = None
+    names = ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+    return {"numba_pool": nb, **{k: os.environ.get(k) for k in names}}
+
+
+def _threads(t: dict) -> str:
+    caps = [f"{k}={t[k]}" for k in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS") if t.get(k)]
+    return ", ".join(caps) if caps else "thread pools uncapped"
 
 
 def specific_force_rmse(row: dict) -> float:
@@ -332,7 +353,8 @@ def _fmt(x, spec=".3g"):
 def table_markdown(rows: list[dict]) -> str:
     """The results table (one line per flight) and the target checks, as Markdown."""
     head = ("| aircraft | manoeuvre | cueing | completed | slack | inside D | min T (N) | min bar dist (m) | D use | "
-            + " | ".join(f"{CHANNEL_LABELS[c]} RMSE / r / delay (s) / false %" for c in CHANNELS) + " | solve max (ms) |")
+            + " | ".join(f"{CHANNEL_LABELS[c]} RMSE / r / delay (s) / false %" for c in CHANNELS)
+            + " | MPC update mean / p99 / max (ms) |")
     lines = [head, "|" + "---|" * (10 + len(CHANNELS))]
     for r in rows:
         cells = []
@@ -341,12 +363,18 @@ def table_markdown(rows: list[dict]) -> str:
             scale = 1.0 if c.startswith("specific") else 180.0 / math.pi
             cells.append(f"{_fmt(m['rmse'] * scale)} / {_fmt(m['correlation'], '.2f')} / {_fmt(m['delay_s'], '.2f')} / "
                          f"{100 * m['false_cue_fraction']:.1f}")
-        solve = r["solve_time_max_s"]
+        info = r.get("cueing_info", {})
+        update = "–" if r["solve_time_max_s"] is None else " / ".join(
+            f"{1e3 * info[k]:.1f}" for k in ("solve_time_mean_s", "solve_time_p99_s", "solve_time_max_s"))
         lines.append(f"| {r['aircraft']} | {r['manoeuvre']} | {r['cueing']} | {'yes' if r['completed'] else 'NO'} | "
                      f"{len(r['slack_events'])} | {'yes' if r['inside_domain'] else 'NO'} | {_fmt(r['min_tension'], '.1f')} | "
                      f"{_fmt(r['min_bar_distance'], '.3f')} | {r['workspace_use']['max']:.2f} | " + " | ".join(cells)
-                     + f" | {_fmt(None if solve is None else 1e3 * solve, '.1f')} |")
-    return "\n".join(lines) + "\n\n" + targets_markdown(rows)
+                     + f" | {update} |")
+    none = sum(m["delay_s"] is None for r in rows for m in r["perceived"].values())
+    note = (f"Angular RMSE in °/s. A delay '–' ({none} of {6 * len(rows)} channels) is not meaningful and not reported: "
+            "the signal varies less than the perception threshold, or the cross-correlation peaks on the ±2 s window's "
+            "edge (a sustained signal); its `delay_reason` is in the JSON beside this table.")
+    return "\n".join(lines) + "\n\n" + note + "\n\n" + targets_markdown(rows)
 
 
 def targets_markdown(rows: list[dict]) -> str:
@@ -371,12 +399,32 @@ def targets_markdown(rows: list[dict]) -> str:
                    f"reductions {100 * per:.1f} %); mean false-cue fraction classical {100 * fc:.2f} %, mpc {100 * fm:.2f} %.")
         walls = [r for r in rows if r["aircraft"] == ac and r["cueing"] == "mpc"]
         if walls:
-            worst = max(r["wall_s"] / r["duration"] for r in walls)
-            solve = max(r["solve_time_max_s"] for r in walls)
-            out.append(f"* {ac}, mpc: slowest flight took {worst:.2f} s of wall time per simulated second (aircraft, "
-                       f"cueing, closed loop and metrics; one process); worst MPC solve {1e3 * solve:.1f} ms against a "
-                       f"{1e3 * walls[0]['cueing_info']['period']:.0f} ms update period.")
+            out.append(realtime_markdown(ac, walls))
     return "\n".join(out) + "\n"
+
+
+def realtime_markdown(aircraft: str, rows: list[dict]) -> str:
+    """Wall time per simulated second of the MPC flights, and the distribution of the MPC's update times."""
+    slow = max(rows, key=lambda r: r["wall_s"] / r["duration"])
+    per_s = {k: slow["wall"][k] / slow["duration"] for k in ("aircraft_s", "cueing_s", "closed_loop_s")}
+    info = [r["cueing_info"] for r in rows]
+    updates = sum(i["updates"] for i in info)
+    status: dict[str, int] = {}
+    for i in info:
+        for k, v in i["solver_status"].items():
+            status[k] = status.get(k, 0) + v
+    mean = sum(i["solve_time_mean_s"] * i["updates"] for i in info) / updates
+    return (f"* {aircraft}, mpc: slowest flight ({slow['manoeuvre']}) {slow['wall_s'] / slow['duration']:.2f} s of wall "
+            f"time per simulated second (aircraft {per_s['aircraft_s']:.3f}, cueing {per_s['cueing_s']:.3f}, closed loop "
+            f"{per_s['closed_loop_s']:.3f}; one process, {_threads(slow.get('threads', {}))}); "
+            f"MPC updates ({updates} in all, period {1e3 * info[0]['period']:.0f} ms, time limit "
+            f"{1e3 * info[0]['time_limit_s']:.0f} ms): mean {1e3 * mean:.2f} ms, worst p99 "
+            f"{1e3 * max(i['solve_time_p99_s'] for i in info):.1f} ms, max {1e3 * max(i['solve_time_max_s'] for i in info):.1f}"
+            f" ms ({sum(i.get('updates_over_time_limit', 0) for i in info)} over the time limit, "
+            f"{sum(i.get('updates_over_period', 0) for i in info)} over the period: the solver stops at its limit, "
+            "the rest is the process waiting for a core); solver status "
+            f"{', '.join(f'{k} {v}' for k, v in sorted(status.items()))}; fallbacks to the previous plan "
+            f"{sum(i['fallbacks'] for i in info)}.")
 
 
 def main(argv=None) -> int:
