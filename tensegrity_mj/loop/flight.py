@@ -421,8 +421,8 @@ def realtime_markdown(aircraft: str, rows: list[dict]) -> str:
             f"{1e3 * info[0]['time_limit_s']:.0f} ms): mean {1e3 * mean:.2f} ms, worst p99 "
             f"{1e3 * max(i['solve_time_p99_s'] for i in info):.1f} ms, max {1e3 * max(i['solve_time_max_s'] for i in info):.1f}"
             f" ms ({sum(i.get('updates_over_time_limit', 0) for i in info)} over the time limit, "
-            f"{sum(i.get('updates_over_period', 0) for i in info)} over the period: the solver stops at its limit, "
-            "the rest is the process waiting for a core); solver status "
+            f"{sum(i.get('updates_over_period', 0) for i in info)} over the period: OSQP stops at its limit; the "
+            "excess is the work around it and the process waiting for a core); solver status "
             f"{', '.join(f'{k} {v}' for k, v in sorted(status.items()))}; fallbacks to the previous plan "
             f"{sum(i['fallbacks'] for i in info)}.")
 
