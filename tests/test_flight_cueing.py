@@ -14,6 +14,8 @@ from tensegrity_mj.flight.vestibular import VestibularModel
 
 G = 9.81
 H = 0.008
+#: the MPC without its wall-clock limit: iteration counts alone decide, so a loaded machine gives the same plans
+DETERMINISTIC = cm.MPCParams(solve_budget=0.0)
 
 
 @pytest.fixture(scope="module")
@@ -123,8 +125,8 @@ def test_mpc_keeps_the_domain_margin_and_the_tension_floor_on_a_hard_step(worksp
     # the bounds; the margin is what is kept free of D
     motion = synthetic(8.0, f=lambda t: np.outer(t >= 0.5, [G, 0.0, 0.5 * G]),
                        w=lambda t: np.outer(t >= 0.5, [math.radians(20.0), 0.0, 0.0]))
-    res = cu.cue("mpc", motion, workspace)
-    mpc = cm.MPCCueing(workspace, cm.MPCParams(), VestibularModel(), res.info["period"])
+    res = cu.cue("mpc", motion, workspace, DETERMINISTIC)
+    mpc = cm.MPCCueing(workspace, DETERMINISTIC, VestibularModel(), res.info["period"])
     lim = mpc.lim
     assert np.all(np.abs(res.knots.c) <= lim * (1 + 1e-2) + 1e-3)
     assert np.all(lim <= workspace.room() + 1e-15)
@@ -196,7 +198,7 @@ def test_mpc_tilts_for_a_sustained_force_without_a_perceived_rotation(workspace)
     thr = VestibularModel().thresholds[3]
     out = {}
     for w in (1000.0, 0.0):
-        res = cu.cue("mpc", motion, workspace, cm.MPCParams(false_cue_weight=w))
+        res = cu.cue("mpc", motion, workspace, dataclasses.replace(DETERMINISTIC, false_cue_weight=w))
         sim, air, c = _perceived_plan(res, motion, workspace, 9.9)
         out[w] = np.abs(sim[:, 3]).max() / thr, sim[-1, 1], c[-1, 3]
     assert out[1000.0][0] < 1.0 < 1.3 < out[0.0][0]
@@ -224,7 +226,7 @@ def test_mpc_update_that_does_not_finish_flies_the_previous_plan_exactly(workspa
     # its coarse steps (from the 11th), to round-off of the exact integrator (1e-12 of the acceleration scale)
     model = VestibularModel()
     period = 5 * H
-    mpc = cm.MPCCueing(workspace, cm.MPCParams(), model, period)
+    mpc = cm.MPCCueing(workspace, DETERMINISTIC, model, period)
     stim = np.array([1.0, -0.5, 0.8, math.radians(5.0), 0.0, 0.0])
     x_air = np.zeros(model.discrete(H).a.shape[0])
     z = np.zeros(mpc.nz)

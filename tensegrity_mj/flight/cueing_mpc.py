@@ -289,7 +289,7 @@ class MPCCueing:
         self.solver.setup(sp.triu(hessian, format="csc"), np.zeros(self.nu + self.nv), sp.csc_matrix(self.c_gam),
                           *self._bounds(np.zeros(self.nz), None, None), verbose=False, eps_abs=p.tolerance,
                           eps_rel=p.tolerance, max_iter=p.max_iter, polishing=False, warm_starting=True,
-                          time_limit=p.solve_budget * self.period)
+                          time_limit=p.solve_budget * self.period if p.solve_budget > 0 else 1e10)  # 1e10: none
         self._ok = {osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE}
 
     def _bounds(self, z, x_air, u_air):

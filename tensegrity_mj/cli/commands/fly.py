@@ -65,7 +65,10 @@ def _run(args: argparse.Namespace) -> int:
             f"workspace use {s['workspace_use']['max']:.2f}, perceived specific-force RMSE "
             f"{', '.join(f'{x:.3g}' for x in f_rmse)} m/s^2")
     if s["solve_time_max_s"] is not None:
-        line += f", MPC solve max {1e3 * s['solve_time_max_s']:.3g} ms"
+        i = run.cue.info
+        line += (f", MPC updates mean {1e3 * i['solve_time_mean_s']:.3g} / p99 {1e3 * i['solve_time_p99_s']:.3g} / max "
+                 f"{1e3 * s['solve_time_max_s']:.3g} ms (time limit {1e3 * i['time_limit_s']:.3g} ms), "
+                 f"{i['fallbacks']} fallbacks")
     if run.realtime is not None:
         rt = run.realtime
         line += f"; realtime: {rt['late_chunks']} of {rt['chunks']} chunks late (worst {1e3 * rt['worst_lag_s']:.3g} ms)"
