@@ -23,9 +23,10 @@ def _median(f, repeats):
     return statistics.median(f() for _ in range(repeats))
 
 
-def raw_and_closed_loop(steps=1000, repeats=5):
+def raw_and_closed_loop(steps=3000, repeats=7):
     """(bare mj_step µs, closed-loop µs per step) on one core, interleaved: the elevator onset on the
-    MuJoCo plant (record mode, monitors included) against plain mj_step of the same model."""
+    MuJoCo plant (record mode, monitors and results included; the paper's 3 s, of which the ~2.2 s
+    before the desired motion leaves D are flown) against plain mj_step of the same model."""
     import mujoco
 
     from tensegrity_mj.loop import experiments as ex
@@ -358,7 +359,7 @@ def main(argv=None) -> int:
     if not kernels.enabled():
         print(json.dumps({"error": "the benchmarks time the compiled fast path: pip install 'tensegrity-mj[perf]'"}))
         return 2
-    raw, loop = raw_and_closed_loop(steps=50 if q else 1000, repeats=1 if q else 5)
+    raw, loop = raw_and_closed_loop(steps=50 if q else 3000, repeats=1 if q else 7)
     res.update(raw_step_us=raw, closed_loop_step_us=loop, closed_loop_vs_bare_ratio=loop / raw)
     res.update(batch_throughput(ns=(2, 4) if q else (64, 256), duration=0.02 if q else 0.5, repeats=1 if q else 3))
     res.update(scaling(ns=(1, 4) if q else (1, 4, 16, 64, 256, 1024, 4096), cabin_steps=200 if q else 2e5,
