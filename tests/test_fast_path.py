@@ -71,7 +71,7 @@ def test_each_kernel_piece_equals_its_numpy_function_on_random_states(setup):
         np.testing.assert_array_equal(hist[kernels.SLACK:kernels.SLACK + 6] > 0.5, cmd.slack[ctrl.tracker.active_index])
         np.testing.assert_allclose(spring[:, 1], cmd.rest_lengths, rtol=1e3 * cmd.condition * EPS)
         np.testing.assert_allclose(stiff, ctrl.stiffness / spring[:, 1], rtol=EPS)
-        np.testing.assert_array_equal(hist[kernels.BARS:kernels.BARS + 36].reshape(6, 2, 3), r.bars)
+        np.testing.assert_array_equal(wk[kernels.WK_BARS:kernels.WK_BARS + 36].reshape(6, 2, 3), r.bars)
         # the least cross-bar distance: sums of ~10 products of coordinates ~5 m, then a square root
         assert hist[kernels.DIST] == pytest.approx(min_cross_bar_distances(r.bars), abs=1e2 * EPS * 10)
 

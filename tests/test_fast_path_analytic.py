@@ -82,7 +82,7 @@ def test_analytic_row_equals_the_plant_reading_and_the_controller_on_random_stat
         # the reading is the plant's own, copied
         assert np.array_equal(hist[kernels.Q:kernels.Q + 6], r.q) and np.array_equal(hist[kernels.QD:kernels.QD + 6], r.qd)
         assert np.array_equal(hist[kernels.LEN:kernels.LEN + 12], r.lengths)
-        assert np.array_equal(hist[kernels.BARS:kernels.DIST].reshape(6, 2, 3), r.bars)
+        assert np.array_equal(wk[kernels.WK_BARS:kernels.WK_BARS + 36].reshape(6, 2, 3), r.bars)
         # the controller in another operation order: 6-term sums (u: Q ≈ 1.75e4 times η, so 1e3 ε of |u|),
         # T^a and the rest lengths with cond(A^a) on top (tests/test_fast_path.py, same bounds)
         u, t_req = cmd.control, cmd.requested_tensions

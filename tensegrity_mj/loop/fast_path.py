@@ -130,8 +130,12 @@ def run(plants, controller: TrackingController, track: DesiredTrack, domains, *,
     st = np.empty((n_cab, 13))
     st[:, :12] = controller.passive_rest_lengths
     st[:, 12] = [getattr(p, "psi_branch", 0.0) for p in plants]  # the analytic state's ψ needs no branch
-    f = _Flight(n_run.astype(np.int64), record, des, des_index, np.full((n_cab, n if record else 1, kn.WIDTH), np.nan),
-                st, np.zeros(n_cab, dtype=np.int64), np.zeros(n_cab, dtype=np.int64))
+    # a recorded row has every column written by the kernel and no row past a cabin's last is read, so the
+    # histories need no fill (np.full would touch ~1 kB per cabin-step before the flight); the one row of
+    # record=False is read even for a cabin that never flew, so it starts as NaN
+    hist = np.empty((n_cab, n, kn.WIDTH)) if record else np.full((n_cab, 1, kn.WIDTH), np.nan)
+    f = _Flight(n_run.astype(np.int64), record, des, des_index, hist, st, np.zeros(n_cab, dtype=np.int64),
+                np.zeros(n_cab, dtype=np.int64))
     with _threads(threads, n_cab):
         diverged = (_fly_mujoco if backend == "mujoco" else _fly_analytic)(plants, controller, f)
     if not record:

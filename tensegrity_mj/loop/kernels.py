@@ -78,8 +78,11 @@ except ImportError:  # pragma: no cover - exercised where numba is missing
 #: whether callers may use the kernels (tests set it False to force the reference path)
 ENABLED = numba is not None
 
-# History row layout (one float row per step); DIST: least axis distance of a base bar and a cabin bar
-Q, QD, QDD, REST, LEN, REQ, U, COND, SLACK, BARS, DIST, WIDTH = 0, 6, 12, 18, 30, 42, 48, 54, 55, 61, 97, 98
+# History row layout (one float row per step); DIST: least axis distance of a base bar and a cabin bar.
+# The Warp path appends the 12 bar end points (BARS, its rows WARP_WIDTH wide) and measures DIST on the host.
+Q, QD, QDD, REST, LEN, REQ, U, COND, SLACK, DIST, WIDTH = 0, 6, 12, 18, 30, 42, 48, 54, 55, 61, 62
+BARS, WARP_WIDTH = WIDTH, WIDTH + 36
+WK_BARS = 256  #: the row's bar end points (36) in the work array
 # fpar: Λ (36), Q (36), β1, β2, β3, ε, ψ0, u0 (6), k active (6), k all (12)
 FL, FQ, FB1, FB2, FB3, FEPS, FPSI0, FU0, FKA, FK, FN = 0, 36, 72, 73, 74, 75, 76, 77, 83, 89, 101
 # ipar: active (6), bar-end sites (12), ntendon, then ten_J's sparsity: rownnz, rowadr, colind
@@ -95,7 +98,7 @@ FN_CHECKPOS, FN_CHECKVEL, FN_FORWARDSKIP, FN_CHECKACC, FN_EULER, FN_RK4, FN_IMPL
 STAGE_POS = 1  #: mjtStage.mjSTAGE_POS
 INT_EULER, INT_RK4, INT_IMPLICIT, INT_IMPLICITFAST = 0, 1, 2, 3  #: mjtIntegrator
 RUNNING, DONE, DIVERGED, SINGULAR = 0, 1, 2, 3  #: per-cabin status after a run
-SCRATCH = 256  #: length of a cabin's work array
+SCRATCH = 292  #: length of a cabin's work array
 
 
 def enabled() -> bool:
@@ -378,7 +381,7 @@ if numba is not None:
         """The row after the plant's reading, whatever the plant: TrackingController.commands and the monitors' inputs.
 
         On entry: q, q̇, the tendon lengths, [A^a | I] in wk[84:156] and the bar end points in
-        h[BARS:DIST]. Writes the history row ``h`` (all but q̈) and the command's 12 rest lengths
+        wk[WK_BARS:WK_BARS + 36]. Writes the history row ``h`` (all but q̈) and the command's 12 rest lengths
         into st[:12]. Returns False (the row's command NaN, st unchanged) if A^a is singular.
         """
         aug, u, eta = wk[84:156], wk[156:162], wk[162:168]
@@ -389,7 +392,7 @@ if numba is not None:
             h[QD + j] = qd[j]
         for t in range(12):
             h[LEN + t] = tenlen[t]
-        h[DIST] = min_cross_distance(h[BARS:DIST], wk[238:241], wk[241:244])
+        h[DIST] = min_cross_distance(wk[WK_BARS:WK_BARS + 36], wk[238:241], wk[241:244])
         if not invert(aug):
             for j in range(REST, SLACK + 6):
                 h[j] = np.nan
@@ -424,7 +427,7 @@ if numba is not None:
         for t in range(12):
             sid = ip[ISITE + t]
             for c in range(3):
-                h[BARS + 3 * t + c] = xpos[sid, c]
+                wk[WK_BARS + 3 * t + c] = xpos[sid, c]
         if not command_row(q, qd, tenlen, des, fp, ip, st, h, wk):
             return False
         for t in range(12):
@@ -557,7 +560,7 @@ if numba is not None:
         analytic_compiled.kinematics(q, consts, tenlen, jac, bars)
         active_columns(jac, ip, wk[84:156])
         for k in range(36):
-            h[BARS + k] = bars[k // 6, (k // 3) % 2, k % 3]
+            wk[WK_BARS + k] = bars[k // 6, (k // 3) % 2, k % 3]
         return command_row(q, qd, tenlen, des, fp, ip, st, h, wk)
 
     @_jit

@@ -226,7 +226,7 @@ class _DeviceLoop:
         self.d = cabins._device_data(self.m)
         fp, ip = kn.pack(controller, PSI0, cabins.sites, cabins.template)
         des, des_index = desired_rows(track, n)
-        self.chunk = max(1, min(n, HISTORY_BUDGET // (kn.WIDTH * nw * 4))) if record else 1
+        self.chunk = max(1, min(n, HISTORY_BUDGET // (kn.WARP_WIDTH * nw * 4))) if record else 1
         f32 = lambda a: wp.array(np.ascontiguousarray(a, dtype=np.float32), dtype=float)  # noqa: E731
         i32 = lambda a: wp.array(np.ascontiguousarray(a, dtype=np.int32), dtype=int)  # noqa: E731
         self.step = wp.zeros(1, dtype=int)
@@ -235,7 +235,7 @@ class _DeviceLoop:
         self.psi_ref = f32(cabins.q_g[:, 0])
         self.status = wp.zeros(nw, dtype=int)
         self.last = i32(n_run)
-        self.hist = f32(np.full((self.chunk, kn.WIDTH, nw), np.nan))
+        self.hist = f32(np.full((self.chunk, kn.WARP_WIDTH, nw), np.nan))
         self.slot = wp.zeros(nw, dtype=int)
         self.scratch = wp.zeros((nw, cabins.wk.SCRATCH), dtype=float)
         self.dforce = wp.zeros((nw, 6), dtype=float)
@@ -261,10 +261,10 @@ class _DeviceLoop:
         wp.launch(wk.advance_step, dim=1, inputs=[self.step])
 
     def fly(self) -> np.ndarray:
-        """Every step; the histories (N, n, WIDTH) float32 (record=False: (N, 1, WIDTH), the last row)."""
+        """Every step; the histories (N, n, WARP_WIDTH) float32 (record=False: (N, 1, WARP_WIDTH), the last row)."""
         wp = self.cabins.wp
         nw = self.cabins.n_world
-        rows = np.full((nw, self.n if self.record else 1, kn.WIDTH), np.nan, dtype=np.float32)
+        rows = np.full((nw, self.n if self.record else 1, kn.WARP_WIDTH), np.nan, dtype=np.float32)
         graph = self._graph()
         start = 0
         for i in range(self.n):
