@@ -140,9 +140,8 @@ def run(plants, controller: TrackingController, track: DesiredTrack, domains, *,
         diverged = (_fly_mujoco if backend == "mujoco" else _fly_analytic)(plants, controller, f)
     if not record:
         return [timing_result(f.hist[s], int(f.last[s]), track, controller, plants[s].dt) for s in range(n_cab)]
-    return [history_result(f.hist[s, :f.last[s]], track, s, f.status[s], ends[s], controller, domains[s], bar_diameter,
-                           plants[s].dt, dist=f.hist[s, :f.last[s], kn.DIST].copy(), diverged=diverged[s])
-            for s in range(n_cab)]
+    return history_results(f.hist, f.last, f.status, ends, track, controller, domains, bar_diameter, plants[0].dt,
+                           dist=f.hist[:, :, kn.DIST], diverged=diverged)
 
 
 def _fly_mujoco(plants, controller: TrackingController, f: _Flight) -> list:
@@ -190,35 +189,53 @@ def _fly_analytic(plants, controller: TrackingController, f: _Flight) -> list:
     return [worded(p) for p in plants]
 
 
-def history_result(h, track: DesiredTrack, s: int, status: int, end: Fault | None, controller, domain,
-                   bar_diameter: float, dt: float, *, dist, diverged) -> RunResult:
-    """A cabin's RunResult from its history rows (:mod:`.kernels`' layout), with the monitors run on them.
+def history_results(hist, last, status, ends, track: DesiredTrack, controller, domains, bar_diameter: float,
+                    dt: float, *, dist, diverged) -> list[RunResult]:
+    """Every cabin's RunResult from the histories (N, n, width) of a compiled run (:mod:`.kernels`' layout),
+    with the monitors run on each; shared by every compiled path (numba, Warp).
 
-    ``dist`` (n,) holds the least base-bar/cabin-bar distances; ``diverged(t_end)`` words a
-    divergence in the step ending at t_end. Shared by every compiled path (numba, Warp).
+    ``last`` (N,) rows recorded per cabin (rows past them are never read), ``status`` (N,) why each
+    ended, ``ends`` the desired motion's exit from D per cabin (or None), ``dist`` (N, n) the least
+    base-bar/cabin-bar distances, ``diverged[s](t_end)`` words a divergence in the step ending at
+    t_end. The results' histories are views of ``hist`` (no copies: a batch's histories can be
+    hundreds of MB); the tensions and slack flags are computed once for all cabins.
     """
-    last = len(h)
-    col = lambda a, w: np.ascontiguousarray(h[:, a:a + w])  # noqa: E731
-    q, rest, lengths = col(kn.Q, 6), col(kn.REST, 12), col(kn.LEN, 12)
-    tension = np.maximum(controller.stiffness / rest * (lengths - rest), 0.0)  # rates k/l_r, as the reference's
+    block = lambda a, w: hist[:, :, a:a + w]  # noqa: E731
+    q, qd, qdd, rest, lengths, req, u = (block(a, w) for a, w in ((kn.Q, 6), (kn.QD, 6), (kn.QDD, 6), (kn.REST, 12),
+                                                                   (kn.LEN, 12), (kn.REQ, 6), (kn.U, 6)))
+    with np.errstate(all="ignore"):  # rows past a cabin's last hold whatever the allocator left there
+        tension = np.maximum(controller.stiffness / rest * (lengths - rest), 0.0)  # rates k/l_r, as the reference's
     slack = tension <= 0.0
-    slack[:, controller.tracker.active_index] |= h[:, kn.SLACK:kn.SLACK + 6] > 0.5
-    t = np.asarray(track.t[:last], dtype=float)
-    faults, _ = detect_faults(t, slack, dist, first_violations(domain, q), h[:, kn.COND].copy(), bar_diameter)
-    stop_reason = None
+    slack[..., controller.tracker.active_index] |= hist[:, :, kn.SLACK:kn.SLACK + 6] > 0.5
+    cond = hist[:, :, kn.COND]
+    results = []
+    for s in range(len(last)):
+        r = slice(0, int(last[s]))
+        t = np.asarray(track.t[r], dtype=float)
+        faults, _ = detect_faults(t, slack[s, r], dist[s, r], first_violations(domains[s], q[s, r]), cond[s, r],
+                                  bar_diameter)
+        stop_reason = _stop(int(status[s]), t, faults, ends[s], diverged[s], dt)
+        q_des, qd_des, qdd_des = track.of_cabin(s, r)  # views: cabins flying one motion share its rows
+        results.append(RunResult(t=t, q=q[s, r], qd=qd[s, r], qdd=qdd[s, r], q_des=q_des, qd_des=qd_des,
+                                 qdd_des=qdd_des, rest_lengths=rest[s, r], tensions=tension[s, r],
+                                 requested_tensions=req[s, r], slack=slack[s, r], min_bar_distance=dist[s, r],
+                                 control=u[s, r], faults=faults, stop_reason=stop_reason, active=controller.active,
+                                 dt=dt))
+    return results
+
+
+def _stop(status: int, t, faults: list, end: Fault | None, diverged, dt: float) -> str | None:
+    """Why a cabin's run ended (the fault that says so appended to ``faults``), or None if it flew to the end."""
     if status == kn.DIVERGED:
-        stop_reason = str(SimulationError(diverged(float(t[-1]) + dt)))
-        faults.append(Fault(float(t[-1]), "divergence", stop_reason))
-    elif status == kn.SINGULAR:
-        stop_reason = singular_stop(float(t[-1]), faults)
-    elif end is not None:
+        reason = str(SimulationError(diverged(float(t[-1]) + dt)))
+        faults.append(Fault(float(t[-1]), "divergence", reason))
+        return reason
+    if status == kn.SINGULAR:
+        return singular_stop(float(t[-1]), faults)
+    if end is not None:
         faults.append(end)
-        stop_reason = end.detail
-    q_des, qd_des, qdd_des = (np.array(x) for x in track.of_cabin(s, slice(0, last)))
-    return RunResult(t=t, q=q, qd=col(kn.QD, 6), qdd=col(kn.QDD, 6), q_des=q_des, qd_des=qd_des, qdd_des=qdd_des,
-                     rest_lengths=rest, tensions=tension, requested_tensions=col(kn.REQ, 6), slack=slack,
-                     min_bar_distance=dist, control=col(kn.U, 6), faults=faults, stop_reason=stop_reason,
-                     active=controller.active, dt=dt)
+        return end.detail
+    return None
 
 
 def timing_result(h, last: int, track: DesiredTrack, controller, dt: float) -> RunResult:

@@ -47,7 +47,7 @@ from ..model.geometry import BARS
 from ..model.prestress import PSI0
 from . import kernels as kn
 from .closed_loop import DesiredTrack, RunResult, steps_to_fly
-from .monitors import Fault, min_cross_bar_distances
+from .monitors import min_cross_bar_distances
 
 PRECISION = "float32"
 EXTRA = "engines"  #: the pip extra that installs mujoco-warp and warp-lang
@@ -208,8 +208,7 @@ class WarpCabins:
 
             return [timing_result(rows[s].astype(float), int(last[s]), track, controller, self.dt)
                     for s in range(self.n_world)]
-        return [_result(rows[s, :last[s]].astype(float), track, s, int(status[s]), ends[s], controller, domains[s],
-                        bar_diameter, self.dt) for s in range(self.n_world)]
+        return _results(rows.astype(float), last, status, ends, track, controller, domains, bar_diameter, self.dt)
 
 
 class _DeviceLoop:
@@ -305,15 +304,17 @@ def _integrate(mjw, m, d) -> None:
         raise SimulationError(f"the mujoco-warp backend does not step integrator {m.opt.integrator}")
 
 
-def _result(h, track: DesiredTrack, s: int, status: int, end: Fault | None, controller, domain, bar_diameter: float,
-            dt: float) -> RunResult:
-    """A Warp cabin's RunResult (fast_path.history_result; bar distances from the recorded bar ends)."""
-    from .fast_path import history_result
+def _results(rows, last, status, ends, track: DesiredTrack, controller, domains, bar_diameter: float,
+             dt: float) -> list[RunResult]:
+    """The Warp cabins' RunResults (fast_path.history_results; bar distances from the recorded bar ends)."""
+    from .fast_path import history_results
 
-    dist = min_cross_bar_distances(np.ascontiguousarray(h[:, kn.BARS:kn.BARS + 36]).reshape(len(h), 6, 2, 3))
-    return history_result(h, track, s, status, end, controller, domain, bar_diameter, dt, dist=dist,
-                          diverged=lambda t_end: f"MuJoCo Warp diverged in the step ending at t = {t_end:.6g} s "
-                                                 f"({DIVERGENCE})")
+    n_world, n = rows.shape[:2]
+    with np.errstate(all="ignore"):  # rows past a cabin's last are NaN
+        dist = min_cross_bar_distances(np.ascontiguousarray(rows[:, :, kn.BARS:kn.BARS + 36]).reshape(n_world, n, 6, 2, 3))
+    diverged = lambda t_end: f"MuJoCo Warp diverged in the step ending at t = {t_end:.6g} s ({DIVERGENCE})"  # noqa: E731
+    return history_results(rows, last, status, ends, track, controller, domains, bar_diameter, dt, dist=dist,
+                           diverged=[diverged] * n_world)
 
 
 @functools.lru_cache(maxsize=1)
