@@ -105,14 +105,19 @@ def batch_throughput(ns=(64, 256), duration=0.5, repeats=3):
     return {"batch_threads": cores, **out, "batch_vs_bare_ratio": ratio}
 
 
-def scaling(ns=(1, 4, 16, 64, 256, 1024, 4096), cabin_steps=2e5, plot=None):
-    """Closed-loop cabin-steps/s against the number of cabins N (every core), and where adding cabins stops
-    paying: the least N within 5 % of the best throughput."""
+def scaling(ns=(1, 4, 16, 64, 256, 1024, 4096), cabin_steps=2e5, plot=None, repeats=3):
+    """Closed-loop cabin-steps/s against the number of cabins N (every core, histories recorded), the median of
+    ``repeats``, and where adding cabins stops paying: the least N within 5 % of the best throughput.
+
+    Each run flies at most 1.5 s (robust-nominal's desired motion stays inside D that long, so every requested
+    step is flown) and about ``cabin_steps`` cabin-steps; fewer cabins fly more runs."""
     _closed_batch(2, 0.01, 0)
     out = {}
     for n in ns:
-        duration = max(0.02, round(cabin_steps / n) * 1e-3)
-        out[str(n)] = _closed_batch(n, duration, 0)
+        duration = min(1.5, max(0.02, round(cabin_steps / n) * 1e-3))
+        runs = max(1, int(round(cabin_steps / (n * duration / 1e-3))))
+        out[str(n)] = statistics.median(
+            statistics.mean(_closed_batch(n, duration, 0, record=True) for _ in range(runs)) for _ in range(repeats))
     best = max(out.values())
     saturation = min(int(k) for k, v in out.items() if v >= 0.95 * best)
     if plot:
@@ -362,7 +367,8 @@ def main(argv=None) -> int:
     raw, loop = raw_and_closed_loop(steps=50 if q else 3000, repeats=1 if q else 7)
     res.update(raw_step_us=raw, closed_loop_step_us=loop, closed_loop_vs_bare_ratio=loop / raw)
     res.update(batch_throughput(ns=(2, 4) if q else (64, 256), duration=0.02 if q else 0.5, repeats=1 if q else 3))
-    res.update(scaling(ns=(1, 4) if q else (1, 4, 16, 64, 256, 1024, 4096), cabin_steps=200 if q else 2e5,
+    res.update(scaling(ns=(1, 4) if q else (1, 4, 16, 64, 256, 1024, 4096), cabin_steps=200 if q else 1e5,
+                       repeats=1 if q else 3,
                        plot=None if q else Path(args.out) / "scaling.png"))
     res.update(warp_batch_throughput(n=2 if q else None, steps=5 if q else None))
     res.update(bounds(sample=3 if q else 50))
