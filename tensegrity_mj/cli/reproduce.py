@@ -6,7 +6,8 @@
 * ``DIR/statics.json`` and ``figures/fig3_continuation.png``: statics of both analytic variants;
 * ``DIR/bounds.json``: controller bounds β0..β3 on the paper's grid, both variants;
 * ``DIR/runs/*.npz|json`` and ``figures/fig4..fig11``: the experiments flown on MuJoCo;
-* ``DIR/validation/``: the MuJoCo-vs-analytic validation report (:func:`validation.run_validation`);
+* ``DIR/validation/``: the MuJoCo-vs-analytic validation report (:func:`validation.run_validation`), computed
+  in a child process beside the other stages (it depends on none of them), so two cores share the job;
 * ``DIR/video/elevator.mp4``: the elevator manoeuvre rendered headless;
 * ``DIR/index.md`` (paper vs `paper` variant vs `rigid`/MuJoCo, checks, stage times, links)
   and ``DIR/reproduce.json`` (the same, machine-readable).
@@ -75,6 +76,7 @@ class Job:
         self.checks: list[Check] = []
         self.timings: dict[str, float] = {}
         self.experiments: dict = {}
+        self._validation = None  #: the validation report's future (a child process)
         from ..model.design import Design
 
         self.design = Design.paper()
@@ -197,9 +199,12 @@ class Job:
                        f"(r = {s['guarantee_r']:g})")
 
     def validation(self):
-        from validation import run_validation
-
-        metrics = run_validation(self.out / "validation", self.quick)
+        """The validation report's verdicts; the report itself is computed in a child process started with
+        the job (:meth:`run`), beside the other stages, since it depends on none of them."""
+        if self._validation is None:
+            self._start_validation()
+        metrics = self._validation.result()
+        self.timings["validation report (its own time, run in parallel)"] = metrics.get("wall_s")
         self.results["validation"] = {"verdicts": metrics.get("verdicts", {}), "all_pass": metrics.get("all_pass"),
                                       "closed_loop": metrics.get("closed_loop"),
                                       "paper_vs_rigid": {k: v for k, v in (metrics.get("paper_vs_rigid") or {}).items()
@@ -232,14 +237,31 @@ class Job:
     def stages(self):
         return [("models", self.models), ("statics (both variants, Fig. 3)", self.statics),
                 ("controller bounds", self.bounds), ("aircraft trims", self.trims),
-                ("experiments on MuJoCo (Figs 4-11)", self.experiments_stage), ("validation report", self.validation),
-                ("video", self.video), ("index.md", self.index)]
+                ("experiments on MuJoCo (Figs 4-11)", self.experiments_stage), ("video", self.video),
+                ("validation report", self.validation), ("index.md", self.index)]  # validation: computed in parallel
+
+    def _start_validation(self) -> None:
+        import concurrent.futures
+        import multiprocessing
+
+        # spawn: a fresh interpreter, whatever threads (numba's, MuJoCo's) this process runs later
+        self._pool = concurrent.futures.ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
+        self._validation = self._pool.submit(_run_validation, str(self.out / "validation"), self.quick)
 
     def run(self, show_progress: bool = True) -> dict:
         from tqdm import tqdm
 
         stages = self.stages()
         start = time.perf_counter()
+        self._start_validation()
+        try:
+            self._run_stages(stages, show_progress, tqdm)
+        finally:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+        self.timings["total"] = time.perf_counter() - start
+        return self._write_record()
+
+    def _run_stages(self, stages, show_progress: bool, tqdm) -> None:
         with tqdm(total=len(stages), desc="reproduce", unit="stage", disable=not show_progress,
                   bar_format="{desc}: {n_fmt}/{total_fmt} |{bar}| {elapsed} {postfix}") as bar:
             for label, fn in stages:
@@ -252,7 +274,8 @@ class Job:
                     self.check(f"stage '{label}' ran", False, f"{type(exc).__name__}: {first}")
                 self.timings[label] = time.perf_counter() - t0
                 bar.update(1)
-        self.timings["total"] = time.perf_counter() - start
+
+    def _write_record(self) -> dict:
         record = {"quick": self.quick, "passed": all(c.passed for c in self.checks),
                   "checks": [dataclasses.asdict(c) for c in self.checks], "results": self.results,
                   "provenance": provenance(self.design, self.command)}
@@ -376,6 +399,15 @@ class Job:
                 m["cabin_mass_table"], "",
                 f"Made by tensegrity-mj {prov['tensegrity_mj_version']} with MuJoCo {prov['mujoco_version']} "
                 f"(design hash {prov['design_hash']}); wall time per stage: [timings.json](timings.json).", ""]
+
+
+def _run_validation(folder: str, quick: bool) -> dict:
+    """The validation report, in a child process: its metrics and its own wall time."""
+    from validation import run_validation
+
+    start = time.perf_counter()
+    metrics = run_validation(Path(folder), quick)
+    return dict(metrics, wall_s=time.perf_counter() - start)
 
 
 def _json_default(x):
