@@ -159,7 +159,7 @@ def _f(x):
 def fly(aircraft: str = "c172p", manoeuvre: str = "elevator", duration: float = 60.0, cueing: str = "classical",
         backend: str = "mujoco", design: Design | None = None, *, altitude: float | None = None,
         speed: float | None = None, params=None, seed: int = 1, realtime: bool = False, dt: float | None = None,
-        tension_margin: float = TENSION_MARGIN, margin: float = 0.1) -> FlightRun:
+        tension_margin: float = TENSION_MARGIN, margin: float = 0.1, integrator: str | None = None) -> FlightRun:
     """Fly ``manoeuvre`` of ``aircraft`` for ``duration`` s with ``cueing`` on ``backend`` (see the module docstring).
 
     ``params``: :class:`~tensegrity_mj.flight.cueing.ClassicalParams` or
@@ -177,7 +177,7 @@ def fly(aircraft: str = "c172p", manoeuvre: str = "elevator", duration: float = 
     design = design or Design.paper()
     wall = {}
     start = time.perf_counter()
-    plant = make_plant(backend, design, dt=dt)
+    plant = make_plant(backend, design, dt=dt, integrator=integrator)
     tracker = design_tracker(plant, design, ACTIVE_SADDLES, ControllerParams.paper())
     reading = equilibrium_reading(plant)
     q_g = reading.q.copy()

@@ -52,7 +52,8 @@ def _run(args: argparse.Namespace) -> int:
         check_writable(args.summary_json)
     design = design_from_args(args)
     run = flight.fly(args.aircraft, args.manoeuvre, args.duration, args.cueing, args.backend, design,
-                     altitude=args.altitude, speed=args.speed, seed=args.seed, realtime=args.realtime)
+                     altitude=args.altitude, speed=args.speed, seed=args.seed, realtime=args.realtime,
+                     integrator=args.integrator)
     record = flight.save(run, out, args.summary_json, command=getattr(args, "invocation", None))
     if args.plot:
         from ...outputs.flight_plots import flight_figures
@@ -86,6 +87,7 @@ def register(sub, add_design_arguments) -> None:
                                    "its motion into cabin motion with a cueing algorithm, fly that in closed loop and "
                                    "compare what the pilot perceives (vestibular model) in the aircraft and in the "
                                    "simulator. JSBSim aircraft and the mpc cueing need the extra 'flight'.")
+    from ...plants import ENGINES
     from ..parsing import examples_epilog
 
     p.epilog = examples_epilog((
@@ -97,7 +99,9 @@ def register(sub, add_design_arguments) -> None:
                    help="elevator, flap, throttle, turn, climb, approach, takeoff, turbulence")
     p.add_argument("--duration", type=_finite("s"), default=60.0, metavar="S", help="seconds to fly")
     p.add_argument("--cueing", default="classical", metavar="ALG", help="none, classical or mpc")
-    p.add_argument("--backend", choices=("mujoco", "analytic"), default="mujoco", help="plant")
+    p.add_argument("--backend", choices=tuple(ENGINES), default="mujoco", help="the engine that simulates the plant")
+    p.add_argument("--integrator", default=None, metavar="NAME",
+                   help="one of the engine's integrators (default: its first; analytic rk4 flies on the compiled path)")
     p.add_argument("--altitude", type=_finite("m"), default=None, metavar="M",
                    help="trim altitude (default: per aircraft, e.g. c172p 1000 m, A320 3000 m)")
     p.add_argument("--speed", type=_finite("m/s"), default=None, metavar="MPS",
