@@ -252,8 +252,8 @@ def test_physics_model_without_meshes_steps_bit_for_bit_like_the_full_model():
     assert 0 < used and 100 * used <= lean.model.narena, (used, lean.model.narena)
 
 
-@needs_numba
-def test_divergence_on_the_fast_path_is_reported_as_on_the_reference(monkeypatch, capfd):
+def _fly_both_from_rest_kicked(monkeypatch, velocity, n=5):
+    """(fast, reference): the paper's controller from the equilibrium with q̇ = ``velocity``, n steps held at q_g."""
     from tensegrity_mj.loop.closed_loop import Domain, run_closed_loop
 
     d = Design.paper()
@@ -263,13 +263,18 @@ def test_divergence_on_the_fast_path_is_reported_as_on_the_reference(monkeypatch
         plant = MujocoPlant(d)
         tracker = ex.design_tracker(plant, d, (1, 2, 3, 4, 5, 6), ControllerParams.paper())
         q_g = plant.read().q
-        plant.reset(q_g, [0, 0, 0, 0, 0, 2e10])  # above MuJoCo's 1e10 bound on qvel: the first step diverges
-        n = 5
+        plant.reset(q_g, velocity)
         desired = (np.arange(n) * plant.dt, np.tile(q_g, (n, 1)), np.zeros((n, 6)), np.zeros((n, 6)))
         out.append(run_closed_loop(plant, tracker, desired, Domain.paper(q_g, d.base_side),
                                    passive_rest_lengths=d.prestress.rest_lengths, stiffness=d.stiffness,
                                    bar_diameter=2 * d.bar_radius, t_end=(n - 1) * plant.dt))
-    fast, ref = out
+    return out
+
+
+@needs_numba
+def test_divergence_on_the_fast_path_is_reported_as_on_the_reference(monkeypatch, capfd):
+    # above MuJoCo's 1e10 bound on qvel: the first step diverges
+    fast, ref = _fly_both_from_rest_kicked(monkeypatch, [0, 0, 0, 0, 0, 2e10])
     assert ref.faults[-1].kind == "divergence" and "QVEL" in ref.stop_reason and len(ref.t) == 1
     assert [f.as_dict() for f in fast.faults] == [f.as_dict() for f in ref.faults]
     assert fast.stop_reason == ref.stop_reason and len(fast.t) == len(ref.t)
@@ -278,25 +283,12 @@ def test_divergence_on_the_fast_path_is_reported_as_on_the_reference(monkeypatch
 
 
 @needs_numba
-@pytest.mark.parametrize("speed", [1e50, 1e150])
-def test_a_non_finite_command_stops_both_paths_alike(speed, monkeypatch):
-    """A state so far beyond round-off that the command overflows (an invertible A^a, NaN rest lengths)."""
-    from tensegrity_mj.loop.closed_loop import Domain, run_closed_loop
-
-    d = Design.paper()
-    out = []
-    for enabled in (True, False):
-        monkeypatch.setattr(kernels, "ENABLED", enabled)
-        plant = MujocoPlant(d)
-        tracker = ex.design_tracker(plant, d, (1, 2, 3, 4, 5, 6), ControllerParams.paper())
-        q_g = plant.read().q
-        plant.reset(q_g, [0, 0, 0, 0, 0, speed])
-        n = 5
-        desired = (np.arange(n) * plant.dt, np.tile(q_g, (n, 1)), np.zeros((n, 6)), np.zeros((n, 6)))
-        out.append(run_closed_loop(plant, tracker, desired, Domain.paper(q_g, d.base_side),
-                                   passive_rest_lengths=d.prestress.rest_lengths, stiffness=d.stiffness,
-                                   bar_diameter=2 * d.bar_radius, t_end=(n - 1) * plant.dt))
-    fast, ref = out
+@pytest.mark.parametrize("speed,ends", [(1e50, "divergence"), (1e150, "singular_active_set")])
+def test_a_non_finite_command_stops_both_paths_alike(speed, ends, monkeypatch):
+    """States far beyond round-off: at 1e50 m/s the command is still finite and MuJoCo's step diverges; at
+    1e150 m/s the command overflows (an invertible A^a, NaN rest lengths) and the cabin stops as singular."""
+    fast, ref = _fly_both_from_rest_kicked(monkeypatch, [0, 0, 0, 0, 0, speed])
+    assert ref.faults[-1].kind == ends
     assert [f.as_dict() for f in fast.faults] == [f.as_dict() for f in ref.faults]
     assert fast.stop_reason == ref.stop_reason and len(fast.t) == len(ref.t)
 
