@@ -34,8 +34,13 @@ ACTIVE_SADDLES = (1, 2, 3, 4, 5, 6)  #: the paper's active set (eq 38 onwards)
 
 
 def spring_tensions(lengths, rest_lengths, stiffness) -> np.ndarray:
-    """Pull-only tendon law T = (k/l_r)(l − l_r) for l > l_r, else 0 (N)."""
-    return np.maximum(stiffness / rest_lengths * (lengths - rest_lengths), 0.0)
+    """Pull-only tendon law T = (k/l_r)(l − l_r) for l > l_r, else 0 (N), with the tendons' stiffness k."""
+    return tensions_at_rates(lengths, rest_lengths, stiffness / rest_lengths)
+
+
+def tensions_at_rates(lengths, rest_lengths, spring_rates) -> np.ndarray:
+    """The pull-only tendon law with the spring rates k/l_r themselves (what a plant holds): max(rate (l − l_r), 0)."""
+    return np.maximum(spring_rates * (lengths - rest_lengths), 0.0)
 
 
 def _as_matrix(name: str, value) -> np.ndarray:

@@ -302,3 +302,25 @@ def test_no_numba_environment_variable_forces_the_reference_path():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                          env={**os.environ, "TENSEGRITY_MJ_NO_NUMBA": "1"})
     assert out.stdout.strip() == "False"
+
+
+def test_the_kernels_mujoco_constants_are_mujocos():
+    """The compiled path names MuJoCo's enums by value (it cannot import mujoco): they must match."""
+    assert kernels.STAGE_POS == int(mujoco.mjtStage.mjSTAGE_POS)
+    assert (kernels.INT_EULER, kernels.INT_RK4, kernels.INT_IMPLICIT, kernels.INT_IMPLICITFAST) == tuple(
+        int(getattr(mujoco.mjtIntegrator, f"mjINT_{n}")) for n in ("EULER", "RK4", "IMPLICIT", "IMPLICITFAST"))
+    assert tuple(kernels.MUJOCO_FUNCTIONS[i] for i in (kernels.FN_RK4, kernels.FN_SOLVEM)) == ("mj_RungeKutta",
+                                                                                                 "mj_solveM")
+
+
+def test_a_model_that_compares_forward_and_inverse_dynamics_stays_on_the_reference():
+    """mjENBL_FWDINV adds a comparison to mj_step that the compiled step does not make."""
+    from tensegrity_mj.loop import fast_path
+
+    d = Design.paper()
+    plant = MujocoPlant(d)
+    ctrl = TrackingController(ex.design_tracker(plant, d, (1, 2, 3, 4, 5, 6), ControllerParams.paper()),
+                              d.prestress.rest_lengths, np.full(12, d.stiffness))
+    assert fast_path.applies([plant], ctrl) == kernels.enabled()
+    plant.model.opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_FWDINV)
+    assert not fast_path.applies([plant], ctrl)

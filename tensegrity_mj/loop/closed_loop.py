@@ -31,7 +31,7 @@ import dataclasses
 
 import numpy as np
 
-from ..control import DesiredState, RobustTracker, TendonCommand, TrackingController
+from ..control import DesiredState, RobustTracker, TendonCommand, TrackingController, tensions_at_rates
 from ..errors import ControllerError, SimulationError
 from .monitors import (
     CHANNELS,
@@ -157,13 +157,14 @@ def run_cabins(plants, controller, desired, domains, *, passive_rest_lengths=Non
     track = DesiredTrack.of(desired, len(plants))
     from . import fast_path
 
-    eligible = on_fault == "record" and fast_path.applies(plants, controller)
+    back_end = fast_path.backend(plants, controller) if on_fault == "record" else None
+    eligible = back_end is not None
     if fast and not eligible:
         raise SimulationError("the compiled fast path needs MuJoCo plants or analytic plants with integrator 'rk4', "
                               "the paper's controller, on_fault='record' and numba (pip install 'tensegrity-mj[perf]')")
     if eligible and fast is not False:
         return fast_path.run(plants, controller, track, domains, bar_diameter=bar_diameter, t_end=t_end,
-                             record=record, threads=threads)
+                             record=record, threads=threads, back_end=back_end)
     if not record:
         raise SimulationError("record=False needs the compiled fast path")
     return run_cabins_reference(plants, controller, track, domains, bar_diameter=bar_diameter, t_end=t_end,
@@ -309,7 +310,7 @@ def _record_row(h: _History, s: int, i: int, r, cmd: TendonCommand, j: int) -> N
     rest, rates = cmd.rest_lengths[j], cmd.spring_rates[j]
     h.q[s, i], h.qd[s, i] = r.q, r.qd
     h.rest[s, i] = rest
-    h.tension[s, i] = np.maximum(rates * (r.lengths - rest), 0.0)
+    h.tension[s, i] = tensions_at_rates(r.lengths, rest, rates)
     h.req[s, i], h.u[s, i], h.cond[s, i] = cmd.requested_tensions[j], cmd.control[j], cmd.condition[j]
     h.slack[s, i] = (h.tension[s, i] <= 0.0) | cmd.slack[j]
     h.bars[s, i] = r.bars
@@ -320,10 +321,10 @@ def _result(h: _History, s: int, last: int, track: DesiredTrack, faults: list, s
     if end is not None:
         faults = faults + [end]
     sl = slice(0, int(last))
+    q_des, qd_des, qdd_des = (np.array(x) for x in track.of_cabin(s, sl))
     return RunResult(t=np.asarray(track.t[sl], dtype=float), q=h.q[s, sl], qd=h.qd[s, sl], qdd=h.qdd[s, sl],
-                     q_des=np.array(track.of_cabin(s, sl)[0]), qd_des=np.array(track.of_cabin(s, sl)[1]),
-                     qdd_des=np.array(track.of_cabin(s, sl)[2]),
-                     rest_lengths=h.rest[s, sl], tensions=h.tension[s, sl], requested_tensions=h.req[s, sl],
+                     q_des=q_des, qd_des=qd_des, qdd_des=qdd_des, rest_lengths=h.rest[s, sl],
+                     tensions=h.tension[s, sl], requested_tensions=h.req[s, sl],
                      slack=h.slack[s, sl], min_bar_distance=h.dist[s, sl], control=h.u[s, sl], faults=faults,
                      stop_reason=stop_reason, active=tuple(getattr(controller, "active", ())), dt=dt)
 

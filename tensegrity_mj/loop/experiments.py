@@ -150,9 +150,11 @@ def prepare_flight(name: str, *, backend: str = "mujoco", variant: str = "rigid"
     nominal_plant = make_plant(backend, nominal, variant=variant, dt=dt, integrator=integrator)
     tracker = design_tracker(nominal_plant, nominal, active, params)
     equilibrium = nominal_plant.read()  # design_tracker leaves it at rest in its equilibrium
-    plant = nominal_plant if factor == 1.0 else make_plant(backend, plant_design, variant=variant, dt=dt,
-                                                           integrator=integrator)
-    r0 = equilibrium_reading(plant)
+    if factor == 1.0:  # the nominal cabin flies: it is at rest in its equilibrium already
+        plant, r0 = nominal_plant, equilibrium
+    else:
+        plant = make_plant(backend, plant_design, variant=variant, dt=dt, integrator=integrator)
+        r0 = equilibrium_reading(plant)
     q_g = r0.q.copy()
     traj = ac.run_scenario(scenario_name, t_end=duration + plant.dt)
     desired = DesiredMotion(traj, q_g, surge=surge).sample(plant.dt, t_end=duration)
@@ -163,7 +165,7 @@ def prepare_flight(name: str, *, backend: str = "mujoco", variant: str = "rigid"
 
 def run_experiment(name: str, *, backend: str = "mujoco", variant: str = "rigid", design: Design | None = None,
                    duration: float = DEFAULT_DURATION, active=None, params: ControllerParams | None = None,
-                   dt: float | None = None, surge: str = "cabin", on_fault: str = "record", progress=None,
+                   dt: float | None = None, surge: str = "cabin", on_fault: str = "record",
                    integrator: str | None = None, controller_factory=None) -> Experiment:
     """Run one experiment end to end and return its histories.
 

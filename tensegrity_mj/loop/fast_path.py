@@ -30,7 +30,7 @@ import os
 
 import numpy as np
 
-from ..control import TrackingController
+from ..control import TrackingController, spring_tensions
 from ..errors import SimulationError
 from . import kernels as kn
 from .closed_loop import DesiredTrack, RunResult, singular_stop, steps_to_fly
@@ -39,7 +39,14 @@ from .monitors import Fault, detect_faults, first_violations
 
 def applies(plants, controller) -> bool:
     """Whether the compiled path can fly these plants with this controller."""
-    return kn.enabled() and isinstance(controller, TrackingController) and _backend(plants) is not None
+    return backend(plants, controller) is not None
+
+
+def backend(plants, controller) -> str | None:
+    """The compiled path's plant back-end for these plants and this controller ('mujoco', 'analytic'), or None."""
+    if not kn.enabled() or not isinstance(controller, TrackingController):
+        return None
+    return _backend(plants)
 
 
 def _backend(plants) -> str | None:
@@ -61,13 +68,13 @@ def _mujoco_plants_fit(plants) -> bool:
     models = [p.model for p in plants]
     if len({id(m) for m in models}) != len(models):
         return False  # cabins sharing a model would share their rest lengths
+    import mujoco
+
     first = models[0]
-    return all(m.nq == 7 and m.nv == 6 and m.ntendon == 12 and not m.opt.enableflags & _FWDINV
-               and np.array_equal(m.ten_J_colind, first.ten_J_colind) and m.opt.timestep == first.opt.timestep
-               for m in models)
-
-
-_FWDINV = 1 << 4  #: mjENBL_FWDINV: mj_step would also compare forward and inverse dynamics
+    fwdinv = int(mujoco.mjtEnableBit.mjENBL_FWDINV)  # mj_step would also compare forward and inverse dynamics
+    return all(m.nq == 7 and m.nv == 6 and m.ntendon == 12 and not m.opt.enableflags & fwdinv
+               and int(m.opt.integrator) in kn.INTEGRATORS_STEPPED and m.opt.timestep == first.opt.timestep
+               and np.array_equal(m.ten_J_colind, first.ten_J_colind) for m in models)
 
 
 @functools.lru_cache(maxsize=1)
@@ -122,9 +129,11 @@ class _Flight:
 
 
 def run(plants, controller: TrackingController, track: DesiredTrack, domains, *, bar_diameter: float, t_end: float,
-        record: bool = True, threads: int | None = None) -> list[RunResult]:
-    """Fly every cabin in one compiled call; a RunResult per cabin (see the module docstring)."""
-    n_cab, backend = len(plants), _backend(plants)
+        record: bool = True, threads: int | None = None, back_end: str | None = None) -> list[RunResult]:
+    """Fly every cabin in one compiled call; a RunResult per cabin (see the module docstring).
+
+    ``back_end`` is :func:`backend`'s answer for these plants when the caller has it already."""
+    n_cab, backend = len(plants), back_end or _backend(plants)
     n, n_run, ends = steps_to_fly(track, domains, plants[0].dt, t_end)
     des, des_index = desired_rows(track, n)
     st = np.empty((n_cab, 13))
@@ -204,7 +213,7 @@ def history_results(hist, last, status, ends, track: DesiredTrack, controller, d
     q, qd, qdd, rest, lengths, req, u = (block(a, w) for a, w in ((kn.Q, 6), (kn.QD, 6), (kn.QDD, 6), (kn.REST, 12),
                                                                    (kn.LEN, 12), (kn.REQ, 6), (kn.U, 6)))
     with np.errstate(all="ignore"):  # rows past a cabin's last hold whatever the allocator left there
-        tension = np.maximum(controller.stiffness / rest * (lengths - rest), 0.0)  # rates k/l_r, as the reference's
+        tension = spring_tensions(lengths, rest, controller.stiffness)  # rates k/l_r, as the reference's
     slack = tension <= 0.0
     slack[..., controller.tracker.active_index] |= hist[:, :, kn.SLACK:kn.SLACK + 6] > 0.5
     cond = hist[:, :, kn.COND]

@@ -96,7 +96,8 @@ MUJOCO_FUNCTIONS = ("mj_checkPos", "mj_checkVel", "mj_forwardSkip", "mj_checkAcc
 FN_CHECKPOS, FN_CHECKVEL, FN_FORWARDSKIP, FN_CHECKACC, FN_EULER, FN_RK4, FN_IMPLICIT, FN_FWDPOSITION, FN_SOLVEM, NFN = \
     range(10)
 STAGE_POS = 1  #: mjtStage.mjSTAGE_POS
-INT_EULER, INT_RK4, INT_IMPLICIT, INT_IMPLICITFAST = 0, 1, 2, 3  #: mjtIntegrator
+INT_EULER, INT_RK4, INT_IMPLICIT, INT_IMPLICITFAST = 0, 1, 2, 3  #: mjtIntegrator (tests/test_fast_path.py checks)
+INTEGRATORS_STEPPED = (INT_EULER, INT_RK4, INT_IMPLICIT, INT_IMPLICITFAST)  #: those _integrate takes as mj_step does
 RUNNING, DONE, DIVERGED, SINGULAR = 0, 1, 2, 3  #: per-cabin status after a run
 SCRATCH = 292  #: length of a cabin's work array
 
@@ -134,23 +135,20 @@ if numba is not None:
     _jit = numba.njit(cache=True, nogil=True)
 
     # -- raw memory and MuJoCo calls by address ----------------------------------------------
-    @intrinsic
-    def _f64_ptr(typingctx, addr):
-        sig = types.CPointer(types.float64)(types.uint64)
+    def _pointer_to(nbtype):
+        """An intrinsic turning a run-time address (uint64) into a pointer to ``nbtype`` (for numba.carray)."""
 
-        def codegen(context, builder, signature, args):
-            return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.float64)))
+        def typer(typingctx, addr):
+            sig = types.CPointer(nbtype)(types.uint64)
 
-        return sig, codegen
+            def codegen(context, builder, signature, args):
+                return builder.inttoptr(args[0], context.get_value_type(types.CPointer(nbtype)))
 
-    @intrinsic
-    def _i32_ptr(typingctx, addr):
-        sig = types.CPointer(types.int32)(types.uint64)
+            return sig, codegen
 
-        def codegen(context, builder, signature, args):
-            return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.int32)))
+        return intrinsic(typer)
 
-        return sig, codegen
+    _f64_ptr, _i32_ptr = _pointer_to(types.float64), _pointer_to(types.int32)
 
     def _caller(n_int: int):
         """An intrinsic calling ``void f(const mjModel*, mjData*, int × n_int)`` at a run-time address."""

@@ -35,7 +35,13 @@ _DIVERGENCE = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPO
 _BADQACC, _BADQPOS, _BADQVEL = (int(w) for w in _DIVERGENCE)
 DIVERGENCE_WARNINGS = (_BADQACC, _BADQPOS, _BADQVEL)  #: indices into mjData.warning
 _STAGE_POS = mujoco.mjtStage.mjSTAGE_POS
-INTEGRATORS = ("euler", "rk4", "implicit", "implicitfast")  #: mjtIntegrator order
+INTEGRATORS = ("euler", "rk4", "implicit", "implicitfast")  #: the ones make_plant offers, in mjtIntegrator order
+#: integrators whose step mj_step takes as mj_forward then this call (engine_forward.c); others (a model's
+#: own, e.g. MuJoCo 4's discrete) step with mj_step itself
+_INTEGRATE = {int(mujoco.mjtIntegrator.mjINT_EULER): mujoco.mj_Euler,
+              int(mujoco.mjtIntegrator.mjINT_RK4): lambda m, d: mujoco.mj_RungeKutta(m, d, 4),
+              int(mujoco.mjtIntegrator.mjINT_IMPLICIT): mujoco.mj_implicit,
+              int(mujoco.mjtIntegrator.mjINT_IMPLICITFAST): mujoco.mj_implicit}  # reads which from the model
 
 
 @dataclasses.dataclass(frozen=True)
@@ -206,24 +212,16 @@ class MujocoPlant:
         """
         m, d = self.model, self.data
         t_end = d.time + m.opt.timestep  # MuJoCo resets data (time included) when it diverges
-        previous = mujoco.get_mju_user_warning()  # silence MuJoCo's own print and log file for the step
-        mujoco.set_mju_user_warning(_ignore)
-        try:
-            if d.qpos.tolist() == self._qpos_forwarded:
+        integrate = _INTEGRATE.get(int(m.opt.integrator))
+        with quiet_warnings():  # MuJoCo's own print and log file, for the step
+            if integrate is not None and d.qpos.tolist() == self._qpos_forwarded:
                 mujoco.mj_checkPos(m, d)
                 mujoco.mj_checkVel(m, d)
                 mujoco.mj_forwardSkip(m, d, _STAGE_POS, 0)
                 mujoco.mj_checkAcc(m, d)
-                if self.integrator == "rk4":
-                    mujoco.mj_RungeKutta(m, d, 4)
-                elif self.integrator == "euler":
-                    mujoco.mj_Euler(m, d)
-                else:  # implicit and implicitfast: mj_implicit reads which from the model
-                    mujoco.mj_implicit(m, d)
+                integrate(m, d)
             else:
                 mujoco.mj_step(m, d)
-        finally:
-            mujoco.set_mju_user_warning(previous)
         if diverged(d):
             raise SimulationError(f"MuJoCo diverged in the step ending at t = {t_end:.6g} s ({divergence_cause(d)})")
         self._forwarded(self.psi_branch)
@@ -247,8 +245,8 @@ class MujocoPlant:
 
     @property
     def integrator(self) -> str:
-        """The model's integrator (rk4, euler, implicit, implicitfast), read from the model."""
-        return INTEGRATORS[int(self.model.opt.integrator)]
+        """The model's integrator (rk4, euler, implicit, implicitfast, or the model's own), read from the model."""
+        return mujoco.mjtIntegrator(int(self.model.opt.integrator)).name[len("mjINT_"):].lower()
 
     # -- the compiled loop's view ------------------------------------------------------------
     def native(self) -> NativeHandles:
