@@ -62,16 +62,18 @@ def nominal_tracker(nominal: Design, active=ACTIVE_SADDLES, params: ControllerPa
     return design_tracker(plant, nominal, active, params or ControllerParams.paper()), plant
 
 
-def cabin_plants(designs, nominal: Design, dt: float):
-    """One MujocoPlant per cabin, at rest in its equilibrium; each distinct design generated once."""
+def cabin_plants(designs, dt: float, generated=None):
+    """One MujocoPlant per cabin, at rest in its equilibrium; each distinct design generated once
+    (``generated``: models already generated, by design)."""
     from ..plants.mujoco_plant import MujocoPlant
 
+    generated = generated or {}
     by_design: dict[Design, list[int]] = {}
     for s, d in enumerate(designs):
         by_design.setdefault(d, []).append(s)
     plants = [None] * len(designs)
     for d, cabins in by_design.items():
-        gen = generate(d)
+        gen = generated.get(d) or generate(d)
         if gen.timestep != dt:
             raise TensegrityError(f"cabin M_t = {d.mass:g} kg needs timestep {gen.timestep:g} s, the nominal "
                                   f"{dt:g} s: batch only cabins that share it")
@@ -93,9 +95,12 @@ def check_backend(backend: str) -> None:
 def _desired_track(designs, q_g, scenario: str, duration: float, dt: float, surge: str) -> DesiredTrack:
     """The scenario's desired motion about each cabin's equilibrium, once per distinct design."""
     traj = ac.run_scenario(experiment(scenario)[0], t_end=duration + dt)
-    first: dict[Design, int] = {}
-    index = np.array([first.setdefault(d, len(first)) for d in designs], dtype=np.int64)
-    motions = [DesiredMotion(traj, q_g[designs.index(d)], surge=surge).sample(dt, t_end=duration) for d in first]
+    first: dict[Design, int] = {}  #: the first cabin of each distinct design, in order of appearance
+    for s, d in enumerate(designs):
+        first.setdefault(d, s)
+    motion_of = {d: k for k, d in enumerate(first)}
+    index = np.array([motion_of[d] for d in designs], dtype=np.int64)
+    motions = [DesiredMotion(traj, q_g[s], surge=surge).sample(dt, t_end=duration) for s in first.values()]
     return DesiredTrack(motions[0][0], *(np.stack([m[k] for m in motions]) for k in (1, 2, 3)), index)
 
 
@@ -139,7 +144,7 @@ def run_batch(designs, nominal: Design | None = None, *, scenario: str = "robust
         cabins = WarpCabins(designs, dt, device)
         q_g = cabins.q_g
     else:
-        plants = cabin_plants(designs, nominal, dt)
+        plants = cabin_plants(designs, dt, {nominal: nominal_plant.generated})
         q_g = np.stack([p.read().q for p in plants])
     track = _desired_track(designs, q_g, scenario, duration, dt, surge)
     domains = [Domain.paper(q_g[s], nominal.base_side) for s in range(len(designs))]
