@@ -193,31 +193,22 @@ def bounds(sample=50, repeats=1, seed=0):
             "bounds_sample_max_below_beta3": bool(max(v[3] for v in vals) <= b.beta3 * (1 + 1e-12))}
 
 
-def analytic_rhs(n=2000, duration=0.5, repeats=3):
+def analytic_rhs(n=2000, repeats=3):
+    """The numpy analytic model's right-hand side q̈ = M⁻¹(u − C q̇ − F), evaluations per second at one state."""
     from analytic.dynamics import AnalyticModel
-    from tensegrity_mj.loop import experiments as ex
     from tensegrity_mj.model.design import Design
 
     model = AnalyticModel(Design.paper(), "rigid")
     q = np.array(Design.paper().prestress.q0, float)
     qd = np.zeros(6)
-    out = {}
 
-    def one():  # the analytic plant's ODE right-hand side: q̈ = M⁻¹(u − C q̇ − F) at one state
+    def one():
         t = time.perf_counter()
         for _ in range(n):
             model.qdd(q, qd)
         return n / (time.perf_counter() - t)
 
-    out["analytic_rhs_per_s"] = _median(one, repeats)
-    mj, an = [], []
-    for _ in range(repeats):
-        mj.append(ex.run_experiment("elevator", duration=duration).wall_s)
-        an.append(ex.run_experiment("elevator", backend="analytic", duration=duration).wall_s)
-    out["elevator_onset_mujoco_s"] = statistics.median(mj)
-    out["elevator_onset_analytic_s"] = statistics.median(an)
-    out["wall_ratio_mujoco_over_analytic"] = statistics.median(mj) / statistics.median(an)
-    return out
+    return {"analytic_rhs_per_s": _median(one, repeats)}
 
 
 def _analytic_closed_loop(integrator: str, fast: bool, duration: float):
@@ -372,8 +363,11 @@ def main(argv=None) -> int:
                        plot=None if q else Path(args.out) / "scaling.png"))
     res.update(warp_batch_throughput(n=2 if q else None, steps=5 if q else None))
     res.update(bounds(sample=3 if q else 50))
-    res.update(analytic_rhs(n=20 if q else 2000, duration=0.02 if q else 0.5, repeats=1 if q else 3))
+    res.update(analytic_rhs(n=20 if q else 2000, repeats=1 if q else 3))
     res.update(analytic_speed(repeats=1 if q else 3, duration=0.05 if q else 2.0))
+    # the MuJoCo closed loop's step against the DOP853 analytic plant's on the reference loop (both measured above)
+    res["wall_ratio_mujoco_over_analytic"] = res["closed_loop_step_us"] / (1e6 * 1e-3 / res[
+        "analytic_closed_loop_realtime_factor_dop853"])
     res.update(statics(repeats=1 if q else 3))
     res.update(flight_realtime(duration=1.0 if q else 60.0, flights=(("c172p", "turn"),) if q else
                                (("c172p", "turbulence"), ("A320", "turbulence"))))
