@@ -3,13 +3,17 @@ PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 OUT ?= out
+# What make installs: the package with these extras, at the exact versions of the constraints
+# file (users installing from pyproject.toml get ranges). `make test` checks them first.
+EXTRAS := test,dask,perf,gym,engines,flight
+PINS := .ci/constraints.txt
 
-.PHONY: run test venv models bench lint clean system-deps
+.PHONY: run test venv models bench lint lock check-pins clean system-deps
 
-$(BIN)/tensegrity-mj: pyproject.toml
+$(BIN)/tensegrity-mj: pyproject.toml $(PINS)
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[test,dask,perf,gym,engines,flight]'
+	$(BIN)/pip install --quiet -c $(PINS) -e '.[$(EXTRAS)]'
 	@touch $@
 
 venv: $(BIN)/tensegrity-mj
@@ -25,9 +29,19 @@ run: venv
 	@bash .ci/system-deps.sh
 	$(BIN)/tensegrity-mj reproduce -o $(OUT)
 
-test: venv
+test: venv check-pins
 	@bash .ci/system-deps.sh
 	$(BIN)/python -m pytest
+
+# The installed versions are the pinned ones (a fresh machine gets what was validated).
+check-pins: venv
+	@$(BIN)/python .ci/check_pins.py $(PINS) $(EXTRAS)
+
+# A deliberate upgrade: write the .venv's versions as the new pins (then `make models`, validate, commit).
+lock: venv
+	@{ grep '^#' $(PINS); $(BIN)/pip freeze --exclude-editable --all | grep -v '^pip==' | LC_ALL=C sort -f; } > $(PINS).new
+	@mv $(PINS).new $(PINS)
+	@$(BIN)/python .ci/check_pins.py $(PINS) $(EXTRAS)
 
 models: venv
 	$(BIN)/tensegrity-mj generate -o models/tensegrity_simulator.xml --scene

@@ -351,7 +351,11 @@ def main(argv=None) -> int:
     q = args.quick
     from tensegrity_mj.loop import kernels
 
-    res = {"cpus": os.cpu_count(), "numba_kernels": kernels.enabled()}
+    from tensegrity_mj.provenance import package_versions
+
+    res = {"cpus": os.cpu_count(), "numba_kernels": kernels.enabled(),
+           "versions": package_versions(["tensegrity-mj", "mujoco", "numpy", "scipy", "numba", "mujoco-warp",
+                                         "warp-lang", "jsbsim", "osqp"])}
     if not kernels.enabled():
         print(json.dumps({"error": "the benchmarks time the compiled fast path: pip install 'tensegrity-mj[perf]'"}))
         return 2

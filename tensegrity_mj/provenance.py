@@ -33,6 +33,20 @@ def cli_command(argv: Sequence[str]) -> str:
     return command_text(["tensegrity-mj", *argv])
 
 
+def package_versions(packages: Sequence[str]) -> dict[str, str | None]:
+    """Installed versions of the named distributions (None for one that is not installed),
+    read from their metadata without importing them."""
+    from importlib import metadata
+
+    out: dict[str, str | None] = {}
+    for name in packages:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = None
+    return out
+
+
 def provenance(design=None, command: str | Sequence[str] | None = None) -> dict:
     """Versions, ``command`` (see :func:`command_text`), design and its hash."""
     import mujoco

@@ -21,6 +21,9 @@ def test_benchmark_script_quick_prints_one_json_object():
                 "bounds_naive_extrapolated_s", "analytic_rhs_per_s", "wall_ratio_mujoco_over_analytic",
                 "active_set_s", "continuation_s", "warp_device", "warp_batch_steps_per_s", "warp_n", "flight_realtime"):
         assert key in res
+    import mujoco
+
+    assert res["versions"]["mujoco"] == mujoco.__version__  # the figures name the MuJoCo they were measured with
     assert res["bounds_beta3_rel_diff"] < 1e-12 and res["bounds_sample_max_below_beta3"]
 
 

@@ -55,6 +55,9 @@ def test_report_matrix_figures_and_work_precision(run):
         assert (out / fig).stat().st_size > 1000 and fig in report
     for name in m["engines"]:
         assert f"| {name} | float" in report  # a matrix row per engine
+    import mujoco
+
+    assert f"Measured with mujoco {mujoco.__version__}" in report  # the matrix names the versions it measured
     rows = (out / "work_precision.csv").read_text().splitlines()
     assert rows[0] == "engine,integrator,dt_s,max_pos_err_m,max_ang_err_rad,wall_s_per_sim_s"
     ladder_points = sum(len(r["dt"]) for e in m["engines"].values()

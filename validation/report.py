@@ -47,7 +47,10 @@ def render_report(m: dict, plots: dict) -> str:
 
 def _matrix(m) -> list[str]:
     head = "| engine | precision | " + " | ".join(c.replace("_", " ") for c in CASES) + " |"
-    lines = ["## The matrix", "",
+    prov = m["provenance"]
+    measured_with = ", ".join(f"{k} {v}" for k, v in {"mujoco": prov["mujoco_version"],
+                                                         **prov.get("engine_versions", {})}.items())
+    lines = ["## The matrix", "", f"Measured with {measured_with}.", "",
              "Each cell: measured / threshold, verdict. Equilibrium: max |q − q_analytic| (m or rad); free response: "
              "max error at the finest step of the engine's default integrator, and its observed order; energy: "
              "relative drift; modes: relative frequency error of the worst mode; slack: lateness of the first "

@@ -183,24 +183,16 @@ def _cell(measured, threshold, ok) -> dict:
     return {"measured": measured, "threshold": threshold, "pass": bool(ok)}
 
 
-def engine_versions(names) -> dict:
-    """Versions of the engines' packages (those that are installed)."""
-    from importlib import metadata
+#: the distributions behind each engine name (what its versions are read from)
+ENGINE_PACKAGES = {"mujoco": ("mujoco",), "mujoco-warp": ("mujoco-warp", "warp-lang"), "drake": ("drake",),
+                   "pybullet": ("pybullet",)}
 
-    packages = {"mujoco": "mujoco", "mujoco-warp": "mujoco-warp", "drake": "drake", "pybullet": "pybullet"}
-    out = {}
-    for name in names:
-        if name in packages:
-            try:
-                out[name] = metadata.version(packages[name])
-            except metadata.PackageNotFoundError:  # pragma: no cover
-                out[name] = None
-        if name == "mujoco-warp":
-            try:
-                out["warp-lang"] = metadata.version("warp-lang")
-            except metadata.PackageNotFoundError:  # pragma: no cover
-                out["warp-lang"] = None
-    return out
+
+def engine_versions(names) -> dict:
+    """Versions of the engines' packages (None for one that is not installed)."""
+    from tensegrity_mj.provenance import package_versions
+
+    return package_versions([p for name in names for p in ENGINE_PACKAGES.get(name, ())])
 
 
 __all__ = ["CASES", "KNOWN", "run_validation", "validation_designs", "matrix"]
