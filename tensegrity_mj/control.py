@@ -15,8 +15,9 @@ w = M ν̇ + C(q, q̇) ν + F, and eq 40 bounds ‖C(q, q̇)‖ by β2‖q̇‖,
 gives the r–γ guarantee (eq 39) under eq 42. Without ‖q̇‖ the bound, and the guarantee,
 fail whenever ‖q̇‖ > 1. We use the ‖q̇‖ form (docs/errata.md).
 
-Rest lengths (eq 38): T = (k/l_r)(l − l_r) inverts to l_r = k l / (k + T). A tension the
-tendon cannot deliver (T ≤ 0) is clamped to 0, i.e. l_r = l, and reported as slack.
+Rest lengths (eq 38): T = (k/l_r)(l − l_r) inverts to l_r = k l / (k + T) (the tendon law,
+:mod:`tensegrity_mj.model.tendons`). A tension the tendon cannot deliver (T ≤ 0) is clamped to
+0, i.e. l_r = l, and reported as slack.
 """
 
 from __future__ import annotations
@@ -29,18 +30,9 @@ import numpy as np
 
 from .checks import positive
 from .errors import ControllerError
+from .model.tendons import rest_lengths_for, spring_rates, spring_tensions, tensions_at_rates  # noqa: F401  (the tendon law's old home)
 
 ACTIVE_SADDLES = (1, 2, 3, 4, 5, 6)  #: the paper's active set (eq 38 onwards)
-
-
-def spring_tensions(lengths, rest_lengths, stiffness) -> np.ndarray:
-    """Pull-only tendon law T = (k/l_r)(l − l_r) for l > l_r, else 0 (N), with the tendons' stiffness k."""
-    return tensions_at_rates(lengths, rest_lengths, stiffness / rest_lengths)
-
-
-def tensions_at_rates(lengths, rest_lengths, spring_rates) -> np.ndarray:
-    """The pull-only tendon law with the spring rates k/l_r themselves (what a plant holds): max(rate (l − l_r), 0)."""
-    return np.maximum(spring_rates * (lengths - rest_lengths), 0.0)
 
 
 def _as_matrix(name: str, value) -> np.ndarray:
@@ -208,7 +200,7 @@ class RobustTracker:
         """Eq 38: l_r = k l/(k + T), T clamped at 0 (l_r = l); returns (rest lengths, slack mask)."""
         slack = tensions <= 0.0
         t = np.where(slack, 0.0, tensions)
-        return self.k * lengths / (self.k + t), slack
+        return rest_lengths_for(t, lengths, self.k), slack
 
 
 def _inverses(a) -> np.ndarray:
@@ -316,7 +308,7 @@ class TrackingController:
         rest[..., act] = rest_act
         slack = np.zeros(lengths.shape, dtype=bool)
         slack[..., act] = slack_act
-        return TendonCommand(rest, self.stiffness / rest, slack, t_req, u, cond)
+        return TendonCommand(rest, spring_rates(self.stiffness, rest), slack, t_req, u, cond)
 
     def __call__(self, reading, desired: DesiredState) -> TendonCommand:
         c = self.commands(reading.q[None], reading.qd[None], reading.lengths[None], reading.jacobian[None],

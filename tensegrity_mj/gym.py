@@ -13,13 +13,13 @@ Needs the ``gym`` extra (``pip install 'tensegrity-mj[gym]'``).
 **Plant and timing.** The MuJoCo plant of ``design`` at rest in its equilibrium, the desired
 motion q^d, q̇^d, q̈^d of ``scenario`` on the plant's step grid (dt = the model's timestep, also
 the control period) and the design domain D, all exactly as ``simulate`` builds them
-(:func:`~tensegrity_mj.loop.experiments.prepare_flight`). One ``step`` is one control
-period, with the sequence of the per-step reference loop
-(:func:`~tensegrity_mj.loop.closed_loop.run_closed_loop_reference`): the six active rest
-lengths from the action, the six passive ones at their prestress values, all 12 written with
-spring rates k/l_r (``plant.set_tendons``), then ``plant.step()``; the next observation is
-``plant.read()`` with the desired motion of the next step. A policy that returns the paper's
-controller's rest lengths therefore flies exactly ``simulate``'s run.
+(:func:`~tensegrity_mj.loop.experiments.prepare_flight`). The env flies the closed loop's
+:class:`~tensegrity_mj.loop.stepper.Stepper` (the reference loop of ``simulate``) with the
+action as its controller: one ``step`` is one control period, the six active rest lengths
+from the action, the six passive ones at their prestress values, all 12 written with spring
+rates k/l_r, the row recorded and the plant advanced one period; the next observation is the
+plant's reading then, with the desired motion of the next step. A policy that returns the
+paper's controller's rest lengths therefore flies exactly ``simulate``'s run.
 
 **Observation** (30 floats): q (6), q̇ (6), q^d (6), q̇^d (6), q̈^d (6); q = [ψ φ θ X Y Z] in rad
 and m (3-1-2 Euler angles, cabin mass centre), per s and per s² for the rates.
@@ -41,8 +41,11 @@ base-to-cabin bar axis distance, 2r the bar diameter and d_near = 4r.
 
 **Episode end.** Terminated when the state leaves D, when bars touch (d < 2r) or when the
 engine diverges; truncated at the scenario's ``duration`` or when the desired motion leaves D
-(where ``simulate`` stops). ``info`` carries ``t``, ``tracking_error``, ``slack`` (12 flags),
-``min_bar_distance`` and ``fault`` (why it ended, or None).
+(where ``simulate`` stops). What counts as a fault is the loop's monitors'
+(:func:`~tensegrity_mj.loop.monitors.detect_faults`, asked about the new state by
+:meth:`~tensegrity_mj.loop.stepper.Stepper.inspect`), the slack flags with the rest lengths in
+force over the step that just ended. ``info`` carries ``t``, ``tracking_error``, ``slack`` (12
+flags), ``min_bar_distance`` and ``fault`` (why it ended, or None).
 
 ``render_mode="rgb_array"`` draws the cabin with the offscreen renderer of ``tensegrity-mj
 render`` (:class:`~tensegrity_mj.outputs.render.FrameRenderer` on the render model: the scene
@@ -56,7 +59,11 @@ import math
 
 import numpy as np
 
-from .errors import SimulationError, TensegrityError
+from .control import TendonCommand
+from .errors import TensegrityError
+from .loop.monitors import desired_outside
+from .loop.stepper import Stepper
+from .model.tendons import spring_rates
 
 try:
     import gymnasium
@@ -120,13 +127,17 @@ class TensegrityFlightEnv(gymnasium.Env):
         self.i = 0
         self.rest = s.passive_rest_lengths.copy()
         self.reading = None
+        #: the closed loop the env flies; its record holds the episode (``stepper.result()``)
+        self.stepper = Stepper([self.plant], self._held_action, [s.domain], bar_diameter=self.bar_diameter)
 
     # -- helpers -------------------------------------------------------------------------
     def desired_state(self, i: int | None = None):
         """The desired motion at step ``i`` (default: the current step)."""
-        from .loop.live import desired_state
+        return self.setup.desired_state(self.i if i is None else i)
 
-        return desired_state(self.setup, self.i if i is None else i)
+    def _held_action(self, reading, desired) -> TendonCommand:
+        """The stepper's controller: the rest lengths the last action set, spring rates k/l_r."""
+        return TendonCommand(self.rest, spring_rates(self.k, self.rest))
 
     def _observation(self) -> np.ndarray:
         _, q_d, qd_d, qdd_d = self.setup.desired
@@ -148,15 +159,13 @@ class TensegrityFlightEnv(gymnasium.Env):
         super().reset(seed=seed)
         self.plant.reset_equilibrium()
         self.rest = self.setup.passive_rest_lengths.copy()
-        self.plant.set_tendons(self.rest, self.k / self.rest)
+        self.plant.set_tendons(self.rest, spring_rates(self.k, self.rest))
         self.i = 0
-        self.reading = self.plant.read()
+        self.stepper.reset(rows=self.n_steps)
+        self.reading = self.stepper.reading()
         return self._observation(), self._info()
 
     def step(self, action):
-        from .control import spring_tensions
-        from .loop.monitors import min_cross_bar_distance
-
         if self.reading is None:
             raise TensegrityError("call reset() before step()")
         a = np.asarray(action, dtype=np.float64).reshape(6)
@@ -169,29 +178,29 @@ class TensegrityFlightEnv(gymnasium.Env):
         rest = self.setup.passive_rest_lengths.copy()
         rest[self.active_index] = active
         self.rest = rest
-        self.plant.set_tendons(rest, self.k / rest)
-        try:
-            self.plant.step()
-        except SimulationError as exc:  # the last good observation, and the episode ends
-            return self._observation(), -self.weights["domain"], True, False, self._info(fault=str(exc))
+        self.stepper.step(self.desired_state())
+        if not self.stepper.advance()[0]:  # diverged: the last good observation, and the episode ends
+            return self._observation(), -self.weights["domain"], True, False, self._info(self.stepper.stop_reason())
         self.i += 1
-        self.reading = r = self.plant.read()
-        slack = spring_tensions(r.lengths, rest, self.k) <= 0.0
-        dist = min_cross_bar_distance(r.bars)
+        self.reading = r = self.stepper.reading()
+        seen = self.stepper.inspect()
+        kinds = {f.kind for f in seen.faults}
         err = float(np.linalg.norm(r.q - self.setup.desired[1][self.i]))
-        outside = self.setup.domain.violation(r.q) is not None
-        near = float(np.clip((self.near_distance - dist) / (self.near_distance - self.bar_diameter), 0.0, 1.0))
+        outside = "state_left_domain" in kinds
+        near = float(np.clip((self.near_distance - seen.min_bar_distance) / (self.near_distance - self.bar_diameter),
+                             0.0, 1.0))
         w = self.weights
-        reward = -(w["tracking"] * err + w["slack"] * slack.sum() / 12 + w["bars"] * near + w["domain"] * outside)
-        fault = "state left D" if outside else "bars touch" if dist < self.bar_diameter else None
+        reward = -(w["tracking"] * err + w["slack"] * seen.slack.sum() / 12 + w["bars"] * near + w["domain"] * outside)
+        fault = "state left D" if outside else "bars touch" if "bars_touch" in kinds else None
         terminated = fault is not None
         truncated = False
         if not terminated:
             if self.i >= self.n_steps - 1:
                 truncated, fault = True, "end of the scenario"
-            elif self.setup.domain.violation(self.setup.desired[1][self.i]) is not None:
+            elif desired_outside(self.setup.domain, self._info()["t"], self.setup.desired[1][self.i]) is not None:
                 truncated, fault = True, "desired motion left D"
-        return self._observation(), float(reward), terminated, truncated, self._info(fault, slack, dist)
+        return self._observation(), float(reward), terminated, truncated, self._info(fault, seen.slack,
+                                                                                     seen.min_bar_distance)
 
     def render(self):
         if self.render_mode != "rgb_array":
@@ -223,7 +232,7 @@ class TensegrityFlightEnv(gymnasium.Env):
         data.mocap_pos[ghost], data.mocap_quat[ghost] = q_d[3:6], euler312_to_quat(*q_d[:3])
         self._spring[:, 1] = self.rest
         model.tendon_lengthspring[:] = self._spring  # the rest lengths in force, so taut tendons are drawn straight
-        model.tendon_stiffness[:] = self.k / self.rest
+        model.tendon_stiffness[:] = spring_rates(self.k, self.rest)
         mujoco.mj_forward(model, data)
         return self._renderer.render(data).copy()
 

@@ -9,14 +9,13 @@ import tensegrity_mj.gym as tgym  # noqa: E402  (registers the env)
 from tensegrity_mj.errors import TensegrityError  # noqa: E402
 from tensegrity_mj.loop import experiments as ex  # noqa: E402
 from tensegrity_mj.loop.closed_loop import run_closed_loop_reference  # noqa: E402
-from tensegrity_mj.loop.live import paper_controller  # noqa: E402
 from tensegrity_mj.model.design import Design  # noqa: E402
 
 
 def _fly_paper_controller(env):
     """The paper's controller as the policy: its rest lengths of the active tendons are the actions."""
     base = env.unwrapped
-    controller = paper_controller(base.setup)
+    controller = base.setup.paper_controller()
     obs, _ = env.reset(seed=0)
     qs, rests, rewards, done, info = [obs[:6].copy()], [], [], False, {}
     while not done:

@@ -18,11 +18,19 @@ import time
 import numpy as np
 
 from ..checks import positive
-from ..control import ACTIVE_SADDLES, ControllerParams, ControllerSetup, RobustTracker, TrackingController, spring_tensions
+from ..control import (
+    ACTIVE_SADDLES,
+    ControllerParams,
+    ControllerSetup,
+    DesiredState,
+    RobustTracker,
+    TrackingController,
+)
 from ..errors import ControllerError, TensegrityError
 from ..flight import aircraft as ac
 from ..flight.motion import DesiredMotion
 from ..model.design import Design
+from ..model.tendons import spring_tensions
 from .closed_loop import RunResult, guarantee_holds, run_closed_loop
 from .monitors import CHANNELS, SINGULAR_COND, Domain
 
@@ -133,6 +141,16 @@ class FlightSetup:
         """What a controller factory (``simulate --controller module:function``) is given."""
         return ControllerSetup(self.nominal, float(self.plant.dt), self.equilibrium, self.active, self.params)
 
+    def paper_controller(self) -> TrackingController:
+        """The paper's controller of this setup as a Controller: eq 41's u, T^a = A^a(q)⁻¹(u0 − u), eq 38's
+        rest lengths for the active tendons, the prestress ones for the passive, spring rates k/l_r."""
+        return TrackingController(self.tracker, self.passive_rest_lengths, self.stiffness)
+
+    def desired_state(self, i: int) -> DesiredState:
+        """The desired motion at step ``i`` of the setup's grid."""
+        t, q, qd, qdd = self.desired
+        return DesiredState(float(t[i]), q[i], qd[i], qdd[i])
+
 
 def prepare_flight(name: str, *, backend: str = "mujoco", variant: str = "rigid", design: Design | None = None,
                    duration: float = DEFAULT_DURATION, active=None, params: ControllerParams | None = None,
@@ -176,7 +194,7 @@ def run_experiment(name: str, *, backend: str = "mujoco", variant: str = "rigid"
     """
     s = prepare_flight(name, backend=backend, variant=variant, design=design, duration=duration, active=active,
                        params=params, dt=dt, surge=surge, integrator=integrator)
-    controller = TrackingController(s.tracker, s.passive_rest_lengths, s.stiffness)
+    controller = s.paper_controller()
     if controller_factory is not None:
         controller = _user_controller(controller_factory, s.controller_setup())
     start = time.perf_counter()

@@ -25,7 +25,7 @@ import time
 
 import numpy as np
 
-from ..control import ACTIVE_SADDLES, ControllerParams, spring_tensions
+from ..control import ACTIVE_SADDLES, ControllerParams, DesiredState
 from ..errors import TensegrityError
 from ..flight import cueing as cu
 from ..flight import fidelity as fd
@@ -35,9 +35,11 @@ from ..flight.vestibular import CHANNELS, VestibularModel
 from ..io import atomic_path, write_text_atomic
 from ..model.design import Design
 from ..model.rotations import omega_matrix
+from ..model.tendons import spring_tensions
 from ..provenance import provenance
-from .closed_loop import Domain, RunResult, run_closed_loop
+from .closed_loop import Domain, run_closed_loop
 from .experiments import design_tracker, equilibrium_reading
+from .stepper import RunResult, Stepper
 
 HEAD = (0.0, 0.0, 1.0)  #: the pilot's head in the cabin frame s: 1 m above the cabin's mass centre
 TENSION_MARGIN = 0.2  #: the cueing keeps every tendon above this fraction of its equilibrium tension
@@ -164,7 +166,8 @@ def fly(aircraft: str = "c172p", manoeuvre: str = "elevator", duration: float = 
 
     ``params``: :class:`~tensegrity_mj.flight.cueing.ClassicalParams` or
     :class:`~tensegrity_mj.flight.cueing_mpc.MPCParams` (defaults when None). ``realtime``
-    paces the closed loop to the wall clock in 50 ms chunks and counts the chunks that ended late.
+    paces the closed loop to the wall clock in 50 ms chunks and counts the chunks that ended late
+    (the reference loop, :class:`~.stepper.Stepper`: one period at a time, as a live feed would).
     """
     from ..plants import make_plant
 
@@ -226,45 +229,27 @@ def _measure(aircraft, manoeuvre, cueing, backend, duration, design, q_g, domain
 
 
 def _paced(plant, tracker, desired, domain, loop: dict, duration: float, chunk: float = 0.05):
-    """The closed loop in ``chunk``-second pieces, each started no earlier than its time on the wall clock.
-
-    Each piece starts from the plant's state where the last one ended (its first row repeats the
-    last row of the previous piece, and is dropped, with any fault reported on it again).
-    """
+    """The closed loop (:class:`~.stepper.Stepper`, the reference loop) stepped in ``chunk``-second pieces,
+    each started no earlier than its time on the wall clock; counts the pieces that ended late."""
     t, q, qd, qdd = desired
+    stepper = Stepper([plant], tracker, [domain], **loop)
+    n = min(len(t), int(round(duration / plant.dt)) + 1)
+    stepper.reset(rows=n)
     steps = max(1, int(round(chunk / plant.dt)))
-    pieces, late, worst = [], 0, 0.0
+    chunks, late, worst = 0, 0, 0.0
     start = time.perf_counter()
-    i = 0
-    while i < len(t) - 1:
-        j = min(i + steps, len(t) - 1)
-        sl = slice(i, j + 1)
-        res = run_closed_loop(plant, tracker, (t[sl], q[sl], qd[sl], qdd[sl]), domain, t_end=t[j] - t[i] + 0.5 * plant.dt,
-                              on_fault="record", **loop)
-        lag = time.perf_counter() - start - t[j]
-        if lag > 0:
-            late += 1
-            worst = max(worst, lag)
-        else:
-            time.sleep(-lag)
-        pieces.append(res)
-        if res.stop_reason is not None:
+    for i in range(n):
+        if not stepper.step(DesiredState(float(t[i]), q[i], qd[i], qdd[i]))[0]:
             break
-        i = j
-    return _concatenate(pieces), {"chunks": len(pieces), "late_chunks": late, "worst_lag_s": worst, "chunk_s": chunk}
-
-
-def _concatenate(pieces: list[RunResult]) -> RunResult:
-    first = pieces[0]
-    arrays = {k: [v] for k, v in first.arrays().items()}
-    faults = list(first.faults)
-    for p in pieces[1:]:
-        for k, v in p.arrays().items():
-            arrays[k].append(v[1:])
-        t0 = p.t[0]
-        faults.extend(f for f in p.faults if f.time != t0 or f.kind in ("divergence", "desired_left_domain"))
-    joined = {k: np.concatenate(v) for k, v in arrays.items()}
-    return dataclasses.replace(first, **joined, faults=faults, stop_reason=pieces[-1].stop_reason)
+        if (i + 1) % steps == 0 or i == n - 1:
+            chunks += 1
+            lag = time.perf_counter() - start - t[i]
+            if lag > 0:
+                late += 1
+                worst = max(worst, lag)
+            else:
+                time.sleep(-lag)
+    return stepper.result(), {"chunks": chunks, "late_chunks": late, "worst_lag_s": worst, "chunk_s": chunk}
 
 
 # ------------------------------------------------------------------------------------------ output

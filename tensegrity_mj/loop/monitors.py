@@ -6,8 +6,11 @@ records, when each starts: a tendon going slack (its tension, or the tension the
 asked for, ≤ 0), bar axes closer than a bar diameter, the state leaving D, and an active
 tendon matrix A^a so ill-conditioned (1-norm condition number above :data:`SINGULAR_COND`)
 that its tensions are numerically meaningless. :func:`detect_faults` is the one
-implementation: the per-step reference loop calls it on each new row, the compiled fast path
-on the whole history after the run, and both report the same faults in the same order.
+implementation: the stepper (:mod:`.stepper`) calls it on its new rows, the compiled fast path
+on the whole history after the run, and both report the same faults in the same order;
+:func:`inspect_state` asks it about a state between two rows (a Gymnasium step's new state).
+A run ends when its desired motion leaves D (:func:`desired_outside`) or at an A^a with no
+inverse (:func:`singular_active_set`).
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ import math
 import numpy as np
 
 from ..model.geometry import segment_distances
+from ..model.tendons import tensions_at_rates
 
 ANGLE_HALF_WIDTH = math.radians(30.0)  #: D's half width in ψ, φ, θ (paper, after eq 52)
 CHANNELS = ("psi", "phi", "theta", "X", "Y", "Z")
@@ -133,3 +137,37 @@ def detect_faults(t, slack, dist, state_viol, cond, bar_diameter: float,
 def desired_left_domain(t: float, channel: int) -> Fault:
     """The fault that ends a run when the *desired* motion leaves D (the guarantee is only claimed inside)."""
     return Fault(t, "desired_left_domain", f"desired motion left the design domain D in {CHANNELS[channel]} at t = {t:.4g} s")
+
+
+def desired_outside(domain: Domain, t: float, q_des) -> Fault | None:
+    """The ``desired_left_domain`` fault if the desired pose ``q_des`` (6,) at ``t`` lies outside D, else None."""
+    channel = int(first_violations(domain, np.asarray(q_des, dtype=float)[None])[0])
+    return None if channel < 0 else desired_left_domain(float(t), channel)
+
+
+def singular_active_set(t: float) -> tuple[Fault, str]:
+    """The fault of an A^a with no inverse at ``t`` (the active tensions are undefined) and the stop reason."""
+    return (Fault(t, "singular_active_set", "A^a has no inverse: the active tensions are undefined"),
+            f"stopped: the active tendon matrix A^a is singular at t = {t:.4g} s")
+
+
+@dataclasses.dataclass
+class Inspection:
+    """What the monitors see in one state (:func:`inspect_state`)."""
+
+    t: float  #: s
+    slack: np.ndarray  #: (12,) bool: tension <= 0 with the tendons in force
+    min_bar_distance: float  #: m, least base-bar/cabin-bar axis distance
+    faults: list  #: every fault condition on now (:func:`detect_faults` on this one row, nothing before it)
+
+
+def inspect_state(t: float, reading, held, domain: Domain, bar_diameter: float) -> Inspection:
+    """The monitors on the state of ``reading`` with the tendons in force ``held`` = (rest lengths,
+    spring rates) (None: none written yet, no tendon counts as slack); no A^a is inverted here, so
+    no ``singular_active_set``. The row a stepper records at this state reports the same slack,
+    bars and domain faults, except that its slack is that of the new command."""
+    slack = (np.zeros(12, dtype=bool) if held is None else tensions_at_rates(reading.lengths, *held) <= 0.0)
+    dist = min_cross_bar_distances(np.asarray(reading.bars)[None])
+    faults, _ = detect_faults([t], slack[None], dist, first_violations(domain, np.asarray(reading.q)[None]),
+                              [np.nan], bar_diameter)
+    return Inspection(float(t), slack, float(dist[0]), faults)

@@ -36,6 +36,7 @@ from ..io import atomic_path, check_writable
 
 KEY_SPACE = 32  #: GLFW key code of the space bar
 FRAME_S = 1.0 / 60.0  #: the window is synced at about this period
+LIVE_ROWS = 1024  #: rows a live flight keeps (its monitors see every row; nothing else reads them)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -169,11 +170,16 @@ class _Replay(_Show):
 
 
 class _Live(_Show):
-    """A scenario flown by the paper's controller on the MuJoCo plant, one control period per step."""
+    """A scenario flown by the paper's controller on the MuJoCo plant, one control period per step.
+
+    The flight is the closed loop's :class:`~tensegrity_mj.loop.stepper.Stepper` (the reference loop
+    of ``simulate``), keeping only its latest rows; each frame advances it to the wall clock's time,
+    and its monitors decide what a fault is (the latest is shown beside the time).
+    """
 
     def __init__(self, scenario: str, design, duration: float, active=None):
         from ..loop.experiments import prepare_flight
-        from ..loop.live import as_command, desired_state, paper_controller
+        from ..loop.stepper import Stepper
 
         s = prepare_flight(scenario, design=design, duration=duration, active=active)
         self.setup, self.plant = s, s.plant
@@ -181,29 +187,28 @@ class _Live(_Show):
         # the plant's model has no scene lights: brighten its headlight (visual only) as the scene does
         self.model.vis.headlight.ambient[:] = 0.3
         self.model.vis.headlight.diffuse[:] = 0.6
-        self.controller, self._desired, self._command = paper_controller(s), desired_state, as_command
+        self.stepper = Stepper([s.plant], s.paper_controller(), [s.domain], bar_diameter=2 * s.nominal.bar_radius,
+                               keep=LIVE_ROWS)
+        self.stepper.reset()
         self.n = len(s.desired[0])
         self.i = 0
         self.duration = float(s.desired[0][-1])
         self.title = f"{scenario} live"
 
     def advance(self, t: float) -> None:
-        from ..errors import SimulationError
-
         target = min(int(math.floor(t / self.plant.dt + 1e-9)), self.n - 1)
         while self.i < target and self.stopped is None:
-            if self.setup.domain.violation(self.setup.desired[1][self.i]) is not None:
-                self.stopped = f"the desired motion left D at t = {self.setup.desired[0][self.i]:.3g} s"
-                break
-            cmd = self._command(self.controller(self.plant.read(), self._desired(self.setup, self.i)))
-            self.plant.set_tendons(cmd.rest_lengths, cmd.spring_rates)
-            try:
-                self.plant.step()
-            except SimulationError as exc:
-                self.stopped = str(exc)
-                break
-            self.i += 1
+            self.stepper.step(self.setup.desired_state(self.i))
+            if self.stepper.advance()[0]:
+                self.i += 1
+            else:
+                self.stopped = self.stepper.stop_reason()
         self.shown = float(self.setup.desired[0][self.i])
+
+    def cues(self) -> str:
+        """The latest fault the loop's monitors reported, if any."""
+        faults = self.stepper.faults()
+        return f"\nlast fault: {faults[-1].kind} at t = {faults[-1].time:.3g} s" if faults else ""
 
 
 def _still(path) -> _Still:
