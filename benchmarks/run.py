@@ -29,9 +29,9 @@ def raw_and_closed_loop(steps=3000, repeats=7):
     before the desired motion leaves D are flown) against plain mj_step of the same model."""
     import mujoco
 
-    from tensegrity_mj.loop import experiments as ex
     from tensegrity_mj.model.design import Design
     from tensegrity_mj.plants.mujoco_plant import MujocoPlant
+    from tensegrity_mj.studies import experiments as ex
 
     plant = MujocoPlant(Design.paper())
     m, d = plant.model, plant.data
@@ -56,8 +56,8 @@ def raw_and_closed_loop(steps=3000, repeats=7):
 
 
 def _closed_batch(n, duration, nthread, record=False):
-    from tensegrity_mj.loop.batch import run_batch
     from tensegrity_mj.model.design import Design
+    from tensegrity_mj.studies.batch import run_batch
 
     d = Design.paper()
     b = run_batch([d] * n, d, duration=duration, nthread=nthread, record=record)
@@ -142,10 +142,10 @@ def warp_batch_throughput(n=None, steps=None, device=None):
     a GPU if there is one), and which device gave the figure. N = 4096 cabins and 1000 steps on a GPU (the
     goal there: >= 1e6 steps/s), 64 and 100 on Warp's CPU device (one thread: ~0.2 ms + ~25 us per cabin a step). A warm-up run
     compiles or loads the kernels first; the figure times the steps and the final copy, not the set-up."""
+    from tensegrity_mj.compiled import warp_batch as wb
     from tensegrity_mj.errors import TensegrityError
-    from tensegrity_mj.loop import warp_batch as wb
-    from tensegrity_mj.loop.batch import run_batch
     from tensegrity_mj.model.design import Design
+    from tensegrity_mj.studies.batch import run_batch
 
     try:
         where = wb.device_name(device)
@@ -214,11 +214,11 @@ def analytic_rhs(n=2000, repeats=3):
 def _analytic_closed_loop(integrator: str, fast: bool, duration: float):
     """A function timing the elevator onset on the analytic plant (``integrator``), on the compiled fast
     path or the reference loop; it returns simulated seconds per wall-clock second."""
+    from tensegrity_mj.compiled.closed_loop import run_closed_loop
     from tensegrity_mj.control import TrackingController
-    from tensegrity_mj.loop import experiments as ex
-    from tensegrity_mj.loop.closed_loop import run_closed_loop
+    from tensegrity_mj.studies import experiments as ex
 
-    s = ex.prepare_flight("elevator", backend="analytic", integrator=integrator, duration=duration)
+    s = ex.prepare_run("elevator", backend="analytic", integrator=integrator, duration=duration)
     controller = TrackingController(s.tracker, s.passive_rest_lengths, s.stiffness)
     q0, qd0 = s.plant.q, s.plant.qd
 
@@ -296,7 +296,7 @@ def statics(repeats=3):
 
 
 def sweep_scaling(workers=(1, 2), grid="40:80:4", delta="40:70:3"):
-    from tensegrity_mj.loop import sweep as sw
+    from tensegrity_mj.studies import sweep as sw
 
     pts = sw.grid_points(sw.parse_range(grid, "alpha"), sw.parse_range(delta, "delta"))
     out = {}
@@ -309,7 +309,7 @@ def sweep_scaling(workers=(1, 2), grid="40:80:4", delta="40:70:3"):
 
 FLIGHT_CHILD = """
 import json, sys, time
-from tensegrity_mj.loop.flight import fly
+from tensegrity_mj.studies.cued_flight import fly
 out = {}
 for ac, man in json.loads(sys.argv[1]):
     start = time.perf_counter()
@@ -349,8 +349,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="out/bench", help="folder for the bench's figures (default out/bench)")
     args = ap.parse_args(argv)
     q = args.quick
-    from tensegrity_mj.loop import kernels
-
+    from tensegrity_mj.compiled import kernels
     from tensegrity_mj.provenance import package_versions
 
     res = {"cpus": os.cpu_count(), "numba_kernels": kernels.enabled(),

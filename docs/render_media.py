@@ -5,8 +5,8 @@
 
 from pathlib import Path
 
-from tensegrity_mj.loop.experiments import run_experiment
 from tensegrity_mj.outputs.render import render_experiment, render_still
+from tensegrity_mj.studies.experiments import run_experiment
 
 HERE = Path(__file__).resolve().parent
 

@@ -13,7 +13,7 @@ Needs the ``gym`` extra (``pip install 'tensegrity-mj[gym]'``).
 **Plant and timing.** The MuJoCo plant of ``design`` at rest in its equilibrium, the desired
 motion q^d, q̇^d, q̈^d of ``scenario`` on the plant's step grid (dt = the model's timestep, also
 the control period) and the design domain D, all exactly as ``simulate`` builds them
-(:func:`~tensegrity_mj.loop.experiments.prepare_flight`). The env flies the closed loop's
+(:func:`~tensegrity_mj.studies.experiments.prepare_run`). The env flies the closed loop's
 :class:`~tensegrity_mj.loop.stepper.Stepper` (the reference loop of ``simulate``) with the
 action as its controller: one ``step`` is one control period, the six active rest lengths
 from the action, the six passive ones at their prestress values, all 12 written with spring
@@ -95,7 +95,7 @@ class TensegrityFlightEnv(gymnasium.Env):
     def __init__(self, design=None, scenario: str = "elevator", *, duration: float | None = None, active=None,
                  action_type: str = "rest_lengths", reward_weights: dict | None = None, render_mode: str | None = None,
                  width: int = 480, height: int = 360):
-        from .loop.experiments import DEFAULT_DURATION, prepare_flight
+        from .studies.experiments import DEFAULT_DURATION, prepare_run
 
         if action_type not in ACTION_TYPES:
             raise TensegrityError(f"action_type must be one of {', '.join(ACTION_TYPES)}, got {action_type!r}")
@@ -105,7 +105,7 @@ class TensegrityFlightEnv(gymnasium.Env):
         if set(weights) != set(DEFAULT_WEIGHTS) or not all(math.isfinite(w) and w >= 0 for w in weights.values()):
             raise TensegrityError(f"reward_weights takes non-negative finite {', '.join(DEFAULT_WEIGHTS)}, "
                                   f"got {reward_weights!r}")
-        self.setup = s = prepare_flight(scenario, design=design, duration=duration or DEFAULT_DURATION, active=active)
+        self.setup = s = prepare_run(scenario, design=design, duration=duration or DEFAULT_DURATION, active=active)
         self.plant, self.design = s.plant, s.design
         self.action_type, self.weights, self.render_mode = action_type, weights, render_mode
         self.active_index = np.array(s.active) - 1

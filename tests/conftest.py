@@ -61,8 +61,9 @@ def fly_run_file(tmp_path_factory):
     moves from the start), for the tests that read fly runs back (render, view)."""
     pytest.importorskip("jsbsim")
     pytest.importorskip("osqp")
-    from tensegrity_mj.loop import flight
+    from tensegrity_mj.outputs.cued_flight import save
+    from tensegrity_mj.studies import cued_flight
 
     path = tmp_path_factory.mktemp("fly") / "turbulence.npz"
-    flight.save(flight.fly("c172p", "turbulence", 2.0, "mpc"), path)
+    save(cued_flight.fly("c172p", "turbulence", 2.0, "mpc"), path)
     return path

@@ -91,9 +91,9 @@ def api_cases():
 
     from tensegrity_mj.control import ControllerParams, RobustTracker
     from tensegrity_mj.flight.aircraft import Aircraft, Command, scenario
-    from tensegrity_mj.loop.experiments import run_experiment
     from tensegrity_mj.model.design import Design
     from tensegrity_mj.plants import make_plant
+    from tensegrity_mj.studies.experiments import run_experiment
 
     return [
         ("Design(delta=0)", lambda: Design(delta=0.0), "DesignError", "delta must satisfy"),

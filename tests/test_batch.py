@@ -11,11 +11,11 @@ import dataclasses
 import numpy as np
 import pytest
 
+from tensegrity_mj.compiled import kernels
 from tensegrity_mj.errors import TensegrityError
-from tensegrity_mj.loop import experiments as ex
-from tensegrity_mj.loop import kernels
-from tensegrity_mj.loop.batch import run_batch
 from tensegrity_mj.model.design import Design
+from tensegrity_mj.studies import experiments as ex
+from tensegrity_mj.studies.batch import run_batch
 
 
 def _same(a, b):

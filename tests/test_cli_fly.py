@@ -7,8 +7,8 @@ import sys
 import numpy as np
 import pytest
 
-from tensegrity_mj.loop.flight import SUMMARY_KEYS
 from tensegrity_mj.outputs.inputs import load_run
+from tensegrity_mj.studies.cued_flight import SUMMARY_KEYS
 
 
 def run_cli(*args):
@@ -80,7 +80,7 @@ def test_fly_on_the_analytic_backend_agrees_with_mujoco(tmp_path):
     # ≲ (ω dt)⁴ ≈ 5e-8 of the excursion, here ≲ 0.03 m; the analytic plant by its DOP853 rtol 1e-10).
     # Classical cueing: a linear filter of the workspace, which both plants give alike to ~1e-12 (the MPC's
     # iterative solver could take another iteration count on such a difference)
-    from tensegrity_mj.loop.flight import fly
+    from tensegrity_mj.studies.cued_flight import fly
 
     npz = tmp_path / "an.npz"
     r = run_cli("fly", "--aircraft", "paper", "--manoeuvre", "elevator", "--duration", "1", "--cueing", "classical",

@@ -5,9 +5,9 @@ import pytest
 
 from tensegrity_mj.control import ControllerSetup, TendonCommand
 from tensegrity_mj.errors import ControllerError
-from tensegrity_mj.loop import experiments as ex
-from tensegrity_mj.loop.batch import run_batch
 from tensegrity_mj.model.design import Design
+from tensegrity_mj.studies import experiments as ex
+from tensegrity_mj.studies.batch import run_batch
 
 
 def hold_prestress(setup: ControllerSetup):

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from tensegrity_mj.cli import main
-from tensegrity_mj.loop.experiments import run_experiment
+from tensegrity_mj.studies.experiments import run_experiment
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "docs" / "examples" / "linear_feedback.py"
 

@@ -1,7 +1,7 @@
-"""The compiled fast path (tensegrity_mj/loop/kernels.py) against the plain numpy reference.
+"""The compiled fast path (tensegrity_mj/compiled/kernels.py) against the plain numpy reference.
 
 Each kernel function is pinned to the numpy function it mirrors on random states, then whole
-runs of the compiled loop to the reference loop (tensegrity_mj.loop.closed_loop.run_cabins_reference).
+runs of the compiled loop to the reference loop (tensegrity_mj.loop.reference.run_cabins_reference).
 
 Tolerances. The kernels compute the same formulas in another operation order (explicit sums,
 Gauss–Jordan instead of LAPACK's LU), so each quantity differs by a few ε relative to its own
@@ -17,15 +17,15 @@ import mujoco
 import numpy as np
 import pytest
 
+from tensegrity_mj.compiled import kernels, layout
 from tensegrity_mj.control import ControllerParams, TrackingController
-from tensegrity_mj.loop import experiments as ex
-from tensegrity_mj.loop import kernels
-from tensegrity_mj.loop.batch import nominal_tracker
 from tensegrity_mj.loop.monitors import min_cross_bar_distances
 from tensegrity_mj.model.coordinates import paper_acceleration, paper_jacobian, paper_state
 from tensegrity_mj.model.design import Design
 from tensegrity_mj.model.prestress import PSI0
 from tensegrity_mj.plants.mujoco_plant import MujocoPlant, physics_model
+from tensegrity_mj.studies import experiments as ex
+from tensegrity_mj.studies.batch import nominal_tracker
 
 EPS = np.finfo(float).eps
 needs_numba = pytest.mark.skipif(not kernels.enabled(), reason="numba not installed (or TENSEGRITY_MJ_NO_NUMBA set)")
@@ -49,7 +49,7 @@ def test_each_kernel_piece_equals_its_numpy_function_on_random_states(setup):
     h_ = plant.native()
     fp, ip = kernels.pack(ctrl, PSI0, h_.sites, plant.model)
     rng = np.random.default_rng(5)
-    hist, wk = np.full(kernels.WIDTH, np.nan), np.zeros(kernels.SCRATCH)
+    hist, wk = np.full(layout.WIDTH, np.nan), np.zeros(kernels.SCRATCH)
     for _ in range(100):
         plant.reset(*random_state(rng))
         r, qdd = plant.read(), plant.acceleration()
@@ -83,7 +83,7 @@ def test_left_limit_acceleration_from_the_new_tendons_equals_mujocos_with_the_ol
     The correction is exact in exact arithmetic (only the tendon forces depend on the settings);
     in floating point it adds the round-off of a 6×6 solve and of tensions ~1e3 N: ~1e2 ε of q̈'s scale.
     """
-    from tensegrity_mj.loop.fast_path import _mujoco_functions
+    from tensegrity_mj.compiled.fast_path import _mujoco_functions
 
     d, ctrl, plant = setup
     fns = _mujoco_functions()
@@ -99,8 +99,8 @@ def test_left_limit_acceleration_from_the_new_tendons_equals_mujocos_with_the_ol
         plant.adopt(plant.psi_branch)
         expected = plant.acceleration()
         st = paper_state(dd.qpos, dd.qvel)
-        wk[6:12] = st.qd
-        wk[168:172] = st.cos_phi, st.sin_phi, st.cos_theta, st.sin_theta
+        wk[layout.WK_QD:layout.WK_QD + 6] = st.qd
+        wk[layout.WK_TRIG:layout.WK_TRIG + 4] = st.cos_phi, st.sin_phi, st.cos_theta, st.sin_theta
         old = np.concatenate([m.tendon_lengthspring[:, 1], m.tendon_stiffness])
         new_rest = d.prestress.rest_lengths * (1 + 0.02 * rng.standard_normal(12))
         plant.set_tendons(new_rest, d.stiffness / new_rest)
@@ -209,9 +209,9 @@ def test_fast_path_flies_every_integrator_like_the_reference(integrator, monkeyp
 
 
 def _fly(plant, tracker, d, duration):
+    from tensegrity_mj.compiled.closed_loop import Domain, run_closed_loop
     from tensegrity_mj.flight import aircraft as ac
     from tensegrity_mj.flight.motion import DesiredMotion
-    from tensegrity_mj.loop.closed_loop import Domain, run_closed_loop
 
     plant.reset_equilibrium()
     q_g = plant.read().q
@@ -254,7 +254,7 @@ def test_physics_model_without_meshes_steps_bit_for_bit_like_the_full_model():
 
 def _fly_both_from_rest_kicked(monkeypatch, velocity, n=5):
     """(fast, reference): the paper's controller from the equilibrium with q̇ = ``velocity``, n steps held at q_g."""
-    from tensegrity_mj.loop.closed_loop import Domain, run_closed_loop
+    from tensegrity_mj.compiled.closed_loop import Domain, run_closed_loop
 
     d = Design.paper()
     out = []
@@ -298,7 +298,7 @@ def test_no_numba_environment_variable_forces_the_reference_path():
     import subprocess
     import sys
 
-    code = "from tensegrity_mj.loop import kernels; print(kernels.enabled())"
+    code = "from tensegrity_mj.compiled import kernels; print(kernels.enabled())"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                          env={**os.environ, "TENSEGRITY_MJ_NO_NUMBA": "1"})
     assert out.stdout.strip() == "False"
@@ -315,7 +315,7 @@ def test_the_kernels_mujoco_constants_are_mujocos():
 
 def test_a_model_that_compares_forward_and_inverse_dynamics_stays_on_the_reference():
     """mjENBL_FWDINV adds a comparison to mj_step that the compiled step does not make."""
-    from tensegrity_mj.loop import fast_path
+    from tensegrity_mj.compiled import fast_path
 
     d = Design.paper()
     plant = MujocoPlant(d)

@@ -20,14 +20,14 @@ on elevator 2.2 s: q 0.4 ε, q̇ 18 ε, T 1.1e3 ε, q̈ 3.3e3 ε of their scales
 import numpy as np
 import pytest
 
+from tensegrity_mj.compiled import fast_path, kernels, layout
+from tensegrity_mj.compiled.closed_loop import Domain, run_cabins, run_closed_loop
 from tensegrity_mj.control import ControllerParams, TrackingController
 from tensegrity_mj.errors import SimulationError
-from tensegrity_mj.loop import experiments as ex
-from tensegrity_mj.loop import fast_path, kernels
-from tensegrity_mj.loop.closed_loop import Domain, run_cabins, run_closed_loop
 from tensegrity_mj.loop.monitors import min_cross_bar_distances
 from tensegrity_mj.model.design import Design
 from tensegrity_mj.plants.analytic_plant import AnalyticPlant
+from tensegrity_mj.studies import experiments as ex
 
 EPS = np.finfo(float).eps
 STATE_TOL, DOWNSTREAM_TOL = 1e4 * EPS, 1e6 * EPS  #: × the quantity's scale (module docstring)
@@ -69,7 +69,7 @@ def test_analytic_row_equals_the_plant_reading_and_the_controller_on_random_stat
     fp, ip = kernels.pack_controller(ctrl, 0.0), kernels.pack_active(ctrl)
     consts = plant.native().consts
     rng = np.random.default_rng(3)
-    hist, wk = np.full(kernels.WIDTH, np.nan), np.zeros(kernels.SCRATCH)
+    hist, wk = np.full(layout.WIDTH, np.nan), np.zeros(kernels.SCRATCH)
     jac, bars = np.empty((6, 12)), np.empty((6, 2, 3))
     for _ in range(100):
         q = d.prestress.q0 + rng.uniform(-1, 1, 6) * [0.5, 0.4, 0.4, 0.3, 0.3, 0.3]
@@ -99,7 +99,7 @@ def test_analytic_row_equals_the_plant_reading_and_the_controller_on_random_stat
 
 def _experiment(name, duration, enabled, monkeypatch):
     monkeypatch.setattr(kernels, "ENABLED", enabled)
-    s = ex.prepare_flight(name, backend="analytic", integrator="rk4", duration=duration)
+    s = ex.prepare_run(name, backend="analytic", integrator="rk4", duration=duration)
     ctrl = TrackingController(s.tracker, s.passive_rest_lengths, s.stiffness)
     assert fast_path.applies([s.plant], ctrl) == enabled
     steps0 = s.plant.time
@@ -158,7 +158,7 @@ def test_analytic_divergence_on_the_fast_path_is_reported_as_on_the_reference(mo
 @needs_numba
 def test_analytic_cabins_fly_in_one_call_each_as_alone():
     """Two cabins (nominal, +50 % mass) in one compiled call: each bit for bit its own run, on any thread count."""
-    s = [ex.prepare_flight(n, backend="analytic", integrator="rk4", duration=0.3) for n in ("robust-nominal",
+    s = [ex.prepare_run(n, backend="analytic", integrator="rk4", duration=0.3) for n in ("robust-nominal",
                                                                                              "robust-plus")]
     ctrl = TrackingController(s[0].tracker, s[0].passive_rest_lengths, s[0].stiffness)
     y0 = [(x.plant.q, x.plant.qd) for x in s]

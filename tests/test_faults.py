@@ -10,13 +10,13 @@ import time
 import numpy as np
 import pytest
 
+from tensegrity_mj.compiled.closed_loop import Domain, run_closed_loop
 from tensegrity_mj.control import ControllerParams, RobustTracker
 from tensegrity_mj.errors import ControllerError, SimulationError
-from tensegrity_mj.loop.closed_loop import Domain, run_closed_loop
-from tensegrity_mj.loop.experiments import run_experiment
 from tensegrity_mj.model.design import Design
 from tensegrity_mj.outputs.runfile import save_run as save
 from tensegrity_mj.plants.base import PlantReadings
+from tensegrity_mj.studies.experiments import run_experiment
 
 Q_G = np.array([math.radians(300.0), 0, 0, 0, 0, 3.5])
 

@@ -22,17 +22,17 @@ DETERMINISTIC = cm.MPCParams(solve_budget=0.0)
 def workspace():
     """The paper's design's workspace, as fly() builds it (MuJoCo plant at its equilibrium)."""
     from tensegrity_mj.control import ACTIVE_SADDLES, ControllerParams
-    from tensegrity_mj.loop import flight
-    from tensegrity_mj.loop.closed_loop import Domain
-    from tensegrity_mj.loop.experiments import design_tracker, equilibrium_reading
+    from tensegrity_mj.loop.reference import Domain
     from tensegrity_mj.model.design import Design
     from tensegrity_mj.plants import make_plant
+    from tensegrity_mj.studies import cued_flight
+    from tensegrity_mj.studies.experiments import design_tracker, equilibrium_reading
 
     d = Design.paper()
     plant = make_plant("mujoco", d)
     tracker = design_tracker(plant, d, ACTIVE_SADDLES, ControllerParams.paper())
     q_g = equilibrium_reading(plant).q.copy()
-    return flight.workspace(plant, tracker, d, q_g, Domain.paper(q_g, d.base_side))
+    return cued_flight.workspace(plant, tracker, d, q_g, Domain.paper(q_g, d.base_side))
 
 
 def synthetic(duration, f=None, w=None):

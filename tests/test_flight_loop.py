@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from tensegrity_mj.loop.closed_loop import Domain
-from tensegrity_mj.loop.experiments import run_experiment
+from tensegrity_mj.loop.reference import Domain
 from tensegrity_mj.model.design import Design
 from tensegrity_mj.plants.mujoco_plant import MujocoPlant
+from tensegrity_mj.studies.experiments import run_experiment
 
 EPS = np.finfo(float).eps
 

@@ -7,9 +7,9 @@ gymnasium = pytest.importorskip("gymnasium", reason="the gym extra is not instal
 
 import tensegrity_mj.gym as tgym  # noqa: E402  (registers the env)
 from tensegrity_mj.errors import TensegrityError  # noqa: E402
-from tensegrity_mj.loop import experiments as ex  # noqa: E402
-from tensegrity_mj.loop.closed_loop import run_closed_loop_reference  # noqa: E402
+from tensegrity_mj.loop.reference import run_closed_loop_reference  # noqa: E402
 from tensegrity_mj.model.design import Design  # noqa: E402
+from tensegrity_mj.studies import experiments as ex  # noqa: E402
 
 
 def _fly_paper_controller(env):
@@ -32,7 +32,7 @@ def test_registered_on_import_of_tensegrity_mj_gym_only():
     import subprocess
     import sys
 
-    code = ("import sys, tensegrity_mj, tensegrity_mj.loop.experiments\n"
+    code = ("import sys, tensegrity_mj, tensegrity_mj.studies.experiments\n"
             "assert 'gymnasium' not in sys.modules\n"
             "import gymnasium, tensegrity_mj.gym\n"
             "assert 'TensegrityFlight-v0' in gymnasium.registry\n")

@@ -26,7 +26,7 @@ def gl():
 
 @pytest.fixture(scope="module")
 def flight():
-    from tensegrity_mj.loop.experiments import run_experiment
+    from tensegrity_mj.studies.experiments import run_experiment
 
     return run_experiment("elevator", duration=1.2)  # the command comes at 0.5 s: the cabin moves after it
 
@@ -121,7 +121,7 @@ def test_check_options_rejects_non_integer_sizes(tmp_path):
 
 @pytest.fixture(scope="module")
 def flap():
-    from tensegrity_mj.loop.experiments import run_experiment
+    from tensegrity_mj.studies.experiments import run_experiment
 
     return run_experiment("flap", duration=2.0)  # active tendons far below their prestress rest length by 1.5 s
 

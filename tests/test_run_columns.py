@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from tensegrity_mj.cli import main
-from tensegrity_mj.loop.experiments import run_experiment
 from tensegrity_mj.outputs.columns import RUN_EXTRAS, SUMMARY_UNITS, csv_header, run_columns, unit_of
 from tensegrity_mj.outputs.inputs import load_run, load_run_csv
 from tensegrity_mj.outputs.runfile import save_run
+from tensegrity_mj.studies.experiments import run_experiment
 
 
 @pytest.fixture(scope="module")

@@ -3,14 +3,14 @@
 import numpy as np
 import pytest
 
+from tensegrity_mj.compiled.closed_loop import run_cabins
 from tensegrity_mj.control import DesiredState
 from tensegrity_mj.errors import TensegrityError
-from tensegrity_mj.loop import experiments as ex
-from tensegrity_mj.loop.closed_loop import run_cabins
-from tensegrity_mj.loop.flight import _paced
 from tensegrity_mj.loop.monitors import Domain
 from tensegrity_mj.loop.stepper import Stepper
 from tensegrity_mj.plants import make_plant
+from tensegrity_mj.studies import experiments as ex
+from tensegrity_mj.studies.cued_flight import _paced
 from tests.test_faults import Q_G, ScriptedPlant
 
 
@@ -31,7 +31,7 @@ def _cabins(setup, n):
 def test_a_causal_feed_flies_what_the_whole_track_flies():
     # two cabins; the second's D ends 2 mm above q_g in Z, so its desired motion (the elevator's
     # dive) leaves it and its run stops there, unflown
-    s = ex.prepare_flight("elevator", duration=1.0)
+    s = ex.prepare_run("elevator", duration=1.0)
     narrow = Domain(s.domain.lower, np.r_[s.domain.upper[:5], s.q_g[5] + 2e-3])
     kw = dict(bar_diameter=2 * s.nominal.bar_radius)
     whole = run_cabins(_cabins(s, 2), s.paper_controller(), s.desired, [s.domain, narrow], t_end=1.0, fast=False,
@@ -53,7 +53,7 @@ def test_a_causal_feed_flies_what_the_whole_track_flies():
 
 def test_a_bounded_record_keeps_the_latest_rows_and_sees_every_fault():
     # the elevator's dive: slack tendons late in the run, then the desired motion leaves D
-    s = ex.prepare_flight("elevator", duration=2.2)
+    s = ex.prepare_run("elevator", duration=2.2)
     kw = dict(bar_diameter=2 * s.nominal.bar_radius)
     full = run_cabins(_cabins(s, 1), s.paper_controller(), s.desired, [s.domain], t_end=2.2, fast=False, **kw)[0]
     stepper = Stepper(_cabins(s, 1), s.paper_controller(), [s.domain], keep=50, **kw)
@@ -95,7 +95,7 @@ def test_inspect_sees_the_new_state_as_the_next_row_will():
 
 
 def test_paced_flights_fly_the_reference_loop():
-    s = ex.prepare_flight("elevator", duration=0.2)
+    s = ex.prepare_run("elevator", duration=0.2)
     loop = dict(passive_rest_lengths=s.passive_rest_lengths, stiffness=s.stiffness,
                 bar_diameter=2 * s.nominal.bar_radius)
     paced, info = _paced(s.plant, s.tracker, s.desired, s.domain, loop, 0.2, chunk=0.05)
@@ -106,7 +106,7 @@ def test_paced_flights_fly_the_reference_loop():
 
 
 def test_bad_input_is_a_one_line_error():
-    s = ex.prepare_flight("elevator", duration=0.05)
+    s = ex.prepare_run("elevator", duration=0.05)
     kw = dict(bar_diameter=0.1)
     with pytest.raises(TensegrityError, match="appears twice"):
         Stepper([s.plant, s.plant], s.paper_controller(), [s.domain] * 2, **kw)

@@ -7,7 +7,7 @@ import pytest
 
 from tensegrity_mj.cli import main
 from tensegrity_mj.errors import TensegrityError
-from tensegrity_mj.loop import sweep as sw
+from tensegrity_mj.studies import sweep as sw
 
 
 def test_parse_range():

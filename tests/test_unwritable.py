@@ -77,7 +77,7 @@ def test_read_only_folder_as_root(tmp_path, command):
     ["render", "elevator", "-o", "{d}/v.mp4", "--gif"],
 ], ids=lambda a: " ".join(a)[:50])
 def test_a_long_command_finds_out_before_it_flies(tmp_path, monkeypatch, capsys, argv):
-    from tensegrity_mj.loop import experiments
+    from tensegrity_mj.studies import experiments
 
     def never(*args, **kwargs):  # the flight must not start when an output cannot be written
         raise AssertionError("run_experiment was called before the outputs were checked")

@@ -164,8 +164,8 @@ def test_fly_run_replays_with_its_rest_lengths_and_cues(display, tmp_path, fly_r
 def test_scenario_flies_live_like_simulate(display, tmp_path):
     import mujoco
 
-    from tensegrity_mj.loop.experiments import run_experiment
     from tensegrity_mj.model.mjcf import generate, q_from_qpos
+    from tensegrity_mj.studies.experiments import run_experiment
 
     info, shot = _view("throttle", display, tmp_path, "--duration", "0.5")
     assert info["kind"] == "scenario" and info["stopped"] is None and info["shown_s"] == pytest.approx(0.5)

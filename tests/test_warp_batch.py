@@ -23,14 +23,14 @@ import pytest
 
 pytest.importorskip("mujoco_warp")
 
+from tensegrity_mj.compiled import layout as ly  # noqa: E402
+from tensegrity_mj.compiled import warp_batch as wb  # noqa: E402
 from tensegrity_mj.control import ControllerParams, TrackingController  # noqa: E402
 from tensegrity_mj.errors import TensegrityError  # noqa: E402
-from tensegrity_mj.loop import experiments as ex  # noqa: E402
-from tensegrity_mj.loop import kernels as kn  # noqa: E402
-from tensegrity_mj.loop import warp_batch as wb  # noqa: E402
-from tensegrity_mj.loop.batch import nominal_tracker, run_batch  # noqa: E402
-from tensegrity_mj.loop.closed_loop import DesiredTrack, Domain  # noqa: E402
+from tensegrity_mj.loop.reference import DesiredTrack, Domain  # noqa: E402
 from tensegrity_mj.model.design import Design  # noqa: E402
+from tensegrity_mj.studies import experiments as ex  # noqa: E402
+from tensegrity_mj.studies.batch import nominal_tracker, run_batch  # noqa: E402
 
 EPS32 = float(np.finfo(np.float32).eps)
 GAMMA = ControllerParams.paper().gamma  # 25/s: the closed loop's guaranteed contraction rate
@@ -123,19 +123,19 @@ def test_control_kernel_equals_the_numpy_controller_within_float32(one_step):
         t_all[act] = np.maximum(t_req, 0.0)
         tol_rest = rest * (16 * EPS32 + tol_t / (ctrl.stiffness + t_all))
         checks = {
-            "q": (h[kn.Q:kn.Q + 6], r.q, tol_q), "qd": (h[kn.QD:kn.QD + 6], r.qd, tol_qd),
-            "u": (h[kn.U:kn.U + 6], u, tol_u), "T": (h[kn.REQ:kn.REQ + 6], t_req, tol_t),
-            "rest": (h[kn.REST:kn.REST + 12], rest, tol_rest),
-            "cond": (h[kn.COND], cond, 16 * EPS32 * cond * (1 + cond)),
-            "bars": (h[kn.BARS:kn.BARS + 36], r.bars.ravel(), 8 * EPS32 * np.abs(r.bars).max()),
-            "lengths": (h[kn.LEN:kn.LEN + 12], r.lengths, 8 * EPS32 * r.lengths),
+            "q": (h[ly.Q:ly.Q + 6], r.q, tol_q), "qd": (h[ly.QD:ly.QD + 6], r.qd, tol_qd),
+            "u": (h[ly.U:ly.U + 6], u, tol_u), "T": (h[ly.REQ:ly.REQ + 6], t_req, tol_t),
+            "rest": (h[ly.REST:ly.REST + 12], rest, tol_rest),
+            "cond": (h[ly.COND], cond, 16 * EPS32 * cond * (1 + cond)),
+            "bars": (h[ly.BARS:ly.BARS + 36], r.bars.ravel(), 8 * EPS32 * np.abs(r.bars).max()),
+            "lengths": (h[ly.LEN:ly.LEN + 12], r.lengths, 8 * EPS32 * r.lengths),
         }
         for name, (got, want, tol) in checks.items():
             err = np.abs(np.asarray(got) - want)
             assert np.all(err <= tol), (name, w, err, tol)
             worst[name] = max(worst.get(name, 0.0), float(np.max(err / tol)))
         far = np.abs(t_req) > tol_t  # slack flags agree wherever T^a is not within its error of 0
-        assert np.array_equal((h[kn.SLACK:kn.SLACK + 6] > 0.5)[far], cmd.slack[0, act][far])
+        assert np.array_equal((h[ly.SLACK:ly.SLACK + 6] > 0.5)[far], cmd.slack[0, act][far])
     # observed here: errors reach 1/3 of the lengths' and bars' bounds, 1/15 of q's and u's, 1/170 of T's
     # (the worst-case alignment with A⁻¹'s largest direction does not happen on random states)
     assert worst["lengths"] > 0.03 and worst["q"] > 3e-3, worst  # the bounds are not vacuous
@@ -153,11 +153,11 @@ def test_left_limit_acceleration_equals_mujoco_c_with_the_old_tendons(one_step):
     ctrl, plant, des, ref, rows = one_step
     d = Design.paper()
     for w, (r, qdd) in enumerate(ref):
-        tension = np.maximum(ctrl.stiffness / rows[w, kn.REST:kn.REST + 12] * (r.lengths - rows[w, kn.REST:kn.REST + 12]),
+        tension = np.maximum(ctrl.stiffness / rows[w, ly.REST:ly.REST + 12] * (r.lengths - rows[w, ly.REST:ly.REST + 12]),
                              0)
         force = (np.abs(r.jacobian).max() * tension.sum() * 2 + d.mass * d.gravity) / d.mass
         tol = (32 * EPS32 * force / math.cos(r.q[1]) + 16 * EPS32 * np.abs(r.qd).max() ** 2) * 2
-        err = np.abs(rows[w, kn.QDD:kn.QDD + 6] - qdd)
+        err = np.abs(rows[w, ly.QDD:ly.QDD + 6] - qdd)
         assert np.all(err <= tol), (w, err, tol)
 
 
@@ -373,7 +373,7 @@ def test_robustness_cli_on_mujoco_warp(tmp_path, capsys):
 
 def test_sweep_closed_loop_on_mujoco_warp_agrees_with_mujoco_c():
     """One design point's elevator onset on both backends (a batch of one; the float32 bounds above)."""
-    from tensegrity_mj.loop import sweep as sw
+    from tensegrity_mj.studies import sweep as sw
 
     c, w = (sw.run_points(sw.grid_points([60.0], [60.0], closed_loop=True, duration=0.05, backend=b), workers=1)[0]
             for b in ("mujoco", "mujoco-warp"))

@@ -267,12 +267,12 @@ SLACK_SAMPLE = 0.02  #: s
 # ------------------------------------------------------------------------------------------ 6
 def fly_elevator(plant, design, duration: float):
     """The elevator onset flown by the paper's controller on ``plant`` (designed on it, from its
-    own equilibrium, 1 ms zero-order hold), as :func:`tensegrity_mj.loop.experiments.run_experiment` does."""
+    own equilibrium, 1 ms zero-order hold), as :func:`tensegrity_mj.studies.experiments.run_experiment` does."""
+    from tensegrity_mj.compiled.closed_loop import Domain, run_closed_loop
     from tensegrity_mj.control import ACTIVE_SADDLES, ControllerParams
     from tensegrity_mj.flight import aircraft
     from tensegrity_mj.flight.motion import DesiredMotion
-    from tensegrity_mj.loop.closed_loop import Domain, run_closed_loop
-    from tensegrity_mj.loop.experiments import design_tracker
+    from tensegrity_mj.studies.experiments import design_tracker
 
     params = ControllerParams.paper()
     tracker = design_tracker(plant, design, ACTIVE_SADDLES, params)
@@ -339,8 +339,8 @@ def one_step_errors(plant, ref, design, stride: int = 1) -> tuple[float, float]:
 def paper_vs_rigid_case(out, *, duration: float = 1.5) -> dict:
     """The elevator onset on the analytic `paper` and `rigid` variants: what Appendix A changes."""
     from analytic.statics import active_tendon_selection
-    from tensegrity_mj.loop.experiments import run_experiment
     from tensegrity_mj.model.design import Design
+    from tensegrity_mj.studies.experiments import run_experiment
 
     from . import figures
 

@@ -167,7 +167,7 @@ def load_controller_factory(spec: str):
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from ..io import check_writable, reserved
-    from ..loop import experiments as ex
+    from ..studies import experiments as ex
 
     ex.experiment(args.scenario)
     active = ex.parse_active(args.active)
@@ -239,7 +239,7 @@ def _cmd_bounds(args: argparse.Namespace) -> int:
     from analytic.bounds import controller_bounds
     from analytic.statics import equilibrium
 
-    from ..loop.experiments import parse_active
+    from ..studies.experiments import parse_active
 
     design = design_from_args(args)
     active = parse_active(args.active)
@@ -262,8 +262,8 @@ def _cmd_bounds(args: argparse.Namespace) -> int:
 
 
 def _cmd_robustness_figure(args: argparse.Namespace) -> int:
-    from ..loop import experiments as ex
     from ..outputs.plots import robustness
+    from ..studies import experiments as ex
 
     positive("--duration", args.duration, "s")
     design = design_from_args(args)
@@ -350,7 +350,7 @@ def _model_and_statics_commands() -> list[dict]:
 
 
 def _flight_commands() -> list[dict]:
-    from ..loop.experiments import DEFAULT_DURATION, EXPERIMENTS
+    from ..studies.experiments import DEFAULT_DURATION, EXPERIMENTS
 
     duration = option("--duration", type=cli_number("s"), default=DEFAULT_DURATION, metavar="S", help="seconds to fly")
     return [

@@ -168,9 +168,9 @@ class Job:
                        f"δ_e0 = {r['delta_e_deg']:.4f}° (−1.34 ± 0.005), T_r0 = {r['thrust']:.2f} N (1479 ± 0.5)")
 
     def experiments_stage(self, progress=None):
-        from ..loop import experiments as ex
         from ..outputs.plots import experiment_figures, robustness
         from ..outputs.runfile import save_run
+        from ..studies import experiments as ex
 
         duration = 1.0 if self.quick else ex.DEFAULT_DURATION
         figs = self.out / "figures"

@@ -19,7 +19,7 @@ Jacobian ∂l/∂(v, ω) maps to A = ∂l/∂q as A_rot = Ωᵀ (∂l/∂ω)ᵀ,
 ψ is defined up to 2π: it is taken on the branch nearest ψ0 = 300° (the prestressable
 configuration) and then nearest a reference ψ (the last value read), so that a trajectory
 is continuous. Every function takes stacks (leading axes) and returns stacks; the compiled
-kernels (:mod:`tensegrity_mj.loop.kernels`) mirror these formulas operation by operation,
+kernels (:mod:`tensegrity_mj.compiled.kernels`) mirror these formulas operation by operation,
 and ``tests/test_coordinates.py`` pins the two together.
 """
 

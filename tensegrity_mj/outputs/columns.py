@@ -1,6 +1,6 @@
 """Names and units of every number a run writes: one table for the npz, the CSV and ``inspect``.
 
-A run's histories (:class:`~tensegrity_mj.loop.closed_loop.RunResult`) are arrays whose first
+A run's histories (:class:`~tensegrity_mj.loop.reference.RunResult`) are arrays whose first
 axis is time. Each array's columns get a name with its unit in brackets, e.g. ``"psi [rad]"``,
 ``"rest_length_3 [m]"``, ``"slack_12"`` (a flag, no unit). The npz file stores the names of
 array ``X`` beside it as the string array ``columns_X``; the CSV has one column per name, in

@@ -65,7 +65,7 @@ def load_run(path) -> tuple[dict, dict]:
     return data, summary
 
 
-#: what a ``fly`` run file adds (tensegrity_mj.loop.flight.save): the perceived-motion signals on the aircraft's grid
+#: what a ``fly`` run file adds (tensegrity_mj.outputs.cued_flight.save): the perceived-motion signals on the aircraft's grid
 FLY_ARRAYS = ("aircraft_stimulus", "simulator_stimulus", "aircraft_perceived", "simulator_perceived")
 
 
@@ -76,7 +76,7 @@ class RecordedRun:
     path: Path
     summary: dict
     design: object  #: :class:`~tensegrity_mj.model.design.Design` the run was flown with
-    result: object  #: :class:`~tensegrity_mj.loop.closed_loop.RunResult` (faults as recorded in the summary)
+    result: object  #: :class:`~tensegrity_mj.loop.reference.RunResult` (faults as recorded in the summary)
     q_g: np.ndarray  #: the equilibrium the run started from
     arrays: dict  #: every array of the file
 
@@ -106,7 +106,7 @@ def design_of(summary: dict, path) -> object:
 def load_recorded(path) -> RecordedRun:
     """:func:`load_run` plus what replaying needs: the design, the histories as a RunResult, and, for a
     ``fly`` run, its perceived-motion arrays checked ((K, 6) on ``sample_t``)."""
-    from ..loop.closed_loop import RunResult
+    from ..loop.reference import RunResult
 
     data, summary = load_run(path)
     design = design_of(summary, path)

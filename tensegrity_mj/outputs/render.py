@@ -1,6 +1,6 @@
 """Offscreen rendering of a flown manoeuvre: MP4 (imageio-ffmpeg) and GIF (pillow), headless.
 
-The experiment is run first (:func:`tensegrity_mj.loop.experiments.run_experiment`), or a run file of
+The experiment is run first (:func:`tensegrity_mj.studies.experiments.run_experiment`), or a run file of
 ``simulate`` or ``fly`` is read (:func:`render_run_file`); the recorded states are then replayed at the
 video frame rate on a *render model*, derived from the model
 with :class:`mujoco.MjSpec` (:func:`render_spec`): the scene (floor, sky, lights) plus a mocap
@@ -404,7 +404,7 @@ class Recording:
 
 
 def experiment_recording(exp) -> Recording:
-    """An :class:`~tensegrity_mj.loop.experiments.Experiment` just flown."""
+    """An :class:`~tensegrity_mj.studies.experiments.Experiment` just flown."""
     return Recording(exp.name, exp.design, exp.q_g, exp.result,
                      experiment_panel(exp.name, exp.result, exp.q_g, exp.surge, exp.backend))
 
@@ -525,7 +525,7 @@ def _write_video(frames, out, fps: float, gif: bool, comment: str) -> tuple[list
 
 
 def render_experiment(exp, output, **options) -> RenderStats:
-    """Replay ``exp`` (an :class:`~tensegrity_mj.loop.experiments.Experiment`) into ``output``: :func:`render_recording`."""
+    """Replay ``exp`` (an :class:`~tensegrity_mj.studies.experiments.Experiment`) into ``output``: :func:`render_recording`."""
     return render_recording(experiment_recording(exp), output, **options)
 
 
@@ -574,7 +574,7 @@ def render_scenario(scenario: str, output, *, design=None, duration: float | Non
                     height: int = 360, fps: float = 30.0, camera: str = "auto", gif: bool = False,
                     panel: bool = True, flight_duration: float | None = None, command=None):
     """Fly ``scenario`` on MuJoCo and render it; returns (experiment, :class:`RenderStats`)."""
-    from ..loop.experiments import experiment, run_experiment
+    from ..studies.experiments import experiment, run_experiment
 
     experiment(scenario)
     check_options(output, width=width, height=height, fps=fps, camera=camera, duration=duration)

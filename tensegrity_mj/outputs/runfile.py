@@ -27,7 +27,7 @@ RUN_SUFFIXES = (".npz", ".csv")
 
 def run_summary(exp, command=None) -> dict:
     """The run's summary with its provenance and the units of its numbers."""
-    from ..loop.experiments import summarize
+    from ..studies.experiments import summarize
 
     summary = summarize(exp)
     summary["provenance"] = provenance(exp.design, command)

@@ -14,7 +14,7 @@ MuJoCo's ``simulate``) on one of three things:
   plant, one control period per step, paced to the wall clock (the window shows the plant's
   own MjModel and MjData).
 
-Space pauses and resumes a replay or a flight. ``close_after`` closes the window after that
+Space pauses and resumes a replay or a live run. ``close_after`` closes the window after that
 many seconds of wall time; with ``screenshot`` the window's 3-D view is saved as PNG just
 before. A display is needed (X11 ``DISPLAY`` or Wayland); under CI, Xvfb provides one.
 """
@@ -36,7 +36,7 @@ from ..io import atomic_path, check_writable
 
 KEY_SPACE = 32  #: GLFW key code of the space bar
 FRAME_S = 1.0 / 60.0  #: the window is synced at about this period
-LIVE_ROWS = 1024  #: rows a live flight keeps (its monitors see every row; nothing else reads them)
+LIVE_ROWS = 1024  #: rows a live run keeps (its monitors see every row; nothing else reads them)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -47,7 +47,7 @@ class Target:
 
 def resolve(target: str) -> Target:
     """What ``target`` names: a scenario, a model file (.xml) or a run file (.npz); one-line error otherwise."""
-    from ..loop.experiments import EXPERIMENTS
+    from ..studies.experiments import EXPERIMENTS
 
     if target in EXPERIMENTS:
         return Target("scenario", target)
@@ -98,7 +98,7 @@ class _Show:
 
     title = ""
     duration = 0.0  #: s of simulated time it has (0: a still)
-    stopped: str | None = None  #: why a flight ended early
+    stopped: str | None = None  #: why a live run ended early
     shown = 0.0  #: simulated time on screen, s
 
     def advance(self, t: float) -> None:  # pragma: no cover - interface
@@ -172,16 +172,16 @@ class _Replay(_Show):
 class _Live(_Show):
     """A scenario flown by the paper's controller on the MuJoCo plant, one control period per step.
 
-    The flight is the closed loop's :class:`~tensegrity_mj.loop.stepper.Stepper` (the reference loop
+    The run is the closed loop's :class:`~tensegrity_mj.loop.stepper.Stepper` (the reference loop
     of ``simulate``), keeping only its latest rows; each frame advances it to the wall clock's time,
     and its monitors decide what a fault is (the latest is shown beside the time).
     """
 
     def __init__(self, scenario: str, design, duration: float, active=None):
-        from ..loop.experiments import prepare_flight
         from ..loop.stepper import Stepper
+        from ..studies.experiments import prepare_run
 
-        s = prepare_flight(scenario, design=design, duration=duration, active=active)
+        s = prepare_run(scenario, design=design, duration=duration, active=active)
         self.setup, self.plant = s, s.plant
         self.model, self.data = s.plant.model, s.plant.data
         # the plant's model has no scene lights: brighten its headlight (visual only) as the scene does

@@ -9,7 +9,7 @@ Integrators (``integrator=``):
 * ``rk4``: one classical Runge–Kutta step of dt per period, the same order as MuJoCo's RK4,
   for runs where speed matters (the compiled path runs ~100× faster than real time with
   a reading every step; :func:`realtime_factor` measures it). Flown by the paper's controller,
-  the closed loop on it takes the compiled fast path (:mod:`tensegrity_mj.loop.fast_path`:
+  the closed loop on it takes the compiled fast path (:mod:`tensegrity_mj.compiled.fast_path`:
   :meth:`AnalyticPlant.native` hands it the state, :meth:`AnalyticPlant.adopt` takes it back).
 
 With numba (the ``perf`` extra) the right-hand side, the RK4 steps and the readings use the
@@ -132,7 +132,7 @@ class AnalyticPlant:
         self._steps += 1
 
     def native(self) -> CompiledState:
-        """What the compiled closed loop (:mod:`tensegrity_mj.loop.fast_path`) flies: a copy of the
+        """What the compiled closed loop (:mod:`tensegrity_mj.compiled.fast_path`) flies: a copy of the
         state, the kernels' constants and the tendons held now (needs ``compiled``)."""
         if not self.compiled:
             raise SimulationError("the analytic plant's compiled state needs numba (pip install 'tensegrity-mj[perf]')")

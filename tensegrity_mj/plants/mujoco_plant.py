@@ -250,7 +250,7 @@ class MujocoPlant:
 
     # -- the compiled loop's view ------------------------------------------------------------
     def native(self) -> NativeHandles:
-        """Addresses of this plant's MuJoCo memory for the compiled loop (:mod:`tensegrity_mj.loop.fast_path`)."""
+        """Addresses of this plant's MuJoCo memory for the compiled loop (:mod:`tensegrity_mj.compiled.fast_path`)."""
         m, d = self.model, self.data
         arrays = (d.qpos, d.qvel, d.qacc, d.ten_J, d.ten_length, d.site_xpos, d.warning.lastinfo,
                   m.tendon_lengthspring, m.tendon_stiffness)

@@ -28,7 +28,8 @@ def _run(args: argparse.Namespace) -> int:
     from ...flight import cueing, manoeuvres
     from ...flight.sources import check_aircraft
     from ...io import check_writable
-    from ...loop import flight
+    from ...outputs.cued_flight import save
+    from ...studies import cued_flight
     from ..main import design_from_args
 
     if not args.duration > 0:
@@ -51,12 +52,12 @@ def _run(args: argparse.Namespace) -> int:
     if args.summary_json:
         check_writable(args.summary_json)
     design = design_from_args(args)
-    run = flight.fly(args.aircraft, args.manoeuvre, args.duration, args.cueing, args.backend, design,
-                     altitude=args.altitude, speed=args.speed, seed=args.seed, realtime=args.realtime,
-                     integrator=args.integrator)
-    record = flight.save(run, out, args.summary_json, command=getattr(args, "invocation", None))
+    run = cued_flight.fly(args.aircraft, args.manoeuvre, args.duration, args.cueing, args.backend, design,
+                          altitude=args.altitude, speed=args.speed, seed=args.seed, realtime=args.realtime,
+                          integrator=args.integrator)
+    record = save(run, out, args.summary_json, command=getattr(args, "invocation", None))
     if args.plot:
-        from ...outputs.flight_plots import flight_figures
+        from ...outputs.cued_flight_plots import flight_figures
 
         flight_figures(run, args.plot)
     s = run.summary()

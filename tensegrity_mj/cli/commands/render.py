@@ -24,7 +24,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
 
         load_run(args.target)  # a missing or foreign file is refused before anything is written
     else:
-        from ...loop.experiments import experiment
+        from ...studies.experiments import experiment
 
         experiment(args.target)
     duration = args.duration if args.duration is not None or run_file else DEFAULT_DURATION
@@ -38,7 +38,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
         if run_file:
             stats, stop = render_run_file(args.target, outputs[0], **options), None
         else:
-            from ...loop.experiments import run_experiment
+            from ...studies.experiments import run_experiment
 
             exp = run_experiment(args.target, design=design_from_args(args), duration=duration)
             stats, stop = render_experiment(exp, outputs[0], **options), exp.result.stop_reason
@@ -48,8 +48,8 @@ def _cmd_render(args: argparse.Namespace) -> int:
 
 
 def register(sub, add_design_arguments) -> None:
-    from ...loop.experiments import EXPERIMENTS
     from ...outputs.render import CAMERAS
+    from ...studies.experiments import EXPERIMENTS
     from ..parsing import add_subcommand, option
 
     add_subcommand(

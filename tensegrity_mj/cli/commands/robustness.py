@@ -25,7 +25,7 @@ COLUMNS = ("sample", "mass_factor", "inertia_factor", "mass", "steps", "max_trac
 def draw_samples(nominal, samples: int, seed: int):
     import dataclasses
 
-    from ...loop.experiments import perturbed  # noqa: F401 (the same scaling, with separate factors)
+    from ...studies.experiments import perturbed  # noqa: F401 (the same scaling, with separate factors)
 
     rng = np.random.default_rng(seed)
     f = rng.uniform(0.5, 1.5, size=(samples, 2))
@@ -77,7 +77,7 @@ def _cmd(args: argparse.Namespace) -> int:
     positive("--duration", args.duration, "s")
     if args.scenario not in SCENARIOS:
         raise TensegrityError(f"--scenario must be one of {', '.join(SCENARIOS)}, got {args.scenario!r}")
-    from ...loop.batch import check_backend
+    from ...studies.batch import check_backend
 
     check_backend(args.backend)
     out = Path(args.output)
@@ -94,8 +94,8 @@ def _fly_and_write(args, nominal, files, out) -> int:
     import io
 
     from ...io import write_text_atomic
-    from ...loop.batch import run_batch
     from ...provenance import provenance
+    from ...studies.batch import run_batch
 
     factors, designs = draw_samples(nominal, args.samples, args.seed)
     run = run_batch(designs, nominal, scenario=args.scenario, duration=args.duration, nthread=args.threads,

@@ -11,7 +11,7 @@ def _cmd(args: argparse.Namespace) -> int:
     from ...checks import positive
     from ...errors import TensegrityError
     from ...io import reserved, write_text_atomic
-    from ...loop import sweep as sw
+    from ...studies import sweep as sw
 
     alpha = sw.parse_range(args.alpha, "--alpha")
     delta = sw.parse_range(args.delta, "--delta")
@@ -19,7 +19,7 @@ def _cmd(args: argparse.Namespace) -> int:
     base_side = sw.parse_range(args.base_side, "--base-side")
     positive("--duration", args.duration, "s")
     sw.check_executor(args.executor, args.workers, args.scheduler)
-    from ...loop.batch import check_backend
+    from ...studies.batch import check_backend
 
     check_backend(args.backend)
     if args.backend != "mujoco" and not args.closed_loop:

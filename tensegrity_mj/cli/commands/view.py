@@ -6,8 +6,8 @@ import argparse
 
 
 def _cmd_view(args: argparse.Namespace) -> int:
-    from ...loop.experiments import parse_active
     from ...outputs.viewer import resolve, view
+    from ...studies.experiments import parse_active
     from ..main import design_from_args
 
     what = resolve(args.target)
@@ -27,7 +27,7 @@ def _cmd_view(args: argparse.Namespace) -> int:
 
 
 def register(sub, add_design_arguments) -> None:
-    from ...loop.experiments import EXPERIMENTS
+    from ...studies.experiments import EXPERIMENTS
 
     p = sub.add_parser("view", help="open MuJoCo's interactive viewer on a model, a run or a live flight",
                        description="Opens MuJoCo's viewer (a window; needs a display, e.g. Xvfb when headless). "

@@ -1,4 +1,4 @@
-"""The closed loop: desired motion → controller → rest lengths written into the plants, every step.
+"""The reference closed loop: a :class:`~.stepper.Stepper` stepped along a whole desired track.
 
 Each control period k (length dt, zero-order hold), for every cabin still flying:
 
@@ -17,12 +17,11 @@ only observe, so they run once on the recorded histories after the flight (the s
 function, :func:`~.monitors.detect_faults`, that ``'stop'`` calls on every new row).
 
 :func:`run_cabins_reference` is the plain loop, written once for N cabins (a single run is
-N = 1): every step for every cabin through the :class:`~tensegrity_mj.plants.base.Plant`
-and :class:`~tensegrity_mj.control.Controller` interfaces, monitors inline. MuJoCo plants and
-analytic plants with the compiled RK4, flown by the paper's controller, take the compiled fast
-path (:mod:`.fast_path`) instead, which computes the same maths and is checked against this
-loop (``tests/test_fast_path.py``, ``tests/test_fast_path_analytic.py``).
-:func:`run_closed_loop` (one plant) and :func:`run_cabins` (several) choose between them.
+N = 1): a for-loop over the stepper, every step for every cabin through the
+:class:`~tensegrity_mj.plants.base.Plant` and :class:`~tensegrity_mj.control.Controller`
+interfaces. The compiled fast path (:mod:`tensegrity_mj.compiled`) computes the same maths
+and is checked against it (``tests/test_fast_path.py``, ``tests/test_fast_path_analytic.py``);
+:func:`~tensegrity_mj.compiled.closed_loop.run_closed_loop` chooses between them.
 """
 
 from __future__ import annotations
@@ -33,11 +32,11 @@ import numpy as np
 
 from ..control import DesiredState
 from ..errors import SimulationError
-from .monitors import CHANNELS, SINGULAR_COND, Domain, Fault, desired_left_domain, first_violations, singular_active_set
+from .monitors import CHANNELS, SINGULAR_COND, Domain, Fault, desired_left_domain, first_violations
 from .stepper import RunResult, Stepper, as_controller
 
-__all__ = ["CHANNELS", "SINGULAR_COND", "DesiredTrack", "Domain", "Fault", "RunResult", "run_cabins",
-           "run_cabins_reference", "run_closed_loop", "run_closed_loop_reference"]
+__all__ = ["CHANNELS", "SINGULAR_COND", "DesiredTrack", "Domain", "Fault", "RunResult", "run_cabins_reference",
+           "run_closed_loop_reference", "steps_to_fly", "guarantee_holds"]
 
 
 @dataclasses.dataclass
@@ -79,60 +78,6 @@ class DesiredTrack:
         return self.q[k, rows], self.qd[k, rows], self.qdd[k, rows]
 
 
-def run_closed_loop(plant, controller, desired, domain: Domain, *, passive_rest_lengths=None, stiffness=None,
-                    bar_diameter: float, t_end: float, on_fault: str = "record", fast: bool | None = None) -> RunResult:
-    """Fly ``plant`` along ``desired`` = (t, q^d, q̇^d, q̈^d) on the plant's step grid with ``controller``.
-
-    ``controller`` is any :class:`~tensegrity_mj.control.Controller`, or a
-    :class:`~tensegrity_mj.control.RobustTracker` with ``passive_rest_lengths`` (12,) for the
-    tendons outside its active set and the tendons' ``stiffness`` k (12,). ``on_fault='stop'``
-    stops at the first fault of any kind; ``'record'`` (default) records slack, touching bars,
-    leaving D and near-singular A^a, and stops only on divergence, on a singular A^a or when the
-    desired motion leaves D. ``fast`` forces (True) or forbids (False) the compiled fast path;
-    None takes it where it applies.
-    """
-    return run_cabins([plant], controller, desired, [domain], passive_rest_lengths=passive_rest_lengths,
-                      stiffness=stiffness, bar_diameter=bar_diameter, t_end=t_end, on_fault=on_fault, fast=fast)[0]
-
-
-def run_closed_loop_reference(plant, controller, desired, domain: Domain, *, passive_rest_lengths=None, stiffness=None,
-                              bar_diameter: float, t_end: float, on_fault: str = "record") -> RunResult:
-    """:func:`run_closed_loop` on the plain per-step loop, whatever the plant."""
-    return run_closed_loop(plant, controller, desired, domain, passive_rest_lengths=passive_rest_lengths,
-                           stiffness=stiffness, bar_diameter=bar_diameter, t_end=t_end, on_fault=on_fault, fast=False)
-
-
-def run_cabins(plants, controller, desired, domains, *, passive_rest_lengths=None, stiffness=None,
-               bar_diameter: float, t_end: float, on_fault: str = "record", fast: bool | None = None,
-               record: bool = True, threads: int | None = None) -> list[RunResult]:
-    """Fly N cabins (``plants``, each with its domain) with one controller; a RunResult per cabin.
-
-    ``desired`` holds one motion for all cabins ((n, 6) arrays) or one each ((N, n, 6)).
-    ``record=False`` (fast path only) keeps only the last row of each history, for timing.
-    ``threads`` caps the fast path's worker threads (default: every core).
-    """
-    if on_fault not in ("stop", "record"):
-        raise ValueError(f"on_fault must be 'stop' or 'record', got {on_fault!r}")
-    plants = list(plants)
-    controller = as_controller(controller, passive_rest_lengths, stiffness)
-    track = DesiredTrack.of(desired, len(plants))
-    from . import fast_path
-
-    back_end = fast_path.backend(plants, controller) if on_fault == "record" else None
-    eligible = back_end is not None
-    if fast and not eligible:
-        raise SimulationError("the compiled fast path needs MuJoCo plants or analytic plants with integrator 'rk4', "
-                              "the paper's controller, on_fault='record' and numba (pip install 'tensegrity-mj[perf]')")
-    if eligible and fast is not False:
-        return fast_path.run(plants, controller, track, domains, bar_diameter=bar_diameter, t_end=t_end,
-                             record=record, threads=threads, back_end=back_end)
-    if not record:
-        raise SimulationError("record=False needs the compiled fast path")
-    return run_cabins_reference(plants, controller, track, domains, bar_diameter=bar_diameter, t_end=t_end,
-                                on_fault=on_fault)
-
-
-# ------------------------------------------------------------------------------------- reference
 def steps_to_fly(track: DesiredTrack, domains, dt: float, t_end: float) -> tuple[int, np.ndarray, list]:
     """(n, per-cabin steps before the desired motion leaves D, the fault that ends each there or None)."""
     n = min(len(track.t), int(round(t_end / dt)) + 1)
@@ -148,11 +93,22 @@ def steps_to_fly(track: DesiredTrack, domains, dt: float, t_end: float) -> tuple
     return n, n_run, ends
 
 
+def run_closed_loop_reference(plant, controller, desired, domain: Domain, *, passive_rest_lengths=None,
+                              stiffness=None, bar_diameter: float, t_end: float,
+                              on_fault: str = "record") -> RunResult:
+    """Fly ``plant`` along ``desired`` = (t, q^d, q̇^d, q̈^d) on the plain loop, whatever the plant (the
+    arguments of :func:`~tensegrity_mj.compiled.closed_loop.run_closed_loop`)."""
+    controller = as_controller(controller, passive_rest_lengths, stiffness)
+    return run_cabins_reference([plant], controller, DesiredTrack.of(desired, 1), [domain], bar_diameter=bar_diameter,
+                                t_end=t_end, on_fault=on_fault)[0]
+
+
 def run_cabins_reference(plants, controller, track: DesiredTrack, domains, *, bar_diameter: float, t_end: float,
                          on_fault: str = "record") -> list[RunResult]:
     """The plain loop: a :class:`~.stepper.Stepper` stepped along the track, every live cabin through the
     Plant and Controller interfaces; the monitors see each row at once with ``on_fault='stop'``, else
     the whole history once at the end."""
+    track = DesiredTrack.of(track, len(plants))
     n = min(len(track.t), int(round(t_end / float(plants[0].dt))) + 1)
     stepper = Stepper(plants, controller, domains, bar_diameter=bar_diameter, on_fault=on_fault)
     stepper.reset(rows=n)
@@ -160,13 +116,6 @@ def run_cabins_reference(plants, controller, track: DesiredTrack, domains, *, ba
         if not stepper.step(track.at(i)).any():
             break
     return stepper.results()
-
-
-def singular_stop(t: float, faults: list) -> str:
-    """Record the fault of an A^a with no inverse at ``t``; returns the run's stop reason."""
-    fault, reason = singular_active_set(t)
-    faults.append(fault)
-    return reason
 
 
 def guarantee_holds(result: RunResult, params) -> bool:

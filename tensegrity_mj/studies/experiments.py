@@ -18,6 +18,7 @@ import time
 import numpy as np
 
 from ..checks import positive
+from ..compiled.closed_loop import run_closed_loop
 from ..control import (
     ACTIVE_SADDLES,
     ControllerParams,
@@ -29,10 +30,11 @@ from ..control import (
 from ..errors import ControllerError, TensegrityError
 from ..flight import aircraft as ac
 from ..flight.motion import DesiredMotion
+from ..loop.monitors import CHANNELS, SINGULAR_COND, Domain
+from ..loop.reference import guarantee_holds
+from ..loop.stepper import RunResult
 from ..model.design import Design
 from ..model.tendons import spring_tensions
-from .closed_loop import RunResult, guarantee_holds, run_closed_loop
-from .monitors import CHANNELS, SINGULAR_COND, Domain
 
 EXPERIMENTS = {
     "elevator": ("elevator", 1.0),
@@ -93,7 +95,7 @@ class Experiment:
 def equilibrium_reading(plant):
     """Reset ``plant`` to its equilibrium under gravity (``plant.reset_equilibrium()``); returns its readings there.
 
-    Public: the flight loop (:mod:`.flight`) and the experiments start every run from it.
+    Public: the cued flights (:mod:`.cued_flight`) and the experiments start every run from it.
     """
     plant.reset_equilibrium()
     return plant.read()
@@ -116,8 +118,8 @@ def design_tracker(nominal_plant, nominal: Design, active, params: ControllerPar
 
 
 @dataclasses.dataclass
-class FlightSetup:
-    """Everything a flight of one experiment needs before its first step (see :func:`prepare_flight`)."""
+class RunSetup:
+    """Everything a closed-loop run of one experiment needs before its first step (see :func:`prepare_run`)."""
 
     name: str
     backend: str
@@ -152,9 +154,9 @@ class FlightSetup:
         return DesiredState(float(t[i]), q[i], qd[i], qdd[i])
 
 
-def prepare_flight(name: str, *, backend: str = "mujoco", variant: str = "rigid", design: Design | None = None,
+def prepare_run(name: str, *, backend: str = "mujoco", variant: str = "rigid", design: Design | None = None,
                    duration: float = DEFAULT_DURATION, active=None, params: ControllerParams | None = None,
-                   dt: float | None = None, surge: str = "cabin", integrator: str | None = None) -> FlightSetup:
+                   dt: float | None = None, surge: str = "cabin", integrator: str | None = None) -> RunSetup:
     """The plant at its equilibrium, the controller, the desired motion and D of experiment ``name``."""
     from ..plants import make_plant
 
@@ -176,7 +178,7 @@ def prepare_flight(name: str, *, backend: str = "mujoco", variant: str = "rigid"
     q_g = r0.q.copy()
     traj = ac.run_scenario(scenario_name, t_end=duration + plant.dt)
     desired = DesiredMotion(traj, q_g, surge=surge).sample(plant.dt, t_end=duration)
-    return FlightSetup(name, backend, variant, plant_design, nominal, params, active, tracker, plant, q_g, desired,
+    return RunSetup(name, backend, variant, plant_design, nominal, params, active, tracker, plant, q_g, desired,
                        Domain.paper(q_g, nominal.base_side), nominal.prestress.rest_lengths.copy(),
                        np.full(12, nominal.stiffness), float(duration), surge, equilibrium)
 
@@ -192,7 +194,7 @@ def run_experiment(name: str, *, backend: str = "mujoco", variant: str = "rigid"
     replaces the paper's controller by the one it returns (docs/controllers.md); it is designed
     on the nominal plant, like the paper's.
     """
-    s = prepare_flight(name, backend=backend, variant=variant, design=design, duration=duration, active=active,
+    s = prepare_run(name, backend=backend, variant=variant, design=design, duration=duration, active=active,
                        params=params, dt=dt, surge=surge, integrator=integrator)
     controller = s.paper_controller()
     if controller_factory is not None:

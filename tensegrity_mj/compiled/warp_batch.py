@@ -18,8 +18,8 @@ step index lives on the device, so one graph serves every step. Nothing is copie
 host per step: the history rows stay in a device buffer of ``chunk`` rows (columns × worlds,
 so the writes of a row coalesce) that is copied back once per ``chunk`` steps (the whole run when it fits :data:`HISTORY_BUDGET`),
 with the status and row count of every world at the end. The monitors then run on the host
-on those histories (:func:`~.monitors.detect_faults`, the function every path uses), and each
-cabin's :class:`~.closed_loop.RunResult` is built as the numba fast path builds it.
+on those histories (:func:`~tensegrity_mj.loop.monitors.detect_faults`, the function every path uses), and
+each cabin's :class:`~tensegrity_mj.loop.stepper.RunResult` is built as the numba fast path builds it.
 
 Per-world model fields: each cabin's design is compiled to its own mesh-free MuJoCo model
 (:func:`~tensegrity_mj.plants.mujoco_plant.physics_model`); every model field that differs
@@ -42,12 +42,14 @@ import numpy as np
 
 from ..control import TrackingController
 from ..errors import SimulationError, TensegrityError
+from ..loop.monitors import min_cross_bar_distances
+from ..loop.reference import DesiredTrack, steps_to_fly
+from ..loop.stepper import RunResult
 from ..model.coordinates import paper_state
 from ..model.geometry import BARS
 from ..model.prestress import PSI0
 from . import kernels as kn
-from .closed_loop import DesiredTrack, RunResult, steps_to_fly
-from .monitors import min_cross_bar_distances
+from . import layout as ly
 
 PRECISION = "float32"
 EXTRA = "engines"  #: the pip extra that installs mujoco-warp and warp-lang
@@ -225,7 +227,7 @@ class _DeviceLoop:
         self.d = cabins._device_data(self.m)
         fp, ip = kn.pack(controller, PSI0, cabins.sites, cabins.template)
         des, des_index = desired_rows(track, n)
-        self.chunk = max(1, min(n, HISTORY_BUDGET // (kn.WARP_WIDTH * nw * 4))) if record else 1
+        self.chunk = max(1, min(n, HISTORY_BUDGET // (ly.WARP_WIDTH * nw * 4))) if record else 1
         f32 = lambda a: wp.array(np.ascontiguousarray(a, dtype=np.float32), dtype=float)  # noqa: E731
         i32 = lambda a: wp.array(np.ascontiguousarray(a, dtype=np.int32), dtype=int)  # noqa: E731
         self.step = wp.zeros(1, dtype=int)
@@ -234,7 +236,7 @@ class _DeviceLoop:
         self.psi_ref = f32(cabins.q_g[:, 0])
         self.status = wp.zeros(nw, dtype=int)
         self.last = i32(n_run)
-        self.hist = f32(np.full((self.chunk, kn.WARP_WIDTH, nw), np.nan))
+        self.hist = f32(np.full((self.chunk, ly.WARP_WIDTH, nw), np.nan))
         self.slot = wp.zeros(nw, dtype=int)
         self.scratch = wp.zeros((nw, cabins.wk.SCRATCH), dtype=float)
         self.dforce = wp.zeros((nw, 6), dtype=float)
@@ -263,7 +265,7 @@ class _DeviceLoop:
         """Every step; the histories (N, n, WARP_WIDTH) float32 (record=False: (N, 1, WARP_WIDTH), the last row)."""
         wp = self.cabins.wp
         nw = self.cabins.n_world
-        rows = np.full((nw, self.n if self.record else 1, kn.WARP_WIDTH), np.nan, dtype=np.float32)
+        rows = np.full((nw, self.n if self.record else 1, ly.WARP_WIDTH), np.nan, dtype=np.float32)
         graph = self._graph()
         start = 0
         for i in range(self.n):
@@ -311,7 +313,7 @@ def _results(rows, last, status, ends, track: DesiredTrack, controller, domains,
 
     n_world, n = rows.shape[:2]
     with np.errstate(all="ignore"):  # rows past a cabin's last are NaN
-        dist = min_cross_bar_distances(np.ascontiguousarray(rows[:, :, kn.BARS:kn.BARS + 36]).reshape(n_world, n, 6, 2, 3))
+        dist = min_cross_bar_distances(np.ascontiguousarray(rows[:, :, ly.BARS:ly.BARS + 36]).reshape(n_world, n, 6, 2, 3))
     diverged = lambda t_end: f"MuJoCo Warp diverged in the step ending at t = {t_end:.6g} s ({DIVERGENCE})"  # noqa: E731
     return history_results(rows, last, status, ends, track, controller, domains, bar_diameter, dt, dist=dist,
                            diverged=[diverged] * n_world)

@@ -1,4 +1,4 @@
-"""The compiled fast path of the closed loop: set-up around :mod:`tensegrity_mj.loop.kernels`' flights.
+"""The compiled fast path of the closed loop: set-up around :mod:`.kernels`' runs.
 
 One loop body (:func:`~.kernels.command_row`: the paper's controller and the monitors'
 inputs) with two plant back-ends, which differ only in reading the state and advancing one
@@ -14,7 +14,8 @@ period:
 Either applies when every cabin is of one kind, flown by the paper's controller
 (:class:`~tensegrity_mj.control.TrackingController`) with faults recorded, with numba
 installed. The run is one compiled call: every cabin in parallel over the cores (numba's
-threads). The monitors then run on the recorded histories (:func:`~.monitors.detect_faults`,
+threads). The monitors then run on the recorded histories
+(:func:`~tensegrity_mj.loop.monitors.detect_faults`,
 the same function the reference loop calls per step), so both paths report the same faults.
 Afterwards each plant holds the state, time and tendons the reference loop would leave it with.
 """
@@ -30,11 +31,14 @@ import os
 
 import numpy as np
 
-from ..control import TrackingController, spring_tensions
+from ..control import TrackingController
 from ..errors import SimulationError
+from ..loop.monitors import Fault, detect_faults, first_violations, singular_active_set
+from ..loop.reference import DesiredTrack, steps_to_fly
+from ..loop.stepper import RunResult
+from ..model.tendons import spring_tensions
 from . import kernels as kn
-from .closed_loop import DesiredTrack, RunResult, singular_stop, steps_to_fly
-from .monitors import Fault, detect_faults, first_violations
+from . import layout as ly
 
 
 def applies(plants, controller) -> bool:
@@ -115,8 +119,8 @@ def _threads(threads: int | None, n_cab: int):
 
 
 @dataclasses.dataclass
-class _Flight:
-    """The arrays one compiled flight shares with the kernels (see :func:`run`)."""
+class _CompiledRun:
+    """The arrays one compiled run shares with the kernels (see :func:`run`)."""
 
     n_run: np.ndarray  #: (N,) rows each cabin may fly
     record: bool
@@ -140,20 +144,20 @@ def run(plants, controller: TrackingController, track: DesiredTrack, domains, *,
     st[:, :12] = controller.passive_rest_lengths
     st[:, 12] = [getattr(p, "psi_branch", 0.0) for p in plants]  # the analytic state's ψ needs no branch
     # a recorded row has every column written by the kernel and no row past a cabin's last is read, so the
-    # histories need no fill (np.full would touch ~1 kB per cabin-step before the flight); the one row of
+    # histories need no fill (np.full would touch ~1 kB per cabin-step before the run); the one row of
     # record=False is read even for a cabin that never flew, so it starts as NaN
-    hist = np.empty((n_cab, n, kn.WIDTH)) if record else np.full((n_cab, 1, kn.WIDTH), np.nan)
-    f = _Flight(n_run.astype(np.int64), record, des, des_index, hist, st, np.zeros(n_cab, dtype=np.int64),
+    hist = np.empty((n_cab, n, ly.WIDTH)) if record else np.full((n_cab, 1, ly.WIDTH), np.nan)
+    f = _CompiledRun(n_run.astype(np.int64), record, des, des_index, hist, st, np.zeros(n_cab, dtype=np.int64),
                 np.zeros(n_cab, dtype=np.int64))
     with _threads(threads, n_cab):
         diverged = (_fly_mujoco if backend == "mujoco" else _fly_analytic)(plants, controller, f)
     if not record:
         return [timing_result(f.hist[s], int(f.last[s]), track, controller, plants[s].dt) for s in range(n_cab)]
     return history_results(f.hist, f.last, f.status, ends, track, controller, domains, bar_diameter, plants[0].dt,
-                           dist=f.hist[:, :, kn.DIST], diverged=diverged)
+                           dist=f.hist[:, :, ly.DIST], diverged=diverged)
 
 
-def _fly_mujoco(plants, controller: TrackingController, f: _Flight) -> list:
+def _fly_mujoco(plants, controller: TrackingController, f: _CompiledRun) -> list:
     """MuJoCo cabins (kernels.fly); each plant adopts the state MuJoCo's data holds after. Returns the
     wording of a divergence per cabin."""
     from ..model.prestress import PSI0
@@ -178,7 +182,7 @@ def _fly_mujoco(plants, controller: TrackingController, f: _Flight) -> list:
     return [worded(p) for p in plants]
 
 
-def _fly_analytic(plants, controller: TrackingController, f: _Flight) -> list:
+def _fly_analytic(plants, controller: TrackingController, f: _CompiledRun) -> list:
     """Analytic rk4 cabins (kernels.fly_analytic); each plant adopts the state, time and tendons it
     ends with. Returns the wording of a divergence per cabin."""
     from ..plants.analytic_plant import NON_FINITE, integration_failure
@@ -210,13 +214,13 @@ def history_results(hist, last, status, ends, track: DesiredTrack, controller, d
     hundreds of MB); the tensions and slack flags are computed once for all cabins.
     """
     block = lambda a, w: hist[:, :, a:a + w]  # noqa: E731
-    q, qd, qdd, rest, lengths, req, u = (block(a, w) for a, w in ((kn.Q, 6), (kn.QD, 6), (kn.QDD, 6), (kn.REST, 12),
-                                                                   (kn.LEN, 12), (kn.REQ, 6), (kn.U, 6)))
+    q, qd, qdd, rest, lengths, req, u = (block(a, w) for a, w in ((ly.Q, 6), (ly.QD, 6), (ly.QDD, 6), (ly.REST, 12),
+                                                                   (ly.LEN, 12), (ly.REQ, 6), (ly.U, 6)))
     with np.errstate(all="ignore"):  # rows past a cabin's last hold whatever the allocator left there
         tension = spring_tensions(lengths, rest, controller.stiffness)  # rates k/l_r, as the reference's
     slack = tension <= 0.0
-    slack[..., controller.tracker.active_index] |= hist[:, :, kn.SLACK:kn.SLACK + 6] > 0.5
-    cond = hist[:, :, kn.COND]
+    slack[..., controller.tracker.active_index] |= hist[:, :, ly.SLACK:ly.SLACK + 6] > 0.5
+    cond = hist[:, :, ly.COND]
     results = []
     for s in range(len(last)):
         r = slice(0, int(last[s]))
@@ -235,12 +239,14 @@ def history_results(hist, last, status, ends, track: DesiredTrack, controller, d
 
 def _stop(status: int, t, faults: list, end: Fault | None, diverged, dt: float) -> str | None:
     """Why a cabin's run ended (the fault that says so appended to ``faults``), or None if it flew to the end."""
-    if status == kn.DIVERGED:
+    if status == ly.DIVERGED:
         reason = str(SimulationError(diverged(float(t[-1]) + dt)))
         faults.append(Fault(float(t[-1]), "divergence", reason))
         return reason
-    if status == kn.SINGULAR:
-        return singular_stop(float(t[-1]), faults)
+    if status == ly.SINGULAR:
+        fault, reason = singular_active_set(float(t[-1]))
+        faults.append(fault)
+        return reason
     if end is not None:
         faults.append(end)
         return end.detail
@@ -250,9 +256,9 @@ def _stop(status: int, t, faults: list, end: Fault | None, diverged, dt: float) 
 def timing_result(h, last: int, track: DesiredTrack, controller, dt: float) -> RunResult:
     """record=False: only the last row was kept; the result carries it (and the steps flown in ``t``)."""
     empty = np.empty((0, 6))
-    return RunResult(t=np.asarray(track.t[:last], dtype=float), q=h[:, kn.Q:kn.Q + 6], qd=h[:, kn.QD:kn.QD + 6],
-                     qdd=h[:, kn.QDD:kn.QDD + 6], q_des=empty, qd_des=empty, qdd_des=empty,
-                     rest_lengths=h[:, kn.REST:kn.REST + 12], tensions=np.empty((0, 12)),
-                     requested_tensions=h[:, kn.REQ:kn.REQ + 6], slack=np.empty((0, 12), bool),
-                     min_bar_distance=np.empty(0), control=h[:, kn.U:kn.U + 6], faults=[], stop_reason=None,
+    return RunResult(t=np.asarray(track.t[:last], dtype=float), q=h[:, ly.Q:ly.Q + 6], qd=h[:, ly.QD:ly.QD + 6],
+                     qdd=h[:, ly.QDD:ly.QDD + 6], q_des=empty, qd_des=empty, qdd_des=empty,
+                     rest_lengths=h[:, ly.REST:ly.REST + 12], tensions=np.empty((0, 12)),
+                     requested_tensions=h[:, ly.REQ:ly.REQ + 6], slack=np.empty((0, 12), bool),
+                     min_bar_distance=np.empty(0), control=h[:, ly.U:ly.U + 6], faults=[], stop_reason=None,
                      active=controller.active, dt=dt)

@@ -1,8 +1,8 @@
 """The closed loop's compiled fast path (numba): the whole run in one call, the plant advanced from it.
 
 One loop body with two plant back-ends. Each step of each cabin (cabins in parallel, each
-with its own plant memory) does what the reference loop
-(:func:`~tensegrity_mj.loop.closed_loop.run_cabins_reference`) does through the Python interfaces:
+with its own plant memory) does what the reference loop (the
+:class:`~tensegrity_mj.loop.stepper.Stepper`) does through the Python interfaces:
 
 1. **read** the plant — the only step that differs per back-end:
 
@@ -49,7 +49,8 @@ each piece to its numpy counterpart and whole runs to the reference loop.
 
 numba caches the compiled functions per source file: the analytic back-end compiles
 ``analytic/compiled.py``'s functions into this file's cache, and numba does not notice an edit
-there. After changing ``analytic/compiled.py``, delete this folder's ``__pycache__/kernels.*.nb*``.
+there (nor one of :mod:`.layout`). After changing ``analytic/compiled.py`` or ``layout.py``, delete this
+folder's ``__pycache__/kernels.*.nb*``.
 
 numba is optional (``pip install 'tensegrity-mj[perf]'``); without it, or with the
 environment variable ``TENSEGRITY_MJ_NO_NUMBA=1`` (read at import), :func:`enabled` is False
@@ -75,18 +76,58 @@ try:
 except ImportError:  # pragma: no cover - exercised where numba is missing
     numba = None
 
+from .layout import (
+    AUG,
+    COND,
+    DIST,
+    DIVERGED,
+    DONE,
+    FB1,
+    FB2,
+    FB3,
+    FEPS,
+    FK,
+    FKA,
+    FL,
+    FN,
+    FPSI0,
+    FQ,
+    FU0,
+    IACT,
+    IJ,
+    ISITE,
+    LEN,
+    QD,
+    QDD,
+    REQ,
+    REST,
+    SCRATCH,
+    SINGULAR,
+    SLACK,
+    WK_ACC,
+    WK_AUG,
+    WK_BARS,
+    WK_DF,
+    WK_DQ,
+    WK_ETA,
+    WK_JT,
+    WK_KEPT,
+    WK_LEN,
+    WK_NEW,
+    WK_OLD,
+    WK_Q,
+    WK_QD,
+    WK_SEG_U,
+    WK_SEG_V,
+    WK_TRIG,
+    WK_U,
+    Q,
+    U,
+)
+
 #: whether callers may use the kernels (tests set it False to force the reference path)
 ENABLED = numba is not None
 
-# History row layout (one float row per step); DIST: least axis distance of a base bar and a cabin bar.
-# The Warp path appends the 12 bar end points (BARS, its rows WARP_WIDTH wide) and measures DIST on the host.
-Q, QD, QDD, REST, LEN, REQ, U, COND, SLACK, DIST, WIDTH = 0, 6, 12, 18, 30, 42, 48, 54, 55, 61, 62
-BARS, WARP_WIDTH = WIDTH, WIDTH + 36
-WK_BARS = 256  #: the row's bar end points (36) in the work array
-# fpar: Λ (36), Q (36), β1, β2, β3, ε, ψ0, u0 (6), k active (6), k all (12)
-FL, FQ, FB1, FB2, FB3, FEPS, FPSI0, FU0, FKA, FK, FN = 0, 36, 72, 73, 74, 75, 76, 77, 83, 89, 101
-# ipar: active (6), bar-end sites (12), ntendon, then ten_J's sparsity: rownnz, rowadr, colind
-IACT, ISITE, IJ = 0, 6, 18
 # per-cabin addresses: model, data, then arrays of the data and the model
 AM, AD, AQPOS, AQVEL, AQACC, ATENJ, ATENLEN, AXPOS, AWARN, ASPRING, ASTIFF, NADDR = range(12)
 # MuJoCo functions by address: mj_checkPos, mj_checkVel, mj_forwardSkip, mj_checkAcc, mj_Euler,
@@ -98,8 +139,6 @@ FN_CHECKPOS, FN_CHECKVEL, FN_FORWARDSKIP, FN_CHECKACC, FN_EULER, FN_RK4, FN_IMPL
 STAGE_POS = 1  #: mjtStage.mjSTAGE_POS
 INT_EULER, INT_RK4, INT_IMPLICIT, INT_IMPLICITFAST = 0, 1, 2, 3  #: mjtIntegrator (tests/test_fast_path.py checks)
 INTEGRATORS_STEPPED = (INT_EULER, INT_RK4, INT_IMPLICIT, INT_IMPLICITFAST)  #: those _integrate takes as mj_step does
-RUNNING, DONE, DIVERGED, SINGULAR = 0, 1, 2, 3  #: per-cabin status after a run
-SCRATCH = 292  #: length of a cabin's work array
 
 
 def enabled() -> bool:
@@ -378,11 +417,11 @@ if numba is not None:
     def command_row(q, qd, tenlen, des, fp, ip, st, h, wk):
         """The row after the plant's reading, whatever the plant: TrackingController.commands and the monitors' inputs.
 
-        On entry: q, q̇, the tendon lengths, [A^a | I] in wk[84:156] and the bar end points in
-        wk[WK_BARS:WK_BARS + 36]. Writes the history row ``h`` (all but q̈) and the command's 12 rest lengths
+        On entry: q, q̇, the tendon lengths, [A^a | I] at wk[WK_AUG] and the bar end points at
+        wk[WK_BARS] (:mod:`.layout`). Writes the history row ``h`` (all but q̈) and the command's 12 rest lengths
         into st[:12]. Returns False (the row's command NaN, st unchanged) if A^a is singular.
         """
-        aug, u, eta = wk[84:156], wk[156:162], wk[162:168]
+        aug, u, eta = wk[WK_AUG:WK_AUG + AUG], wk[WK_U:WK_U + 6], wk[WK_ETA:WK_ETA + 6]
         norm_a = norm1(aug, 0)
         control_law(q, qd, des, fp, u, eta)
         for j in range(6):
@@ -390,13 +429,13 @@ if numba is not None:
             h[QD + j] = qd[j]
         for t in range(12):
             h[LEN + t] = tenlen[t]
-        h[DIST] = min_cross_distance(wk[WK_BARS:WK_BARS + 36], wk[238:241], wk[241:244])
+        h[DIST] = min_cross_distance(wk[WK_BARS:WK_BARS + 36], wk[WK_SEG_U:WK_SEG_U + 3], wk[WK_SEG_V:WK_SEG_V + 3])
         if not invert(aug):
             for j in range(REST, SLACK + 6):
                 h[j] = np.nan
             return False
         h[COND] = norm_a * norm1(aug, 6)
-        kept = wk[244:256]
+        kept = wk[WK_KEPT:WK_KEPT + 12]
         kept[:] = st[:12]
         tendon_command(aug, u, fp, ip, tenlen, st, h)
         for t in range(12):
@@ -414,12 +453,12 @@ if numba is not None:
     def step_row(qpos, qvel, tenj, tenlen, xpos, spring, stiff, des, fp, ip, st, h, wk):
         """One MuJoCo cabin, one step: history row ``h`` (all but q̈), tendon writes; st = [rest lengths (12), ψ_ref].
 
-        Leaves q, q̇ in wk[0:12] and (cos φ, sin φ, cos θ, sin θ) in wk[168:172]. Returns False
+        Leaves q, q̇ at wk[WK_Q], wk[WK_QD] and (cos φ, sin φ, cos θ, sin θ) at wk[WK_TRIG]. Returns False
         (the row's command NaN, nothing written) if A^a is singular.
         """
-        q, qd, jt, aug = wk[0:6], wk[6:12], wk[12:18], wk[84:156]
+        q, qd, jt, aug = wk[WK_Q:WK_Q + 6], wk[WK_QD:WK_QD + 6], wk[WK_JT:WK_JT + 6], wk[WK_AUG:WK_AUG + AUG]
         cp, sp, ct, st_ = paper_state(qpos, qvel, fp[FPSI0], st[12], q, qd)
-        wk[168], wk[169], wk[170], wk[171] = cp, sp, ct, st_
+        wk[WK_TRIG], wk[WK_TRIG + 1], wk[WK_TRIG + 2], wk[WK_TRIG + 3] = cp, sp, ct, st_
         st[12] = q[0]
         active_matrix(tenj, ip, cp, sp, ct, st_, aug, jt)
         for t in range(12):
@@ -448,12 +487,13 @@ if numba is not None:
     @_jit
     def left_limit_acceleration(fns, m, d, qacc, tenj, tenlen, ip, old, new, wk, out):
         """q̈ with the ``old`` tendons from MuJoCo's qacc with the ``new`` ones: q̈_old = q̈_new − M⁻¹Δf."""
-        df, dq, acc = wk[172:178], wk[178:184], wk[184:190]
+        df, dq, acc = wk[WK_DF:WK_DF + 6], wk[WK_DQ:WK_DQ + 6], wk[WK_ACC:WK_ACC + 6]
         tension_change(tenj, ip, tenlen, old, new, df)
         _call_solve(fns[FN_SOLVEM], m, d, dq.ctypes.data, df.ctypes.data, 1)
         for j in range(6):
             acc[j] = qacc[j] - dq[j]
-        paper_acceleration(acc, wk[6:12], wk[168], wk[169], wk[170], wk[171], out)
+        paper_acceleration(acc, wk[WK_QD:WK_QD + 6], wk[WK_TRIG], wk[WK_TRIG + 1], wk[WK_TRIG + 2], wk[WK_TRIG + 3],
+                           out)
 
     @_jit
     def settings(spring, stiff, out):
@@ -502,7 +542,7 @@ if numba is not None:
         spring = numba.carray(_f64_ptr(a[ASPRING]), (12, 2))
         stiff = numba.carray(_f64_ptr(a[ASTIFF]), (12,))
         wk = np.zeros(SCRATCH)
-        old, new = wk[190:214], wk[214:238]
+        old, new = wk[WK_OLD:WK_OLD + 24], wk[WK_NEW:WK_NEW + 24]
         for i in range(n_steps):
             h = hist[s, i if record else 0]
             settings(spring, stiff, old)
@@ -551,12 +591,12 @@ if numba is not None:
         The state y = [q, q̇] is the paper's coordinates already; lengths, A and the bar end
         points come from ``analytic.compiled.kinematics``. Returns False if A^a is singular.
         """
-        q, qd, tenlen = wk[0:6], wk[6:12], wk[190:202]
+        q, qd, tenlen = wk[WK_Q:WK_Q + 6], wk[WK_QD:WK_QD + 6], wk[WK_LEN:WK_LEN + 12]
         for j in range(6):
             q[j] = y[j]
             qd[j] = y[6 + j]
         analytic_compiled.kinematics(q, consts, tenlen, jac, bars)
-        active_columns(jac, ip, wk[84:156])
+        active_columns(jac, ip, wk[WK_AUG:WK_AUG + AUG])
         for k in range(36):
             wk[WK_BARS + k] = bars[k // 6, (k // 3) % 2, k % 3]
         return command_row(q, qd, tenlen, des, fp, ip, st, h, wk)

@@ -4,7 +4,7 @@ One thread per world (cabin). Per step the loop (:mod:`.warp_batch`) launches
 :func:`control_step`, MuJoCo Warp's velocity and acceleration stages with the new tendons,
 :func:`finish_row`, the integrator and the position stage at the new state, then
 :func:`advance_step`. :func:`control_step` does for its world what the numba kernel's
-``step_row`` does (:mod:`tensegrity_mj.loop.kernels`, itself pinned to the numpy reference):
+``step_row`` does (:mod:`tensegrity_mj.compiled.kernels`, itself pinned to the numpy reference):
 
 1. paper coordinates from the free joint (:mod:`tensegrity_mj.model.coordinates`): the 3-1-2
    angles from the quaternion, ψ on the branch nearest ψ0 then nearest the world's last ψ,
@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import warp as wp
 
-from . import kernels as kn
+from . import layout as ly
 
 #: loops stay loops: unrolling the 6×12 Gauss–Jordan triples the CPU compile (7 s → 20 s here); the
 #: kernel is one of ~100 launches a step, so its speed is not what limits the loop's
@@ -46,20 +46,20 @@ wp.set_module_options({"max_unroll": 0})
 vec6 = wp.types.vector(length=6, dtype=float)
 mat6x12 = wp.types.matrix(shape=(6, 12), dtype=float)
 
-# history columns and parameter offsets: the numba kernel's layout (kernels.pack fills fp, ip)
-H_Q, H_QD, H_QDD, H_REST, H_LEN = wp.constant(kn.Q), wp.constant(kn.QD), wp.constant(kn.QDD), wp.constant(kn.REST), \
-    wp.constant(kn.LEN)
-H_REQ, H_U, H_COND, H_SLACK, H_BARS = wp.constant(kn.REQ), wp.constant(kn.U), wp.constant(kn.COND), \
-    wp.constant(kn.SLACK), wp.constant(kn.BARS)
+# history columns and parameter offsets: the numba kernels' layout (:mod:`.layout`; kernels.pack fills fp, ip)
+H_Q, H_QD, H_QDD, H_REST, H_LEN = wp.constant(ly.Q), wp.constant(ly.QD), wp.constant(ly.QDD), wp.constant(ly.REST), \
+    wp.constant(ly.LEN)
+H_REQ, H_U, H_COND, H_SLACK, H_BARS = wp.constant(ly.REQ), wp.constant(ly.U), wp.constant(ly.COND), \
+    wp.constant(ly.SLACK), wp.constant(ly.BARS)
 F_L, F_Q, F_B1, F_B2, F_B3, F_EPS, F_PSI0, F_U0, F_KA, F_K = (wp.constant(v) for v in (
-    kn.FL, kn.FQ, kn.FB1, kn.FB2, kn.FB3, kn.FEPS, kn.FPSI0, kn.FU0, kn.FKA, kn.FK))
-I_ACT, I_SITE, I_J = wp.constant(kn.IACT), wp.constant(kn.ISITE), wp.constant(kn.IJ)
-RUNNING, DONE, DIVERGED, SINGULAR = (wp.constant(v) for v in (kn.RUNNING, kn.DONE, kn.DIVERGED, kn.SINGULAR))
+    ly.FL, ly.FQ, ly.FB1, ly.FB2, ly.FB3, ly.FEPS, ly.FPSI0, ly.FU0, ly.FKA, ly.FK))
+I_ACT, I_SITE, I_J = wp.constant(ly.IACT), wp.constant(ly.ISITE), wp.constant(ly.IJ)
+RUNNING, DONE, DIVERGED, SINGULAR = (wp.constant(v) for v in (ly.RUNNING, ly.DONE, ly.DIVERGED, ly.SINGULAR))
 MAXVAL = wp.constant(1.0e10)  #: mjMAXVAL: MuJoCo's bound on a sane qpos, qvel, qacc entry
 TWO_PI = wp.constant(6.283185307179586)
 #: columns of the per-world scratch: q̇ (6), cos φ, sin φ, cos θ, sin θ
-S_QD, S_TRIG = wp.constant(0), wp.constant(6)
-SCRATCH = 10
+S_QD, S_TRIG = wp.constant(ly.WARP_S_QD), wp.constant(ly.WARP_S_TRIG)
+SCRATCH = ly.WARP_SCRATCH
 
 
 @wp.func

@@ -10,7 +10,7 @@ Per design point (every combination of the ranges):
 * ``active_set`` / ``sigma_min``: the best six active tendons at q_g (design mass) and σ_min of
   A^a there (analytic.statics.active_tendon_selection on the analytic Jacobian);
 * with ``closed_loop``: the elevator onset on MuJoCo (max ‖q̃‖, min tension, slack events);
-  with ``backend='mujoco-warp'`` on MuJoCo Warp (a batch of one, float32: :mod:`.warp_batch`).
+  with ``backend='mujoco-warp'`` on MuJoCo Warp (a batch of one, float32: :mod:`tensegrity_mj.compiled.warp_batch`).
 
 Every point is a pure function of its parameters, so the executors ('local': a process pool;
 'dask': a distributed cluster) return the same numbers bit for bit; results come back in

@@ -1,4 +1,5 @@
-"""Many cabins at once: the closed loop (:func:`~.closed_loop.run_cabins`) over N MuJoCo plants.
+"""Many cabins at once: the closed loop (:func:`~tensegrity_mj.compiled.closed_loop.run_cabins`) over N
+MuJoCo plants.
 
 Each cabin has its own mass M_t and inertia J (its own compiled model: the loop writes rest
 lengths into it) and is flown by the *same* controller, the one designed for the nominal
@@ -7,11 +8,11 @@ rest in its own equilibrium and tracks the scenario's desired motion about it (e
 its run ends when that motion leaves its D, on divergence (the others go on) or at the end.
 
 With numba the whole batch is one compiled call, the cabins spread over every core
-(:mod:`.fast_path`); each cabin's result equals what :func:`~.experiments.run_experiment`
+(:mod:`tensegrity_mj.compiled.fast_path`); each cabin's result equals what :func:`~.experiments.run_experiment`
 would give alone (the same kernel on the same MuJoCo state), and without numba the plain
 reference loop runs them (tests/test_batch.py). ``backend='mujoco-warp'`` flies the cabins as
 the worlds of one MuJoCo Warp model instead, the controller on the device, in float32
-(:mod:`.warp_batch`; tests/test_warp_batch.py checks it against this batch).
+(:mod:`tensegrity_mj.compiled.warp_batch`; tests/test_warp_batch.py checks it against this batch).
 """
 
 from __future__ import annotations
@@ -22,13 +23,15 @@ import time
 import numpy as np
 
 from ..checks import positive
+from ..compiled.closed_loop import run_cabins
 from ..control import ACTIVE_SADDLES, ControllerParams, TrackingController
 from ..errors import TensegrityError
 from ..flight import aircraft as ac
 from ..flight.motion import DesiredMotion
+from ..loop.monitors import Domain
+from ..loop.reference import DesiredTrack
 from ..model.design import Design
 from ..model.mjcf import generate
-from .closed_loop import DesiredTrack, Domain, run_cabins
 from .experiments import EXPERIMENTS, design_tracker, experiment
 
 
@@ -87,7 +90,7 @@ def check_backend(backend: str) -> None:
     if backend not in BACKENDS:
         raise TensegrityError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
     if backend == "mujoco-warp":
-        from .warp_batch import modules
+        from ..compiled.warp_batch import modules
 
         modules()
 
@@ -122,13 +125,13 @@ def run_batch(designs, nominal: Design | None = None, *, scenario: str = "robust
               device: str | None = None) -> BatchRun:
     """Fly every cabin of ``designs`` (they may differ from ``nominal`` only in mass and inertia).
 
-    ``scenario`` names the desired motion as in :data:`~tensegrity_mj.loop.experiments.EXPERIMENTS`
+    ``scenario`` names the desired motion as in :data:`~tensegrity_mj.studies.experiments.EXPERIMENTS`
     ('robust-nominal': δ_e^A = 5°, Fig. 11; 'elevator': 2°); its mass factor is ignored, the
     cabins are those given. ``nthread`` caps the worker threads (0: every core).
     ``record=False`` keeps only what the loop needs (for timing). ``controller`` replaces the
     paper's controller by any :class:`~tensegrity_mj.control.Controller` (reference loop).
     ``backend`` 'mujoco' (MuJoCo C, float64) or 'mujoco-warp' (MuJoCo Warp, float32, the
-    paper's controller on the device: :mod:`.warp_batch`, the ``engines`` extra) on Warp
+    paper's controller on the device: :mod:`tensegrity_mj.compiled.warp_batch`, the ``engines`` extra) on Warp
     ``device`` ('cpu', 'cuda:0'; None: a GPU if Warp finds one).
     """
     nominal = nominal or Design.paper()
@@ -139,7 +142,7 @@ def run_batch(designs, nominal: Design | None = None, *, scenario: str = "robust
     tracker, nominal_plant = nominal_tracker(nominal, active, params)
     dt = nominal_plant.dt
     if backend == "mujoco-warp":
-        from .warp_batch import PRECISION, WarpCabins
+        from ..compiled.warp_batch import PRECISION, WarpCabins
 
         cabins = WarpCabins(designs, dt, device)
         q_g = cabins.q_g

@@ -1,6 +1,7 @@
-"""Fly an aircraft's manoeuvre on the simulator with motion cueing, and measure what the pilot feels.
+"""Cued flights: an aircraft's manoeuvre flown by JSBSim, cued onto the simulator, and what the pilot feels.
 
-:func:`fly` trims the aircraft and flies the manoeuvre (:mod:`tensegrity_mj.flight.sources`),
+A *cued flight* is one study of the closed loop (not the aircraft stage, :mod:`tensegrity_mj.flight`,
+nor any closed-loop run): :func:`fly` trims the aircraft and flies the manoeuvre (:mod:`tensegrity_mj.flight.sources`),
 turns its motion into the desired cabin motion with a cueing algorithm
 (:mod:`tensegrity_mj.flight.cueing`), flies that in closed loop on a plant with the paper's
 controller (designed on the nominal plant as :func:`.experiments.design_tracker` does; the
@@ -12,34 +13,33 @@ The aircraft is sampled at the control rate h, the multiple of the plant's step 
 JSBSim's default 1/120 s (8 ms for the paper's 1 ms step); the cueing updates on that grid
 (the MPC every ``MPCParams.period``); the metrics are computed on it.
 
-``python -m tensegrity_mj.loop.flight --table docs/flight_results.md`` flies every manoeuvre
-on c172p and A320 with ``classical`` and ``mpc`` for 60 s and writes the results table.
+:func:`table_rows` flies every manoeuvre on c172p and A320 with ``classical`` and ``mpc``;
+``python -m tensegrity_mj.cli.flight_table --table docs/flight_results.md`` writes them as the
+results table (:mod:`tensegrity_mj.outputs.cued_flight`, which also saves one flight's run file).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import time
 
 import numpy as np
 
+from ..compiled.closed_loop import run_closed_loop
 from ..control import ACTIVE_SADDLES, ControllerParams, DesiredState
 from ..errors import TensegrityError
 from ..flight import cueing as cu
 from ..flight import fidelity as fd
 from ..flight import manoeuvres as mv
 from ..flight.sources import AircraftMotion, check_aircraft, fly_aircraft
-from ..flight.vestibular import CHANNELS, VestibularModel
-from ..io import atomic_path, write_text_atomic
+from ..flight.vestibular import VestibularModel
+from ..loop.monitors import Domain
+from ..loop.stepper import RunResult, Stepper
 from ..model.design import Design
 from ..model.rotations import omega_matrix
 from ..model.tendons import spring_tensions
-from ..provenance import provenance
-from .closed_loop import Domain, run_closed_loop
 from .experiments import design_tracker, equilibrium_reading
-from .stepper import RunResult, Stepper
 
 HEAD = (0.0, 0.0, 1.0)  #: the pilot's head in the cabin frame s: 1 m above the cabin's mass centre
 TENSION_MARGIN = 0.2  #: the cueing keeps every tendon above this fraction of its equilibrium tension
@@ -99,8 +99,8 @@ def workspace(plant, tracker, design: Design, q_g, domain: Domain, *, head=HEAD,
 
 
 @dataclasses.dataclass
-class FlightRun:
-    """Everything one flight produced; :meth:`summary` has exactly the issue's keys."""
+class CuedFlight:
+    """Everything one cued flight produced; :meth:`summary` has the keys of :data:`SUMMARY_KEYS`."""
 
     aircraft: str
     manoeuvre: str
@@ -161,13 +161,13 @@ def _f(x):
 def fly(aircraft: str = "c172p", manoeuvre: str = "elevator", duration: float = 60.0, cueing: str = "classical",
         backend: str = "mujoco", design: Design | None = None, *, altitude: float | None = None,
         speed: float | None = None, params=None, seed: int = 1, realtime: bool = False, dt: float | None = None,
-        tension_margin: float = TENSION_MARGIN, margin: float = 0.1, integrator: str | None = None) -> FlightRun:
+        tension_margin: float = TENSION_MARGIN, margin: float = 0.1, integrator: str | None = None) -> CuedFlight:
     """Fly ``manoeuvre`` of ``aircraft`` for ``duration`` s with ``cueing`` on ``backend`` (see the module docstring).
 
     ``params``: :class:`~tensegrity_mj.flight.cueing.ClassicalParams` or
     :class:`~tensegrity_mj.flight.cueing_mpc.MPCParams` (defaults when None). ``realtime``
     paces the closed loop to the wall clock in 50 ms chunks and counts the chunks that ended late
-    (the reference loop, :class:`~.stepper.Stepper`: one period at a time, as a live feed would).
+    (the reference loop, :class:`~tensegrity_mj.loop.stepper.Stepper`: one period at a time, as a live feed would).
     """
     from ..plants import make_plant
 
@@ -224,12 +224,12 @@ def _measure(aircraft, manoeuvre, cueing, backend, duration, design, q_g, domain
     model = VestibularModel()
     perceived, sim_p, air_p = fd.perceived_metrics(sim, air, h, model)
     use, use_t = fd.workspace_use(result.q, q_g, domain.lower, domain.upper)
-    return FlightRun(aircraft, manoeuvre, cueing, backend, float(duration), design, q_g, domain, motion, cue, result,
+    return CuedFlight(aircraft, manoeuvre, cueing, backend, float(duration), design, q_g, domain, motion, cue, result,
                      result.t[rows], air, sim, air_p, sim_p, perceived, use, use_t, wall, rt)
 
 
 def _paced(plant, tracker, desired, domain, loop: dict, duration: float, chunk: float = 0.05):
-    """The closed loop (:class:`~.stepper.Stepper`, the reference loop) stepped in ``chunk``-second pieces,
+    """The closed loop (:class:`~tensegrity_mj.loop.stepper.Stepper`, the reference loop) stepped in ``chunk``-second pieces,
     each started no earlier than its time on the wall clock; counts the pieces that ended late."""
     t, q, qd, qdd = desired
     stepper = Stepper([plant], tracker, [domain], **loop)
@@ -252,32 +252,7 @@ def _paced(plant, tracker, desired, domain, loop: dict, duration: float, chunk: 
     return stepper.result(), {"chunks": chunks, "late_chunks": late, "worst_lag_s": worst, "chunk_s": chunk}
 
 
-# ------------------------------------------------------------------------------------------ output
-def save(run: FlightRun, npz_path, summary_path=None, command=None) -> dict:
-    """Write the run (arrays of ``simulate``'s runs plus the flight's own) and its record; returns the record."""
-    record = run.record()
-    record["provenance"] = provenance(run.design, command)
-    extra = {"aircraft_t": run.motion.t, "aircraft_specific_force": run.motion.specific_force,
-             "aircraft_angular_velocity": run.motion.angular_velocity, "aircraft_attitude": run.motion.attitude,
-             "sample_t": run.sample_t, "aircraft_stimulus": run.aircraft_stimulus,
-             "simulator_stimulus": run.simulator_stimulus, "aircraft_perceived": run.aircraft_perceived,
-             "simulator_perceived": run.simulator_perceived, "workspace_use_t": run.workspace_use_t,
-             "knot_t": run.cue.knots.t, "knot_c": run.cue.knots.c}
-    if run.cue.solve_times is not None:
-        extra["solve_times"] = run.cue.solve_times
-    with atomic_path(npz_path) as tmp:
-        with open(tmp, "wb") as fh:
-            np.savez_compressed(fh, **run.result.arrays(), active=np.array(run.result.active), q_g=run.q_g, **extra,
-                                summary_json=np.array(json.dumps(record)))
-    if summary_path is not None:
-        write_text_atomic(summary_path, json.dumps(record, indent=2) + "\n")
-    return record
-
-
-CHANNEL_LABELS = dict(zip(CHANNELS, ("f_x", "f_y", "f_z", "ω_x", "ω_y", "ω_z")))
-
-
-# ------------------------------------------------------------------------------------------ results table
+# ------------------------------------------------------------------------------------------ many flights
 TABLE_AIRCRAFT = ("c172p", "A320")
 TABLE_CUEING = ("classical", "mpc")
 
@@ -314,123 +289,3 @@ def thread_settings() -> dict:
         nb = None
     names = ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
     return {"numba_pool": nb, **{k: os.environ.get(k) for k in names}}
-
-
-def _threads(t: dict) -> str:
-    caps = [f"{k}={t[k]}" for k in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS") if t.get(k)]
-    return ", ".join(caps) if caps else "thread pools uncapped"
-
-
-def specific_force_rmse(row: dict) -> float:
-    """RMS over the three specific-force channels of their perceived RMSE (the 3-vector's RMS error), m/s²."""
-    return math.sqrt(sum(row["perceived"][f"specific_force_{a}"]["rmse"] ** 2 for a in "xyz") / 3)
-
-
-def false_cues(row: dict) -> float:
-    """Mean false-cue fraction over the six channels."""
-    return sum(v["false_cue_fraction"] for v in row["perceived"].values()) / 6
-
-
-def _fmt(x, spec=".3g"):
-    return "–" if x is None else format(x, spec)
-
-
-def table_markdown(rows: list[dict]) -> str:
-    """The results table (one line per flight) and the target checks, as Markdown."""
-    head = ("| aircraft | manoeuvre | cueing | completed | slack | inside D | min T (N) | min bar dist (m) | D use | "
-            + " | ".join(f"{CHANNEL_LABELS[c]} RMSE / r / delay (s) / false %" for c in CHANNELS)
-            + " | MPC update mean / p99 / max (ms) |")
-    lines = [head, "|" + "---|" * (10 + len(CHANNELS))]
-    for r in rows:
-        cells = []
-        for c in CHANNELS:
-            m = r["perceived"][c]
-            scale = 1.0 if c.startswith("specific") else 180.0 / math.pi
-            cells.append(f"{_fmt(m['rmse'] * scale)} / {_fmt(m['correlation'], '.2f')} / {_fmt(m['delay_s'], '.2f')} / "
-                         f"{100 * m['false_cue_fraction']:.1f}")
-        info = r.get("cueing_info", {})
-        update = "–" if r["solve_time_max_s"] is None else " / ".join(
-            f"{1e3 * info[k]:.1f}" for k in ("solve_time_mean_s", "solve_time_p99_s", "solve_time_max_s"))
-        lines.append(f"| {r['aircraft']} | {r['manoeuvre']} | {r['cueing']} | {'yes' if r['completed'] else 'NO'} | "
-                     f"{len(r['slack_events'])} | {'yes' if r['inside_domain'] else 'NO'} | {_fmt(r['min_tension'], '.1f')} | "
-                     f"{_fmt(r['min_bar_distance'], '.3f')} | {r['workspace_use']['max']:.2f} | " + " | ".join(cells)
-                     + f" | {update} |")
-    none = sum(m["delay_s"] is None for r in rows for m in r["perceived"].values())
-    note = (f"Angular RMSE in °/s. A delay '–' ({none} of {6 * len(rows)} channels) is not meaningful and not reported: "
-            "the signal varies less than the perception threshold, or the cross-correlation peaks on the ±2 s window's "
-            "edge (a sustained signal); its `delay_reason` is in the JSON beside this table.")
-    return "\n".join(lines) + "\n\n" + note + "\n\n" + targets_markdown(rows)
-
-
-def targets_markdown(rows: list[dict]) -> str:
-    """The issue's targets, checked on the rows."""
-    out = []
-    ok = [r for r in rows if r["cueing"] in ("classical", "mpc")]
-    bad = [f"{r['aircraft']}/{r['manoeuvre']}/{r['cueing']}" for r in ok
-           if not (r["completed"] and not r["slack_events"] and r["inside_domain"])]
-    out.append(f"* Every flight completed, without slack, inside D: {'yes' if not bad else 'NO: ' + ', '.join(bad)}.")
-    for ac in sorted({r["aircraft"] for r in rows}):
-        by = {(r["manoeuvre"], r["cueing"]): r for r in rows if r["aircraft"] == ac}
-        mans = [m for m in mv.NAMES if (m, "classical") in by and (m, "mpc") in by]
-        if not mans:
-            continue
-        cl = sum(specific_force_rmse(by[(m, "classical")]) for m in mans) / len(mans)
-        mp = sum(specific_force_rmse(by[(m, "mpc")]) for m in mans) / len(mans)
-        per = sum(1 - specific_force_rmse(by[(m, "mpc")]) / specific_force_rmse(by[(m, "classical")]) for m in mans) / len(mans)
-        fc = sum(false_cues(by[(m, "classical")]) for m in mans) / len(mans)
-        fm = sum(false_cues(by[(m, "mpc")]) for m in mans) / len(mans)
-        out.append(f"* {ac}: perceived specific-force RMSE (RMS over x, y, z) averaged over the manoeuvres: classical "
-                   f"{cl:.3f} m/s², mpc {mp:.3f} m/s², {100 * (1 - mp / cl):.1f} % lower (mean of the per-manoeuvre "
-                   f"reductions {100 * per:.1f} %); mean false-cue fraction classical {100 * fc:.2f} %, mpc {100 * fm:.2f} %.")
-        walls = [r for r in rows if r["aircraft"] == ac and r["cueing"] == "mpc"]
-        if walls:
-            out.append(realtime_markdown(ac, walls))
-    return "\n".join(out) + "\n"
-
-
-def realtime_markdown(aircraft: str, rows: list[dict]) -> str:
-    """Wall time per simulated second of the MPC flights, and the distribution of the MPC's update times."""
-    slow = max(rows, key=lambda r: r["wall_s"] / r["duration"])
-    per_s = {k: slow["wall"][k] / slow["duration"] for k in ("aircraft_s", "cueing_s", "closed_loop_s")}
-    info = [r["cueing_info"] for r in rows]
-    updates = sum(i["updates"] for i in info)
-    status: dict[str, int] = {}
-    for i in info:
-        for k, v in i["solver_status"].items():
-            status[k] = status.get(k, 0) + v
-    mean = sum(i["solve_time_mean_s"] * i["updates"] for i in info) / updates
-    return (f"* {aircraft}, mpc: slowest flight ({slow['manoeuvre']}) {slow['wall_s'] / slow['duration']:.2f} s of wall "
-            f"time per simulated second (aircraft {per_s['aircraft_s']:.3f}, cueing {per_s['cueing_s']:.3f}, closed loop "
-            f"{per_s['closed_loop_s']:.3f}; one process, {_threads(slow.get('threads', {}))}); "
-            f"MPC updates ({updates} in all, period {1e3 * info[0]['period']:.0f} ms, time limit "
-            f"{1e3 * info[0]['time_limit_s']:.0f} ms): mean {1e3 * mean:.2f} ms, worst p99 "
-            f"{1e3 * max(i['solve_time_p99_s'] for i in info):.1f} ms, max {1e3 * max(i['solve_time_max_s'] for i in info):.1f}"
-            f" ms ({sum(i.get('updates_over_time_limit', 0) for i in info)} over the time limit, "
-            f"{sum(i.get('updates_over_period', 0) for i in info)} over the period: OSQP stops at its limit; the "
-            "excess is the work around it and the process waiting for a core); solver status "
-            f"{', '.join(f'{k} {v}' for k, v in sorted(status.items()))}; fallbacks to the previous plan "
-            f"{sum(i['fallbacks'] for i in info)}.")
-
-
-def main(argv=None) -> int:
-    import argparse
-    import sys
-
-    parser = argparse.ArgumentParser(prog="python -m tensegrity_mj.loop.flight",
-                                     description="Fly every manoeuvre x cueing x aircraft and write the results table.")
-    parser.add_argument("--table", required=True, metavar="FILE.md", help="Markdown table to write (JSON beside it)")
-    parser.add_argument("--duration", type=float, default=60.0)
-    parser.add_argument("--aircraft", default=",".join(TABLE_AIRCRAFT))
-    args = parser.parse_args(argv)
-    rows = table_rows(tuple(args.aircraft.split(",")), duration=args.duration,
-                      progress=lambda r: print(f"{r['aircraft']} {r['manoeuvre']} {r['cueing']}: "
-                                               f"{r['wall_s']:.1f} s", file=sys.stderr, flush=True))
-    write_text_atomic(args.table, table_markdown(rows))
-    from pathlib import Path
-
-    write_text_atomic(Path(args.table).with_suffix(".json"), json.dumps(rows, indent=1, default=float) + "\n")
-    return 0
-
-
-if __name__ == "__main__":  # pragma: no cover
-    raise SystemExit(main())
