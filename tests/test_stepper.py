@@ -1,4 +1,4 @@
-"""The closed loop as a stepper: a causal feed, a bounded record, the state between rows, bad input."""
+"""The closed loop as a stepper: a causal feed, a bounded record, states between rows, bad input."""
 
 import numpy as np
 import pytest
@@ -18,7 +18,9 @@ def _same(a, b):
     """Two RunResults equal bit for bit: every array, the faults and the stop reason."""
     for name, x in a.arrays().items():
         np.testing.assert_array_equal(x, b.arrays()[name], err_msg=name)
-    assert [f.as_dict() for f in a.faults] == [f.as_dict() for f in b.faults] and a.stop_reason == b.stop_reason
+    assert [f.as_dict() for f in a.faults] == [
+        f.as_dict() for f in b.faults
+    ] and a.stop_reason == b.stop_reason
 
 
 def _cabins(setup, n):
@@ -34,17 +36,29 @@ def test_a_causal_feed_flies_what_the_whole_track_flies():
     s = ex.prepare_run("elevator", duration=1.0)
     narrow = Domain(s.domain.lower, np.r_[s.domain.upper[:5], s.q_g[5] + 2e-3])
     kw = dict(bar_diameter=2 * s.nominal.bar_radius)
-    whole = run_cabins(_cabins(s, 2), s.paper_controller(), s.desired, [s.domain, narrow], t_end=1.0, fast=False,
-                       **kw)
+    whole = run_cabins(
+        _cabins(s, 2),
+        s.paper_controller(),
+        s.desired,
+        [s.domain, narrow],
+        t_end=1.0,
+        fast=False,
+        **kw,
+    )
     plants = _cabins(s, 2)
     stepper = Stepper(plants, s.paper_controller(), [s.domain, narrow], **kw)
     stepper.reset()  # no size given: the record grows as the rows come
     t, q, qd, qdd = s.desired
-    for i in range(len(t)):  # one state per period, each a fresh copy (nothing of the track is kept)
+    for i in range(
+        len(t)
+    ):  # one state per period, each a fresh copy (nothing of the track is kept)
         stepper.step(DesiredState(float(t[i]), q[i].copy(), qd[i].copy(), qdd[i].copy()))
     for s_, r in enumerate(whole):
         _same(stepper.result(s_), r)
-    assert stepper.live.tolist() == [True, False] and "left the design domain D in Z" in stepper.stop_reason(1)
+    assert stepper.live.tolist() == [
+        True,
+        False,
+    ] and "left the design domain D in Z" in stepper.stop_reason(1)
     assert stepper.faults(1)[-1].kind == "desired_left_domain" and len(whole[1].t) < len(whole[0].t)
     # each plant stands where its last row was recorded (its last command written, not flown)
     for s_, r in enumerate(whole):
@@ -55,7 +69,9 @@ def test_a_bounded_record_keeps_the_latest_rows_and_sees_every_fault():
     # the elevator's dive: slack tendons late in the run, then the desired motion leaves D
     s = ex.prepare_run("elevator", duration=2.2)
     kw = dict(bar_diameter=2 * s.nominal.bar_radius)
-    full = run_cabins(_cabins(s, 1), s.paper_controller(), s.desired, [s.domain], t_end=2.2, fast=False, **kw)[0]
+    full = run_cabins(
+        _cabins(s, 1), s.paper_controller(), s.desired, [s.domain], t_end=2.2, fast=False, **kw
+    )[0]
     stepper = Stepper(_cabins(s, 1), s.paper_controller(), [s.domain], keep=50, **kw)
     stepper.reset()
     for i in range(len(s.desired[0])):
@@ -74,11 +90,21 @@ def test_a_bounded_record_keeps_the_latest_rows_and_sees_every_fault():
 def test_inspect_sees_the_new_state_as_the_next_row_will():
     # the scripted plant leaves D (X beyond b/3) from its 5th step on
     plant = ScriptedPlant("leave_domain", at=5)
-    ctrl = ex.RobustTracker(ex.ControllerParams.paper(), (1, 2, 3, 4, 5, 6), plant.jac[:, :6] @ np.full(6, 500.0),
-                            5000.0)
+    ctrl = ex.RobustTracker(
+        ex.ControllerParams.paper(),
+        (1, 2, 3, 4, 5, 6),
+        plant.jac[:, :6] @ np.full(6, 500.0),
+        5000.0,
+    )
     domain = Domain.paper(Q_G, 3.33)
-    stepper = Stepper([plant], ctrl, [domain], bar_diameter=0.1, passive_rest_lengths=np.full(12, 2.8),
-                      stiffness=5000.0)
+    stepper = Stepper(
+        [plant],
+        ctrl,
+        [domain],
+        bar_diameter=0.1,
+        passive_rest_lengths=np.full(12, 2.8),
+        stiffness=5000.0,
+    )
     stepper.reset()
     desired = DesiredState(0.0, Q_G, np.zeros(6), np.zeros(6))
     for k in range(5):
@@ -86,9 +112,13 @@ def test_inspect_sees_the_new_state_as_the_next_row_will():
         assert not stepper.inspect().faults
     stepper.advance()  # now at t_5, outside D: seen before the row there is recorded ...
     seen = stepper.inspect()
-    assert [f.kind for f in seen.faults] == ["state_left_domain"] and seen.t == pytest.approx(5 * plant.dt)
+    assert [f.kind for f in seen.faults] == ["state_left_domain"] and seen.t == pytest.approx(
+        5 * plant.dt
+    )
     assert stepper.faults() == []
-    stepper.step(DesiredState(5 * plant.dt, desired.q, desired.qd, desired.qdd))  # ... and then in the row
+    stepper.step(
+        DesiredState(5 * plant.dt, desired.q, desired.qd, desired.qdd)
+    )  # ... and then in the row
     # (where the new command, far off its desired pose, also asks some tendons to go slack)
     in_row = [f.as_dict() for f in stepper.faults() if f.kind != "slack"]
     assert in_row == [f.as_dict() for f in seen.faults]
@@ -96,8 +126,11 @@ def test_inspect_sees_the_new_state_as_the_next_row_will():
 
 def test_paced_flights_fly_the_reference_loop():
     s = ex.prepare_run("elevator", duration=0.2)
-    loop = dict(passive_rest_lengths=s.passive_rest_lengths, stiffness=s.stiffness,
-                bar_diameter=2 * s.nominal.bar_radius)
+    loop = dict(
+        passive_rest_lengths=s.passive_rest_lengths,
+        stiffness=s.stiffness,
+        bar_diameter=2 * s.nominal.bar_radius,
+    )
     paced, info = _paced(s.plant, s.tracker, s.desired, s.domain, loop, 0.2, chunk=0.05)
     s.plant.reset_equilibrium()
     ref = run_cabins([s.plant], s.tracker, s.desired, [s.domain], t_end=0.2, fast=False, **loop)[0]

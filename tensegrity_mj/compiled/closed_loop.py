@@ -1,4 +1,4 @@
-"""The closed loop as users call it: the compiled fast path where it applies, the reference otherwise.
+"""The closed loop as users call it: the compiled fast path where it applies, else the reference.
 
 :func:`run_closed_loop` (one plant) and :func:`run_cabins` (several) fly MuJoCo plants and
 analytic plants with the compiled RK4, flown by the paper's controller with faults recorded,
@@ -18,13 +18,34 @@ from ..loop.monitors import CHANNELS, SINGULAR_COND, Domain, Fault
 from ..loop.reference import DesiredTrack, run_cabins_reference, run_closed_loop_reference
 from ..loop.stepper import RunResult, as_controller
 
-__all__ = ["CHANNELS", "SINGULAR_COND", "DesiredTrack", "Domain", "Fault", "RunResult", "run_cabins",
-           "run_cabins_reference", "run_closed_loop", "run_closed_loop_reference"]
+__all__ = [
+    "CHANNELS",
+    "SINGULAR_COND",
+    "DesiredTrack",
+    "Domain",
+    "Fault",
+    "RunResult",
+    "run_cabins",
+    "run_cabins_reference",
+    "run_closed_loop",
+    "run_closed_loop_reference",
+]
 
 
-def run_closed_loop(plant, controller, desired, domain: Domain, *, passive_rest_lengths=None, stiffness=None,
-                    bar_diameter: float, t_end: float, on_fault: str = "record", fast: bool | None = None) -> RunResult:
-    """Fly ``plant`` along ``desired`` = (t, q^d, q̇^d, q̈^d) on the plant's step grid with ``controller``.
+def run_closed_loop(
+    plant,
+    controller,
+    desired,
+    domain: Domain,
+    *,
+    passive_rest_lengths=None,
+    stiffness=None,
+    bar_diameter: float,
+    t_end: float,
+    on_fault: str = "record",
+    fast: bool | None = None,
+) -> RunResult:
+    """Fly ``plant`` along ``desired`` = (t, q^d, q̇^d, q̈^d) on its step grid with ``controller``.
 
     ``controller`` is any :class:`~tensegrity_mj.control.Controller`, or a
     :class:`~tensegrity_mj.control.RobustTracker` with ``passive_rest_lengths`` (12,) for the
@@ -34,13 +55,35 @@ def run_closed_loop(plant, controller, desired, domain: Domain, *, passive_rest_
     desired motion leaves D. ``fast`` forces (True) or forbids (False) the compiled fast path;
     None takes it where it applies.
     """
-    return run_cabins([plant], controller, desired, [domain], passive_rest_lengths=passive_rest_lengths,
-                      stiffness=stiffness, bar_diameter=bar_diameter, t_end=t_end, on_fault=on_fault, fast=fast)[0]
+    return run_cabins(
+        [plant],
+        controller,
+        desired,
+        [domain],
+        passive_rest_lengths=passive_rest_lengths,
+        stiffness=stiffness,
+        bar_diameter=bar_diameter,
+        t_end=t_end,
+        on_fault=on_fault,
+        fast=fast,
+    )[0]
 
 
-def run_cabins(plants, controller, desired, domains, *, passive_rest_lengths=None, stiffness=None,
-               bar_diameter: float, t_end: float, on_fault: str = "record", fast: bool | None = None,
-               record: bool = True, threads: int | None = None) -> list[RunResult]:
+def run_cabins(
+    plants,
+    controller,
+    desired,
+    domains,
+    *,
+    passive_rest_lengths=None,
+    stiffness=None,
+    bar_diameter: float,
+    t_end: float,
+    on_fault: str = "record",
+    fast: bool | None = None,
+    record: bool = True,
+    threads: int | None = None,
+) -> list[RunResult]:
     """Fly N cabins (``plants``, each with its domain) with one controller; a RunResult per cabin.
 
     ``desired`` holds one motion for all cabins ((n, 6) arrays) or one each ((N, n, 6)).
@@ -57,12 +100,31 @@ def run_cabins(plants, controller, desired, domains, *, passive_rest_lengths=Non
     back_end = fast_path.backend(plants, controller) if on_fault == "record" else None
     eligible = back_end is not None
     if fast and not eligible:
-        raise SimulationError("the compiled fast path needs MuJoCo plants or analytic plants with integrator 'rk4', "
-                              "the paper's controller, on_fault='record' and numba (pip install 'tensegrity-mj[perf]')")
+        raise SimulationError(
+            "the compiled fast path needs MuJoCo plants or analytic plants with integrator "
+            "'rk4', the paper's controller, on_fault='record' and numba "
+            "(pip install 'tensegrity-mj[perf]')"
+        )
     if eligible and fast is not False:
-        return fast_path.run(plants, controller, track, domains, bar_diameter=bar_diameter, t_end=t_end,
-                             record=record, threads=threads, back_end=back_end)
+        return fast_path.run(
+            plants,
+            controller,
+            track,
+            domains,
+            bar_diameter=bar_diameter,
+            t_end=t_end,
+            record=record,
+            threads=threads,
+            back_end=back_end,
+        )
     if not record:
         raise SimulationError("record=False needs the compiled fast path")
-    return run_cabins_reference(plants, controller, track, domains, bar_diameter=bar_diameter, t_end=t_end,
-                                on_fault=on_fault)
+    return run_cabins_reference(
+        plants,
+        controller,
+        track,
+        domains,
+        bar_diameter=bar_diameter,
+        t_end=t_end,
+        on_fault=on_fault,
+    )

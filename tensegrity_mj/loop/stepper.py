@@ -1,4 +1,4 @@
-"""The closed loop one control period at a time: reset, step, then read the state, faults and record.
+"""The closed loop one control period at a time: reset, step, then read state, faults and record.
 
 A :class:`Stepper` flies N cabins (a single run is N = 1), each a
 :class:`~tensegrity_mj.plants.base.Plant` with its design domain D, with one
@@ -89,69 +89,92 @@ class RunResult:
     dt: float
 
     def arrays(self) -> dict:
-        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
-                if isinstance(getattr(self, f.name), np.ndarray)}
+        return {
+            f.name: getattr(self, f.name)
+            for f in dataclasses.fields(self)
+            if isinstance(getattr(self, f.name), np.ndarray)
+        }
 
 
 def as_controller(controller, passive_rest_lengths=None, stiffness=None):
-    """A :class:`RobustTracker` becomes the paper's :class:`TrackingController`; a Controller stays."""
+    """A :class:`RobustTracker` becomes the paper's :class:`TrackingController`; others stay."""
     if isinstance(controller, RobustTracker):
         if passive_rest_lengths is None or stiffness is None:
-            raise ControllerError("a RobustTracker needs passive_rest_lengths and stiffness (k) to fly")
+            raise ControllerError(
+                "a RobustTracker needs passive_rest_lengths and stiffness (k) to fly"
+            )
         return TrackingController(controller, passive_rest_lengths, stiffness)
     if not callable(controller):
-        raise ControllerError(f"controller must be callable (reading, desired) -> TendonCommand, "
-                              f"got {controller!r}")
+        raise ControllerError(
+            f"controller must be callable (reading, desired) -> TendonCommand, got {controller!r}"
+        )
     return controller
 
 
 def checked_command(out, t: float) -> TendonCommand:
-    """A controller's return value as a TendonCommand; a one-line ControllerError if it is not one."""
+    """A controller's return value as a TendonCommand; a one-line ControllerError if it is none."""
     if not isinstance(out, TendonCommand):
         try:
             rest, rates = out
         except (TypeError, ValueError):
-            raise ControllerError(f"the controller returned {type(out).__name__} at t = {t:.4g} s: "
-                                  "expected a TendonCommand or (rest_lengths, spring_rates)") from None
+            raise ControllerError(
+                f"the controller returned {type(out).__name__} at t = {t:.4g} s: "
+                "expected a TendonCommand or (rest_lengths, spring_rates)"
+            ) from None
         out = TendonCommand(np.asarray(rest, dtype=float), np.asarray(rates, dtype=float))
     for name in ("rest_lengths", "spring_rates"):
         v = np.asarray(getattr(out, name), dtype=float)
         if v.shape != (12,) or not (np.isfinite(v).all() and (v > 0).all()):
-            raise ControllerError(f"the controller's {name} at t = {t:.4g} s must be 12 positive finite "
-                                  f"numbers, got shape {v.shape}")
+            raise ControllerError(
+                f"the controller's {name} at t = {t:.4g} s must be 12 positive finite "
+                f"numbers, got shape {v.shape}"
+            )
         setattr(out, name, v)
     return out
 
 
-def _stacked_commands(controller, readings: list, desired: DesiredState, live: np.ndarray) -> TendonCommand:
-    """The tendon commands of the live cabins (rows in ``live`` order); ``desired`` has a row per cabin."""
-    q_des, qd_des, qdd_des = (x if len(live) == len(x) else x[live] for x in (desired.q, desired.qd, desired.qdd))
+def _stacked_commands(controller, readings: list, t: float, q, qd, qdd, live: list):
+    """The live cabins' TendonCommand (rows in ``live`` order); desired q, q̇, q̈: a row per cabin."""
+    if len(live) != len(q):
+        q, qd, qdd = q[live], qd[live], qdd[live]
     if isinstance(controller, TrackingController):
         st = lambda name: np.array([getattr(r, name) for r in readings])  # noqa: E731
-        return controller.commands(st("q"), st("qd"), st("lengths"), st("jacobian"), q_des, qd_des, qdd_des)
-    t = float(desired.t)
-    rows = [checked_command(controller(r, DesiredState(t, q_des[j], qd_des[j], qdd_des[j])), t)
+        return controller.commands(st("q"), st("qd"), st("lengths"), st("jacobian"), q, qd, qdd)
+    rows = [checked_command(controller(r, DesiredState(t, q[j], qd[j], qdd[j])), t)
             for j, r in enumerate(readings)]
 
     def stack(name, fill):
         return np.stack([fill if getattr(c, name) is None else getattr(c, name) for c in rows])
 
-    return TendonCommand(stack("rest_lengths", None), stack("spring_rates", None), stack("slack", np.zeros(12, bool)),
-                         stack("requested_tensions", np.full(6, np.nan)), stack("control", np.full(6, np.nan)),
+    return TendonCommand(stack("rest_lengths", None), stack("spring_rates", None),
+                         stack("slack", np.zeros(12, bool)),
+                         stack("requested_tensions", np.full(6, np.nan)),
+                         stack("control", np.full(6, np.nan)),
                          np.array([float(c.condition) for c in rows]))
 
 
 #: the recorded columns per row: name → (shape of one row, dtype, fill before it is written)
-_COLUMNS = {"t": ((), float, np.nan), "q": ((6,), float, np.nan), "qd": ((6,), float, np.nan),
-            "qdd": ((6,), float, np.nan), "q_des": ((6,), float, np.nan), "qd_des": ((6,), float, np.nan),
-            "qdd_des": ((6,), float, np.nan), "rest_lengths": ((12,), float, np.nan),
-            "tensions": ((12,), float, np.nan), "requested_tensions": ((6,), float, np.nan),
-            "control": ((6,), float, np.nan), "condition": ((), float, np.nan), "slack": ((12,), bool, False),
-            "min_bar_distance": ((), float, np.nan), "bars": ((6, 2, 3), float, 0.0)}
+_COLUMNS = {
+    "t": ((), float, np.nan),
+    "q": ((6,), float, np.nan),
+    "qd": ((6,), float, np.nan),
+    "qdd": ((6,), float, np.nan),
+    "q_des": ((6,), float, np.nan),
+    "qd_des": ((6,), float, np.nan),
+    "qdd_des": ((6,), float, np.nan),
+    "rest_lengths": ((12,), float, np.nan),
+    "tensions": ((12,), float, np.nan),
+    "requested_tensions": ((6,), float, np.nan),
+    "control": ((6,), float, np.nan),
+    "condition": ((), float, np.nan),
+    "slack": ((12,), bool, False),
+    "min_bar_distance": ((), float, np.nan),
+    "bars": ((6, 2, 3), float, 0.0),
+}
 
 
 class Record:
-    """The rows of N cabins: every row (``keep=None``; grows as needed) or the latest ``keep`` (a ring).
+    """The rows of N cabins: all (``keep=None``, growing as needed) or the latest ``keep`` (a ring).
 
     ``rows[s]`` counts cabin s's rows since the reset; row r lives in slot r (r mod keep in a ring).
     """
@@ -159,8 +182,10 @@ class Record:
     def __init__(self, n_cabins: int, keep: int | None, capacity: int = 64):
         self.keep = keep
         self.rows = np.zeros(n_cabins, dtype=np.int64)
-        self.columns = {name: np.full((n_cabins, keep or max(capacity, 1), *shape), fill, dtype=dtype)
-                        for name, (shape, dtype, fill) in _COLUMNS.items()}
+        self.columns = {
+            name: np.full((n_cabins, keep or max(capacity, 1), *shape), fill, dtype=dtype)
+            for name, (shape, dtype, fill) in _COLUMNS.items()
+        }
 
     def slot(self, s: int) -> int:
         """The slot of cabin s's next row (the record grows first if it is full)."""
@@ -180,13 +205,13 @@ class Record:
         return (max(0, r - self.keep) if self.keep is not None else 0), r
 
     def view(self, name: str, s: int, first: int, end: int) -> np.ndarray:
-        """Column ``name`` of cabin s, rows first..end−1 in order (a view unless the ring wraps there)."""
+        """Column ``name`` of cabin s, rows first..end−1 in order (a view unless the ring wraps)."""
         a = self.columns[name][s]
         if self.keep is None:
             return a[first:end]
         start = first % self.keep
         if start + (end - first) <= self.keep:
-            return a[start:start + end - first]
+            return a[start : start + end - first]
         return a[np.arange(first, end) % self.keep]
 
     def write(self, name: str, s: int, first: int, end: int, values) -> None:
@@ -214,29 +239,42 @@ class Stepper:
     keep : rows kept per cabin (None: all; a positive number: only the latest ones)
     """
 
-    def __init__(self, plants, controller, domains, *, bar_diameter: float, on_fault: str = "record",
-                 keep: int | None = None, passive_rest_lengths=None, stiffness=None):
+    def __init__(
+        self,
+        plants,
+        controller,
+        domains,
+        *,
+        bar_diameter: float,
+        on_fault: str = "record",
+        keep: int | None = None,
+        passive_rest_lengths=None,
+        stiffness=None,
+    ):
         if on_fault not in ON_FAULT:
             raise ValueError(f"on_fault must be 'stop' or 'record', got {on_fault!r}")
         if keep is not None and (int(keep) != keep or keep < 1):
             raise ValueError(f"keep must be None or a whole number of rows >= 1, got {keep!r}")
         self.plants, self.domains = list(plants), list(domains)
         if len(self.domains) != len(self.plants) or not self.plants:
-            raise TensegrityError(f"{len(self.plants)} plants need as many domains, got {len(self.domains)}")
+            raise TensegrityError(f"{len(self.plants)} plants need as many domains, "
+                                  f"got {len(self.domains)}")
         if len({id(p) for p in self.plants}) != len(self.plants):
-            raise TensegrityError("a plant appears twice among the cabins: each cabin needs its own")
+            raise TensegrityError("a plant appears twice among the cabins: each needs its own")
         self.controller = as_controller(controller, passive_rest_lengths, stiffness)
         self.bar_diameter, self.on_fault, self.keep = float(bar_diameter), on_fault, keep
         self.dt = float(self.plants[0].dt)
         self._lower = np.stack([d.lower for d in self.domains])
         self._upper = np.stack([d.upper for d in self.domains])
+        #: the monitors see each row as it comes (a stop, or a ring that forgets), else when asked
+        self._scan_each_row = on_fault == "stop" or keep is not None
         self.reset_state(rows=None)
 
     # -- running ---------------------------------------------------------------------------
     def reset(self, *, equilibrium: bool = False, rows: int | None = None) -> None:
-        """Start a new run from the plants' state now (``equilibrium=True``: each plant at rest in its
-        own equilibrium first, ``Plant.reset_equilibrium``). ``rows`` sizes the record for a run of
-        that many rows (it grows past them)."""
+        """Start a new run from the plants' state now (``equilibrium=True``: each plant at rest in
+        its own equilibrium first, ``Plant.reset_equilibrium``). ``rows`` sizes the record for a
+        run of that many rows (it grows past them)."""
         if equilibrium:
             for p in self.plants:
                 p.reset_equilibrium()
@@ -249,11 +287,12 @@ class Stepper:
         self.record = Record(n, self.keep, rows or 64)
         self.live = np.ones(n, dtype=bool)  #: cabins still flying
         self._stop: list[str | None] = [None] * n
-        self._end: list[Fault | None] = [None] * n  #: the fault that ended the run (after the monitors')
+        #: the fault that ended each run (reported after the monitors')
+        self._end: list[Fault | None] = [None] * n
         self._faults: list[list[Fault]] = [[] for _ in range(n)]  #: the monitors' faults so far
         self._flags: list[MonitorFlags | None] = [None] * n
         self._scanned = np.zeros(n, dtype=np.int64)  #: rows the monitors have seen
-        self._pending = np.zeros(n, dtype=bool)  #: a command written, its period not yet flown
+        self._pending = [False] * n  #: a command written, its period not yet flown
         self._qdd = np.full((n, 6), np.nan)  #: left-limit q̈ of each cabin's next row
         self._readings: list = [None] * n  #: readings at the plant's state now (None: not read yet)
         self._held: list = [None] * n  #: (rest lengths, spring rates) last written by the loop
@@ -262,28 +301,30 @@ class Stepper:
         """One control period at the desired state (t, q^d, q̇^d, q̈^d): each field one row for every
         cabin, or (6,) rows that every cabin shares. Returns :attr:`live` after the step."""
         t = float(desired.t)
-        n = len(self.plants)
-        des = DesiredState(t, *(np.broadcast_to(np.asarray(x, dtype=float), (n, 6))
-                                for x in (desired.q, desired.qd, desired.qdd)))
-        outside = ((des.q < self._lower) | (des.q > self._upper)).any(axis=1) & self.live
-        for s in np.nonzero(outside)[0]:
-            self._finish(s, None, desired_outside(self.domains[s], t, des.q[s]))
+        q, qd, qdd = self._rows(desired.q), self._rows(desired.qd), self._rows(desired.qdd)
+        if ((q < self._lower) | (q > self._upper)).any():
+            for s in np.nonzero(self.live)[0]:
+                end = desired_outside(self.domains[s], t, q[s])
+                if end is not None:
+                    self._finish(s, None, end)
         self.advance()
-        live = np.nonzero(self.live)[0]
-        if not live.size:
+        live = [s for s in range(len(self.plants)) if self.live[s]]
+        if not live:
             return self.live
         readings = [self.reading(s) for s in live]
-        cmd = _stacked_commands(self.controller, readings, des, live)
+        cmd = _stacked_commands(self.controller, readings, t, q, qd, qdd, live)
         for j, s in enumerate(live):
             commanded = np.isfinite(cmd.rest_lengths[j]).all()  # NaN: A^a had no inverse
             if commanded:
                 self.plants[s].set_tendons(cmd.rest_lengths[j], cmd.spring_rates[j])
                 self._held[s] = (cmd.rest_lengths[j], cmd.spring_rates[j])
-            self._record_row(s, readings[j], des, cmd, j)
-            if self.on_fault == "stop" or self.keep is not None:
+            self._record_row(s, readings[j], t, q[s], qd[s], qdd[s], cmd, j)
+            if self._scan_each_row:
                 new = self._scan(s)
                 if new and self.on_fault == "stop":
-                    self._finish(s, f"stopped on fault: {new[0].kind} at t = {t:.4g} s ({new[0].detail})")
+                    first = new[0]
+                    reason = f"stopped on fault: {first.kind} at t = {t:.4g} s ({first.detail})"
+                    self._finish(s, reason)
             if not commanded:  # ends the run, whatever else this row showed
                 fault, reason = singular_active_set(t)
                 self._finish(s, reason, fault)
@@ -292,18 +333,27 @@ class Stepper:
         return self.live
 
     def advance(self) -> np.ndarray:
-        """Fly every live cabin with a command written through its period (to t_{k+1}) now; a divergence
-        ends that cabin's run. Returns :attr:`live`."""
-        for s in np.nonzero(self._pending & self.live)[0]:
+        """Fly every live cabin with a command written through its period (to t_{k+1}) now; a
+        divergence ends that cabin's run. Returns :attr:`live`."""
+        for s, plant in enumerate(self.plants):
+            if not self._pending[s]:
+                continue
             self._pending[s] = False
             self._readings[s] = None
             try:
-                self.plants[s].step()
+                plant.step()
             except SimulationError as exc:
                 self._finish(s, str(exc), Fault(self._last_t(s), "divergence", str(exc)))
                 continue
-            self._qdd[s] = self.plants[s].acceleration()
+            self._qdd[s] = plant.acceleration()
         return self.live
+
+    def _rows(self, x) -> np.ndarray:
+        """A desired field as one row per cabin (a view when every cabin shares one row)."""
+        x = np.asarray(x, dtype=float)
+        if x.ndim == 1:
+            return x[None] if len(self.plants) == 1 else np.broadcast_to(x, (len(self.plants), 6))
+        return x
 
     # -- reading ---------------------------------------------------------------------------
     def reading(self, s: int = 0):
@@ -313,7 +363,7 @@ class Stepper:
         return self._readings[s]
 
     def faults(self, s: int = 0) -> list[Fault]:
-        """Cabin s's faults so far: the monitors' on every row recorded, then the one that ended the run."""
+        """Cabin s's faults so far: the monitors' on every row, then the one that ended the run."""
         self._scan(s)
         return self._faults[s] + ([self._end[s]] if self._end[s] is not None else [])
 
@@ -322,13 +372,14 @@ class Stepper:
         return self._stop[s]
 
     def inspect(self, s: int = 0) -> Inspection:
-        """What the monitors see in cabin s's state now with the tendons in force (not recorded): after
-        :meth:`advance`, the state at t_{k+1} under the command of period k (:func:`~.monitors.inspect_state`)."""
+        """What the monitors see in cabin s's state now with the tendons in force (not recorded):
+        after :meth:`advance`, the state at t_{k+1} under the command of period k
+        (:func:`~.monitors.inspect_state`)."""
         t = self._last_t(s) + (self.dt if not self._pending[s] and self.record.rows[s] else 0.0)
         return inspect_state(t, self.reading(s), self._held[s], self.domains[s], self.bar_diameter)
 
     def latest(self, s: int = 0) -> dict | None:
-        """Cabin s's last recorded row (a dict of the result's columns, copies), None before the first."""
+        """Cabin s's last recorded row (a dict of copies of its columns), None before the first."""
         first, end = self.record.kept(s)
         if end == first:
             return None
@@ -340,41 +391,63 @@ class Stepper:
         faults = self.faults(s)
         first, end = self.record.kept(s)
         col = {name: self.record.view(name, s, first, end) for name in _COLUMNS}
-        return RunResult(t=col["t"], q=col["q"], qd=col["qd"], qdd=col["qdd"], q_des=col["q_des"],
-                         qd_des=col["qd_des"], qdd_des=col["qdd_des"], rest_lengths=col["rest_lengths"],
-                         tensions=col["tensions"], requested_tensions=col["requested_tensions"],
-                         slack=col["slack"], min_bar_distance=col["min_bar_distance"], control=col["control"],
-                         faults=faults, stop_reason=self._stop[s],
-                         active=tuple(getattr(self.controller, "active", ())), dt=self.dt)
+        return RunResult(
+            t=col["t"],
+            q=col["q"],
+            qd=col["qd"],
+            qdd=col["qdd"],
+            q_des=col["q_des"],
+            qd_des=col["qd_des"],
+            qdd_des=col["qdd_des"],
+            rest_lengths=col["rest_lengths"],
+            tensions=col["tensions"],
+            requested_tensions=col["requested_tensions"],
+            slack=col["slack"],
+            min_bar_distance=col["min_bar_distance"],
+            control=col["control"],
+            faults=faults,
+            stop_reason=self._stop[s],
+            active=tuple(getattr(self.controller, "active", ())),
+            dt=self.dt,
+        )
 
     def results(self) -> list[RunResult]:
         return [self.result(s) for s in range(len(self.plants))]
 
     # -- inside ----------------------------------------------------------------------------
-    def _record_row(self, s: int, r, des: DesiredState, cmd: TendonCommand, j: int) -> None:
+    def _record_row(self, s: int, r, t: float, q_des, qd_des, qdd_des, cmd: TendonCommand,
+                    j: int) -> None:
         c, i = self.record.columns, self.record.slot(s)
         rest, rates = cmd.rest_lengths[j], cmd.spring_rates[j]
-        c["t"][s, i] = des.t
+        c["t"][s, i] = t
         c["q"][s, i], c["qd"][s, i], c["qdd"][s, i] = r.q, r.qd, self._qdd[s]
-        c["q_des"][s, i], c["qd_des"][s, i], c["qdd_des"][s, i] = des.q[s], des.qd[s], des.qdd[s]
+        c["q_des"][s, i], c["qd_des"][s, i], c["qdd_des"][s, i] = q_des, qd_des, qdd_des
         c["rest_lengths"][s, i] = rest
         tension = c["tensions"][s, i] = tensions_at_rates(r.lengths, rest, rates)
-        c["requested_tensions"][s, i], c["control"][s, i] = cmd.requested_tensions[j], cmd.control[j]
+        c["requested_tensions"][s, i] = cmd.requested_tensions[j]
+        c["control"][s, i] = cmd.control[j]
         c["condition"][s, i] = cmd.condition[j]
         c["slack"][s, i] = (tension <= 0.0) | cmd.slack[j]
         c["bars"][s, i] = r.bars
         self.record.rows[s] += 1
 
     def _scan(self, s: int) -> list[Fault]:
-        """The monitors on cabin s's rows not yet seen (one call for all of them); returns the new faults."""
+        """The monitors on cabin s's rows not yet seen, in one call; returns the new faults."""
         first, end = int(self._scanned[s]), int(self.record.rows[s])
         if end == first:
             return []
         view = lambda name: self.record.view(name, s, first, end)  # noqa: E731
         dist = min_cross_bar_distances(view("bars"))
         self.record.write("min_bar_distance", s, first, end, dist)
-        new, self._flags[s] = detect_faults(view("t"), view("slack"), dist, first_violations(self.domains[s], view("q")),
-                                            view("condition"), self.bar_diameter, self._flags[s])
+        new, self._flags[s] = detect_faults(
+            view("t"),
+            view("slack"),
+            dist,
+            first_violations(self.domains[s], view("q")),
+            view("condition"),
+            self.bar_diameter,
+            self._flags[s],
+        )
         self._faults[s] += new
         self._scanned[s] = end
         return new

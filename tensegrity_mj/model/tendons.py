@@ -1,4 +1,4 @@
-"""The tendon law: a pull-only linear spring whose rest length is the actuator's command (paper eq 38).
+"""The tendon law: a pull-only linear spring whose rest length is the actuator's command (eq 38).
 
 A tendon of stiffness k (N; the spring rate is k/l_r, so k is the tension per unit strain)
 at length l with rest length l_r pulls with
@@ -22,15 +22,16 @@ def spring_rates(stiffness, rest_lengths) -> np.ndarray:
 
 
 def tensions_at_rates(lengths, rest_lengths, spring_rates) -> np.ndarray:
-    """The pull-only tendon law with the spring rates k/l_r themselves (what a plant holds): max(rate (l − l_r), 0)."""
+    """The pull-only law with the spring rates k/l_r themselves (a plant holds them):
+    max(rate (l − l_r), 0) (N)."""
     return np.maximum(spring_rates * (lengths - rest_lengths), 0.0)
 
 
 def spring_tensions(lengths, rest_lengths, stiffness) -> np.ndarray:
-    """Pull-only tendon law T = (k/l_r)(l − l_r) for l > l_r, else 0 (N), with the tendons' stiffness k."""
+    """Pull-only tendon law T = (k/l_r)(l − l_r) for l > l_r, else 0 (N), with the stiffness k."""
     return tensions_at_rates(lengths, rest_lengths, spring_rates(stiffness, rest_lengths))
 
 
 def rest_lengths_for(tensions, lengths, stiffness) -> np.ndarray:
-    """The rest lengths l_r = k l/(k + T) (m) at which tendons of length l pull with tensions T ≥ 0 (eq 38)."""
+    """The rest lengths l_r = k l/(k + T) (m) at which tendons of length l pull with T ≥ 0."""
     return stiffness * lengths / (stiffness + tensions)

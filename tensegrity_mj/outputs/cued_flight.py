@@ -29,29 +29,46 @@ def save(run: CuedFlight, npz_path, summary_path=None, command=None) -> dict:
     """Write the cued flight (the arrays of ``simulate``'s runs plus its own) and its record; returns the record."""
     record = run.record()
     record["provenance"] = provenance(run.design, command)
-    extra = {"aircraft_t": run.motion.t, "aircraft_specific_force": run.motion.specific_force,
-             "aircraft_angular_velocity": run.motion.angular_velocity, "aircraft_attitude": run.motion.attitude,
-             "sample_t": run.sample_t, "aircraft_stimulus": run.aircraft_stimulus,
-             "simulator_stimulus": run.simulator_stimulus, "aircraft_perceived": run.aircraft_perceived,
-             "simulator_perceived": run.simulator_perceived, "workspace_use_t": run.workspace_use_t,
-             "knot_t": run.cue.knots.t, "knot_c": run.cue.knots.c}
+    extra = {
+        "aircraft_t": run.motion.t,
+        "aircraft_specific_force": run.motion.specific_force,
+        "aircraft_angular_velocity": run.motion.angular_velocity,
+        "aircraft_attitude": run.motion.attitude,
+        "sample_t": run.sample_t,
+        "aircraft_stimulus": run.aircraft_stimulus,
+        "simulator_stimulus": run.simulator_stimulus,
+        "aircraft_perceived": run.aircraft_perceived,
+        "simulator_perceived": run.simulator_perceived,
+        "workspace_use_t": run.workspace_use_t,
+        "knot_t": run.cue.knots.t,
+        "knot_c": run.cue.knots.c,
+    }
     if run.cue.solve_times is not None:
         extra["solve_times"] = run.cue.solve_times
     with atomic_path(npz_path) as tmp:
         with open(tmp, "wb") as fh:
-            np.savez_compressed(fh, **run.result.arrays(), active=np.array(run.result.active), q_g=run.q_g, **extra,
-                                summary_json=np.array(json.dumps(record)))
+            np.savez_compressed(
+                fh,
+                **run.result.arrays(),
+                active=np.array(run.result.active),
+                q_g=run.q_g,
+                **extra,
+                summary_json=np.array(json.dumps(record)),
+            )
     if summary_path is not None:
         write_text_atomic(summary_path, json.dumps(record, indent=2) + "\n")
     return record
-
 
 
 CHANNEL_LABELS = dict(zip(CHANNELS, ("f_x", "f_y", "f_z", "ω_x", "ω_y", "ω_z")))
 
 
 def _threads(t: dict) -> str:
-    caps = [f"{k}={t[k]}" for k in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS") if t.get(k)]
+    caps = [
+        f"{k}={t[k]}"
+        for k in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+        if t.get(k)
+    ]
     return ", ".join(caps) if caps else "thread pools uncapped"
 
 
@@ -71,28 +88,43 @@ def _fmt(x, spec=".3g"):
 
 def table_markdown(rows: list[dict]) -> str:
     """The results table (one line per flight) and the target checks, as Markdown."""
-    head = ("| aircraft | manoeuvre | cueing | completed | slack | inside D | min T (N) | min bar dist (m) | D use | "
-            + " | ".join(f"{CHANNEL_LABELS[c]} RMSE / r / delay (s) / false %" for c in CHANNELS)
-            + " | MPC update mean / p99 / max (ms) |")
+    head = (
+        "| aircraft | manoeuvre | cueing | completed | slack | inside D | min T (N) | min bar dist (m) | D use | "
+        + " | ".join(f"{CHANNEL_LABELS[c]} RMSE / r / delay (s) / false %" for c in CHANNELS)
+        + " | MPC update mean / p99 / max (ms) |"
+    )
     lines = [head, "|" + "---|" * (10 + len(CHANNELS))]
     for r in rows:
         cells = []
         for c in CHANNELS:
             m = r["perceived"][c]
             scale = 1.0 if c.startswith("specific") else 180.0 / math.pi
-            cells.append(f"{_fmt(m['rmse'] * scale)} / {_fmt(m['correlation'], '.2f')} / {_fmt(m['delay_s'], '.2f')} / "
-                         f"{100 * m['false_cue_fraction']:.1f}")
+            cells.append(
+                f"{_fmt(m['rmse'] * scale)} / {_fmt(m['correlation'], '.2f')} / {_fmt(m['delay_s'], '.2f')} / "
+                f"{100 * m['false_cue_fraction']:.1f}"
+            )
         info = r.get("cueing_info", {})
-        update = "–" if r["solve_time_max_s"] is None else " / ".join(
-            f"{1e3 * info[k]:.1f}" for k in ("solve_time_mean_s", "solve_time_p99_s", "solve_time_max_s"))
-        lines.append(f"| {r['aircraft']} | {r['manoeuvre']} | {r['cueing']} | {'yes' if r['completed'] else 'NO'} | "
-                     f"{len(r['slack_events'])} | {'yes' if r['inside_domain'] else 'NO'} | {_fmt(r['min_tension'], '.1f')} | "
-                     f"{_fmt(r['min_bar_distance'], '.3f')} | {r['workspace_use']['max']:.2f} | " + " | ".join(cells)
-                     + f" | {update} |")
+        update = (
+            "–"
+            if r["solve_time_max_s"] is None
+            else " / ".join(
+                f"{1e3 * info[k]:.1f}"
+                for k in ("solve_time_mean_s", "solve_time_p99_s", "solve_time_max_s")
+            )
+        )
+        lines.append(
+            f"| {r['aircraft']} | {r['manoeuvre']} | {r['cueing']} | {'yes' if r['completed'] else 'NO'} | "
+            f"{len(r['slack_events'])} | {'yes' if r['inside_domain'] else 'NO'} | {_fmt(r['min_tension'], '.1f')} | "
+            f"{_fmt(r['min_bar_distance'], '.3f')} | {r['workspace_use']['max']:.2f} | "
+            + " | ".join(cells)
+            + f" | {update} |"
+        )
     none = sum(m["delay_s"] is None for r in rows for m in r["perceived"].values())
-    note = (f"Angular RMSE in °/s. A delay '–' ({none} of {6 * len(rows)} channels) is not meaningful and not reported: "
-            "the signal varies less than the perception threshold, or the cross-correlation peaks on the ±2 s window's "
-            "edge (a sustained signal); its `delay_reason` is in the JSON beside this table.")
+    note = (
+        f"Angular RMSE in °/s. A delay '–' ({none} of {6 * len(rows)} channels) is not meaningful and not reported: "
+        "the signal varies less than the perception threshold, or the cross-correlation peaks on the ±2 s window's "
+        "edge (a sustained signal); its `delay_reason` is in the JSON beside this table."
+    )
     return "\n".join(lines) + "\n\n" + note + "\n\n" + targets_markdown(rows)
 
 
@@ -100,9 +132,14 @@ def targets_markdown(rows: list[dict]) -> str:
     """The issue's targets, checked on the rows."""
     out = []
     ok = [r for r in rows if r["cueing"] in ("classical", "mpc")]
-    bad = [f"{r['aircraft']}/{r['manoeuvre']}/{r['cueing']}" for r in ok
-           if not (r["completed"] and not r["slack_events"] and r["inside_domain"])]
-    out.append(f"* Every flight completed, without slack, inside D: {'yes' if not bad else 'NO: ' + ', '.join(bad)}.")
+    bad = [
+        f"{r['aircraft']}/{r['manoeuvre']}/{r['cueing']}"
+        for r in ok
+        if not (r["completed"] and not r["slack_events"] and r["inside_domain"])
+    ]
+    out.append(
+        f"* Every flight completed, without slack, inside D: {'yes' if not bad else 'NO: ' + ', '.join(bad)}."
+    )
     for ac in sorted({r["aircraft"] for r in rows}):
         by = {(r["manoeuvre"], r["cueing"]): r for r in rows if r["aircraft"] == ac}
         mans = [m for m in mv.NAMES if (m, "classical") in by and (m, "mpc") in by]
@@ -110,12 +147,17 @@ def targets_markdown(rows: list[dict]) -> str:
             continue
         cl = sum(specific_force_rmse(by[(m, "classical")]) for m in mans) / len(mans)
         mp = sum(specific_force_rmse(by[(m, "mpc")]) for m in mans) / len(mans)
-        per = sum(1 - specific_force_rmse(by[(m, "mpc")]) / specific_force_rmse(by[(m, "classical")]) for m in mans) / len(mans)
+        per = sum(
+            1 - specific_force_rmse(by[(m, "mpc")]) / specific_force_rmse(by[(m, "classical")])
+            for m in mans
+        ) / len(mans)
         fc = sum(false_cues(by[(m, "classical")]) for m in mans) / len(mans)
         fm = sum(false_cues(by[(m, "mpc")]) for m in mans) / len(mans)
-        out.append(f"* {ac}: perceived specific-force RMSE (RMS over x, y, z) averaged over the manoeuvres: classical "
-                   f"{cl:.3f} m/s², mpc {mp:.3f} m/s², {100 * (1 - mp / cl):.1f} % lower (mean of the per-manoeuvre "
-                   f"reductions {100 * per:.1f} %); mean false-cue fraction classical {100 * fc:.2f} %, mpc {100 * fm:.2f} %.")
+        out.append(
+            f"* {ac}: perceived specific-force RMSE (RMS over x, y, z) averaged over the manoeuvres: classical "
+            f"{cl:.3f} m/s², mpc {mp:.3f} m/s², {100 * (1 - mp / cl):.1f} % lower (mean of the per-manoeuvre "
+            f"reductions {100 * per:.1f} %); mean false-cue fraction classical {100 * fc:.2f} %, mpc {100 * fm:.2f} %."
+        )
         walls = [r for r in rows if r["aircraft"] == ac and r["cueing"] == "mpc"]
         if walls:
             out.append(realtime_markdown(ac, walls))
@@ -125,7 +167,9 @@ def targets_markdown(rows: list[dict]) -> str:
 def realtime_markdown(aircraft: str, rows: list[dict]) -> str:
     """Wall time per simulated second of the MPC flights, and the distribution of the MPC's update times."""
     slow = max(rows, key=lambda r: r["wall_s"] / r["duration"])
-    per_s = {k: slow["wall"][k] / slow["duration"] for k in ("aircraft_s", "cueing_s", "closed_loop_s")}
+    per_s = {
+        k: slow["wall"][k] / slow["duration"] for k in ("aircraft_s", "cueing_s", "closed_loop_s")
+    }
     info = [r["cueing_info"] for r in rows]
     updates = sum(i["updates"] for i in info)
     status: dict[str, int] = {}
@@ -133,14 +177,16 @@ def realtime_markdown(aircraft: str, rows: list[dict]) -> str:
         for k, v in i["solver_status"].items():
             status[k] = status.get(k, 0) + v
     mean = sum(i["solve_time_mean_s"] * i["updates"] for i in info) / updates
-    return (f"* {aircraft}, mpc: slowest flight ({slow['manoeuvre']}) {slow['wall_s'] / slow['duration']:.2f} s of wall "
-            f"time per simulated second (aircraft {per_s['aircraft_s']:.3f}, cueing {per_s['cueing_s']:.3f}, closed loop "
-            f"{per_s['closed_loop_s']:.3f}; one process, {_threads(slow.get('threads', {}))}); "
-            f"MPC updates ({updates} in all, period {1e3 * info[0]['period']:.0f} ms, time limit "
-            f"{1e3 * info[0]['time_limit_s']:.0f} ms): mean {1e3 * mean:.2f} ms, worst p99 "
-            f"{1e3 * max(i['solve_time_p99_s'] for i in info):.1f} ms, max {1e3 * max(i['solve_time_max_s'] for i in info):.1f}"
-            f" ms ({sum(i.get('updates_over_time_limit', 0) for i in info)} over the time limit, "
-            f"{sum(i.get('updates_over_period', 0) for i in info)} over the period: OSQP stops at its limit; the "
-            "excess is the work around it and the process waiting for a core); solver status "
-            f"{', '.join(f'{k} {v}' for k, v in sorted(status.items()))}; fallbacks to the previous plan "
-            f"{sum(i['fallbacks'] for i in info)}.")
+    return (
+        f"* {aircraft}, mpc: slowest flight ({slow['manoeuvre']}) {slow['wall_s'] / slow['duration']:.2f} s of wall "
+        f"time per simulated second (aircraft {per_s['aircraft_s']:.3f}, cueing {per_s['cueing_s']:.3f}, closed loop "
+        f"{per_s['closed_loop_s']:.3f}; one process, {_threads(slow.get('threads', {}))}); "
+        f"MPC updates ({updates} in all, period {1e3 * info[0]['period']:.0f} ms, time limit "
+        f"{1e3 * info[0]['time_limit_s']:.0f} ms): mean {1e3 * mean:.2f} ms, worst p99 "
+        f"{1e3 * max(i['solve_time_p99_s'] for i in info):.1f} ms, max {1e3 * max(i['solve_time_max_s'] for i in info):.1f}"
+        f" ms ({sum(i.get('updates_over_time_limit', 0) for i in info)} over the time limit, "
+        f"{sum(i.get('updates_over_period', 0) for i in info)} over the period: OSQP stops at its limit; the "
+        "excess is the work around it and the process waiting for a core); solver status "
+        f"{', '.join(f'{k} {v}' for k, v in sorted(status.items()))}; fallbacks to the previous plan "
+        f"{sum(i['fallbacks'] for i in info)}."
+    )
