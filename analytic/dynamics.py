@@ -19,8 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tensegrity_mj.errors import TensegrityError
-
+from .errors import AnalyticError
 from .kinematics import Kinematics, check_q, check_variant
 
 
@@ -71,9 +70,9 @@ class AnalyticModel:
     def _check_rest(rest_lengths) -> np.ndarray:
         lr = np.asarray(rest_lengths, dtype=float)
         if lr.shape[-1:] != (12,):
-            raise TensegrityError(f"rest_lengths must have shape (..., 12), got {lr.shape}")
+            raise AnalyticError(f"rest_lengths must have shape (..., 12), got {lr.shape}")
         if not np.all(np.isfinite(lr)) or np.any(lr <= 0):
-            raise TensegrityError("rest_lengths must be finite and positive (m)")
+            raise AnalyticError("rest_lengths must be finite and positive (m)")
         return lr
 
     def _rest(self, rest_lengths):
@@ -84,7 +83,7 @@ class AnalyticModel:
             return self.stiffness
         k = np.asarray(stiffness, dtype=float)
         if k.shape not in ((), (12,)) or not np.all(np.isfinite(k)) or np.any(k < 0):
-            raise TensegrityError(f"stiffness must be a non-negative scalar or shape (12,), got shape {k.shape}")
+            raise AnalyticError(f"stiffness must be a non-negative scalar or shape (12,), got shape {k.shape}")
         return np.broadcast_to(k, (12,))
 
     # -------------------------------------------------------------------- kinematics
@@ -168,7 +167,7 @@ class AnalyticModel:
         if extra_force is not None:
             f = np.asarray(extra_force, dtype=float)
             if f.shape[-1:] != (6,) or not np.all(np.isfinite(f)):
-                raise TensegrityError(f"extra_force must be finite with shape (..., 6), got {f.shape}")
+                raise AnalyticError(f"extra_force must be finite with shape (..., 6), got {f.shape}")
             rhs = rhs + f
         return np.linalg.solve(M, rhs[..., None])[..., 0]
 

@@ -16,10 +16,9 @@ import dataclasses
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from tensegrity_mj.errors import SimulationError, TensegrityError
-
 from . import compiled
 from .dynamics import AnalyticModel
+from .errors import AnalyticError, IntegrationError
 from .kinematics import check_q
 
 
@@ -62,7 +61,7 @@ def simulate(design, variant: str = "rigid", q0=None, qdot0=None, t_span=(0.0, 1
     sol = solve_ivp(rhs, t_span, np.concatenate([q0, qd0]), method="DOP853", rtol=rtol, atol=atol,
                     t_eval=t_eval, events=events or None, dense_output=dense_output, max_step=max_step)
     if sol.status == -1:
-        raise SimulationError(f"integration failed: {sol.message}")
+        raise IntegrationError(f"integration failed: {sol.message}")
     status, t_ev, slack_n = "done", None, None
     if sol.status == 1:
         i = next(i for i, te in enumerate(sol.t_events) if len(te))
@@ -77,10 +76,10 @@ def _initial(design, q0, qdot0, t_span):
     q0 = np.asarray(design.prestress.q0 if q0 is None else check_q(q0, "q0"), float)
     qd0 = np.zeros(6) if qdot0 is None else np.asarray(check_q(qdot0, "qdot0"), float)
     if q0.shape != (6,) or qd0.shape != (6,):
-        raise TensegrityError(f"q0 and qdot0 must have shape (6,), got {q0.shape} and {qd0.shape}")
+        raise AnalyticError(f"q0 and qdot0 must have shape (6,), got {q0.shape} and {qd0.shape}")
     t_span = tuple(float(x) for x in t_span)
     if len(t_span) != 2 or not np.all(np.isfinite(t_span)) or t_span[1] <= t_span[0]:
-        raise TensegrityError(f"t_span must be (t0, t1) with t1 > t0, got {t_span}")
+        raise AnalyticError(f"t_span must be (t0, t1) with t1 > t0, got {t_span}")
     return q0, qd0, t_span
 
 
@@ -90,7 +89,7 @@ def _extra_force(extra_force):
         return extra_force
     f0 = np.asarray(extra_force, float)
     if f0.shape != (6,):
-        raise TensegrityError(f"extra_force must have shape (6,), got {f0.shape}")
+        raise AnalyticError(f"extra_force must have shape (6,), got {f0.shape}")
     return lambda t, q, qd: f0
 
 
@@ -113,7 +112,7 @@ def _right_hand_side(model, design, variant, fext, use_compiled):
 def _slack_events(lengths, lr, q0) -> list:
     """Terminal events: tendon n's length crossing its rest length downwards (the pull-only law's kink)."""
     if np.any(lengths(q0) <= lr):
-        raise TensegrityError("a tendon is slack at q0; pass stop_on_slack=False to integrate anyway")
+        raise AnalyticError("a tendon is slack at q0; pass stop_on_slack=False to integrate anyway")
     events = []
     for n in range(12):
         def ev(t, y, n=n):
@@ -127,9 +126,9 @@ def _slack_events(lengths, lr, q0) -> list:
 def _box_event(box, q0):
     lo, hi = (np.asarray(x, float) for x in box)
     if lo.shape != (6,) or hi.shape != (6,) or np.any(lo >= hi):
-        raise TensegrityError("box must be (lo, hi) with lo < hi, each of shape (6,)")
+        raise AnalyticError("box must be (lo, hi) with lo < hi, each of shape (6,)")
     if np.any(q0 < lo) or np.any(q0 > hi):
-        raise TensegrityError("q0 lies outside the box domain")
+        raise AnalyticError("q0 lies outside the box domain")
     ev = lambda t, y: float(np.min(np.minimum(y[:6] - lo, hi - y[:6])))  # noqa: E731
     ev.terminal, ev.direction = True, -1.0
     return ev

@@ -33,7 +33,7 @@ import math
 
 import numpy as np
 
-from tensegrity_mj.errors import TensegrityError
+from .errors import AnalyticError
 
 VARIANTS = ("rigid", "paper")
 
@@ -64,19 +64,19 @@ _BASE_IDX = np.array([_NODE[b] for _, b in TENDONS])  # index into the 6 base no
 
 def check_variant(variant: str) -> str:
     if variant not in VARIANTS:
-        raise TensegrityError(f"variant must be one of {VARIANTS}, got {variant!r}")
+        raise AnalyticError(f"variant must be one of {VARIANTS}, got {variant!r}")
     return variant
 
 
 def check_q(q, name: str = "q") -> np.ndarray:
-    """``q`` as a float array of shape (..., 6); raises TensegrityError on bad shape or non-finite."""
+    """``q`` as a float array of shape (..., 6); raises AnalyticError on bad shape or non-finite."""
     arr = np.asarray(q)
     if arr.dtype.kind not in "fiuc":
-        raise TensegrityError(f"{name} must be numeric, got dtype {arr.dtype}")
+        raise AnalyticError(f"{name} must be numeric, got dtype {arr.dtype}")
     if arr.ndim == 0 or arr.shape[-1] != 6:
-        raise TensegrityError(f"{name} must have shape (..., 6) = [psi, phi, theta, X, Y, Z], got {arr.shape}")
+        raise AnalyticError(f"{name} must have shape (..., 6) = [psi, phi, theta, X, Y, Z], got {arr.shape}")
     if not np.all(np.isfinite(arr)):
-        raise TensegrityError(f"{name} must be finite, got non-finite entries")
+        raise AnalyticError(f"{name} must be finite, got non-finite entries")
     return arr if arr.dtype.kind in "fc" else arr.astype(float)
 
 

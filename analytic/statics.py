@@ -28,9 +28,8 @@ from types import SimpleNamespace
 import numpy as np
 from scipy.optimize import brentq
 
-from tensegrity_mj.errors import InfeasibleError, TensegrityError
-
 from .dynamics import AnalyticModel
+from .errors import AnalyticError, InfeasibleError
 from .kinematics import BAR_LABELS, TENDON_LABELS, Kinematics
 
 #: 15 unordered bar pairs (indices into kinematics.BARS).
@@ -230,7 +229,7 @@ def continuation(design, mass_max=None, variant: str = "rigid", n_steps: int = 5
         masses = np.arange(0.0, MASS_CAP + step, step)
     else:
         if not (math.isfinite(mass_max) and mass_max >= 0):
-            raise TensegrityError(f"mass_max must be finite and >= 0 (kg), got {mass_max!r}")
+            raise AnalyticError(f"mass_max must be finite and >= 0 (kg), got {mass_max!r}")
         n = max(int(n_steps), 1)
         if max_step is not None:
             n = max(n, int(math.ceil(mass_max / max_step)))
@@ -312,12 +311,12 @@ def equilibrium(design, mass=None, variant: str = "rigid", rest_lengths=None, ma
                 min_distance=None) -> Equilibrium:
     """Feasible equilibrium q_g for cabin mass ``mass`` (default ``design.mass``) by continuation.
 
-    Raises :class:`~tensegrity_mj.errors.InfeasibleError` when the branch from M_t = 0 ends
+    Raises :class:`~analytic.errors.InfeasibleError` when the branch from M_t = 0 ends
     (a tendon goes slack, bars touch, Newton fails) before ``mass``.
     """
     m = float(design.mass if mass is None else mass)
     if not (math.isfinite(m) and m >= 0):
-        raise TensegrityError(f"mass must be finite and >= 0 (kg), got {mass!r}")
+        raise AnalyticError(f"mass must be finite and >= 0 (kg), got {mass!r}")
     br = continuation(design, m, variant, n_steps=1, rest_lengths=rest_lengths, max_step=max_step,
                       min_distance=min_distance)
     if br.stop_reason != "mass":
@@ -352,7 +351,7 @@ def active_tendon_selection(A) -> ActiveSetResult:
     """σ_min of A[:, S] for every 6-subset S of the 12 tendons (A is 6 × 12)."""
     A = np.asarray(A, float)
     if A.shape != (6, 12):
-        raise TensegrityError(f"A must have shape (6, 12), got {A.shape}")
+        raise AnalyticError(f"A must have shape (6, 12), got {A.shape}")
     combos = np.array(list(itertools.combinations(range(12), 6)))
     sub = np.swapaxes(A[:, combos], 0, 1)  # (924, 6, 6)
     sv = np.linalg.svd(sub, compute_uv=False)[:, -1]
@@ -395,36 +394,3 @@ def statics_report(design, mass=None, variant: str = "rigid") -> dict:
         "runner_up_sigma_min": float(act.sigma_min[1]),
         "tendon_labels": list(TENDON_LABELS),
     }
-
-
-def continuation_figure(result, title=None):
-    """Fig. 3-style figure: ψ_g, Z_g and the min bar distance versus M_t, as a plain
-    :class:`matplotlib.figure.Figure` (no pyplot state). ``result`` may be a
-    :class:`ContinuationResult` or a list of them (overlaid, e.g. both variants)."""
-    from matplotlib.figure import Figure
-
-    results = result if isinstance(result, (list, tuple)) else [result]
-    fig = Figure(figsize=(6, 8))
-    ax = fig.subplots(3, 1, sharex=True)
-    for r in results:
-        ax[0].plot(r.mass, r.psi_deg, label=r.variant)
-        ax[1].plot(r.mass, r.z, label=r.variant)
-        ax[2].plot(r.mass, r.min_bar_distance, label=r.variant)
-    ax[0].set_ylabel(r"$\psi_g$ (deg)")
-    ax[1].set_ylabel(r"$Z_g$ (m)")
-    ax[2].set_ylabel("min bar distance (m)")
-    ax[2].set_xlabel(r"$M_t$ (kg)")
-    for a in ax:
-        a.grid(True, alpha=0.3)
-    ax[0].legend()
-    if title:
-        ax[0].set_title(title)
-    fig.tight_layout()
-    return fig
-
-
-def plot_continuation(result, path, title=None):
-    """Write :func:`continuation_figure` to ``path`` (PNG). The CLI writes the same figure
-    atomically with provenance (``tensegrity_mj.io.save_figure``)."""
-    continuation_figure(result, title).savefig(path, dpi=120)
-    return path

@@ -1,11 +1,27 @@
 """Typed exceptions. Every one carries a one-line message naming the parameter and its valid range.
 
-The CLI turns any :class:`TensegrityError` into ``error: <message>`` on stderr and exit code 2.
+The CLI turns any of :data:`INPUT_ERRORS` — a :class:`TensegrityError`, or an error of the
+analytic model (``analytic.errors.AnalyticError``: ``analytic`` imports nothing of this package,
+so it has its own) — into ``error: <message>`` on stderr and exit code 2.
 """
+
+from analytic.errors import AnalyticError
 
 
 class TensegrityError(ValueError):
     """Base of every error this package raises on purpose (bad input, infeasible request)."""
+
+
+#: what a caller catches for bad input or an infeasible request, this package's or the analytic model's
+INPUT_ERRORS = (TensegrityError, AnalyticError)
+
+
+def about(error: Exception, *parameters: str) -> Exception:
+    """``error``, whose message names the ``parameters`` it is about (each as a whole word), marked
+    so: the library names its parameters, the CLI says the flags that set them instead
+    (``--bar-length`` for ``bar_length``: ``tensegrity_mj.cli.main.as_flags``)."""
+    error.parameters = parameters
+    return error
 
 
 class DesignError(TensegrityError):

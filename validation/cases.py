@@ -22,6 +22,8 @@ from .engines import EngineUnderTest, Method, resolve_kind
 from .error_model import Linearisation, estimator_bias, frequency_error, predict_free_response, spectral_peak
 from .harness import errors, free_response, observed_order, reference
 
+#: the cases, in the order every engine runs them and the report lists them
+CASES = ("equilibrium", "free_response", "energy", "modes", "slack", "closed_loop")
 #: perturbation exciting all six coordinates (rad, m) and their rates, about q_g; small enough
 #: that every tendon stays taut (checked), large enough to sit far above round-off
 PERTURBATION = np.array([0.03, 0.02, -0.025, 0.03, -0.02, 0.04])

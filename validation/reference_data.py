@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from analytic.dynamics import AnalyticModel
-from tensegrity_mj.errors import TensegrityError
+from tensegrity_mj.errors import TensegrityError, about
 
 from . import thresholds as th
 from .cases import MODE_AMPLITUDE, PERTURBATION, PERTURBATION_RATE, SLACK_KICK
@@ -250,9 +250,9 @@ def score(traj: Response, case: str, ref: dict, design, *, kind: str | None = No
     """
     _spec(case)
     if kind is not None and kind not in ("rk4", "rk2", "rk5", "symplectic_euler"):
-        raise TensegrityError(f"--kind must be rk4, rk2, rk5 or symplectic_euler, got {kind!r}")
+        raise about(TensegrityError(f"kind must be rk4, rk2, rk5 or symplectic_euler, got {kind!r}"), "kind")
     if dt is not None and not (dt > 0 and math.isfinite(dt)):
-        raise TensegrityError(f"--dt must be positive and finite (s), got {dt!r}")
+        raise about(TensegrityError(f"dt must be positive and finite (s), got {dt!r}"), "dt")
     th.unit_roundoff(precision)
     aligned = _align(traj, ref)
     scorer = {"equilibrium": _score_equilibrium, "free_response": _score_free, "modes": _score_modes,

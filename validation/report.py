@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from .suite import CASES
+from .cases import CASES
 
 
 def _v(ok) -> str:

@@ -15,9 +15,8 @@ from pathlib import Path
 from tensegrity_mj.model.design import Design
 
 from . import cases, figures
+from .cases import CASES
 from .engines import KNOWN, EngineUnderTest, Method, engine
-
-CASES = ("equilibrium", "free_response", "energy", "modes", "slack", "closed_loop")
 
 
 def validation_designs(quick: bool) -> dict:

@@ -14,7 +14,7 @@ import math
 import sys
 from pathlib import Path
 
-from ..errors import TensegrityError
+from ..errors import INPUT_ERRORS, TensegrityError
 
 PROG = "python -m tensegrity_mj.cli.flight_table"
 
@@ -22,11 +22,19 @@ PROG = "python -m tensegrity_mj.cli.flight_table"
 def build_parser() -> argparse.ArgumentParser:
     from ..studies.cued_flight import TABLE_AIRCRAFT
 
-    parser = argparse.ArgumentParser(prog=PROG, description="Fly every manoeuvre x cueing x aircraft and write "
-                                                            "the results table.")
-    parser.add_argument("--table", required=True, metavar="FILE.md", help="Markdown table to write (JSON beside it)")
-    parser.add_argument("--duration", type=float, default=60.0, help="seconds flown per flight (default 60)")
-    parser.add_argument("--aircraft", default=",".join(TABLE_AIRCRAFT), help="comma-separated aircraft")
+    parser = argparse.ArgumentParser(
+        prog=PROG,
+        description="Fly every manoeuvre x cueing x aircraft and write the results table.",
+    )
+    parser.add_argument(
+        "--table", required=True, metavar="FILE.md", help="Markdown table to write (JSON beside it)"
+    )
+    parser.add_argument(
+        "--duration", type=float, default=60.0, help="seconds flown per flight (default 60)"
+    )
+    parser.add_argument(
+        "--aircraft", default=",".join(TABLE_AIRCRAFT), help="comma-separated aircraft"
+    )
     return parser
 
 
@@ -34,8 +42,10 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return _run(args)
-    except TensegrityError as exc:
-        print(f"{PROG}: error: {exc}", file=sys.stderr)
+    except INPUT_ERRORS as exc:
+        from .main import as_flags
+
+        print(f"{PROG}: error: {as_flags(exc)}", file=sys.stderr)
         return 2
 
 
@@ -49,9 +59,15 @@ def _run(args) -> int:
     table, rows_json = Path(args.table), Path(args.table).with_suffix(".json")
     for out in (table, rows_json):
         check_writable(out)
-    rows = table_rows(tuple(args.aircraft.split(",")), duration=args.duration,
-                      progress=lambda r: print(f"{r['aircraft']} {r['manoeuvre']} {r['cueing']}: "
-                                               f"{r['wall_s']:.1f} s", file=sys.stderr, flush=True))
+    rows = table_rows(
+        tuple(args.aircraft.split(",")),
+        duration=args.duration,
+        progress=lambda r: print(
+            f"{r['aircraft']} {r['manoeuvre']} {r['cueing']}: {r['wall_s']:.1f} s",
+            file=sys.stderr,
+            flush=True,
+        ),
+    )
     write_text_atomic(table, table_markdown(rows))
     write_text_atomic(rows_json, json.dumps(rows, indent=1, default=float) + "\n")
     return 0

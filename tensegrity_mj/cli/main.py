@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 from ..checks import cli_number, positive
-from ..errors import TensegrityError
+from ..errors import INPUT_ERRORS, TensegrityError
 from ..model.design import Design
 from ..plants import ENGINES
 from .parsing import Parser, VersionAction, add_subcommand, examples_epilog, option
@@ -53,6 +53,33 @@ def design_from_args(args: argparse.Namespace) -> Design:
         bar_radius=args.bar_radius)
 
 
+def generate_command(design: Design, scene: bool | str | None = False,
+                     output: str = "models/tensegrity_simulator.xml") -> str:
+    """The command line that regenerates this design's model (written into the file header): the
+    design options that differ from the paper's; ``scene`` True or 'include' adds ``--scene``,
+    'standalone' ``--scene standalone``."""
+    from ..model.xmltext import num, nums
+
+    ref = Design.paper()
+    parts = ["tensegrity-mj generate", f"-o {output}"]
+    opts = (
+        ("--alpha", math.degrees(design.alpha), math.degrees(ref.alpha)),
+        ("--delta", math.degrees(design.delta), math.degrees(ref.delta)),
+        ("--bar-length", design.bar_length, ref.bar_length), ("--base-side", design.base_side, ref.base_side),
+        ("--stiffness", design.stiffness, ref.stiffness), ("--pretension", design.pretension, ref.pretension),
+        ("--mass", design.mass, ref.mass), ("--gravity", design.gravity, ref.gravity),
+        ("--bar-radius", design.bar_radius, ref.bar_radius),
+    )
+    for flag, value, default in opts:
+        if not math.isclose(value, default, rel_tol=1e-12):
+            parts.append(f"{flag} {num(value)}")
+    if design.inertia != ref.inertia:
+        parts.append("--inertia " + nums(design.inertia))
+    if scene:
+        parts.append("--scene standalone" if scene == "standalone" else "--scene")
+    return " ".join(parts)
+
+
 def stopped_early(stop_reason: str | None) -> str:
     """The first words of a run's summary line when it stopped before its end (else nothing): a
     reader must not take "guarantee holds" for a whole flight that was cut short."""
@@ -74,7 +101,7 @@ def _output(path: str, suffix: str):
 def _cmd_generate(args: argparse.Namespace) -> int:
     from ..io import reserved
     from ..model import files
-    from ..model.mjcf import default_command, generate
+    from ..model.mjcf import generate
 
     if Path(args.output).suffix.lower() != ".xml":
         raise TensegrityError(f"output {args.output!r} must end in .xml")
@@ -83,7 +110,7 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     # The model inlines its meshes (it loads alone, from any folder); the same meshes go to
     # NAME_assets/ beside it as STL, the scene to NAME_scene.xml: every file is named for its model.
     with reserved(*files.planned_files(args.output, args.scene)) as (out, *_):
-        model = generate(design, command=default_command(design, args.scene, str(args.output)))
+        model = generate(design, command=generate_command(design, args.scene, str(args.output)))
         written = files.write_model_files(model, out, scene=args.scene)
     meshes = [p for p in written if p.suffix == ".stl"]
     shown = [str(p) for p in written if p.suffix != ".stl"] + [f"{meshes[0].parent}/*.stl ({len(meshes)} meshes)"]
@@ -214,9 +241,10 @@ def _cmd_statics(args: argparse.Namespace) -> int:
 
 
 def _cmd_continuation(args: argparse.Namespace) -> int:
-    from analytic.statics import continuation, continuation_figure
+    from analytic.statics import continuation
 
     from ..io import save_figure
+    from ..outputs.plots import continuation_figure
 
     positive("--mass-max", args.mass_max, "kg")
     design = design_from_args(args)
@@ -422,8 +450,8 @@ def main(argv: list[str] | None = None) -> int:
     args.invocation = cli_command(argv)  # recorded by every output this command writes
     try:
         return int(args.func(args) or 0)
-    except TensegrityError as exc:
-        print(f"tensegrity-mj {args.command}: error: {exc}", file=sys.stderr)
+    except INPUT_ERRORS as exc:  # ours or the analytic model's: one line, exit code 2
+        print(f"tensegrity-mj {args.command}: error: {as_flags(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"tensegrity-mj {args.command}: interrupted; no partial output was written", file=sys.stderr)
@@ -445,6 +473,18 @@ def main(argv: list[str] | None = None) -> int:
         print(f"tensegrity-mj {args.command}: error: cannot load a dependency: {first} "
               "(check the installed packages and MUJOCO_GL)", file=sys.stderr)
         return 2
+
+
+def as_flags(exc: BaseException) -> str:
+    """An error's message as the command line says it: the library names the parameters an error is
+    about (``errors.about``: ``close_after must be positive``), the CLI the flags that set them
+    (``--close-after must be positive``)."""
+    import re
+
+    text = str(exc)
+    for name in getattr(exc, "parameters", ()):
+        text = re.sub(rf"(?<![\w-]){re.escape(name)}(?![\w-])", "--" + name.replace("_", "-"), text)
+    return text
 
 
 def _raised_while_importing(exc: BaseException) -> bool:

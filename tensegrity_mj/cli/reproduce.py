@@ -90,11 +90,12 @@ class Job:
 
         from ..model.assets import cabin_mass_properties
         from ..model.files import scene_path, write_model_files
-        from ..model.mjcf import default_command, generate, q_from_qpos
+        from ..model.mjcf import generate, q_from_qpos
+        from .main import generate_command
 
         folder = self.out / "models"
         model_path = folder / "tensegrity_simulator.xml"
-        gen = generate(self.design, command=default_command(self.design, True, str(model_path)))
+        gen = generate(self.design, command=generate_command(self.design, True, str(model_path)))
         write_model_files(gen, model_path, scene="include")
         model = mujoco.MjModel.from_xml_path(str(scene_path(model_path)))  # loads from its own folder
         q_eq = q_from_qpos(gen.qpos_equilibrium)
@@ -106,9 +107,10 @@ class Job:
                                   "cabin_mass_properties": mp.as_dict(), "cabin_mass_table": mp.table()}
 
     def statics(self):
-        from analytic.statics import continuation, continuation_figure, statics_report
+        from analytic.statics import continuation, statics_report
 
         from ..io import save_figure
+        from ..outputs.plots import continuation_figure
 
         reports = {v: statics_report(self.design, None, v) for v in ("paper", "rigid")}
         write_text_atomic(self.out / "statics.json", json.dumps(reports, indent=2) + "\n")

@@ -38,6 +38,9 @@ from .equilibrium import find_equilibrium, oscillation_frequencies
 from .xmltext import num as _f
 from .xmltext import nums as _v
 
+#: what a model's header says regenerates it when its maker gives no command
+LIBRARY_COMMAND = "tensegrity_mj.model.mjcf.generate(design) with the design below"
+
 #: RK4 accuracy target: ω_max·dt ≤ 0.05 gives a per-step phase error (ω dt)⁵/120 ≈ 3e-9
 #: on the fastest passive mode; 1 ms caps dt at the controller's time scale (closed-loop
 #: poles of the paper's gains sit near 200–300 s⁻¹, so λ·dt ≈ 0.3).
@@ -244,30 +247,6 @@ def _model_xml(design: Design, timestep: float, qpos_prestress, qpos_equilibrium
     return "\n".join([f'<mujoco model="{scene_of}">', *body, *scene.scene_lines(design), "</mujoco>"]) + "\n"
 
 
-def default_command(design: Design, scene: bool | str | None = False,
-                    output: str = "models/tensegrity_simulator.xml") -> str:
-    """The CLI command that regenerates this design's model (written into the file header);
-    ``scene`` True or 'include' adds ``--scene``, 'standalone' ``--scene standalone``."""
-    ref = Design.paper()
-    parts = ["tensegrity-mj generate", f"-o {output}"]
-    opts = (
-        ("--alpha", math.degrees(design.alpha), math.degrees(ref.alpha)),
-        ("--delta", math.degrees(design.delta), math.degrees(ref.delta)),
-        ("--bar-length", design.bar_length, ref.bar_length), ("--base-side", design.base_side, ref.base_side),
-        ("--stiffness", design.stiffness, ref.stiffness), ("--pretension", design.pretension, ref.pretension),
-        ("--mass", design.mass, ref.mass), ("--gravity", design.gravity, ref.gravity),
-        ("--bar-radius", design.bar_radius, ref.bar_radius),
-    )
-    for flag, value, default in opts:
-        if not math.isclose(value, default, rel_tol=1e-12):
-            parts.append(f"{flag} {_f(value)}")
-    if design.inertia != ref.inertia:
-        parts.append("--inertia " + _v(design.inertia))
-    if scene:
-        parts.append("--scene standalone" if scene == "standalone" else "--scene")
-    return " ".join(parts)
-
-
 def _refuse_touching_bars(design: Design, qpos, fraction: float) -> None:
     pair, dist = geometry.closest_bar_pair_at(design, q_from_qpos(qpos))
     if dist < 2 * design.bar_radius:
@@ -279,12 +258,15 @@ def _refuse_touching_bars(design: Design, qpos, fraction: float) -> None:
 def generate(design: Design | None = None, *, command: str | None = None) -> GeneratedModel:
     """Build, compile and return the MJCF model of ``design`` (the paper's by default).
 
+    ``command`` is what the file's header says regenerates it (the CLI passes its command line;
+    by default the call itself, with the design the header lists).
+
     The equilibrium keyframe is found with MuJoCo on the compiled model (Newton with
     continuation in gravity, :func:`~tensegrity_mj.model.equilibrium.find_equilibrium`); a design
     that cannot carry its mass raises :class:`~tensegrity_mj.errors.InfeasibleError`.
     """
     design = design or Design.paper()
-    command = command or default_command(design)
+    command = command or LIBRARY_COMMAND
     qpos0 = qpos_from_q(design.prestress.q0)
     # Pass 1: compile with a provisional timestep to find the equilibrium and its fastest mode.
     draft = mujoco.MjModel.from_xml_string(_model_xml(design, MAX_TIMESTEP, qpos0, qpos0, 0.0, command))

@@ -1,4 +1,4 @@
-"""Figures in the style of the paper's Figs 4–11 (PNG).
+"""Figures in the style of the paper's Figs 3–11 (PNG).
 
 Drawn on plain :class:`matplotlib.figure.Figure` objects (no pyplot, no backend chosen):
 the host process's matplotlib state is left as it was.
@@ -12,6 +12,30 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from ..io import save_figure
+
+
+def continuation_figure(result, title=None):
+    """Fig. 3-style figure: ψ_g, Z_g and the min bar distance versus M_t, as a plain
+    :class:`matplotlib.figure.Figure` (no pyplot state). ``result`` may be an
+    :class:`analytic.statics.ContinuationResult` or a list of them (overlaid, e.g. both variants)."""
+    results = result if isinstance(result, (list, tuple)) else [result]
+    fig = Figure(figsize=(6, 8))
+    ax = fig.subplots(3, 1, sharex=True)
+    for r in results:
+        ax[0].plot(r.mass, r.psi_deg, label=r.variant)
+        ax[1].plot(r.mass, r.z, label=r.variant)
+        ax[2].plot(r.mass, r.min_bar_distance, label=r.variant)
+    ax[0].set_ylabel(r"$\psi_g$ (deg)")
+    ax[1].set_ylabel(r"$Z_g$ (m)")
+    ax[2].set_ylabel("min bar distance (m)")
+    ax[2].set_xlabel(r"$M_t$ (kg)")
+    for a in ax:
+        a.grid(True, alpha=0.3)
+    ax[0].legend()
+    if title:
+        ax[0].set_title(title)
+    fig.tight_layout()
+    return fig
 
 
 def surge_axis(psi_g: float, surge: str) -> np.ndarray:

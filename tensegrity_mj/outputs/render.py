@@ -41,7 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from ..checks import positive
-from ..errors import TensegrityError
+from ..errors import TensegrityError, about
 from ..io import Reservation, atomic_path, check_writable
 from ..provenance import provenance
 
@@ -67,17 +67,20 @@ def check_options(output, *, width: int, height: int, fps: float, camera: str, d
         raise TensegrityError(f"video output {str(out)!r} must end in .mp4 or .gif")
     for name, value, lo, hi in (("width", width, MIN_SIZE[0], MAX_SIZE[0]), ("height", height, MIN_SIZE[1], MAX_SIZE[1])):
         if not isinstance(value, (int, np.integer)) or isinstance(value, bool):
-            raise TensegrityError(f"--{name} must be a whole number of pixels, got {value!r}")
+            raise about(TensegrityError(f"{name} must be a whole number of pixels, got {value!r}"), name)
         if not lo <= value <= hi or value % 2:
-            raise TensegrityError(f"--{name} must be an even number of pixels in [{lo}, {hi}] (H.264 needs even sizes), "
-                                  f"got {value}")
+            raise about(TensegrityError(f"{name} must be an even number of pixels in [{lo}, {hi}] (H.264 needs "
+                                        f"even sizes), got {value}"), name)
     fps_ok = not isinstance(fps, bool) and isinstance(fps, (int, float)) and math.isfinite(fps)
     if not (fps_ok and 1.0 <= fps <= MAX_FPS):
-        raise TensegrityError(f"--fps must be in [1, {MAX_FPS:g}] frames per second, got {fps!r}")
+        raise about(TensegrityError(f"fps must be in [1, {MAX_FPS:g}] frames per second, got {fps!r}"), "fps")
     if camera not in CAMERAS:
         raise TensegrityError(f"unknown camera {camera!r}: choose one of {', '.join(CAMERAS)}")
     if duration is not None:
-        positive("--duration", duration, "s")
+        try:
+            positive("duration", duration, "s")
+        except TensegrityError as exc:
+            raise about(exc, "duration") from None
     return output if isinstance(output, Reservation) else check_writable(out)
 
 

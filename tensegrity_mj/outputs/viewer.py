@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import TensegrityError
+from ..errors import TensegrityError, about
 from ..io import atomic_path, check_writable
 
 KEY_SPACE = 32  #: GLFW key code of the space bar
@@ -63,11 +63,12 @@ def resolve(target: str) -> Target:
 
 def check_options(close_after: float | None, screenshot) -> Path | None:
     if close_after is not None and not (math.isfinite(close_after) and close_after > 0):
-        raise TensegrityError(f"--close-after must be positive (s), got {close_after:g}")
+        raise about(TensegrityError(f"close_after must be positive (s), got {close_after:g}"), "close_after")
     if screenshot is None:
         return None
     if close_after is None:
-        raise TensegrityError("--screenshot needs --close-after S (the picture is taken as the window closes)")
+        raise about(TensegrityError("screenshot needs close_after S (the picture is taken as the window closes)"),
+                    "screenshot", "close_after")
     out = Path(screenshot)
     if out.suffix.lower() != ".png":
         raise TensegrityError(f"screenshot {str(out)!r} must end in .png")
@@ -345,12 +346,12 @@ class PlaybackClock:
 def view(target: str, *, design=None, duration: float | None = None, active=None, close_after: float | None = None,
          screenshot=None, ui: bool = True) -> dict:
     """Open the viewer on ``target`` (model .xml, run .npz or scenario name); see the module docstring."""
-    from ..loop.experiments import DEFAULT_DURATION
+    from ..studies.experiments import DEFAULT_DURATION
 
     what = resolve(target)
     out = check_options(close_after, screenshot)
     if duration is not None and not (math.isfinite(duration) and duration > 0):
-        raise TensegrityError(f"--duration must be positive (s), got {duration:g}")
+        raise about(TensegrityError(f"duration must be positive (s), got {duration:g}"), "duration")
     if what.kind == "model":
         show = _still(what.value)
     elif what.kind == "run":
@@ -371,7 +372,7 @@ def grab_window(handle, path: Path) -> tuple[int, int]:
 
     display = os.environ.get("DISPLAY")
     if not display:
-        raise TensegrityError("--screenshot needs an X display (DISPLAY)")
+        raise about(TensegrityError("screenshot needs an X display (DISPLAY)"), "screenshot")
     box = window_box(display, "MuJoCo")
     try:
         image = ImageGrab.grab(xdisplay=display)

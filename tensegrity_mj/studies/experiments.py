@@ -27,7 +27,7 @@ from ..control import (
     RobustTracker,
     TrackingController,
 )
-from ..errors import ControllerError, TensegrityError
+from ..errors import ControllerError, TensegrityError, about
 from ..flight import aircraft as ac
 from ..flight.motion import DesiredMotion
 from ..loop.monitors import CHANNELS, SINGULAR_COND, Domain
@@ -67,9 +67,10 @@ def parse_active(text: str | None) -> tuple[int, ...]:
     try:
         active = tuple(int(x) for x in str(text).split(","))
     except ValueError:
-        raise ControllerError(f"--active must be six comma-separated tendon numbers 1..12, got {text!r}") from None
+        raise about(ControllerError(f"active must be six comma-separated tendon numbers 1..12, got {text!r}"),
+                    "active") from None
     if len(active) != 6 or len(set(active)) != 6 or not all(1 <= a <= 12 for a in active):
-        raise ControllerError(f"--active must be six distinct tendon numbers in 1..12, got {text!r}")
+        raise about(ControllerError(f"active must be six distinct tendon numbers in 1..12, got {text!r}"), "active")
     return active
 
 

@@ -30,7 +30,7 @@ import time
 
 import numpy as np
 
-from ..errors import TensegrityError
+from ..errors import INPUT_ERRORS, TensegrityError, about
 
 EXECUTORS = ("local", "dask")
 COLUMNS = ("alpha_deg", "delta_deg", "bar_length", "base_side", "feasible", "reason", "clearance_q0", "max_mass",
@@ -114,12 +114,12 @@ def evaluate(p: Point) -> dict:
             row["sigma_min"] = float(act.sigma_min[0])
         else:
             row["reason"] = f"the branch ends ({br.stop_reason}) at {row['max_mass']:.6g} kg < design mass"
-    except TensegrityError as exc:
+    except INPUT_ERRORS as exc:  # the analytic statics' errors are their own
         row["reason"] = f"statics failed: {exc}"
     if p.closed_loop and row["mass_ok"]:
         try:
             row.update(_closed_loop(design, p))
-        except TensegrityError as exc:
+        except INPUT_ERRORS as exc:
             row["reason"] = f"closed loop failed: {exc}"
     row["seconds"] = time.perf_counter() - start
     return row
@@ -149,11 +149,11 @@ def grid_points(alpha, delta, bar_length=(5.0,), base_side=(3.33,), *, overrides
 
 def check_executor(executor: str, workers, scheduler) -> None:
     if executor not in EXECUTORS:
-        raise TensegrityError(f"--executor must be one of {', '.join(EXECUTORS)}, got {executor!r}")
+        raise about(TensegrityError(f"executor must be one of {', '.join(EXECUTORS)}, got {executor!r}"), "executor")
     if workers is not None and (not isinstance(workers, int) or workers < 1):
-        raise TensegrityError(f"--workers must be an integer >= 1, got {workers!r}")
+        raise about(TensegrityError(f"workers must be an integer >= 1, got {workers!r}"), "workers")
     if executor == "local" and scheduler:
-        raise TensegrityError("--scheduler needs --executor dask")
+        raise about(TensegrityError("scheduler needs executor dask"), "scheduler", "executor")
 
 
 def dask_client(scheduler: str | None, workers: int | None, timeout: float = 5.0):
@@ -161,13 +161,15 @@ def dask_client(scheduler: str | None, workers: int | None, timeout: float = 5.0
     try:
         from distributed import Client, LocalCluster
     except ImportError:
-        raise TensegrityError("--executor dask needs the dask extra: pip install 'tensegrity-mj[dask]'") from None
+        raise about(TensegrityError("executor dask needs the dask extra: pip install 'tensegrity-mj[dask]'"),
+                    "executor") from None
     if scheduler:
         try:
             return Client(scheduler, timeout=timeout), None
         except (OSError, TimeoutError, ValueError) as exc:
-            raise TensegrityError(f"--scheduler {scheduler!r} is unreachable: {type(exc).__name__}: "
-                                  f"{str(exc).splitlines()[0] if str(exc) else ''}".rstrip(": ")) from None
+            first = str(exc).splitlines()[0] if str(exc) else ""
+            raise about(TensegrityError(f"scheduler {scheduler!r} is unreachable: {type(exc).__name__}: "
+                                        f"{first}".rstrip(": ")), "scheduler") from None
     cluster = LocalCluster(n_workers=workers or 2, threads_per_worker=1, host="127.0.0.1", dashboard_address=None,
                            processes=True)
     return Client(cluster), cluster

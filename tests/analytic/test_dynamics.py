@@ -9,7 +9,8 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from analytic import AnalyticModel, omega_matrix, rotation, simulate
-from tensegrity_mj.errors import DesignError, TensegrityError
+from analytic.errors import AnalyticError
+from tensegrity_mj.errors import DesignError
 from tensegrity_mj.model.design import Design
 
 
@@ -79,7 +80,7 @@ def test_qdd_satisfies_eq2(variant, paper_design, rng):
     # batched call gives the same answer
     a2 = m.qdd(np.stack([q, q]), np.stack([qd, qd]), rest_lengths=lr, extra_force=f)
     np.testing.assert_allclose(a2, [a, a], atol=1e-12)
-    with pytest.raises(TensegrityError, match="extra_force"):
+    with pytest.raises(AnalyticError, match="extra_force"):
         m.qdd(q, qd, extra_force=np.ones(5))
 
 

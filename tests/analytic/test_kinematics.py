@@ -10,7 +10,8 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from analytic import AnalyticModel, Kinematics
-from tensegrity_mj.errors import DesignError, TensegrityError
+from analytic.errors import AnalyticError
+from tensegrity_mj.errors import DesignError
 from tensegrity_mj.model.design import Design
 
 # Lengths are O(1–10 m) sums of O(10) double-precision terms: round-off ≲ 1e-14 m, so 1e-10 m
@@ -112,16 +113,16 @@ def test_vectorised_equals_loop(paper_design, rng):
 
 
 def test_bad_input_raises(paper_design):
-    with pytest.raises(TensegrityError, match="variant must be one of"):
+    with pytest.raises(AnalyticError, match="variant must be one of"):
         AnalyticModel(paper_design, "flexible")
     m = AnalyticModel(paper_design)
-    with pytest.raises(TensegrityError, match=r"q must have shape \(\.\.\., 6\)"):
+    with pytest.raises(AnalyticError, match=r"q must have shape \(\.\.\., 6\)"):
         m.tendon_lengths(np.zeros(5))
-    with pytest.raises(TensegrityError, match="q must be finite"):
+    with pytest.raises(AnalyticError, match="q must be finite"):
         m.jacobian([np.nan, 0, 0, 0, 0, 3])
-    with pytest.raises(TensegrityError, match="rest_lengths must have shape"):
+    with pytest.raises(AnalyticError, match="rest_lengths must have shape"):
         m.tensions(paper_design.prestress.q0, rest_lengths=np.ones(11))
-    assert issubclass(TensegrityError, ValueError)
+    assert issubclass(AnalyticError, ValueError)
 
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])

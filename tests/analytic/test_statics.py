@@ -16,12 +16,11 @@ from analytic import (
     equilibrium,
     k0_closed_form,
     min_bar_distance,
-    plot_continuation,
     segment_distance_sq,
     statics_report,
     stiffness_analysis,
 )
-from tensegrity_mj.errors import InfeasibleError, TensegrityError
+from analytic.errors import AnalyticError, InfeasibleError
 
 
 @pytest.fixture(scope="module")
@@ -131,12 +130,15 @@ def test_slack_reported(paper_design):
 
 
 def test_plot(branches, tmp_path):
-    p = plot_continuation(list(branches.values()), tmp_path / "fig3.png")
+    from tensegrity_mj.outputs.plots import continuation_figure
+
+    p = tmp_path / "fig3.png"
+    continuation_figure(list(branches.values())).savefig(p, dpi=120)
     assert p.exists() and p.stat().st_size > 1000
 
 
 def test_bad_mass(paper_design):
-    with pytest.raises(TensegrityError, match="mass must be finite"):
+    with pytest.raises(AnalyticError, match="mass must be finite"):
         equilibrium(paper_design, -1.0)
 
 
@@ -238,5 +240,5 @@ def test_active_set_selection(paper_design):
     assert res.best == [1, 2, 3, 4, 5, 6]
     cols = np.array(res.best) - 1
     assert res.sigma_min[0] == pytest.approx(np.linalg.svd(A[:, cols], compute_uv=False)[-1], rel=1e-12)
-    with pytest.raises(TensegrityError, match="A must have shape"):
+    with pytest.raises(AnalyticError, match="A must have shape"):
         active_tendon_selection(A[:, :11])
