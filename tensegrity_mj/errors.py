@@ -22,3 +22,20 @@ class ControllerError(TensegrityError):
 
 class SimulationError(TensegrityError):
     """A run cannot continue: engine divergence or a non-finite state."""
+
+
+class NetworkError(TensegrityError):
+    """A socket cannot be opened as asked: a bad HOST:PORT, an address not on this host, no
+    permission."""
+
+
+class PortInUseError(NetworkError):
+    """The UDP port is already bound by another socket (e.g. a second server on the same port)."""
+
+
+class PacketError(TensegrityError):
+    """A datagram that is not flown; ``reason`` is its short code (``wrong_size``, …)."""
+
+    def __init__(self, reason: str, message: str):
+        super().__init__(message)
+        self.reason = reason

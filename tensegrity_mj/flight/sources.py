@@ -119,18 +119,24 @@ def _fly_paper(name, duration, dt, altitude, speed, r) -> AircraftMotion:
                            "thrust": trim.thrust})
 
 
+def trim_for(plane, manoeuvre: str, altitude: float | None = None, speed: float | None = None) -> dict:
+    """Trim a :class:`~.jsbsim_aircraft.JSBSimAircraft` where ``manoeuvre`` starts: on the ground for
+    ``takeoff``, else in level flight at the altitude and speed given (defaults per aircraft in
+    :data:`.manoeuvres.TRIMS`)."""
+    if manoeuvre == "takeoff":
+        return plane.trim_ground()
+    default = mv.TRIMS.get(plane.name)
+    if default is None and (altitude is None or speed is None):
+        raise TensegrityError(f"no default trim for aircraft {plane.name!r}: give the altitude and speed")
+    alt0, v0 = default if default is not None else (altitude, speed)
+    return plane.trim_level(altitude if altitude is not None else alt0, speed if speed is not None else v0)
+
+
 def _fly_jsbsim(name, manoeuvre, duration, dt, altitude, speed, seed) -> AircraftMotion:
     from .jsbsim_aircraft import JSBSimAircraft, quiet
 
     plane = JSBSimAircraft(name, dt=dt)
-    if manoeuvre == "takeoff":
-        trim = plane.trim_ground()
-    else:
-        default = mv.TRIMS.get(name)
-        if default is None and (altitude is None or speed is None):
-            raise TensegrityError(f"no default trim for aircraft {name!r}: give the altitude and speed")
-        alt0, v0 = default if default is not None else (altitude, speed)
-        trim = plane.trim_level(altitude if altitude is not None else alt0, speed if speed is not None else v0)
+    trim = trim_for(plane, manoeuvre, altitude, speed)
     pilot = mv.Pilot(manoeuvre, duration, trim, mv.gains_for(plane), dt)
     n = int(math.floor(duration / dt * (1 + 1e-12))) + 1
     rec = {k: np.empty((n, 3)) for k in ("f", "w", "att", "rate", "vel")}
