@@ -24,7 +24,6 @@ left (comparable across hosts whose clocks are synchronized).
 from __future__ import annotations
 
 import math
-import socket
 import struct
 import time
 from typing import NamedTuple
@@ -33,7 +32,7 @@ import numpy as np
 
 from ..checks import finite
 from ..errors import PacketError, TensegrityError
-from .udp import DEFAULT_HOST, bind_udp, endpoint_text, resolve
+from .udp import DEFAULT_HOST, bind_udp, endpoint_text, resolve, sender_socket
 
 MAGIC = b"TMJC"
 FORMAT_VERSION = 1
@@ -135,8 +134,7 @@ class CommandSender:
         family, self.destination = resolve(host, port)
         if self.destination[1] == 0:
             raise TensegrityError("the command destination needs a port (1-65535)")
-        self._sock = socket.socket(family, socket.SOCK_DGRAM)
-        self._sock.setblocking(False)
+        self._sock = sender_socket(family, self.destination)
         self.sequence = 0  #: number of the next datagram
         self.sent = 0
         self.send_errors = 0

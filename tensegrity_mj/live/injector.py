@@ -21,7 +21,6 @@ Each kind, made from a valid packet P that was just forwarded:
 from __future__ import annotations
 
 import collections
-import socket
 import struct
 import time
 
@@ -30,7 +29,7 @@ import numpy as np
 from ..errors import TensegrityError
 from . import net_fdm
 from .frames import FOOT, STANDARD_GRAVITY
-from .udp import DEFAULT_HOST, bind_udp, resolve
+from .udp import DEFAULT_HOST, bind_udp, resolve, sender_socket
 
 KINDS = ("wrong_size", "wrong_version", "non_finite", "out_of_range", "duplicate", "out_of_order")
 _FLOAT_FIELDS = tuple((name, code) for name, code, _, _ in net_fdm.LAYOUT if code in "fd")
@@ -124,7 +123,7 @@ class Relay:
         self._rng = np.random.default_rng(seed)
         self._in = bind_udp(host, port, purpose="relay FGNetFDM")
         self.address = self._in.getsockname()
-        self._out = socket.socket(family, socket.SOCK_DGRAM)
+        self._out = sender_socket(family, self.target)
         self.forwarded = 0  #: real datagrams passed on
         self.muted = 0  #: real datagrams dropped by :meth:`mute`
         self.expected: collections.Counter = collections.Counter()  #: injected datagrams by reason

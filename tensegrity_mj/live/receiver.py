@@ -165,7 +165,7 @@ class GapTracker:
         self._open_if_silent(arrival_ns)
         if self._open_ns is not None:
             if len(self.closed) < self.capacity:
-                self.closed.append(StreamGap(self._open_ns * 1e-9, arrival_ns * 1e-9))
+                self.closed.append(StreamGap(self._open_ns / 1e9, arrival_ns / 1e9))
             self._open_ns = None
         self.last_ns = arrival_ns if self.last_ns is None else max(self.last_ns, arrival_ns)
 
@@ -178,7 +178,7 @@ class GapTracker:
         """The recorded gaps, with the one still open (end None) last."""
         if self._open_ns is None:
             return list(self.closed)
-        return [*self.closed, StreamGap(self._open_ns * 1e-9, None)]
+        return [*self.closed, StreamGap(self._open_ns / 1e9, None)]
 
 
 def _enable(sock: socket.socket, option: int) -> bool:
@@ -207,6 +207,8 @@ class FdmReceiver:
         loop; the rest wait in the socket buffer for the next call.
     max_gaps : int
         Closed gaps kept (all are counted).
+    receive_buffer : int, optional
+        SO_RCVBUF in bytes (the system's default when None).
 
     Raises :class:`~tensegrity_mj.errors.PortInUseError` when the port is taken and
     :class:`~tensegrity_mj.errors.NetworkError` for any other address trouble.
@@ -222,13 +224,16 @@ class FdmReceiver:
         resync_after: int = 3,
         max_per_drain: int = 256,
         max_gaps: int = 1000,
+        receive_buffer: int | None = None,
     ):
         if not (isinstance(max_per_drain, int) and max_per_drain >= 1):
             raise TensegrityError(f"max_per_drain must be an integer >= 1, got {max_per_drain!r}")
         self.checker = StreamChecker(duplicate_window, resync_after)
         self.gap = GapTracker(gap_timeout, max_gaps)
         self.max_per_drain = max_per_drain
-        self._sock = bind_udp(host, port, purpose="listen for FGNetFDM")
+        self._sock = bind_udp(
+            host, port, purpose="listen for FGNetFDM", receive_buffer=receive_buffer
+        )
         self.address = self._sock.getsockname()
         self.kernel_timestamps = _enable(self._sock, _SO_TIMESTAMPNS)
         self.kernel_drop_count = _enable(self._sock, _SO_RXQ_OVFL)
@@ -289,7 +294,7 @@ class FdmReceiver:
                 self.checker.check(packet, data)
             except PacketError as exc:
                 self.rejected[exc.reason] += 1
-                self.recent_rejections.append((arrival_ns * 1e-9, exc.reason, str(exc)))
+                self.recent_rejections.append((arrival_ns / 1e9, exc.reason, str(exc)))
                 continue
             self.packets_accepted += 1
             self.gap.accepted(arrival_ns)

@@ -75,24 +75,35 @@ def is_loopback(address: tuple) -> bool:
     return ipaddress.ip_address(address[0].split("%")[0]).is_loopback
 
 
-def bind_udp(host: str, port: int, *, purpose: str = "listen") -> socket.socket:
-    """A non-blocking UDP socket bound to host:port (no SO_REUSEADDR: a second binder fails).
-
-    Raises :class:`PortInUseError` when the port is taken and :class:`NetworkError` for any other
-    failure (an address not on this host, a privileged port). A non-loopback interface is logged
-    as a warning (see the module's policy).
-    """
+def listen_address(host: str, port: int, *, purpose: str = "listen") -> tuple[int, tuple]:
+    """(family, address) to bind for ``host``:``port``; a warning when it is not loopback."""
     family, address = resolve(host, port)
-    where = endpoint_text(address)
     if not is_loopback(address):
         log.warning(
             "%s on %s, a non-loopback interface: any host that can reach it can send to "
             "it (127.0.0.1 keeps it local)",
             purpose,
-            where,
+            endpoint_text(address),
         )
+    return family, address
+
+
+def bind_udp(
+    host: str, port: int, *, purpose: str = "listen", receive_buffer: int | None = None
+) -> socket.socket:
+    """A non-blocking UDP socket bound to host:port (no SO_REUSEADDR: a second binder fails).
+
+    Raises :class:`PortInUseError` when the port is taken and :class:`NetworkError` for any other
+    failure (an address not on this host, a privileged port). A non-loopback interface is logged
+    as a warning (see the module's policy). ``receive_buffer`` (bytes) sets SO_RCVBUF (the kernel
+    doubles it and applies its limits).
+    """
+    family, address = listen_address(host, port, purpose=purpose)
+    where = endpoint_text(address)
     sock = socket.socket(family, socket.SOCK_DGRAM)
     try:
+        if receive_buffer is not None:
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, int(receive_buffer))
         sock.bind(address)
     except OSError as exc:
         sock.close()
@@ -102,6 +113,16 @@ def bind_udp(host: str, port: int, *, purpose: str = "listen") -> socket.socket:
                 "(is another server running?)"
             ) from None
         raise NetworkError(f"cannot {purpose} on {where}: {exc.strerror or exc}") from None
+    sock.setblocking(False)
+    return sock
+
+
+def sender_socket(family: int, destination: tuple) -> socket.socket:
+    """A non-blocking UDP socket for sending to ``destination``: bound to the loopback when the
+    destination is on it (so nothing beyond this host can reach its reply port)."""
+    sock = socket.socket(family, socket.SOCK_DGRAM)
+    if is_loopback(destination):
+        sock.bind(("::1" if family == socket.AF_INET6 else "127.0.0.1", 0))
     sock.setblocking(False)
     return sock
 
