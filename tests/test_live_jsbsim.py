@@ -111,7 +111,9 @@ def test_a_sim_clock_advances_and_is_judged():
         clocks = [r.packet.cur_time for r in packets]
         assert clocks == sorted(clocks) and clocks[-1] - clocks[0] > 900  # ms over ~1 s
         assert relay.expected["out_of_order"] == relay.forwarded // 4 > 0
-        assert rx.packets_out_of_order == rx.rejected["out_of_order"] == relay.expected["out_of_order"]
+        assert (
+            rx.packets_out_of_order == rx.rejected["out_of_order"] == relay.expected["out_of_order"]
+        )
 
 
 def test_mixed_stream_through_a_relay_counts_exactly():
@@ -137,7 +139,10 @@ def test_mixed_stream_through_a_relay_counts_exactly():
 
 
 def test_relay_mute_makes_a_gap():
-    with FdmReceiver(port=0, gap_timeout=0.5) as rx, Relay(("127.0.0.1", rx.port), every=0) as relay:
+    with (
+        FdmReceiver(port=0, gap_timeout=0.5) as rx,
+        Relay(("127.0.0.1", rx.port), every=0) as relay,
+    ):
 
         def on_step(k, plane, reading):
             if k == 30:

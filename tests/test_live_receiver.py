@@ -121,8 +121,9 @@ def test_arrival_is_the_kernels_timestamp(receiver, sender):
     sender.sendto(packets(1)[0], receiver.address)
     time.sleep(0.05)
     (r,) = drain_until(receiver, 1)
-    # it waited ≥ 50 ms (the sleep) in the socket buffer before drain() read it
-    assert r.read_ns - r.arrival_ns >= 45_000_000
+    # it waited 50 ms (the sleep) in the socket buffer before drain() read it; the read time
+    # would give ~µs. 25 ms leaves room for the kernel deferring the stamp on a busy host.
+    assert r.read_ns - r.arrival_ns >= 25_000_000
 
 
 def test_kernel_drops_are_counted(sender):

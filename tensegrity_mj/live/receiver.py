@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import collections
 import dataclasses
+import platform
 import socket
 import struct
 import sys
@@ -39,18 +40,9 @@ REASONS = (*net_fdm.REASONS, "duplicate", "out_of_order")
 _BUFFER = 65536  # larger than any UDP payload: a datagram is never truncated, its size is exact
 
 # Linux socket options Python does not name (asm-generic values: x86, arm, riscv, ppc, s390)
-_LINUX_GENERIC = sys.platform.startswith("linux") and __import__("platform").machine() in (
-    "x86_64",
-    "i386",
-    "i686",
-    "aarch64",
-    "arm64",
-    "armv7l",
-    "armv8l",
-    "riscv64",
-    "ppc64le",
-    "s390x",
-)
+_GENERIC_MACHINES = ("x86_64", "i386", "i686", "aarch64", "arm64", "armv7l", "armv8l", "riscv64",
+                     "ppc64le", "s390x")  # fmt: skip
+_LINUX_GENERIC = sys.platform.startswith("linux") and platform.machine() in _GENERIC_MACHINES
 _SO_TIMESTAMPNS, _SO_RXQ_OVFL = 35, 40
 
 

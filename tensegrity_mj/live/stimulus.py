@@ -20,8 +20,8 @@ Between packets the stimulus is **held** (zero-order hold of the latest accepted
 * extrapolating (first-order hold on the last two) would overshoot at every step of the specific
   force (gear contact, gusts, control steps) and amplify the packets' float32 noise by 1/dt;
 * the cueing already assumes it: the vestibular model and the washout filters are discretized
-  for a zero-order-hold input (:mod:`tensegrity_mj.flight.vestibular`), and the MPC predicts with
-  its current stimulus held over the horizon.
+  for a zero-order-hold input (:mod:`tensegrity_mj.flight.vestibular`), and the MPC (by default)
+  predicts with its current stimulus held over the horizon.
 
 The hold's cost is the packet's age: on average half an input period of effective delay.
 Before the first packet, and during a stream gap, the caller asks for :meth:`StimulusHold.vector`
