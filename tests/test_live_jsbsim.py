@@ -117,7 +117,7 @@ def test_a_sim_clock_advances_and_is_judged():
 
 
 def test_mixed_stream_through_a_relay_counts_exactly():
-    """JSBSim → relay (a malformed datagram after every 3rd real one, each kind in turn) → receiver."""
+    """JSBSim → relay (after every 3rd real datagram a malformed one, kinds in turn) → receiver."""
     with FdmReceiver(port=0) as rx, Relay(("127.0.0.1", rx.port), every=3, seed=5) as relay:
         accepted = []
 
