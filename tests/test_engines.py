@@ -1,7 +1,7 @@
 """Every engine behind the Plant protocol: state round trip, Jacobian, dead band, dynamics, energy, equilibrium.
 
 Each engine runs on the paper's design and on one other. Tolerances follow from the engine's
-floating-point type: unit roundoff u = 2⁻⁵³ (float64) or 2⁻²⁴ (MuJoCo Warp's float32).
+floating-point type: unit roundoff u = 2⁻⁵³ (float64) or 2⁻²⁴ (MuJoCo Warp's and Newton's float32).
 """
 
 import importlib
@@ -16,12 +16,13 @@ from tensegrity_mj.errors import TensegrityError
 from tensegrity_mj.model.design import Design
 from tensegrity_mj.plants import ENGINES, Plant, make_plant
 from validation import thresholds as th
+from validation.engines import KIND_BY_NAME
 from validation.error_model import Linearisation, predict_free_response
 
 DESIGNS = {"paper": Design.paper(),
            "compact": Design.from_degrees(50.0, 45.0, bar_length=4.0, base_side=3.0, mass=80.0,
                                           inertia=(100.0, 120.0, 150.0), pretension=1500.0)}
-NAMES = ("mujoco", "mujoco-warp", "drake", "pybullet", "analytic")
+NAMES = ("mujoco", "mujoco-warp", "drake", "pybullet", "dart", "newton", "analytic")
 DQ = np.array([0.03, 0.02, -0.025, 0.03, -0.02, 0.04])
 QD = np.array([0.05, -0.04, 0.03, -0.05, 0.04, 0.06])
 
@@ -156,7 +157,7 @@ def test_energy_conserved_within_the_integrators_bound(engine):
     assert abs(e[0] - AnalyticModel(d, "rigid").energy(q0, QD)) <= max(64 * u, 1e-11) * abs(e[0])
     drift = np.abs(e - e[0]).max() / abs(e[0])
     steps = len(e) - 1
-    kind = {"rk4": "rk4", "runge_kutta5": "rk5", "semi_implicit_euler": "symplectic_euler"}.get(plant.integrator)
+    kind = KIND_BY_NAME.get(plant.integrator)  # None: error-controlled
     if kind:
         pred = predict_free_response(lin, kind, dt, DQ, QD, duration, dt)
         bound = th.energy(pred.energy_abs / abs(e[0]), plant.precision, steps)

@@ -28,6 +28,8 @@ KIND_BY_NAME = {
     "rk4": "rk4", "runge_kutta4": "rk4", "rk2": "rk2", "runge_kutta2": "rk2", "rk5": "rk5",
     "euler": "symplectic_euler", "semi_implicit_euler": "symplectic_euler", "semi_explicit_euler": "symplectic_euler",
     "symplectic_euler": "symplectic_euler",
+    # Newton's solvers: both semi-implicit Euler steps (reduced and maximal coordinates)
+    "featherstone": "symplectic_euler", "semi_implicit": "symplectic_euler",
     # MuJoCo's implicitfast treats velocity-dependent forces implicitly and drops the Coriolis
     # derivatives; with no damping it is the semi-implicit Euler step
     "implicitfast": "symplectic_euler",
@@ -115,6 +117,15 @@ def _known() -> dict[str, EngineUnderTest]:
             Method("semi_explicit_euler", "symplectic_euler", *_FIRST))),
         "pybullet": EngineUnderTest("pybullet", _registered("pybullet"), (
             Method("semi_implicit_euler", "symplectic_euler", *_FIRST),)),
+        "dart": EngineUnderTest("dart", _registered("dart"), (
+            Method("semi_implicit_euler", "symplectic_euler", *_FIRST),)),
+        # float32 and ms a step on Warp's CPU device, as MuJoCo Warp: coarse ladders, where the
+        # truncation error still stands above the float32 floor, and a 1 s run sampled every 40 ms
+        "newton": EngineUnderTest("newton", _registered("newton"), (
+            Method("featherstone", "symplectic_euler", (2e-2, 1e-2, 5e-3), (2e-2, 1e-2)),
+            Method("semi_implicit", "symplectic_euler", (2e-2, 1e-2, 5e-3), (2e-2, 1e-2))),
+            sample=0.04, duration=(1.0, 1.0), modes_dt=2e-2, modes_record=(15.0, 10.0),
+            slack_dts=((1e-2, 5e-3), (1e-2,)), one_step_stride=25),
         # rk4 first: the compiled fixed-step path is what the single-integrator cases check against the
         # reference (DOP853 at 1e-13; the closed loop's reference is the dop853 plant)
         "analytic": EngineUnderTest("analytic", _registered("analytic"), (
@@ -123,7 +134,7 @@ def _known() -> dict[str, EngineUnderTest]:
     }
 
 
-KNOWN = ("mujoco", "mujoco-warp", "drake", "pybullet", "analytic")  #: ``--engines all``
+KNOWN = ("mujoco", "mujoco-warp", "drake", "pybullet", "dart", "newton", "analytic")  #: ``--engines all``
 
 
 def engine(name: str) -> EngineUnderTest:

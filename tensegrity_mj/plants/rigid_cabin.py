@@ -16,6 +16,7 @@ keeps its angular velocity in e converts with ω_s = Rᵀ ω_e (and ω̇_s = R�
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 
 from ..control import spring_tensions
@@ -72,6 +73,14 @@ class CabinTendons:
 def pose_from_q(q) -> tuple[np.ndarray, np.ndarray]:
     """(R, p) of the paper's q = [ψ φ θ X Y Z]."""
     return euler312_to_matrix(q[0], q[1], q[2]), np.array(q[3:6], dtype=float)
+
+
+def matrix_of_quat(quat_wxyz) -> np.ndarray:
+    """R (3, 3) of a quaternion [w, x, y, z], normalised first (a float32 engine's is unit only to ~1e-7)."""
+    quat = np.asarray(quat_wxyz, dtype=float)
+    rot = np.empty(9)
+    mujoco.mju_quat2Mat(rot, quat / np.linalg.norm(quat))
+    return rot.reshape(3, 3)
 
 
 def quat_from_q(q) -> np.ndarray:

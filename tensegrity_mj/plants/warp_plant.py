@@ -37,7 +37,7 @@ EQUILIBRIUM_TOL = 1e-3
 
 
 @contextlib.contextmanager
-def _warp_scope(device=None):
+def warp_scope(device=None):
     """Warp on ``device`` with its info log (init banner, one line per kernel module loaded) off,
     Warp's log level restored afterwards: the host process keeps its own setting."""
     import warp as wp
@@ -56,7 +56,7 @@ def _warp_scope(device=None):
 
 def default_device() -> str:
     """'cuda:0' when Warp sees a CUDA device, else 'cpu'."""
-    with _warp_scope() as wp:
+    with warp_scope() as wp:
         return "cuda:0" if wp.is_cuda_available() else "cpu"
 
 
@@ -67,7 +67,7 @@ class WarpPlant:
     precision = "float32"
 
     def __init__(self, design, *, dt: float | None = None, integrator: str | None = None, device: str | None = None):
-        with _warp_scope():
+        with warp_scope():
             import mujoco_warp as mjw
         self._mjw = mjw
         self.design = design
@@ -87,7 +87,7 @@ class WarpPlant:
         self._mjm, self._mjd = mjm, mujoco.MjData(mjm)
         self._site = np.array([[mjm.site(n).id for n in bar] for bar in BARS])
         self._jac = np.zeros((mjm.ntendon, mjm.nv))
-        with _warp_scope(self.device):
+        with warp_scope(self.device):
             self._m = mjw.put_model(mjm)
             self._d = mjw.put_data(mjm, self._mjd)
         self._spring = mjm.tendon_lengthspring.astype(np.float32)[None]
@@ -107,7 +107,7 @@ class WarpPlant:
         self._steps = 0
 
     def _set_state(self, qpos, qvel) -> None:
-        with _warp_scope(self.device):
+        with warp_scope(self.device):
             self._mjw.reset_data(self._m, self._d)
             self._d.qpos.assign(np.asarray(qpos, dtype=np.float32)[None])
             self._d.qvel.assign(np.asarray(qvel, dtype=np.float32)[None])
@@ -127,7 +127,7 @@ class WarpPlant:
 
     def _forward(self) -> None:
         if not self._forwarded:
-            with _warp_scope(self.device):
+            with warp_scope(self.device):
                 self._mjw.forward(self._m, self._d)
             self._forwarded = True
 
@@ -150,13 +150,13 @@ class WarpPlant:
     # -- actuation and stepping ------------------------------------------------------------
     def set_tendons(self, rest_lengths, spring_rates) -> None:
         self._spring[0, :, 1] = rest_lengths
-        with _warp_scope(self.device):
+        with warp_scope(self.device):
             self._m.tendon_lengthspring.assign(self._spring)
             self._m.tendon_stiffness.assign(np.asarray(spring_rates, dtype=np.float32)[None])
         self._forwarded = False
 
     def step(self) -> None:
-        with _warp_scope(self.device):
+        with warp_scope(self.device):
             self._mjw.step(self._m, self._d)
         self._steps += 1
         self._forwarded = False
@@ -171,7 +171,7 @@ class WarpPlant:
     def energy(self) -> float:
         """Kinetic + tendon-spring + gravity energy computed by MJWarp (energy_pos, energy_vel)."""
         self._forward()
-        with _warp_scope(self.device):
+        with warp_scope(self.device):
             self._mjw.energy_pos(self._m, self._d)
             self._mjw.energy_vel(self._m, self._d)
         return float(self._d.energy.numpy()[0].astype(float).sum())
