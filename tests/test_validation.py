@@ -8,10 +8,10 @@ import pytest
 
 from tensegrity_mj.cli import main
 from tensegrity_mj.plants import ENGINES
+from validation.engines import KNOWN
 from validation.suite import CASES
 
-INSTALLED = [n for n in ("mujoco", "mujoco-warp", "drake", "pybullet", "analytic")
-             if all(importlib.util.find_spec(p) is not None for p in ENGINES[n].packages)]
+INSTALLED = [n for n in KNOWN if all(importlib.util.find_spec(p) is not None for p in ENGINES[n].packages)]
 
 
 @pytest.fixture(scope="module")

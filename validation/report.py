@@ -114,7 +114,7 @@ def _free_response(m, plots) -> list[str]:
              "whose prediction stands 3× above the rounding floor (—: not observable), expected: the same fit to "
              "the predictions (on a coarse ladder it departs from the nominal order), within ±0.3 (first order) or "
              f"±0.5. Duration {first['duration']:g} s "
-             "(MuJoCo Warp: 1 s, sampled every 40 ms).", "",
+             "(the float32 engines, MuJoCo Warp and Newton: 1 s, sampled every 40 ms).", "",
              f"![convergence]({Path(plots['free_response']).name})", "",
              "| engine | design | integrator | dt (s) | max pos err (m) | max ang err (rad) | predicted | threshold "
              "| measured/predicted | order (expected) | |", "|---|---|---|---|---|---|---|---|---|---|---|"]
