@@ -21,6 +21,7 @@ import sys
 import numpy as np
 import pytest
 
+from analytic.dynamics import AnalyticModel
 from tensegrity_mj.errors import TensegrityError
 from tensegrity_mj.model.design import Design
 from tensegrity_mj.plants import ENGINES, make_plant
@@ -86,6 +87,21 @@ def test_free_response_of_an_unseen_design_converges_at_the_predicted_order(name
     # reaches 0.4); the measured one within the suite's ±0.3 of it: a second-order method
     # (slope ≥ 2) or a step that loses accuracy fails
     assert abs(order - expected) <= th.order_tolerance(1), (order, expected)
+
+
+@pytest.mark.parametrize("name,integrator", CASES, ids=[f"{n}-{i}" for n, i in CASES])
+def test_every_integrators_accelerations_at_speed_match_the_analytic_model(name, integrator, unseen):
+    # tests/test_engines.py checks the default integrator; Newton's other solvers read their
+    # accelerations from their own probe step (XPBD's from its poses), so each is checked here
+    _skip_missing(name)
+    lin, _, _ = unseen
+    plant = make_plant(name, UNSEEN, integrator=integrator)
+    q = lin.q_g + PERTURBATION
+    plant.reset(q, PERTURBATION_RATE)
+    expected = AnalyticModel(UNSEEN, "rigid").qdd(q, PERTURBATION_RATE)
+    # as tests/test_engines.py: rounding ~1e3 u relative to |q̈| (forces ~1e3 N on ~1e2 kg) × 10
+    u = th.unit_roundoff(plant.precision)
+    assert np.abs(plant.acceleration() - expected).max() <= 1e4 * u * np.abs(expected).max()
 
 
 def _heave_and_roll(q_g, dt: float, duration: float):
@@ -167,6 +183,12 @@ def test_a_missing_package_is_a_one_line_error_naming_the_extra(name, package, m
 def test_unknown_integrators_name_the_engines_own():
     with pytest.raises(TensegrityError, match="unknown integrator 'rk4' for dart: choose one of semi_implicit_euler"):
         make_plant("dart", Design.paper(), integrator="rk4")
-    with pytest.raises(TensegrityError, match="unknown integrator 'xpbd' for newton: choose one of featherstone, "
-                                              "semi_implicit"):
-        make_plant("newton", Design.paper(), integrator="xpbd")
+    with pytest.raises(TensegrityError, match="unknown integrator 'vbd' for newton: choose one of featherstone, "
+                                              "semi_implicit, xpbd$"):
+        make_plant("newton", Design.paper(), integrator="vbd")
+
+
+def test_validate_all_runs_every_registered_engine():
+    from validation.engines import KNOWN
+
+    assert set(KNOWN) == set(ENGINES)

@@ -28,8 +28,9 @@ KIND_BY_NAME = {
     "rk4": "rk4", "runge_kutta4": "rk4", "rk2": "rk2", "runge_kutta2": "rk2", "rk5": "rk5",
     "euler": "symplectic_euler", "semi_implicit_euler": "symplectic_euler", "semi_explicit_euler": "symplectic_euler",
     "symplectic_euler": "symplectic_euler",
-    # Newton's solvers: both semi-implicit Euler steps (reduced and maximal coordinates)
-    "featherstone": "symplectic_euler", "semi_implicit": "symplectic_euler",
+    # Newton's solvers: semi-implicit Euler steps (reduced and maximal coordinates; XPBD's free
+    # body is the semi-implicit prediction, no constraint to project)
+    "featherstone": "symplectic_euler", "semi_implicit": "symplectic_euler", "xpbd": "symplectic_euler",
     # MuJoCo's implicitfast treats velocity-dependent forces implicitly and drops the Coriolis
     # derivatives; with no damping it is the semi-implicit Euler step
     "implicitfast": "symplectic_euler",
@@ -123,7 +124,8 @@ def _known() -> dict[str, EngineUnderTest]:
         # truncation error still stands above the float32 floor, and a 1 s run sampled every 40 ms
         "newton": EngineUnderTest("newton", _registered("newton"), (
             Method("featherstone", "symplectic_euler", (2e-2, 1e-2, 5e-3), (2e-2, 1e-2)),
-            Method("semi_implicit", "symplectic_euler", (2e-2, 1e-2, 5e-3), (2e-2, 1e-2))),
+            Method("semi_implicit", "symplectic_euler", (2e-2, 1e-2, 5e-3), (2e-2, 1e-2)),
+            Method("xpbd", "symplectic_euler", (2e-2, 1e-2, 5e-3), (2e-2, 1e-2))),
             sample=0.04, duration=(1.0, 1.0), modes_dt=2e-2, modes_record=(15.0, 10.0),
             slack_dts=((1e-2, 5e-3), (1e-2,)), one_step_stride=25),
         # rk4 first: the compiled fixed-step path is what the single-integrator cases check against the

@@ -37,7 +37,7 @@ ENGINES: dict[str, Engine] = {
                     packages=("pydrake",), extra="engines"),
     "pybullet": Engine("pybullet_plant", "PybulletPlant", ("semi_implicit_euler",), packages=("pybullet",), extra="engines"),
     "dart": Engine("dart_plant", "DartPlant", ("semi_implicit_euler",), packages=("dartpy",), extra="engines"),
-    "newton": Engine("newton_plant", "NewtonPlant", ("featherstone", "semi_implicit"), packages=("warp", "newton"),
+    "newton": Engine("newton_plant", "NewtonPlant", ("featherstone", "semi_implicit", "xpbd"), packages=("warp", "newton"),
                      extra="engines"),
     "analytic": Engine("analytic_plant", "AnalyticPlant", ("dop853", "rk4"), variants=("rigid", "paper")),
 }

@@ -8,15 +8,21 @@ integration, by the solver named ``integrator=``:
 * ``featherstone`` (default): ``SolverFeatherstone``, reduced coordinates (the free joint's
   q, q̇), composite-rigid-body mass matrix, semi-implicit Euler on the joint coordinates;
 * ``semi_implicit``: ``SolverSemiImplicit``, maximal coordinates (body pose and twist),
-  Newton–Euler with an explicit gyroscopic term, semi-implicit Euler.
+  Newton–Euler with an explicit gyroscopic term, semi-implicit Euler;
+* ``xpbd``: ``SolverXPBD``, extended position-based dynamics: the same semi-implicit
+  prediction of the body, then position projections of its constraints, of which a lone free
+  body has none, so its trajectory is the semi-implicit solver's to float32 rounding.
 
-Both are first order (velocities from the forces at the start of the step, then the pose
+All three are first order (velocities from the forces at the start of the step, then the pose
 from the new velocities; the quaternion by r + ½ dt ω ⊗ r, normalised). Their angular
-damping, 0.05 by default in Newton, is set to zero. Newton's MuJoCo solver is MuJoCo Warp,
-which is the ``mujoco-warp`` plant.
+damping (Newton's default 0.05 for the first two) is set to zero. Newton's other rigid-body
+solvers are left out: VBD/AVBD and Steel are experimental contact solvers, Kamino a beta that its
+developers advise against depending on. Newton's MuJoCo solver is MuJoCo
+Warp, which is the ``mujoco-warp`` plant.
 
-What the project computes: Featherstone's and the semi-implicit solver have no tendons
-(Newton's routed tendons belong to its XPBD and VBD solvers, as constraints), so the 12
+What the project computes: Featherstone's and the semi-implicit solver have no tendons, and
+Newton's routed tendons (XPBD, VBD) are constraints projected with the positions, not the
+cross-check's linear pull-only spring with a dead band; so on all three solvers the 12
 pull-only tendon forces are evaluated from Newton's pose of the cabin and the Design's
 geometry (:class:`~.rigid_cabin.CabinTendons`) and written to ``State.body_f`` (force at the
 mass centre and moment about it, world frame) before every step. A = ∂l/∂q comes from the
@@ -43,15 +49,18 @@ from .warp_plant import FD_STEP, default_device, warp_scope
 
 DEFAULT_DT = 1e-3  #: s, the generated MuJoCo model's control period for the paper's design
 #: ``integrator=`` → Newton's solver class
-SOLVERS = {"featherstone": "SolverFeatherstone", "semi_implicit": "SolverSemiImplicit"}
+SOLVERS = {"featherstone": "SolverFeatherstone", "semi_implicit": "SolverSemiImplicit", "xpbd": "SolverXPBD"}
 INTEGRATORS = tuple(SOLVERS)
 #: accept a residual acceleration (m/s², rad/s²) at the float32 floor:
 #: ε₃₂·(prestress force)/M_t ≈ 1e-4
 EQUILIBRIUM_TOL = 1e-3
-#: step of the probe that reads Newton's accelerations: (q̇⁺ − q̇)/h rounds like ε₃₂·|q̇|/h, so h
-#: is long (1e-2 s: ~1e-7 of the accelerations at the paper's speeds) — a semi-implicit velocity
-#: update is linear in h, so its length costs no truncation error
-PROBE_DT = 1e-2
+#: step (s) of the probe that reads each solver's accelerations. Its velocity update is linear in
+#: h, so the length costs no truncation error, only rounding: Featherstone and the semi-implicit
+#: solver advance q̇ itself, (q̇⁺ − q̇)/h rounds like ε₃₂|q̇|/h (1e-7 of the paper's accelerations
+#: at h = 10 ms); XPBD takes q̇⁺ from the poses, (x⁺ − x)/h, which rounds like ε₃₂|x|/h², and ω⁺
+#: from the quaternion step, short by (hω⁺)²/8: at h = 50 ms ε₃₂ · 4 m / h² ≈ 1e-4 m/s² and, at
+#: the paper's speeds (ω⁺ ≈ 0.4 rad/s), ~3e-4 rad/s² (5e-5 of the accelerations)
+PROBE_DT = {"featherstone": 1e-2, "semi_implicit": 1e-2, "xpbd": 5e-2}
 
 
 def _newton():
@@ -197,10 +206,11 @@ class NewtonPlant:
         *_, velocity, omega = self._body(self._state)
         with warp_scope(self.device):
             self._probe.assign(self._state)
-        self._advance(self._probe, self._next, PROBE_DT)
+        h = PROBE_DT[self.integrator]
+        self._advance(self._probe, self._next, h)
         *_, velocity_new, omega_new = self._body(self._next)
         return rc.acceleration_of(
-            state, (velocity_new - velocity) / PROBE_DT, rot.T @ (omega_new - omega) / PROBE_DT
+            state, (velocity_new - velocity) / h, rot.T @ (omega_new - omega) / h
         )
 
     def energy(self) -> float:

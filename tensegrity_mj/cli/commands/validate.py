@@ -34,6 +34,7 @@ def register(sub, add_design_arguments) -> None:
                                    "others, on every engine named, each integrator of it over a ladder of steps; "
                                    "writes DIR/report.md (the engine x case matrix, a work-precision figure), "
                                    "DIR/metrics.json and figures. Exit 1 if an engine misses a case.")
+    from ...plants import ENGINES
     from ..parsing import examples_epilog
 
     p.epilog = examples_epilog(("tensegrity-mj validate -o validation --quick",
@@ -42,7 +43,7 @@ def register(sub, add_design_arguments) -> None:
     p.add_argument("-o", "--output", required=True, metavar="DIR", help="folder for the report")
     p.add_argument("--quick", action="store_true", help="paper's design only, shorter runs and ladders")
     p.add_argument("--engines", default="mujoco", metavar="LIST",
-                   help="comma-separated engines: mujoco, mujoco-warp, drake, pybullet, analytic, or all")
+                   help=f"comma-separated engines: {', '.join(ENGINES)}, or all")
     p.add_argument("--engine-factory", metavar="MODULE:FUNCTION",
                    help="add your own engine: FUNCTION(design, dt, integrator) returns a plant (docs/validation.md)")
     p.set_defaults(func=_run)
