@@ -11,7 +11,8 @@ from tensegrity_mj.plants import ENGINES
 from validation.engines import KNOWN
 from validation.suite import CASES
 
-INSTALLED = [n for n in KNOWN if all(importlib.util.find_spec(p) is not None for p in ENGINES[n].packages)]
+INSTALLED = [n for n in KNOWN
+             if all(importlib.util.find_spec(p) is not None for p in ENGINES[n].packages)]
 
 
 @pytest.fixture(scope="module")

@@ -30,7 +30,8 @@ KIND_BY_NAME = {
     "symplectic_euler": "symplectic_euler",
     # Newton's solvers: semi-implicit Euler steps (reduced and maximal coordinates; XPBD's free
     # body is the semi-implicit prediction, no constraint to project)
-    "featherstone": "symplectic_euler", "semi_implicit": "symplectic_euler", "xpbd": "symplectic_euler",
+    "featherstone": "symplectic_euler", "semi_implicit": "symplectic_euler",
+    "xpbd": "symplectic_euler",
     # MuJoCo's implicitfast treats velocity-dependent forces implicitly and drops the Coriolis
     # derivatives; with no damping it is the semi-implicit Euler step
     "implicitfast": "symplectic_euler",
@@ -136,7 +137,8 @@ def _known() -> dict[str, EngineUnderTest]:
     }
 
 
-KNOWN = ("mujoco", "mujoco-warp", "drake", "pybullet", "dart", "newton", "analytic")  #: ``--engines all``
+#: ``--engines all``
+KNOWN = ("mujoco", "mujoco-warp", "drake", "pybullet", "dart", "newton", "analytic")
 
 
 def engine(name: str) -> EngineUnderTest:

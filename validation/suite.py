@@ -185,7 +185,8 @@ def _cell(measured, threshold, ok) -> dict:
 
 #: the distributions behind each engine name (what its versions are read from)
 ENGINE_PACKAGES = {"mujoco": ("mujoco",), "mujoco-warp": ("mujoco-warp", "warp-lang"), "drake": ("drake",),
-                   "pybullet": ("pybullet",), "dart": ("dartpy",), "newton": ("newton", "warp-lang")}
+                   "pybullet": ("pybullet",), "dart": ("dartpy",),
+                   "newton": ("newton", "warp-lang")}
 
 
 def engine_versions(names) -> dict:

@@ -36,9 +36,10 @@ ENGINES: dict[str, Engine] = {
     "drake": Engine("drake_plant", "DrakePlant", ("runge_kutta3", "runge_kutta2", "runge_kutta5", "semi_explicit_euler"),
                     packages=("pydrake",), extra="engines"),
     "pybullet": Engine("pybullet_plant", "PybulletPlant", ("semi_implicit_euler",), packages=("pybullet",), extra="engines"),
-    "dart": Engine("dart_plant", "DartPlant", ("semi_implicit_euler",), packages=("dartpy",), extra="engines"),
-    "newton": Engine("newton_plant", "NewtonPlant", ("featherstone", "semi_implicit", "xpbd"), packages=("warp", "newton"),
-                     extra="engines"),
+    "dart": Engine("dart_plant", "DartPlant", ("semi_implicit_euler",), packages=("dartpy",),
+                   extra="engines"),
+    "newton": Engine("newton_plant", "NewtonPlant", ("featherstone", "semi_implicit", "xpbd"),
+                     packages=("warp", "newton"), extra="engines"),
     "analytic": Engine("analytic_plant", "AnalyticPlant", ("dop853", "rk4"), variants=("rigid", "paper")),
 }
 

@@ -49,7 +49,11 @@ from .warp_plant import FD_STEP, default_device, warp_scope
 
 DEFAULT_DT = 1e-3  #: s, the generated MuJoCo model's control period for the paper's design
 #: ``integrator=`` → Newton's solver class
-SOLVERS = {"featherstone": "SolverFeatherstone", "semi_implicit": "SolverSemiImplicit", "xpbd": "SolverXPBD"}
+SOLVERS = {
+    "featherstone": "SolverFeatherstone",
+    "semi_implicit": "SolverSemiImplicit",
+    "xpbd": "SolverXPBD",
+}
 INTEGRATORS = tuple(SOLVERS)
 #: accept a residual acceleration (m/s², rad/s²) at the float32 floor:
 #: ε₃₂·(prestress force)/M_t ≈ 1e-4

@@ -76,7 +76,8 @@ def pose_from_q(q) -> tuple[np.ndarray, np.ndarray]:
 
 
 def matrix_of_quat(quat_wxyz) -> np.ndarray:
-    """R (3, 3) of a quaternion [w, x, y, z], normalised first (a float32 engine's is unit only to ~1e-7)."""
+    """R (3, 3) of a quaternion [w, x, y, z], normalised first (a float32 engine's quaternion is
+    unit only to ~1e-7)."""
     quat = np.asarray(quat_wxyz, dtype=float)
     rot = np.empty(9)
     mujoco.mju_quat2Mat(rot, quat / np.linalg.norm(quat))
