@@ -36,7 +36,7 @@ LAYERS = (
     ("tensegrity_mj.loop",),
     ("tensegrity_mj.compiled",),
     ("tensegrity_mj.studies",),
-    ("validation",),
+    ("validation", "tensegrity_mj.live"),
     ("tensegrity_mj.outputs",),
     ("tensegrity_mj.cli", "tensegrity_mj.gym", "tensegrity_mj.__main__"),
 )

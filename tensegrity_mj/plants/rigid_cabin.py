@@ -16,13 +16,14 @@ keeps its angular velocity in e converts with ω_s = Rᵀ ω_e (and ω̇_s = R�
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 
-from ..control import spring_tensions
 from ..errors import InfeasibleError
 from ..model import geometry
 from ..model.coordinates import PaperState, paper_acceleration, paper_jacobian, paper_state, qpos_from_q, qvel_from_qd
 from ..model.rotations import euler312_to_matrix
+from ..model.tendons import spring_tensions
 
 
 class CabinTendons:
@@ -72,6 +73,15 @@ class CabinTendons:
 def pose_from_q(q) -> tuple[np.ndarray, np.ndarray]:
     """(R, p) of the paper's q = [ψ φ θ X Y Z]."""
     return euler312_to_matrix(q[0], q[1], q[2]), np.array(q[3:6], dtype=float)
+
+
+def matrix_of_quat(quat_wxyz) -> np.ndarray:
+    """R (3, 3) of a quaternion [w, x, y, z], normalised first (a float32 engine's quaternion is
+    unit only to ~1e-7)."""
+    quat = np.asarray(quat_wxyz, dtype=float)
+    rot = np.empty(9)
+    mujoco.mju_quat2Mat(rot, quat / np.linalg.norm(quat))
+    return rot.reshape(3, 3)
 
 
 def quat_from_q(q) -> np.ndarray:
