@@ -145,7 +145,7 @@ def test_bad_input_is_a_one_line_error():
         Stepper([s.plant, s.plant], s.paper_controller(), [s.domain] * 2, **kw)
     with pytest.raises(TensegrityError, match="need as many domains"):
         Stepper([s.plant], s.paper_controller(), [s.domain] * 2, **kw)
-    with pytest.raises(ValueError, match="keep must be"):
+    with pytest.raises(TensegrityError, match="keep must be"):
         Stepper([s.plant], s.paper_controller(), [s.domain], keep=0, **kw)
-    with pytest.raises(ValueError, match="on_fault"):
+    with pytest.raises(TensegrityError, match="on_fault"):
         Stepper([s.plant], s.paper_controller(), [s.domain], on_fault="ignore", **kw)

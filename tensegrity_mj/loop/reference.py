@@ -103,17 +103,26 @@ def run_closed_loop_reference(plant, controller, desired, domain: Domain, *, pas
                                 t_end=t_end, on_fault=on_fault)[0]
 
 
-def run_cabins_reference(plants, controller, track: DesiredTrack, domains, *, bar_diameter: float, t_end: float,
-                         on_fault: str = "record") -> list[RunResult]:
-    """The plain loop: a :class:`~.stepper.Stepper` stepped along the track, every live cabin through the
-    Plant and Controller interfaces; the monitors see each row at once with ``on_fault='stop'``, else
-    the whole history once at the end."""
+def run_cabins_reference(plants, controller, track: DesiredTrack, domains, *, bar_diameter: float,
+                         t_end: float, on_fault: str = "record") -> list[RunResult]:
+    """The plain loop: a :class:`~.stepper.Stepper` stepped along the track, every live cabin through
+    the Plant and Controller interfaces; the monitors see each row at once with ``on_fault='stop'``,
+    else the whole history once at the end. The track is checked against D whole, once
+    (:func:`steps_to_fly`): each cabin's run ends where its desired motion leaves D."""
     track = DesiredTrack.of(track, len(plants))
-    n = min(len(track.t), int(round(t_end / float(plants[0].dt))) + 1)
+    n, n_run, ends = steps_to_fly(track, domains, float(plants[0].dt), t_end)
+    leaving: dict[int, list] = {}  #: row → the cabins whose desired motion leaves D there
+    for s, end in enumerate(ends):
+        if end is not None:
+            leaving.setdefault(int(n_run[s]), []).append(s)
     stepper = Stepper(plants, controller, domains, bar_diameter=bar_diameter, on_fault=on_fault)
     stepper.reset(rows=n)
     for i in range(n):
-        if not stepper.step(track.at(i)).any():
+        for s in leaving.get(i, ()):
+            if stepper.live[s]:
+                stepper.end(s, ends[s])
+        stepper.step(track.at(i), inside=True)
+        if not stepper.n_live:
             break
     return stepper.results()
 

@@ -252,9 +252,9 @@ class Stepper:
         stiffness=None,
     ):
         if on_fault not in ON_FAULT:
-            raise ValueError(f"on_fault must be 'stop' or 'record', got {on_fault!r}")
-        if keep is not None and (int(keep) != keep or keep < 1):
-            raise ValueError(f"keep must be None or a whole number of rows >= 1, got {keep!r}")
+            raise TensegrityError(f"on_fault must be 'stop' or 'record', got {on_fault!r}")
+        if keep is not None and (isinstance(keep, bool) or not isinstance(keep, int) or keep < 1):
+            raise TensegrityError(f"keep must be None or a whole number of rows >= 1, got {keep!r}")
         self.plants, self.domains = list(plants), list(domains)
         if len(self.domains) != len(self.plants) or not self.plants:
             raise TensegrityError(f"{len(self.plants)} plants need as many domains, "
@@ -268,7 +268,7 @@ class Stepper:
         self._upper = np.stack([d.upper for d in self.domains])
         #: the monitors see each row as it comes (a stop, or a ring that forgets), else when asked
         self._scan_each_row = on_fault == "stop" or keep is not None
-        self.reset_state(rows=None)
+        self._reset_state(rows=None)
 
     # -- running ---------------------------------------------------------------------------
     def reset(self, *, equilibrium: bool = False, rows: int | None = None) -> None:
@@ -278,14 +278,15 @@ class Stepper:
         if equilibrium:
             for p in self.plants:
                 p.reset_equilibrium()
-        self.reset_state(rows)
+        self._reset_state(rows)
         for s, p in enumerate(self.plants):
             self._qdd[s] = p.acceleration()
 
-    def reset_state(self, rows: int | None) -> None:
+    def _reset_state(self, rows: int | None) -> None:
         n = len(self.plants)
         self.record = Record(n, self.keep, rows or 64)
         self.live = np.ones(n, dtype=bool)  #: cabins still flying
+        self.n_live = n  #: how many
         self._stop: list[str | None] = [None] * n
         #: the fault that ended each run (reported after the monitors')
         self._end: list[Fault | None] = [None] * n
@@ -297,12 +298,16 @@ class Stepper:
         self._readings: list = [None] * n  #: readings at the plant's state now (None: not read yet)
         self._held: list = [None] * n  #: (rest lengths, spring rates) last written by the loop
 
-    def step(self, desired: DesiredState) -> np.ndarray:
+    def step(self, desired: DesiredState, *, inside: bool = False) -> np.ndarray:
         """One control period at the desired state (t, q^d, q̇^d, q̈^d): each field one row for every
-        cabin, or (6,) rows that every cabin shares. Returns :attr:`live` after the step."""
+        cabin, or (6,) rows that every cabin shares. Returns :attr:`live` after the step.
+
+        ``inside=True`` says the caller has checked these desired states against D already (a
+        known track, checked whole, :func:`~.reference.steps_to_fly`) and ends each cabin's run
+        where its motion leaves D itself (:meth:`end`)."""
         t = float(desired.t)
-        q, qd, qdd = self._rows(desired.q), self._rows(desired.qd), self._rows(desired.qdd)
-        if ((q < self._lower) | (q > self._upper)).any():
+        q, qd, qdd = (self._rows(x) for x in (desired.q, desired.qd, desired.qdd))
+        if not inside and ((q < self._lower) | (q > self._upper)).any():
             for s in np.nonzero(self.live)[0]:
                 end = desired_outside(self.domains[s], t, q[s])
                 if end is not None:
@@ -348,9 +353,15 @@ class Stepper:
             self._qdd[s] = plant.acceleration()
         return self.live
 
+    def end(self, s: int, fault: Fault) -> None:
+        """End cabin s's run now, before its next row, with ``fault`` as the reason (its desired
+        motion leaving D; a stop asked for from outside the loop)."""
+        self._finish(s, None, fault)
+
     def _rows(self, x) -> np.ndarray:
         """A desired field as one row per cabin (a view when every cabin shares one row)."""
-        x = np.asarray(x, dtype=float)
+        if type(x) is not np.ndarray or x.dtype != float:
+            x = np.asarray(x, dtype=float)
         if x.ndim == 1:
             return x[None] if len(self.plants) == 1 else np.broadcast_to(x, (len(self.plants), 6))
         return x
@@ -453,7 +464,8 @@ class Stepper:
         return new
 
     def _finish(self, s: int, reason: str | None, end: Fault | None = None) -> None:
-        """End cabin s's run: no more rows, no more steps."""
+        """End cabin s's run: no more rows, no more steps (a second call only rewords why)."""
+        self.n_live -= bool(self.live[s])
         self.live[s], self._pending[s] = False, False
         self._stop[s] = reason if reason is not None else (end.detail if end is not None else None)
         self._end[s] = end
