@@ -76,54 +76,20 @@ try:
 except ImportError:  # pragma: no cover - exercised where numba is missing
     numba = None
 
-from .layout import (
-    AUG,
-    COND,
-    DIST,
-    DIVERGED,
-    DONE,
-    FB1,
-    FB2,
-    FB3,
-    FEPS,
-    FK,
-    FKA,
-    FL,
-    FN,
-    FPSI0,
-    FQ,
-    FU0,
-    IACT,
-    IJ,
-    ISITE,
-    LEN,
-    QD,
-    QDD,
-    REQ,
-    REST,
-    SCRATCH,
-    SINGULAR,
-    SLACK,
-    WK_ACC,
-    WK_AUG,
-    WK_BARS,
-    WK_DF,
-    WK_DQ,
-    WK_ETA,
-    WK_JT,
-    WK_KEPT,
-    WK_LEN,
-    WK_NEW,
-    WK_OLD,
-    WK_Q,
-    WK_QD,
-    WK_SEG_U,
-    WK_SEG_V,
-    WK_TRIG,
-    WK_U,
-    Q,
-    U,
-)
+from . import layout as ly
+
+# the offsets of the flat arrays (:mod:`.layout`), as the kernels name them (numba freezes them)
+Q, QD, QDD, REST, LEN, REQ, U, COND, SLACK, DIST = (ly.Q, ly.QD, ly.QDD, ly.REST, ly.LEN, ly.REQ, ly.U,
+                                                    ly.COND, ly.SLACK, ly.DIST)
+FL, FQ, FB1, FB2, FB3, FEPS, FPSI0, FU0, FKA, FK, FN = (ly.FL, ly.FQ, ly.FB1, ly.FB2, ly.FB3, ly.FEPS,
+                                                        ly.FPSI0, ly.FU0, ly.FKA, ly.FK, ly.FN)
+IACT, ISITE, IJ, AUG, SCRATCH = ly.IACT, ly.ISITE, ly.IJ, ly.AUG, ly.SCRATCH
+WK_Q, WK_QD, WK_JT, WK_AUG, WK_U, WK_ETA, WK_TRIG = (ly.WK_Q, ly.WK_QD, ly.WK_JT, ly.WK_AUG, ly.WK_U,
+                                                     ly.WK_ETA, ly.WK_TRIG)
+WK_DF, WK_DQ, WK_ACC, WK_OLD, WK_NEW, WK_LEN = ly.WK_DF, ly.WK_DQ, ly.WK_ACC, ly.WK_OLD, ly.WK_NEW, ly.WK_LEN
+WK_SEG_U, WK_SEG_V, WK_KEPT, WK_BARS = ly.WK_SEG_U, ly.WK_SEG_V, ly.WK_KEPT, ly.WK_BARS
+DONE, DIVERGED, SINGULAR = ly.DONE, ly.DIVERGED, ly.SINGULAR
+
 
 #: whether callers may use the kernels (tests set it False to force the reference path)
 ENABLED = numba is not None
