@@ -31,32 +31,8 @@ import math
 
 import numpy as np
 
+from ..model.rotations import euler312_to_matrix, omega_matrix, omega_rate_matrix
 from .vestibular import CHANNELS, VestibularModel
-
-
-def _omega(phi, theta):
-    """Ω(φ, θ) stacked (N, 3, 3) (the paper's eq 3: ω = Ω [ψ̇, φ̇, θ̇])."""
-    cp, sp, ct, st = np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta)
-    z, o = np.zeros_like(phi), np.ones_like(phi)
-    return np.stack([np.stack([-cp * st, ct, z], -1), np.stack([sp, z, o], -1), np.stack([cp * ct, st, z], -1)], -2)
-
-
-def _omega_dot(phi, theta, phid, thetad):
-    """dΩ/dt = ∂Ω/∂φ φ̇ + ∂Ω/∂θ θ̇ (N, 3, 3)."""
-    cp, sp, ct, st = np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta)
-    z = np.zeros_like(phi)
-    return np.stack([np.stack([sp * st * phid - cp * ct * thetad, -st * thetad, z], -1),
-                     np.stack([cp * phid, z, z], -1),
-                     np.stack([-sp * ct * phid - cp * st * thetad, ct * thetad, z], -1)], -2)
-
-
-def _rotation(psi, phi, theta):
-    """R = R3(ψ) R1(φ) R2(θ) stacked (N, 3, 3)."""
-    cs, ss, cp, sp, ct, st = np.cos(psi), np.sin(psi), np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta)
-    return np.stack([
-        np.stack([cs * ct - ss * sp * st, -ss * cp, cs * st + ss * sp * ct], -1),
-        np.stack([ss * ct + cs * sp * st, cs * cp, ss * st - cs * sp * ct], -1),
-        np.stack([-cp * st, sp, cp * ct], -1)], -2)
 
 
 def head_motion(q, qd, qdd, head, gravity: float):
@@ -64,12 +40,13 @@ def head_motion(q, qd, qdd, head, gravity: float):
     q, qd, qdd = (np.asarray(x, dtype=float) for x in (q, qd, qdd))
     r = np.asarray(head, dtype=float)
     psi, phi, theta = q[:, 0], q[:, 1], q[:, 2]
-    om = _omega(phi, theta)
+    om = omega_matrix(phi, theta)
+    om_rate = omega_rate_matrix(phi, theta, qd[:, 1], qd[:, 2])
     w = np.einsum("nij,nj->ni", om, qd[:, :3])
-    wd = np.einsum("nij,nj->ni", om, qdd[:, :3]) + np.einsum("nij,nj->ni", _omega_dot(phi, theta, qd[:, 1], qd[:, 2]),
-                                                              qd[:, :3])
+    wd = np.einsum("nij,nj->ni", om, qdd[:, :3]) + np.einsum("nij,nj->ni", om_rate, qd[:, :3])
     acc = qdd[:, 3:] + np.array([0.0, 0.0, gravity])
-    f = np.einsum("nji,nj->ni", _rotation(psi, phi, theta), acc) + np.cross(wd, r) + np.cross(w, np.cross(w, r))
+    rot = euler312_to_matrix(psi, phi, theta)
+    f = np.einsum("nji,nj->ni", rot, acc) + np.cross(wd, r) + np.cross(w, np.cross(w, r))
     return f, w
 
 

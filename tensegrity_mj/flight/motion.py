@@ -33,6 +33,7 @@ import numpy as np
 
 from ..checks import positive
 from ..errors import TensegrityError
+from ..model.rotations import euler312_to_matrix
 from .aircraft import AircraftTrajectory
 
 SURGE_MODES = ("paper", "cabin")
@@ -132,10 +133,7 @@ class DesiredMotion:
     def cabin_forward(self, t):
         """Cabin forward axis s1 = R(q^d) e1 in e (shape t.shape + (3,)); φ^d = φ_g."""
         q = self.q(t)
-        psi, phi, th = q[..., 0], q[..., 1], q[..., 2]
-        cps, sps, cph, sph, cth, sth = np.cos(psi), np.sin(psi), np.cos(phi), np.sin(phi), np.cos(th), np.sin(th)
-        # first column of R3(ψ) R1(φ) R2(θ)
-        return np.stack([cps * cth - sps * sph * sth, sps * cth + cps * sph * sth, -cph * sth], axis=-1)
+        return euler312_to_matrix(q[..., 0], q[..., 1], q[..., 2])[..., :, 0]
 
 
 @dataclasses.dataclass(frozen=True)

@@ -18,9 +18,11 @@ Jacobian ∂l/∂(v, ω) maps to A = ∂l/∂q as A_rot = Ωᵀ (∂l/∂ω)ᵀ,
 
 ψ is defined up to 2π: it is taken on the branch nearest ψ0 = 300° (the prestressable
 configuration) and then nearest a reference ψ (the last value read), so that a trajectory
-is continuous. Every function takes stacks (leading axes) and returns stacks; the compiled
-kernels (:mod:`tensegrity_mj.loop.kernels`) mirror these formulas operation by operation,
-and ``tests/test_coordinates.py`` pins the two together.
+is continuous. Every function takes stacks (leading axes) and returns stacks; the rotations
+themselves are :mod:`.rotations`. ``tests/test_coordinates.py`` checks these maps against SciPy
+and MuJoCo (``mju_*``, ``mj_integratePos``, finite differences of its tendon lengths); the
+compiled kernels (:mod:`tensegrity_mj.loop.kernels`) mirror the formulas operation by
+operation, and ``tests/test_fast_path.py`` pins them to these functions.
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ import dataclasses
 import numpy as np
 
 from .prestress import PSI0
-from .rotations import euler312_to_quat, omega_from_trig, omega_matrix
+from .rotations import euler312_from_quat, euler312_to_quat, omega_from_trig, omega_matrix
 
 TWO_PI = 2.0 * np.pi
 
@@ -56,12 +58,7 @@ def nearest_branch(psi, psi_ref):
 def paper_state(qpos, qvel, psi_ref=PSI0) -> PaperState:
     """q, q̇ of free-joint states ``qpos`` (..., 7), ``qvel`` (..., 6); ψ near ψ0, then near ``psi_ref``."""
     qpos, qvel = np.asarray(qpos, dtype=float), np.asarray(qvel, dtype=float)
-    quat = qpos[..., 3:7]
-    w, x, y, z = np.moveaxis(quat / np.sqrt(np.sum(quat * quat, axis=-1, keepdims=True)), -1, 0)
-    # R[2,1] = sin φ, R[0,1] = −sin ψ cos φ, R[1,1] = cos ψ cos φ, R[2,0] = −cos φ sin θ, R[2,2] = cos φ cos θ
-    phi = np.arcsin(np.clip(2 * (y * z + x * w), -1.0, 1.0))
-    psi = np.arctan2(-(2 * (x * y - z * w)), 1 - 2 * (x * x + z * z))
-    theta = np.arctan2(-(2 * (x * z - y * w)), 1 - 2 * (x * x + y * y))
+    psi, phi, theta = euler312_from_quat(qpos[..., 3:7])
     psi = nearest_branch(nearest_branch(psi, PSI0), psi_ref)
     cp, sp, ct, st = np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta)
     w0, w1, w2 = qvel[..., 3], qvel[..., 4], qvel[..., 5]
@@ -94,16 +91,19 @@ def paper_jacobian(tendon_jacobian, state: PaperState) -> np.ndarray:
 
 
 def q_from_qpos(qpos) -> np.ndarray:
-    """The paper's q (6,) from one free-joint qpos (ψ on the branch nearest 300°)."""
-    return paper_state(qpos, np.zeros(6)).q
+    """The paper's q (..., 6) from free-joint qpos (..., 7) (ψ on the branch nearest 300°)."""
+    qpos = np.asarray(qpos, dtype=float)
+    return paper_state(qpos, np.zeros(qpos.shape[:-1] + (6,))).q
 
 
 def qpos_from_q(q) -> np.ndarray:
-    """MuJoCo free-joint qpos [x y z qw qx qy qz] from the paper's q = [ψ φ θ X Y Z]."""
-    return np.concatenate([np.asarray(q[3:6], dtype=float), euler312_to_quat(q[0], q[1], q[2])])
+    """MuJoCo free-joint qpos [x y z qw qx qy qz] (..., 7) from the paper's q = [ψ φ θ X Y Z] (..., 6)."""
+    q = np.asarray(q, dtype=float)
+    return np.concatenate([q[..., 3:6], euler312_to_quat(q[..., 0], q[..., 1], q[..., 2])], axis=-1)
 
 
 def qvel_from_qd(q, qd) -> np.ndarray:
-    """MuJoCo free-joint qvel [v in e, ω in s] from the paper's q, q̇: ω = Ω(φ, θ) q̇_rot."""
+    """MuJoCo free-joint qvel [v in e, ω in s] (..., 6) from the paper's q, q̇: ω = Ω(φ, θ) q̇_rot."""
     q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
-    return np.concatenate([qd[3:6], omega_matrix(q[1], q[2]) @ qd[:3]])
+    omega = (omega_matrix(q[..., 1], q[..., 2]) @ qd[..., :3, None])[..., 0]
+    return np.concatenate([np.broadcast_to(qd[..., 3:6], omega.shape), omega], axis=-1)
