@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
+import scipy.optimize
 
 from ..errors import InfeasibleError
 
@@ -30,27 +31,51 @@ def _displaced(model, qpos, dv):
     return out
 
 
-def force_jacobian(model: mujoco.MjModel, data: mujoco.MjData, qpos: np.ndarray) -> np.ndarray:
-    """∂(generalized force)/∂(velocity-space displacement) by central differences (6×6)."""
-    nv = model.nv
-    jac = np.empty((nv, nv))
-    for j in range(nv):
-        dv = np.zeros(nv)
-        dv[j] = _FD_STEP
-        fp = generalized_force(model, data, _displaced(model, qpos, dv))
-        fm = generalized_force(model, data, _displaced(model, qpos, -dv))
-        jac[:, j] = (fp - fm) / (2 * _FD_STEP)
+def _central_jacobian(f, x: np.ndarray) -> np.ndarray:
+    """∂f/∂x by central differences with step _FD_STEP."""
+    jac = np.empty((x.size, x.size))
+    for j in range(x.size):
+        dx = np.zeros(x.size)
+        dx[j] = _FD_STEP
+        jac[:, j] = (f(x + dx) - f(x - dx)) / (2 * _FD_STEP)
     return jac
 
 
+def force_jacobian(model: mujoco.MjModel, data: mujoco.MjData, qpos: np.ndarray) -> np.ndarray:
+    """∂(generalized force)/∂(velocity-space displacement) by central differences (6×6)."""
+    def force(dv):
+        return generalized_force(model, data, _displaced(model, qpos, dv))
+
+    return _central_jacobian(force, np.zeros(model.nv))
+
+
+def _solve_at_rest(model, data, qpos_start, tol_force: float, max_evaluations: int) -> np.ndarray | None:
+    """The pose near ``qpos_start`` where the generalized force at rest vanishes, or None.
+
+    ``scipy.optimize.root`` (MINPACK's hybrj: Powell's hybrid method, Newton steps in a trust
+    region) in the velocity-space displacement x from ``qpos_start``, with a central-difference
+    Jacobian ∂force/∂x; its step tolerance is ε (relative), so
+    it iterates to MuJoCo's rounding floor. None when the force there still exceeds ``tol_force``;
+    ``data`` is left at the returned pose.
+    """
+    def force(x):
+        return generalized_force(model, data, _displaced(model, qpos_start, x))
+
+    sol = scipy.optimize.root(force, np.zeros(model.nv), jac=lambda x: _central_jacobian(force, x),
+                              method="hybr",
+                              options={"xtol": np.finfo(float).eps, "maxfev": max_evaluations})
+    qpos = _displaced(model, qpos_start, np.asarray(sol.x, dtype=float))
+    return qpos if np.max(np.abs(generalized_force(model, data, qpos))) <= tol_force else None
+
+
 def find_equilibrium(model: mujoco.MjModel, qpos_start: np.ndarray, *, gravity_steps: int = 16,
-                     tol: float = 1e-9, max_newton: int = 30, check=None) -> np.ndarray:
-    """Feasible equilibrium under the model's gravity, by continuation in gravity with Newton steps.
+                     tol: float = 1e-9, max_evaluations: int = 100, check=None) -> np.ndarray:
+    """Feasible equilibrium under the model's gravity, by continuation in gravity.
 
     Starts at ``qpos_start`` (an equilibrium without gravity, e.g. the prestress pose) and
-    raises gravity in ``gravity_steps`` equal increments, each solved by Newton to
-    ‖force‖ ≤ tol·(weight + prestress scale). Raises :class:`InfeasibleError` when a tendon
-    goes slack on the way (the structure cannot carry the load) or Newton fails.
+    raises gravity in ``gravity_steps`` equal increments, each solved (:func:`_solve_at_rest`)
+    to ‖force‖ ≤ tol·(weight + prestress scale). Raises :class:`InfeasibleError` when a tendon
+    goes slack on the way (the structure cannot carry the load) or the solver fails.
     ``check(qpos, fraction)``, if given, is called at each converged step and may raise
     (the generator uses it to refuse equilibria where bars touch).
     The model's gravity is restored on return.
@@ -63,15 +88,11 @@ def find_equilibrium(model: mujoco.MjModel, qpos_start: np.ndarray, *, gravity_s
         for step in range(1, gravity_steps + 1):
             model.opt.gravity[:] = g_full * step / gravity_steps
             scale = total_mass * np.linalg.norm(g_full) + float(np.max(np.abs(generalized_force(model, data, qpos)))) + 1.0
-            for _ in range(max_newton):
-                f = generalized_force(model, data, qpos)
-                if np.max(np.abs(f)) <= tol * scale:
-                    break
-                dv = np.linalg.solve(force_jacobian(model, data, qpos), -f)
-                qpos = _displaced(model, qpos, dv)
-            else:
+            solved = _solve_at_rest(model, data, qpos, tol * scale, max_evaluations)
+            if solved is None:
                 raise InfeasibleError(
-                    f"no equilibrium found at {100 * step / gravity_steps:.0f}% of gravity (Newton did not converge)")
+                    f"no equilibrium found at {100 * step / gravity_steps:.0f}% of gravity (the solver did not converge)")
+            qpos = solved
             slack = np.nonzero(data.ten_length <= model.tendon_lengthspring[:, 1])[0]
             if slack.size:
                 names = ", ".join(model.tendon(int(i)).name for i in slack)

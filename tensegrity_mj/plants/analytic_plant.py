@@ -32,7 +32,7 @@ from analytic.statics import equilibrium
 
 from ..errors import SimulationError, TensegrityError
 from .base import PlantReadings
-from .rigid_cabin import newton_equilibrium
+from .rigid_cabin import solve_equilibrium
 
 RTOL, ATOL = 1e-10, 1e-12
 DEFAULT_DT = 1e-3  #: same control period as the generated MuJoCo model
@@ -68,7 +68,7 @@ class AnalyticPlant:
         self.set_tendons(rest, self.design.stiffness / rest)
 
     def reset_equilibrium(self) -> None:
-        """At rest in the model's equilibrium: the analytic statics' solution, polished by Newton on
+        """At rest in the model's equilibrium: the analytic statics' solution, polished (a root) on
         this plant's own accelerations to their rounding floor."""
         if self._eq is None:
             start = equilibrium(self.design, variant=self.variant).q
@@ -78,7 +78,7 @@ class AnalyticPlant:
                 self.reset(q, np.zeros(6))
                 return self.acceleration()
 
-            self._eq = newton_equilibrium(rest_acceleration, start, tol=EQUILIBRIUM_TOL)
+            self._eq = solve_equilibrium(rest_acceleration, start, tol=EQUILIBRIUM_TOL)
             self.set_tendons(rest, self.design.stiffness / rest)
         self.reset(self._eq, np.zeros(6))
 

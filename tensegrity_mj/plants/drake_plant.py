@@ -44,7 +44,7 @@ from .base import PlantReadings
 DEFAULT_DT = 1e-3  #: s, the generated MuJoCo model's control period for the paper's design
 INTEGRATORS = ("runge_kutta3", "runge_kutta2", "runge_kutta5", "semi_explicit_euler")
 ACCURACY = 1e-8  #: target accuracy of the error-controlled runge_kutta3 (Drake's relative local error)
-#: Newton on Drake's accelerations stops at its rounding floor; accept ‖v̇‖∞ below this (m/s², rad/s²)
+#: the root of Drake's accelerations stops at its rounding floor; accept ‖v̇‖∞ below this (m/s², rad/s²)
 EQUILIBRIUM_TOL = 1e-9
 
 
@@ -130,11 +130,11 @@ class DrakePlant:
         self._simulator.Initialize()
 
     def reset_equilibrium(self) -> None:
-        """At rest in Drake's own equilibrium: Newton on Drake's accelerations v̇(q, 0), from the analytic one."""
+        """At rest in Drake's own equilibrium: the root of its accelerations v̇(q, 0), from the analytic one."""
         if self._equilibrium is None:
             from analytic.statics import equilibrium
 
-            self._equilibrium = rc.newton_equilibrium(self._rest_acceleration, equilibrium(self.design).q,
+            self._equilibrium = rc.solve_equilibrium(self._rest_acceleration, equilibrium(self.design).q,
                                                       tol=EQUILIBRIUM_TOL)
         self.reset(self._equilibrium, np.zeros(6))
 

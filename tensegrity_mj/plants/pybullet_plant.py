@@ -32,7 +32,7 @@ from .base import PlantReadings
 
 DEFAULT_DT = 1e-3  #: s
 INTEGRATORS = ("semi_implicit_euler",)
-#: Newton on the project's wrench (N, N m) stops at its rounding floor; accept below this
+#: the root of the project's wrench (N, N m) stops at its rounding floor; accept below this
 EQUILIBRIUM_TOL = 1e-7
 
 
@@ -90,7 +90,7 @@ class PybulletPlant:
         self._steps = 0
 
     def reset_equilibrium(self) -> None:
-        """At rest where the project's tendon wrench balances Bullet's gravity (Newton, from the analytic one).
+        """At rest where the project's tendon wrench balances Bullet's gravity (a root, from the analytic one).
 
         Bullet contributes only the weight M_t g to the statics, so this equilibrium is the
         Design geometry's; it is what Bullet's dynamics start from.
@@ -98,7 +98,7 @@ class PybulletPlant:
         if self._equilibrium is None:
             from analytic.statics import equilibrium
 
-            self._equilibrium = rc.newton_equilibrium(self._net_wrench, equilibrium(self.design).q, tol=EQUILIBRIUM_TOL)
+            self._equilibrium = rc.solve_equilibrium(self._net_wrench, equilibrium(self.design).q, tol=EQUILIBRIUM_TOL)
         self.reset(self._equilibrium, np.zeros(6))
 
     def _net_wrench(self, q) -> np.ndarray:

@@ -17,6 +17,7 @@ keeps its angular velocity in e converts with ω_s = Rᵀ ω_e (and ω̇_s = R�
 from __future__ import annotations
 
 import numpy as np
+import scipy.optimize
 
 from ..control import spring_tensions
 from ..errors import InfeasibleError
@@ -96,31 +97,29 @@ def acceleration_of(state: PaperState, acceleration, omega_dot_body) -> np.ndarr
 
 
 # ------------------------------------------------------------------------------- statics
-def newton_equilibrium(residual, q_start, *, fd_step: float = 1e-6, tol: float, max_iter: int = 30) -> np.ndarray:
+def solve_equilibrium(residual, q_start, *, fd_step: float = 1e-6, tol: float,
+                      max_evaluations: int = 200) -> np.ndarray:
     """The zero of ``residual(q)`` (a 6-vector of generalized forces or accelerations) near ``q_start``.
 
-    Newton's method with a central-difference Jacobian in the paper's coordinates (step
-    ``fd_step``: truncation h²·f‴ against rounding ε·|f|/h), iterated until the residual no
-    longer halves (the engine's rounding floor), so the result is the engine's own zero, not
-    the start's. Raises InfeasibleError when the residual ends above ``tol``.
+    ``scipy.optimize.root`` with MINPACK's hybrj (Powell's hybrid method: Newton steps in a
+    trust region, Broyden updates between Jacobians) and a central-difference Jacobian in the
+    paper's coordinates (step ``fd_step``: truncation h²·f‴ against rounding ε·|f|/h). Its step
+    tolerance is ε, so it iterates until no step improves the residual (the engine's rounding
+    floor): the result is the engine's own zero, not the start's. Raises InfeasibleError when
+    the residual ends above ``tol``.
     """
-    q = np.array(q_start, dtype=float)
-    r = residual(q)
-    best = float(np.abs(r).max())
-    for _ in range(max_iter):
+    def jacobian(q):
         jac = np.empty((6, 6))
         for j in range(6):
             dq = np.zeros(6)
             dq[j] = fd_step
             jac[:, j] = (residual(q + dq) - residual(q - dq)) / (2 * fd_step)
-        q_new = q - np.linalg.solve(jac, r)
-        r_new = residual(q_new)
-        size = float(np.abs(r_new).max())
-        if not size < best:
-            break
-        q, r, previous, best = q_new, r_new, best, size
-        if best > 0.5 * previous:
-            break
+        return jac
+
+    sol = scipy.optimize.root(residual, np.array(q_start, dtype=float), jac=jacobian, method="hybr",
+                              options={"xtol": np.finfo(float).eps, "maxfev": max_evaluations})
+    q = np.asarray(sol.x, dtype=float)
+    best = float(np.abs(residual(q)).max())
     if not best <= tol:
         raise InfeasibleError(f"no equilibrium found on the engine: residual {best:.3g} > {tol:.3g}")
     return q

@@ -29,8 +29,8 @@ from . import rigid_cabin as rc
 from .base import PlantReadings
 
 INTEGRATORS = ("rk4", "euler", "implicitfast")
-#: Newton on MJWarp's float32 forces: central differences need h ≫ √(ε₃₂) scale, so h = 1e-4
-#: (truncation h²·f‴ ~ 1e-8 relative, rounding ε₃₂·|F|/h ~ 1e-3 relative: Newton still converges)
+#: the root of MJWarp's float32 forces: central differences need h ≫ √(ε₃₂) scale, so h = 1e-4
+#: (truncation h²·f‴ ~ 1e-8 relative, rounding ε₃₂·|F|/h ~ 1e-3 relative: the solver still converges)
 FD_STEP = 1e-4
 #: accept a residual acceleration (m/s², rad/s²) at the float32 floor: ε₃₂·(prestress force)/M_t ≈ 1e-4
 EQUILIBRIUM_TOL = 1e-3
@@ -117,7 +117,7 @@ class WarpPlant:
         """At rest in MJWarp's own equilibrium: MuJoCo C's keyframe refined by Newton on MJWarp's forces."""
         if self._equilibrium is None:
             start = q_from_qpos(self.generated.qpos_equilibrium)
-            self._equilibrium = rc.newton_equilibrium(self._rest_acceleration, start, fd_step=FD_STEP, tol=EQUILIBRIUM_TOL)
+            self._equilibrium = rc.solve_equilibrium(self._rest_acceleration, start, fd_step=FD_STEP, tol=EQUILIBRIUM_TOL)
         self.reset(self._equilibrium, np.zeros(6))
 
     def _rest_acceleration(self, q) -> np.ndarray:
