@@ -1,11 +1,20 @@
-"""Typed exceptions. Every one carries a one-line message naming the parameter and its valid range.
+"""Typed exceptions, each with a one-line message.
 
-The CLI turns any :class:`TensegrityError` into ``error: <message>`` on stderr and exit code 2.
+Two families, because a caller handles them differently:
+
+* :class:`TensegrityError` (a ``ValueError``): bad input or an infeasible request, found before
+  or instead of doing the work — a parameter out of its range (the message names it and the
+  range), a design that cannot carry its mass, a request a back-end cannot serve;
+* :class:`SimulationError` (a ``RuntimeError``, not a ``ValueError``): a run that started on
+  valid input cannot continue — an engine diverged, the state is no longer finite, an
+  integrator failed. The closed loop records such an error as a fault and stops that cabin.
+
+The CLI prints either as ``error: <message>`` on stderr and exits with code 2.
 """
 
 
 class TensegrityError(ValueError):
-    """Base of every error this package raises on purpose (bad input, infeasible request)."""
+    """Base of the errors for bad input or an infeasible request."""
 
 
 class DesignError(TensegrityError):
@@ -20,5 +29,9 @@ class ControllerError(TensegrityError):
     """Controller parameters violate eq 42, or the active set is not usable."""
 
 
-class SimulationError(TensegrityError):
-    """A run cannot continue: engine divergence or a non-finite state."""
+class SimulationError(RuntimeError):
+    """A run cannot continue: engine divergence, a non-finite state, a failed integration."""
+
+
+#: every error this package raises on purpose (what the CLI reports as one line)
+REPORTED_ERRORS = (TensegrityError, SimulationError)

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import contextlib
 import os
-import tempfile
+import secrets
 from pathlib import Path
 
 from .errors import TensegrityError
@@ -38,18 +38,30 @@ def _prepare(path: str | os.PathLike) -> tuple[Path, list[Path]]:
     return p, missing
 
 
+_TEMP_ATTEMPTS = 100  #: random names tried before giving up (a clash is a 1-in-2³² event)
+
+
 def _temp_beside(p: Path) -> Path:
-    """A new empty file beside ``p`` with the permissions ``open()`` would give (0666 & ~umask)."""
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp" + p.suffix, dir=p.parent)
-        os.close(fd)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it private (0600)
-    except OSError as exc:
-        raise TensegrityError(f"cannot write output {str(p)!r}: its folder does not take a new file "
-                              f"({exc.strerror or type(exc).__name__})") from None
-    return Path(tmp)
+    """A new empty file ``.NAME.XXXXXXXX.tmpSUFFIX`` beside ``p``, created as ``open()`` creates one.
+
+    ``os.open(O_CREAT | O_EXCL, 0o666)``: the system applies the process umask (and a folder's
+    default ACL) itself, so the file gets the permissions ``open()`` would give it, and the umask
+    is never read — reading it means setting it, which races with other threads creating files.
+    (``tempfile.mkstemp`` makes the file private, 0600, and a chmod afterwards needs the umask.)
+    """
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0)
+    for _ in range(_TEMP_ATTEMPTS):
+        tmp = p.parent / f".{p.name}.{secrets.token_hex(4)}.tmp{p.suffix}"
+        try:
+            os.close(os.open(tmp, flags, 0o666))
+        except FileExistsError:
+            continue
+        except OSError as exc:
+            raise TensegrityError(f"cannot write output {str(p)!r}: its folder does not take a new file "
+                                  f"({exc.strerror or type(exc).__name__})") from None
+        return tmp
+    raise TensegrityError(f"cannot write output {str(p)!r}: {_TEMP_ATTEMPTS} temporary names beside it "
+                          "are all taken")
 
 
 class Reservation:

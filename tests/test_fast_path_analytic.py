@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 from tensegrity_mj.control import ControllerParams, TrackingController
-from tensegrity_mj.errors import SimulationError
+from tensegrity_mj.errors import TensegrityError
 from tensegrity_mj.loop import experiments as ex
 from tensegrity_mj.loop import fast_path, kernels
 from tensegrity_mj.loop.closed_loop import Domain, run_cabins, run_closed_loop
@@ -181,7 +181,7 @@ def test_the_dop853_and_uncompiled_analytic_plants_stay_on_the_reference():
         assert not fast_path.applies([plant], ctrl), label
         q_g = plant.read().q
         desired = (np.arange(3) * plant.dt, np.tile(q_g, (3, 1)), np.zeros((3, 6)), np.zeros((3, 6)))
-        with pytest.raises(SimulationError, match="fast path"):
+        with pytest.raises(TensegrityError, match="fast path"):
             run_closed_loop(plant, ctrl, desired, Domain.paper(q_g, d.base_side), bar_diameter=2 * d.bar_radius,
                             t_end=2 * plant.dt, fast=True)
     rk4 = AnalyticPlant(d, integrator="rk4")

@@ -16,6 +16,7 @@ import time
 import numpy as np
 
 from analytic.integrate import simulate
+from tensegrity_mj.errors import TensegrityError
 
 from .thresholds import REF_TOL
 
@@ -48,7 +49,7 @@ def free_response(plant, q0, qd0, duration: float, sample_period: float, *, ener
     """
     every = int(round(sample_period / plant.dt))
     if every < 1 or abs(every * plant.dt - sample_period) > 1e-9 * sample_period:
-        raise ValueError(f"sample period {sample_period} is not a multiple of dt = {plant.dt}")
+        raise TensegrityError(f"sample period {sample_period} is not a multiple of dt = {plant.dt}")
     n = int(round(duration / plant.dt))
     rest = plant.design.prestress.rest_lengths
     plant.reset(q0, qd0)

@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import math
 
+from tensegrity_mj.errors import TensegrityError
+
 #: factor between an error model's prediction and the threshold: room for the nonlinear terms
 #: of the perturbations and for each engine's own coordinates (quaternions vs Euler angles),
 #: which the linear model leaves out (measured/predicted stays within 1 ± 0.1 on the paper's
@@ -35,7 +37,7 @@ def unit_roundoff(precision: str) -> float:
     try:
         return UNIT_ROUNDOFF[precision]
     except KeyError:
-        raise ValueError(f"unknown floating-point type {precision!r}: float64 or float32") from None
+        raise TensegrityError(f"unknown floating-point type {precision!r}: float64 or float32") from None
 
 
 def rounding_floor(precision: str, scale: float, steps: int) -> float:

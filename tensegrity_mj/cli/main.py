@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 from ..checks import cli_number, positive
-from ..errors import TensegrityError
+from ..errors import REPORTED_ERRORS, TensegrityError
 from ..model.design import Design
 from ..plants import ENGINES
 from .parsing import Parser, VersionAction, add_subcommand, examples_epilog, option
@@ -422,7 +422,7 @@ def main(argv: list[str] | None = None) -> int:
     args.invocation = cli_command(argv)  # recorded by every output this command writes
     try:
         return int(args.func(args) or 0)
-    except TensegrityError as exc:
+    except REPORTED_ERRORS as exc:  # bad input, or a run that could not continue
         print(f"tensegrity-mj {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -32,7 +32,7 @@ import dataclasses
 import numpy as np
 
 from ..control import DesiredState, RobustTracker, TendonCommand, TrackingController, tensions_at_rates
-from ..errors import ControllerError, SimulationError
+from ..errors import ControllerError, SimulationError, TensegrityError
 from .monitors import (
     CHANNELS,
     SINGULAR_COND,
@@ -91,13 +91,13 @@ class DesiredTrack:
         """From a (t, q^d, q̇^d, q̈^d) tuple with (n, 6) arrays (one motion for all cabins) or (N, n, 6)."""
         if isinstance(desired, DesiredTrack):
             if len(desired.index) != n_cabins:
-                raise SimulationError(f"desired motions for {len(desired.index)} cabins, not {n_cabins}")
+                raise TensegrityError(f"desired motions for {len(desired.index)} cabins, not {n_cabins}")
             return desired
         t, q, qd, qdd = (np.asarray(x, dtype=float) for x in desired)
         if q.ndim == 2:
             q, qd, qdd = q[None], qd[None], qdd[None]
         if q.shape[0] not in (1, n_cabins) or not q.shape == qd.shape == qdd.shape or q.shape[1:] != (len(t), 6):
-            raise SimulationError(f"desired motion of shape {q.shape} does not fit {n_cabins} cabins on {len(t)} steps")
+            raise TensegrityError(f"desired motion of shape {q.shape} does not fit {n_cabins} cabins on {len(t)} steps")
         index = np.zeros(n_cabins, dtype=np.int64) if q.shape[0] == 1 else np.arange(n_cabins)
         return cls(t, q, qd, qdd, index)
 
@@ -151,7 +151,7 @@ def run_cabins(plants, controller, desired, domains, *, passive_rest_lengths=Non
     ``threads`` caps the fast path's worker threads (default: every core).
     """
     if on_fault not in ("stop", "record"):
-        raise ValueError(f"on_fault must be 'stop' or 'record', got {on_fault!r}")
+        raise TensegrityError(f"on_fault must be 'stop' or 'record', got {on_fault!r}")
     plants = list(plants)
     controller = as_controller(controller, passive_rest_lengths, stiffness)
     track = DesiredTrack.of(desired, len(plants))
@@ -160,13 +160,13 @@ def run_cabins(plants, controller, desired, domains, *, passive_rest_lengths=Non
     back_end = fast_path.backend(plants, controller) if on_fault == "record" else None
     eligible = back_end is not None
     if fast and not eligible:
-        raise SimulationError("the compiled fast path needs MuJoCo plants or analytic plants with integrator 'rk4', "
+        raise TensegrityError("the compiled fast path needs MuJoCo plants or analytic plants with integrator 'rk4', "
                               "the paper's controller, on_fault='record' and numba (pip install 'tensegrity-mj[perf]')")
     if eligible and fast is not False:
         return fast_path.run(plants, controller, track, domains, bar_diameter=bar_diameter, t_end=t_end,
                              record=record, threads=threads, back_end=back_end)
     if not record:
-        raise SimulationError("record=False needs the compiled fast path")
+        raise TensegrityError("record=False needs the compiled fast path")
     return run_cabins_reference(plants, controller, track, domains, bar_diameter=bar_diameter, t_end=t_end,
                                 on_fault=on_fault)
 

@@ -30,7 +30,7 @@ import time
 
 import numpy as np
 
-from ..errors import TensegrityError
+from ..errors import REPORTED_ERRORS, TensegrityError
 
 EXECUTORS = ("local", "dask")
 COLUMNS = ("alpha_deg", "delta_deg", "bar_length", "base_side", "feasible", "reason", "clearance_q0", "max_mass",
@@ -119,7 +119,7 @@ def evaluate(p: Point) -> dict:
     if p.closed_loop and row["mass_ok"]:
         try:
             row.update(_closed_loop(design, p))
-        except TensegrityError as exc:
+        except REPORTED_ERRORS as exc:
             row["reason"] = f"closed loop failed: {exc}"
     row["seconds"] = time.perf_counter() - start
     return row

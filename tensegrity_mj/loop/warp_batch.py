@@ -41,7 +41,7 @@ import time
 import numpy as np
 
 from ..control import TrackingController
-from ..errors import SimulationError, TensegrityError
+from ..errors import TensegrityError
 from ..model.coordinates import paper_state
 from ..model.geometry import BARS
 from ..model.prestress import PSI0
@@ -146,7 +146,7 @@ class WarpCabins:
         for name in differing:
             shared = getattr(m, name)
             if not np.array_equal(shared.numpy()[0], np.asarray(getattr(self.template, name), dtype=np.float32)):
-                raise SimulationError(f"mujoco_warp.put_model transforms the model field {name!r}: cannot batch it per cabin")
+                raise TensegrityError(f"mujoco_warp.put_model transforms the model field {name!r}: cannot batch it per cabin")
             rows = np.stack([np.asarray(getattr(mm, name)) for mm in self.models]).astype(np.float32)
             setattr(m, name, wp.array(rows, dtype=shared.dtype, shape=shared.shape))
         return m
@@ -168,7 +168,7 @@ class WarpCabins:
             if getattr(f.type, "shape", ("",))[0] == "*":
                 out.append(f.name)
             elif not (f.name in UNBATCHED_OK or (f.name in UNBATCHED_WITHOUT_SLEEP and not sleep)):
-                raise SimulationError(f"the cabins' models differ in {f.name!r}, which MuJoCo Warp cannot batch per world")
+                raise TensegrityError(f"the cabins' models differ in {f.name!r}, which MuJoCo Warp cannot batch per world")
         return out
 
     def _device_data(self, m):
@@ -194,7 +194,7 @@ class WarpCabins:
         captured step (the same operations, bit for bit; for checking the graph).
         """
         if not isinstance(controller, TrackingController):
-            raise SimulationError("the mujoco-warp backend flies the paper's controller (TrackingController) only")
+            raise TensegrityError("the mujoco-warp backend flies the paper's controller (TrackingController) only")
         wp = self.wp
         n, n_run, ends = steps_to_fly(track, domains, self.dt, t_end)
         with quiet_warp(wp), wp.ScopedDevice(self.device):
@@ -301,7 +301,7 @@ def _integrate(mjw, m, d) -> None:
     elif m.opt.integrator in (IntegratorType.IMPLICITFAST, IntegratorType.IMPLICIT):
         mjw.implicit(m, d)
     else:
-        raise SimulationError(f"the mujoco-warp backend does not step integrator {m.opt.integrator}")
+        raise TensegrityError(f"the mujoco-warp backend does not step integrator {m.opt.integrator}")
 
 
 def _results(rows, last, status, ends, track: DesiredTrack, controller, domains, bar_diameter: float,

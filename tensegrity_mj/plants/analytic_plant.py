@@ -135,7 +135,7 @@ class AnalyticPlant:
         """What the compiled closed loop (:mod:`tensegrity_mj.loop.fast_path`) flies: a copy of the
         state, the kernels' constants and the tendons held now (needs ``compiled``)."""
         if not self.compiled:
-            raise SimulationError("the analytic plant's compiled state needs numba (pip install 'tensegrity-mj[perf]')")
+            raise TensegrityError("the analytic plant's compiled state needs numba (pip install 'tensegrity-mj[perf]')")
         return CompiledState(self._y.copy(), self._consts, np.concatenate([self.rest, self.rate]))
 
     def adopt(self, y, steps: int, rest_lengths, spring_rates) -> None:

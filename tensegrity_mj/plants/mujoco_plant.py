@@ -36,12 +36,6 @@ _BADQACC, _BADQPOS, _BADQVEL = (int(w) for w in _DIVERGENCE)
 DIVERGENCE_WARNINGS = (_BADQACC, _BADQPOS, _BADQVEL)  #: indices into mjData.warning
 _STAGE_POS = mujoco.mjtStage.mjSTAGE_POS
 INTEGRATORS = ("euler", "rk4", "implicit", "implicitfast")  #: the ones make_plant offers, in mjtIntegrator order
-#: integrators whose step mj_step takes as mj_forward then this call (engine_forward.c); others (a model's
-#: own, e.g. MuJoCo 4's discrete) step with mj_step itself
-_INTEGRATE = {int(mujoco.mjtIntegrator.mjINT_EULER): mujoco.mj_Euler,
-              int(mujoco.mjtIntegrator.mjINT_RK4): lambda m, d: mujoco.mj_RungeKutta(m, d, 4),
-              int(mujoco.mjtIntegrator.mjINT_IMPLICIT): mujoco.mj_implicit,
-              int(mujoco.mjtIntegrator.mjINT_IMPLICITFAST): mujoco.mj_implicit}  # reads which from the model
 
 
 @dataclasses.dataclass(frozen=True)
@@ -129,9 +123,6 @@ class MujocoPlant:
         #: ψ is read on the branch nearest this value (the last ψ read): trajectories stay continuous
         self.psi_branch = PSI0
         self._state = None  # PaperState of the current MuJoCo state, cleared whenever it changes
-        #: qpos at our last mj_forward: step() skips the position stage only while data.qpos
-        #: still equals it (an outside write to qpos falls back to a plain mj_step)
-        self._qpos_forwarded = None
         self.reset_keyframe("equilibrium")
 
     @classmethod
@@ -171,7 +162,6 @@ class MujocoPlant:
     def adopt(self, psi_branch: float) -> None:
         """Take over a state someone else computed on this plant's MjData (the compiled loop):
         mj_forward has run at it; ψ continues from ``psi_branch``."""
-        self._qpos_forwarded = self.data.qpos.tolist()
         self._state = None
         self._tendons_changed = False
         self.psi_branch = float(psi_branch)
@@ -199,29 +189,22 @@ class MujocoPlant:
         self._tendons_changed = True
 
     def step(self) -> None:
-        """One period with the model's integrator, then mj_forward at the new state.
+        """One period: ``mj_step`` (the model's integrator), then mj_forward at the new state.
 
-        ``mj_step`` is ``mj_checkPos; mj_checkVel; mj_forward; mj_checkAcc;`` then the
-        integrator (engine_forward.c). Its mj_forward would redo the position stage that our own
-        mj_forward after the previous step already computed for this very qpos: the position
-        stage (kinematics, tendon lengths and Jacobian, mass matrix) reads qpos and the model's
-        geometry and inertia, never the tendon stiffness or springlength that set_tendons
-        changed. So we run the velocity and acceleration stages only (mj_forwardSkip from
-        mjSTAGE_POS), which recompute the tendon forces with the new values: bit-identical to
-        mj_step (tests/test_fast_path.py). An outside write to qpos falls back to mj_step.
+        The readings after a step need mj_forward at the new state, so mj_step's own
+        mj_forward at the start of the next step redoes a position stage (kinematics, tendon
+        lengths and Jacobian, mass matrix) already computed for that qpos. Skipping it
+        (mj_forwardSkip from mjSTAGE_POS, then the integrator) is bit-identical but saves little
+        here: 11 k of 252 k instructions per RK4 step of this plant (4 %) and 17 k of 171 k per
+        Euler step (10 %), counted with callgrind over 1000 steps of the paper's design, where the
+        Python around the calls dominates. So the plain plant calls MuJoCo's mj_step; the compiled
+        loop (:mod:`tensegrity_mj.loop.kernels`), whose step is MuJoCo's work alone, skips it and
+        is pinned against this plant (tests/test_fast_path.py).
         """
         m, d = self.model, self.data
         t_end = d.time + m.opt.timestep  # MuJoCo resets data (time included) when it diverges
-        integrate = _INTEGRATE.get(int(m.opt.integrator))
         with quiet_warnings():  # MuJoCo's own print and log file, for the step
-            if integrate is not None and d.qpos.tolist() == self._qpos_forwarded:
-                mujoco.mj_checkPos(m, d)
-                mujoco.mj_checkVel(m, d)
-                mujoco.mj_forwardSkip(m, d, _STAGE_POS, 0)
-                mujoco.mj_checkAcc(m, d)
-                integrate(m, d)
-            else:
-                mujoco.mj_step(m, d)
+            mujoco.mj_step(m, d)
         if diverged(d):
             raise SimulationError(f"MuJoCo diverged in the step ending at t = {t_end:.6g} s ({divergence_cause(d)})")
         self._forwarded(self.psi_branch)
