@@ -8,7 +8,7 @@ OUT ?= out
 EXTRAS := test,dask,perf,gym,engines,flight
 PINS := .ci/constraints.txt
 
-.PHONY: run test venv models bench lint lock check-pins clean system-deps
+.PHONY: run test test-fast venv models bench lint typecheck lock check-pins clean system-deps
 
 $(BIN)/tensegrity-mj: pyproject.toml $(PINS)
 	$(PY) -m venv $(VENV)
@@ -33,6 +33,12 @@ test: venv check-pins
 	@bash .ci/system-deps.sh
 	$(BIN)/python -m pytest
 
+# The edit-test loop: every test but those marked slow (about a minute on two cores; `make test`
+# runs them all).
+test-fast: venv
+	@bash .ci/system-deps.sh
+	$(BIN)/python -m pytest -m "not slow"
+
 # The installed versions are the pinned ones (a fresh machine gets what was validated).
 check-pins: venv
 	@$(BIN)/python .ci/check_pins.py $(PINS) $(EXTRAS)
@@ -52,5 +58,9 @@ bench: venv
 lint: venv
 	$(BIN)/ruff check .
 
+# mypy on the three packages, configured in pyproject.toml ([tool.mypy])
+typecheck: venv
+	$(BIN)/mypy
+
 clean:
-	rm -rf $(VENV) $(OUT) .pytest_cache .hypothesis
+	rm -rf $(VENV) $(OUT) .pytest_cache .hypothesis .mypy_cache

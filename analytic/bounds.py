@@ -121,6 +121,7 @@ def controller_bounds(design, q_g, active=(1, 2, 3, 4, 5, 6), *, variant: str = 
             i = int(np.argmax(nrm))
             if nrm[i] > best:
                 best, arg = float(nrm[i]), (p[i].copy(), float(mu))
+    assert arg is not None, "an empty grid"  # BoundsGrid has at least one pose
     return Bounds(beta0, beta1, beta2, best, grid.n_points, time.perf_counter() - start, arg)
 
 

@@ -34,7 +34,7 @@ try:
         raise ImportError("disabled by TENSEGRITY_MJ_NO_NUMBA")
     import numba
 except ImportError:  # pragma: no cover - exercised where numba is missing
-    numba = None
+    numba = None  # type: ignore[assignment]
 
 AVAILABLE = numba is not None  #: whether the compiled functions below exist
 

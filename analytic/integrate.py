@@ -99,8 +99,8 @@ def _right_hand_side(model, design, variant, fext, use_compiled):
     lr = model.rest_lengths
     if compiled.AVAILABLE and fext is None and (use_compiled is None or use_compiled):
         consts, rate = compiled.pack(design, variant), model.stiffness / lr
-        rhs = lambda t, y: compiled.rhs(y, lr, rate, consts, np.empty(12))  # noqa: E731
-        return rhs, lambda q: compiled.lengths(np.ascontiguousarray(q), consts, np.empty(12))
+        compiled_rhs = lambda t, y: compiled.rhs(y, lr, rate, consts, np.empty(12))  # noqa: E731
+        return compiled_rhs, lambda q: compiled.lengths(np.ascontiguousarray(q), consts, np.empty(12))
 
     def rhs(t, y):
         q, qd = y[:6], y[6:]
@@ -119,7 +119,7 @@ def _slack_events(lengths, lr, q0) -> list:
         def ev(t, y, n=n):
             return float(lengths(y[:6])[n] - lr[n])
 
-        ev.terminal, ev.direction = True, -1.0
+        ev.terminal, ev.direction = True, -1.0  # type: ignore[attr-defined]  # solve_ivp's event flags
         events.append(ev)
     return events
 
@@ -131,5 +131,5 @@ def _box_event(box, q0):
     if np.any(q0 < lo) or np.any(q0 > hi):
         raise TensegrityError("q0 lies outside the box domain")
     ev = lambda t, y: float(np.min(np.minimum(y[:6] - lo, hi - y[:6])))  # noqa: E731
-    ev.terminal, ev.direction = True, -1.0
+    ev.terminal, ev.direction = True, -1.0  # type: ignore[attr-defined]  # solve_ivp's event flags
     return ev

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import functools
 import math
+from typing import Any
 
 import numpy as np
 
@@ -105,7 +106,7 @@ def free_response_case(engine: EngineUnderTest, ctx: Context, equilibria: dict |
     part of the error floor (:func:`.thresholds.free_response`).
     """
     duration = engine.duration[1 if ctx.quick else 0]
-    result = {"duration": duration, "sample": engine.sample, "designs": {}}
+    result: dict[str, Any] = {"duration": duration, "sample": engine.sample, "designs": {}}
     for name, d in ctx.designs.items():
         ref = ctx.free_reference(name, duration, engine.sample)
         model = AnalyticModel(d, "rigid")
@@ -134,26 +135,25 @@ def free_response_case(engine: EngineUnderTest, ctx: Context, equilibria: dict |
 def _ladder(engine, method, ctx, name, ref, duration, offset) -> dict:
     """One integrator over its ladder: errors, predictions, thresholds, observed order, energy, cost."""
     d, lin, scale = ctx.designs[name], ctx.linearisation(name), ctx.scale(name)
-    rows = {k: [] for k in ("dt", "max_pos_err_m", "max_ang_err_rad", "max_err", "predicted", "threshold",
+    rows: dict[str, list] = {k: [] for k in ("dt", "max_pos_err_m", "max_ang_err_rad", "max_err", "predicted", "threshold",
                             "energy_rel_drift", "energy_predicted", "energy_threshold", "wall_s_per_sim_s")}
     usable = []
     for dt in method.ladder(ctx.quick):
         plant, method = _plant(engine, d, dt, method)
         resp = free_response(plant, lin.q_g + PERTURBATION, PERTURBATION_RATE, duration, engine.sample, energy=True)
+        assert resp.energy is not None  # sampled: energy=True
         p, a = errors(resp, ref)
         steps = int(round(duration / dt))
         e0 = abs(resp.energy[0])
+        pred = thr = e_pred = e_thr = None
         if method.kind is not None:
             pred = predict_free_response(lin, method.kind, dt, PERTURBATION, PERTURBATION_RATE, duration, engine.sample)
             thr = th.free_response(pred.max_err, plant.precision, scale, steps, offset)
             e_pred, e_thr = pred.energy_abs / e0, th.energy(pred.energy_abs / e0, plant.precision, steps)
             usable.append(pred.max_err >= 3 * th.rounding_floor(plant.precision, scale, steps))
         elif method.tolerance is not None:
-            pred, e_pred = None, None
             thr = th.adaptive(method.tolerance, plant.precision, scale, steps, offset)
             e_thr = th.energy_adaptive(method.tolerance, plant.precision, steps)
-        else:
-            pred = thr = e_pred = e_thr = None
         for key, value in (("dt", dt), ("max_pos_err_m", p), ("max_ang_err_rad", a), ("max_err", max(p, a)),
                            ("predicted", pred.max_err if pred else None), ("threshold", thr),
                            ("energy_rel_drift", float(np.abs(resp.energy - resp.energy[0]).max() / e0)),
@@ -163,7 +163,7 @@ def _ladder(engine, method, ctx, name, ref, duration, offset) -> dict:
     order = observed_order(rows["dt"], rows["max_err"], usable) if method.order else None
     expected = observed_order(rows["dt"], rows["predicted"], usable) if order is not None else None
     tol = th.order_tolerance(method.order) if method.order else None
-    order_ok = order is None or abs(order - expected) <= tol
+    order_ok = order is None or (expected is not None and tol is not None and abs(order - expected) <= tol)
     err_ok = all(t is None or e <= t for e, t in zip(rows["max_err"], rows["threshold"]))
     energy_ok = all(t is None or e <= t for e, t in zip(rows["energy_rel_drift"], rows["energy_threshold"]))
     known = method.kind is not None or method.tolerance is not None
@@ -202,7 +202,7 @@ def modes_case(engine: EngineUnderTest, ctx: Context) -> dict:
     record = engine.modes_record[1 if ctx.quick else 0]
     dt = engine.modes_dt
     sample = max(0.01, dt)
-    result = {"record_s": record, "dt": dt, "designs": {}}
+    result: dict[str, Any] = {"record_s": record, "dt": dt, "designs": {}}
     for name, d in ctx.designs.items():
         lin = ctx.linearisation(name)
         f_analytic = lin.omega / (2 * math.pi)

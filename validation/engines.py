@@ -48,7 +48,7 @@ class Method:
 
     @property
     def order(self) -> int | None:
-        return ORDER.get(self.kind)
+        return None if self.kind is None else ORDER.get(self.kind)
 
     @property
     def label(self) -> str:
@@ -176,7 +176,7 @@ def from_factory(spec: str) -> EngineUnderTest:
             raise TensegrityError(f"--engine-factory {spec!r}: unknown method kind {kind!r} "
                                   f"(choose from {', '.join(ORDER)} or adaptive:TOL)")
         ladder = _FOURTH if (ORDER.get(kind) or 0) >= 3 or tolerance is not None else _FIRST
-        methods.append(Method(integrator, kind, *ladder, tolerance=tolerance))
+        methods.append(Method(integrator, kind, ladder[0], ladder[1], tolerance=tolerance))
     name = getattr(func, "engine_name", None) or spec
     return EngineUnderTest(name, func, tuple(methods))
 

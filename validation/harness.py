@@ -58,7 +58,7 @@ def free_response(plant, q0, qd0, duration: float, sample_period: float, *, ener
     plant.set_tendons(rest, plant.design.stiffness / rest)
     r = plant.read()
     ts, qs, qds, es = [0.0], [r.q], [r.qd], [plant.energy()] if energy else []
-    slack = None if detect_slack else ()
+    slack: tuple | None = None if detect_slack else ()  # () when not watched
     start = time.perf_counter()
     for i in range(1, n + 1):
         plant.step()

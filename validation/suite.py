@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import time
 from pathlib import Path
+from typing import Any
 
 from tensegrity_mj.model.design import Design
 
@@ -72,7 +73,7 @@ def run_validation(out_dir, quick: bool = False, engines=None, factory=None, pro
     designs = validation_designs(quick)
     ctx = cases.Context(designs, quick)
     timings: dict = {}
-    metrics = {"quick": quick, "designs": {k: d.as_dict() for k, d in designs.items()}, "engines": {}}
+    metrics: dict[str, Any] = {"quick": quick, "designs": {k: d.as_dict() for k, d in designs.items()}, "engines": {}}
     for eng in engs:
         metrics["engines"][eng.name] = run_engine(eng, ctx, timings, progress)
     start = time.perf_counter()

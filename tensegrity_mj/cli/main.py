@@ -11,6 +11,7 @@ import json
 import math
 import sys
 from pathlib import Path
+from typing import Any
 
 from ..checks import cli_number, positive
 from ..errors import REPORTED_ERRORS, TensegrityError
@@ -94,7 +95,7 @@ def _cmd_generate(args: argparse.Namespace) -> int:
 def _cmd_design(args: argparse.Namespace) -> int:
     design = design_from_args(args)
     ps = design.prestress
-    info = {
+    info: dict[str, Any] = {
         "design": design.as_dict(), "design_hash": design.digest(),
         "prestress": {"h0": ps.h0, "z0": ps.z0, "saddle_length": ps.saddle_length,
                       "diagonal_length": ps.diagonal_length, "saddle_tension": ps.saddle_tension,
@@ -141,6 +142,8 @@ def load_controller_factory(spec: str):
             if not path.is_file():
                 raise TensegrityError(f"--controller: no file {module_name!r}")
             mod_spec = importlib.util.spec_from_file_location(path.stem, path)
+            if mod_spec is None or mod_spec.loader is None:
+                raise TensegrityError(f"--controller: cannot import {module_name!r} (not a Python source file)")
             module = importlib.util.module_from_spec(mod_spec)
             mod_spec.loader.exec_module(module)
         else:

@@ -33,7 +33,9 @@ import dataclasses
 import json
 import math
 import time
+from concurrent.futures import Future
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -41,7 +43,7 @@ from ..errors import TensegrityError
 from ..io import check_writable, write_text_atomic
 from ..provenance import provenance
 
-PAPER = {
+PAPER: dict[str, Any] = {
     "psi_g_deg": 302.2, "z_g": 3.46, "clearance_q0": 1.2, "min_bar_distance": 0.7, "active": [1, 2, 3, 4, 5, 6],
     "beta": {"beta0": 90.0, "beta1": 700.0, "beta2": 500.0, "beta3": 40000.0},
     "delta_e0_deg": -1.34, "thrust": 1479.0,
@@ -74,9 +76,9 @@ class Job:
         self.command = command if command is not None else default_command(out, quick)
         self.results: dict = {}
         self.checks: list[Check] = []
-        self.timings: dict[str, float] = {}
+        self.timings: dict[str, float | None] = {}
         self.experiments: dict = {}
-        self._validation = None  #: the validation report's future (a child process)
+        self._validation: Future[dict] | None = None  #: the validation report's future (a child process)
         from ..model.design import Design
 
         self.design = Design.paper()
@@ -203,6 +205,7 @@ class Job:
         the job (:meth:`run`), beside the other stages, since it depends on none of them."""
         if self._validation is None:
             self._start_validation()
+        assert self._validation is not None  # submitted by _start_validation
         metrics = self._validation.result()
         self.timings["validation report (its own time, run in parallel)"] = metrics.get("wall_s")
         self.results["validation"] = {"verdicts": metrics.get("verdicts", {}), "all_pass": metrics.get("all_pass"),
@@ -225,7 +228,7 @@ class Job:
                              width=480 if self.quick else 960, height=300 if self.quick else 600)
         import imageio.v2 as imageio
 
-        reader = imageio.get_reader(str(path))
+        reader: Any = imageio.get_reader(str(path))  # a frame iterator (imageio's stubs say otherwise)
         try:
             decoded = sum(1 for _ in reader)
         finally:

@@ -208,7 +208,7 @@ class Aircraft:
             raise InfeasibleError(
                 f"no level-flight trim at altitude={z:g} m, speed={v:g} m/s: speed must exceed about "
                 f"{v_min:.1f} m/s (lift-curve peak at alpha={math.degrees(ALPHA_STALL):.1f} deg)")
-        return Trim(z, v, alpha, de, df, thrust, tuple(float(r) for r in res))
+        return Trim(z, v, alpha, de, df, thrust, (float(res[0]), float(res[1]), float(res[2])))
 
 
 # ------------------------------------------------------------------ commands

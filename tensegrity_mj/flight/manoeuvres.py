@@ -127,7 +127,7 @@ class Pilot:
         self.heading0 = math.radians(trim["heading_deg"])
         self.throttle0 = trim["throttle"]
         self._int = {"pitch": 0.0, "vs": 0.0, "speed": 0.0, "bank": 0.0}
-        self._rotating_since = None
+        self._rotating_since: float | None = None
 
     # ---------------------------------------------------------------- schedules
     def targets(self, t: float) -> dict:

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import cast
 
 import numpy as np
 
@@ -165,5 +166,10 @@ def _fly_jsbsim(name, manoeuvre, duration, dt, altitude, speed, seed) -> Aircraf
     p_rel = np.concatenate([np.zeros((1, 3)), np.cumsum(0.5 * (v_rel[1:] + v_rel[:-1]) * dt, axis=0)])
     t = dt * np.arange(n)
     # accelerations by second-order differences (JSBSim gives no NED acceleration of the centre of gravity)
-    return AircraftMotion(name, manoeuvre, dt, t, rec["f"], rec["w"], att, rec["rate"], np.gradient(rec["rate"], dt, axis=0),
-                          p_rel, v_rel, np.gradient(v_rel, dt, axis=0), ctrl, trim)
+    return AircraftMotion(name, manoeuvre, dt, t, rec["f"], rec["w"], att, rec["rate"], _rate_of(rec["rate"], dt),
+                          p_rel, v_rel, _rate_of(v_rel, dt), ctrl, trim)
+
+
+def _rate_of(x: np.ndarray, dt: float) -> np.ndarray:
+    """d/dt of samples (N, k) at spacing ``dt``: second-order central differences (one-sided at the ends)."""
+    return cast(np.ndarray, np.gradient(x, dt, axis=0))

@@ -24,6 +24,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 import trimesh
@@ -156,7 +157,7 @@ def cabin_mass_properties(design: Design | None = None) -> MassProperties:
     """What a uniform solid of the deck and fuselage (canopy massless) of mass M_t would have."""
     design = design or Design.paper()
     m = meshes(design)
-    solid = trimesh.util.concatenate([m["cabin_deck"], m["cabin_fuselage"]])
+    solid = cast(trimesh.Trimesh, trimesh.util.concatenate([m["cabin_deck"], m["cabin_fuselage"]]))
     volume = float(solid.volume)
     density = design.mass / volume
     solid.density = density

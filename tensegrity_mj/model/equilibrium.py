@@ -87,7 +87,8 @@ def find_equilibrium(model: mujoco.MjModel, qpos_start: np.ndarray, *, gravity_s
     try:
         for step in range(1, gravity_steps + 1):
             model.opt.gravity[:] = g_full * step / gravity_steps
-            scale = total_mass * np.linalg.norm(g_full) + float(np.max(np.abs(generalized_force(model, data, qpos)))) + 1.0
+            weight = total_mass * float(np.linalg.norm(g_full))
+            scale = weight + float(np.max(np.abs(generalized_force(model, data, qpos)))) + 1.0
             solved = _solve_at_rest(model, data, qpos, tol * scale, max_evaluations)
             if solved is None:
                 raise InfeasibleError(

@@ -144,5 +144,5 @@ def closest_bar_pair_at(design, q) -> tuple[tuple[str, str], float]:
     if isinstance(q, str) and q == "prestress":
         q = design.prestress.q0
     dists = bar_distances(design, q)
-    pair = min(dists, key=dists.get)
+    pair = min(dists, key=lambda p: dists[p])
     return pair, dists[pair]

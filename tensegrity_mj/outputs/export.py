@@ -21,6 +21,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 import trimesh
@@ -120,7 +121,7 @@ def export_structure(output, design: Design | None = None, pose: str = "equilibr
         check_writable(out)  # tried before the work, not after
     design = design or Design.paper()
     parts = structure(design, pose)
-    merged = trimesh.util.concatenate(list(parts.values()))
+    merged = cast(trimesh.Trimesh, trimesh.util.concatenate(list(parts.values())))  # meshes give a mesh
     with atomic_path(output) as tmp:
         if fmt == ".glb":
             scene = trimesh.Scene()
@@ -131,11 +132,11 @@ def export_structure(output, design: Design | None = None, pose: str = "equilibr
             scene.metadata["provenance"] = provenance(design, command)  # glTF "extras"
             tmp.write_bytes(scene.export(file_type="glb"))
         elif fmt == ".stl":  # binary STL: the 80-byte header carries the provenance
-            data = bytearray(merged.export(file_type="stl"))
+            data = bytearray(cast(bytes, merged.export(file_type="stl")))
             data[:80] = one_line(design).encode("ascii")[:80].ljust(80)
             tmp.write_bytes(bytes(data))
         else:  # OBJ: a comment line
-            body = merged.export(file_type="obj")
+            body = cast(str, merged.export(file_type="obj"))
             tmp.write_text(f"# {json.dumps(provenance(design, command), sort_keys=True)}\n{body}")
     return {"output": str(out), "pose": pose, "q": pose_q(design, pose).tolist(), "parts": len(parts),
             "faces": int(len(merged.faces)), "bounds": merged.bounds.tolist(),

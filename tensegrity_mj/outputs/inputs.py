@@ -12,11 +12,15 @@ import dataclasses
 import json
 import zipfile
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..errors import TensegrityError
 from ..model.geometry import BASE_NODES, CABIN_NODES
+
+if TYPE_CHECKING:
+    from ..model.design import Design
 
 #: arrays every run file carries, with their trailing shape
 RUN_ARRAYS = {"t": (), "q": (6,), "qd": (6,), "qdd": (6,), "q_des": (6,), "qd_des": (6,), "qdd_des": (6,),
@@ -75,7 +79,7 @@ class RecordedRun:
 
     path: Path
     summary: dict
-    design: object  #: :class:`~tensegrity_mj.model.design.Design` the run was flown with
+    design: Design  #: the design the run was flown with
     result: object  #: :class:`~tensegrity_mj.loop.closed_loop.RunResult` (faults as recorded in the summary)
     q_g: np.ndarray  #: the equilibrium the run started from
     arrays: dict  #: every array of the file
@@ -91,7 +95,7 @@ class RecordedRun:
         return f"{s['aircraft']} {s['manoeuvre']}, {s['cueing']} cueing" if self.is_fly else str(s["experiment"])
 
 
-def design_of(summary: dict, path) -> object:
+def design_of(summary: dict, path) -> Design:
     """The :class:`~tensegrity_mj.model.design.Design` recorded in a run's summary (``Design.as_dict``)."""
     from ..errors import DesignError
     from ..model.design import Design

@@ -37,6 +37,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -44,6 +45,9 @@ from ..checks import positive
 from ..errors import TensegrityError
 from ..io import Reservation, atomic_path, check_writable
 from ..provenance import provenance
+
+if TYPE_CHECKING:
+    from ..model.design import Design
 
 CAMERAS = ("auto", "track", "side")  #: 'auto' frames the whole run from a fixed free camera
 VIDEO_SUFFIXES = (".mp4", ".gif")
@@ -361,12 +365,12 @@ def _auto_camera(model, data, frames_q, fovy_deg: float, aspect: float):
 
     from ..model.mjcf import qpos_from_q
 
-    pts = []
+    sites = []
     for q in frames_q[:: max(1, len(frames_q) // 40)]:
         data.qpos[:] = qpos_from_q(q)
         mujoco.mj_kinematics(model, data)
-        pts.append(data.site_xpos.copy())
-    pts = np.concatenate(pts)
+        sites.append(data.site_xpos.copy())
+    pts = np.concatenate(sites)
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     centre = 0.5 * (lo + hi)
     radius = 0.5 * float(np.linalg.norm(hi - lo))
@@ -388,7 +392,7 @@ def _gif_frame(frame: np.ndarray) -> np.ndarray:
 
     img = Image.fromarray(frame)
     if img.width > GIF_MAX_WIDTH:
-        img = img.resize((GIF_MAX_WIDTH, int(round(img.height * GIF_MAX_WIDTH / img.width))), Image.LANCZOS)
+        img = img.resize((GIF_MAX_WIDTH, int(round(img.height * GIF_MAX_WIDTH / img.width))), Image.Resampling.LANCZOS)
     return np.asarray(img.quantize(colors=128, method=Image.Quantize.MEDIANCUT).convert("RGB"))
 
 
@@ -397,9 +401,9 @@ class Recording:
     """What a video replays: one run's histories (a RunResult), the design it was flown with, its panel."""
 
     name: str  #: in the captions
-    design: object
+    design: Design
     q_g: np.ndarray
-    result: object  #: t, q, q_des, rest_lengths, tensions, slack, dt
+    result: Any  #: a RunResult, or what a run file holds: t, q, q_des, rest_lengths, tensions, slack, dt
     panel: PanelSpec
 
 
@@ -519,7 +523,7 @@ def _write_video(frames, out, fps: float, gif: bool, comment: str) -> tuple[list
             if want_gif and count % step == 0:
                 kept.append(_gif_frame(f))
             count += 1
-        if want_gif:
+        if gif_tmp is not None:
             iio.imwrite(gif_tmp, kept, extension=".gif", duration=1000.0 * step / fps, loop=0)
     return ([Path(out)] if suffix == ".mp4" else []) + ([gif_path] if want_gif else []), count
 

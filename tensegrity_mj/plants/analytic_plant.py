@@ -58,7 +58,7 @@ class AnalyticPlant:
         self.compiled = compiled.AVAILABLE if use_compiled is None else bool(use_compiled and compiled.AVAILABLE)
         self._consts = compiled.pack(design, variant)
         self.rtol, self.atol = rtol, atol
-        self._eq = None
+        self._eq: np.ndarray | None = None
         self.reset(design.prestress.q0, np.zeros(6))
 
     def reset(self, q, qd) -> None:

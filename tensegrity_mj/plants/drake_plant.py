@@ -89,17 +89,19 @@ class DrakePlant:
         self.tendons = self._forces.tendons
         self._psi_ref = float(design.prestress.q0[0])
         self._steps = 0
-        self._equilibrium = None
+        self._equilibrium: np.ndarray | None = None
         self.reset(design.prestress.q0, np.zeros(6))
 
     def _build(self, design) -> None:
         builder = DiagramBuilder()
-        plant = builder.AddSystem(MultibodyPlant(0.0))  # time_step 0: a continuous plant
+        plant = MultibodyPlant(0.0)  # time_step 0: a continuous plant
+        builder.AddSystem(plant)
         inertia = SpatialInertia(design.mass, np.zeros(3), UnitInertia(*(np.asarray(design.inertia) / design.mass)))
         self._body = plant.AddRigidBody("cabin", inertia)
         plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, -design.gravity])
         plant.Finalize()
-        forces = builder.AddSystem(TendonForces(design, self._body.index()))
+        forces = TendonForces(design, self._body.index())
+        builder.AddSystem(forces)
         builder.Connect(plant.get_body_poses_output_port(), forces.poses)
         builder.Connect(forces.get_output_port(0), plant.get_applied_spatial_force_input_port())
         self._plant, self._forces = plant, forces

@@ -25,7 +25,14 @@ import numpy as np
 
 from ..checks import positive
 from ..errors import SimulationError, TensegrityError
-from ..model.coordinates import paper_acceleration, paper_jacobian, paper_state, qpos_from_q, qvel_from_qd
+from ..model.coordinates import (
+    PaperState,
+    paper_acceleration,
+    paper_jacobian,
+    paper_state,
+    qpos_from_q,
+    qvel_from_qd,
+)
 from ..model.geometry import BARS
 from ..model.mjcf import GeneratedModel, generate
 from ..model.prestress import PSI0
@@ -122,7 +129,7 @@ class MujocoPlant:
         self._jac = np.zeros((self.model.ntendon, self.model.nv))
         #: ψ is read on the branch nearest this value (the last ψ read): trajectories stay continuous
         self.psi_branch = PSI0
-        self._state = None  # PaperState of the current MuJoCo state, cleared whenever it changes
+        self._state: PaperState | None = None  # of the current MuJoCo state, cleared whenever it changes
         self.reset_keyframe("equilibrium")
 
     @classmethod

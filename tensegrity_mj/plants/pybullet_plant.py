@@ -61,7 +61,7 @@ class PybulletPlant:
                                 angularDamping=0.0, physicsClientId=cid)
         self._psi_ref = float(design.prestress.q0[0])
         self._steps = 0
-        self._equilibrium = None
+        self._equilibrium: np.ndarray | None = None
         self.reset(design.prestress.q0, np.zeros(6))
 
     def close(self) -> None:

@@ -94,7 +94,7 @@ class WarpPlant:
         self._psi_ref = float(design.prestress.q0[0])
         self._steps = 0
         self._forwarded = False
-        self._equilibrium = None
+        self._equilibrium: np.ndarray | None = None
         self.reset_equilibrium()
 
     # -- state ---------------------------------------------------------------------------
