@@ -4,9 +4,9 @@ R = R3(ψ) R1(φ) R2(θ) is the intrinsic z-x'-y'' sequence: SciPy's ``from_eule
 (SciPy: upper case intrinsic), equally its extrinsic ``"yxz"`` with [θ, φ, ψ], and MuJoCo's
 ``mju_euler2Quat(…, "zxy")`` (MuJoCo: lower case intrinsic). Quaternion ↔ matrix against
 ``mju_quat2Mat`` / ``mju_mat2Quat``; qvel = [v, Ω q̇_rot] against MuJoCo's free-joint
-integration (``mj_integratePos``) and Rᵀ Ṙ; the tendon Jacobian A = ∂l/∂q against finite differences of
-MuJoCo's tendon lengths. The compiled kernels' mirrors of these functions are pinned to them in
-tests/test_fast_path.py.
+integration (``mj_integratePos``) and Rᵀ Ṙ; the tendon Jacobian A = ∂l/∂q against finite
+differences of MuJoCo's tendon lengths. The compiled kernels' mirrors of these functions are
+pinned to them in tests/test_fast_path.py.
 
 Tolerances. A matrix entry is a sum of at most two products of at most three rounded sines
 and cosines: each side is within ~4 ε of the exact value, so 8 ε between two implementations
@@ -70,14 +70,17 @@ def test_matrix_is_the_intrinsic_zxy_sequence_of_scipy():
     a = _angles(np.random.default_rng(0), 500)
     rot = euler312_to_matrix(a[:, 0], a[:, 1], a[:, 2])
     np.testing.assert_allclose(rot, Rotation.from_euler("ZXY", a).as_matrix(), rtol=0, atol=8 * EPS)
-    np.testing.assert_allclose(rot, Rotation.from_euler("yxz", a[:, ::-1]).as_matrix(), rtol=0, atol=8 * EPS)
+    np.testing.assert_allclose(
+        rot, Rotation.from_euler("yxz", a[:, ::-1]).as_matrix(), rtol=0, atol=8 * EPS
+    )
     # the extrinsic reading of the same letters is another rotation: the check tells them apart
     assert np.abs(rot - Rotation.from_euler("zxy", a).as_matrix()).max() > 0.1
     # elementary factors: R1, R2, R3 about e1, e2, e3 (active)
     x = a[:, 0]
     for factor, axis in ((rot_x, "x"), (rot_y, "y"), (rot_z, "z")):
-        np.testing.assert_allclose(factor(x), Rotation.from_euler(axis, x[:, None]).as_matrix(), rtol=0,
-                                   atol=8 * EPS)
+        np.testing.assert_allclose(
+            factor(x), Rotation.from_euler(axis, x[:, None]).as_matrix(), rtol=0, atol=8 * EPS
+        )
 
 
 def test_quaternion_is_scipys_and_mujocos_and_matches_the_matrix():
@@ -104,7 +107,9 @@ def test_angles_from_a_quaternion_invert_the_map_and_agree_with_scipy():
     bound = 16 * EPS / np.cos(a[:, 1])
     for ref in (a, Rotation.from_quat(quat, scalar_first=True).as_euler("ZXY")):
         diff = np.abs(got - ref)
-        diff[:, [0, 2]] = np.minimum(diff[:, [0, 2]], 2 * math.pi - diff[:, [0, 2]])  # ψ, θ modulo 2π
+        diff[:, [0, 2]] = np.minimum(
+            diff[:, [0, 2]], 2 * math.pi - diff[:, [0, 2]]
+        )  # ψ, θ modulo 2π
         assert np.all(diff.max(axis=1) <= bound), float((diff.max(axis=1) / bound).max())
 
 
@@ -113,14 +118,28 @@ def test_every_map_takes_stacks_and_equals_itself_element_by_element():
     a = _angles(rng, 12).reshape(3, 4, 3)
     psi, phi, theta = np.moveaxis(a, -1, 0)
     rates = rng.standard_normal((3, 4, 2))
-    stacked = (euler312_to_matrix(psi, phi, theta), euler312_to_quat(psi, phi, theta),
-               np.stack(euler312_from_quat(euler312_to_quat(psi, phi, theta)), -1), omega_matrix(phi, theta),
-               omega_rate_matrix(phi, theta, rates[..., 0], rates[..., 1]))
-    assert [s.shape for s in stacked] == [(3, 4, 3, 3), (3, 4, 4), (3, 4, 3), (3, 4, 3, 3), (3, 4, 3, 3)]
+    stacked = (
+        euler312_to_matrix(psi, phi, theta),
+        euler312_to_quat(psi, phi, theta),
+        np.stack(euler312_from_quat(euler312_to_quat(psi, phi, theta)), -1),
+        omega_matrix(phi, theta),
+        omega_rate_matrix(phi, theta, rates[..., 0], rates[..., 1]),
+    )
+    assert [s.shape for s in stacked] == [
+        (3, 4, 3, 3),
+        (3, 4, 4),
+        (3, 4, 3),
+        (3, 4, 3, 3),
+        (3, 4, 3, 3),
+    ]
     for i, j in np.ndindex(3, 4):
-        one = (euler312_to_matrix(*a[i, j]), euler312_to_quat(*a[i, j]),
-               np.array(euler312_from_quat(euler312_to_quat(*a[i, j]))), omega_matrix(a[i, j, 1], a[i, j, 2]),
-               omega_rate_matrix(a[i, j, 1], a[i, j, 2], *rates[i, j]))
+        one = (
+            euler312_to_matrix(*a[i, j]),
+            euler312_to_quat(*a[i, j]),
+            np.array(euler312_from_quat(euler312_to_quat(*a[i, j]))),
+            omega_matrix(a[i, j, 1], a[i, j, 2]),
+            omega_rate_matrix(a[i, j, 1], a[i, j, 2], *rates[i, j]),
+        )
         for s, o in zip(stacked, one):
             assert np.array_equal(s[i, j], o)
     # scalars broadcast against stacks
@@ -133,8 +152,8 @@ def test_every_map_takes_stacks_and_equals_itself_element_by_element():
 
 
 def test_qvel_is_mujocos_free_joint_velocity_and_omega_the_body_rate(mujoco_model):
-    """qvel = [v in e, ω = Ω q̇_rot in s] moves MuJoCo's free joint (mj_integratePos) as q + t q̇ moves
-    qpos, and Rᵀ Ṙ = [ω]× (ω in the cabin frame s).
+    """qvel = [v in e, ω = Ω q̇_rot in s] moves MuJoCo's free joint (mj_integratePos) as
+    q + t q̇ moves qpos, and Rᵀ Ṙ = [ω]× (ω in the cabin frame s).
 
     Central differences in t at h = 1e-5 on both sides: h²/6·|f‴| ~ 2e-11 (unit rates), rounding
     ε/h ~ 2e-11: 1e-9.
@@ -153,9 +172,13 @@ def test_qvel_is_mujocos_free_joint_velocity_and_omega_the_body_rate(mujoco_mode
         fd_mujoco = (moved[0] - moved[1]) / (2 * h)
         fd_paper = (qpos_from_q(q + h * qd) - qpos_from_q(q - h * qd)) / (2 * h)
         np.testing.assert_allclose(fd_paper, fd_mujoco, rtol=0, atol=1e-9)
-        rdot = (euler312_to_matrix(*(a + h * qd[:3])) - euler312_to_matrix(*(a - h * qd[:3]))) / (2 * h)
+        rdot = (euler312_to_matrix(*(a + h * qd[:3])) - euler312_to_matrix(*(a - h * qd[:3]))) / (
+            2 * h
+        )
         skew = euler312_to_matrix(*a).T @ rdot
-        np.testing.assert_allclose([skew[2, 1], skew[0, 2], skew[1, 0]], qvel[3:], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(
+            [skew[2, 1], skew[0, 2], skew[1, 0]], qvel[3:], rtol=0, atol=1e-9
+        )
 
 
 def test_omega_rate_is_the_time_derivative_of_omega():
@@ -164,9 +187,13 @@ def test_omega_rate_is_the_time_derivative_of_omega():
     h = 1e-5
     a = _angles(rng, 200)
     rate = rng.standard_normal((200, 2))
-    fd = (omega_matrix(a[:, 1] + h * rate[:, 0], a[:, 2] + h * rate[:, 1])
-          - omega_matrix(a[:, 1] - h * rate[:, 0], a[:, 2] - h * rate[:, 1])) / (2 * h)
-    np.testing.assert_allclose(omega_rate_matrix(a[:, 1], a[:, 2], rate[:, 0], rate[:, 1]), fd, rtol=0, atol=1e-9)
+    fd = (
+        omega_matrix(a[:, 1] + h * rate[:, 0], a[:, 2] + h * rate[:, 1])
+        - omega_matrix(a[:, 1] - h * rate[:, 0], a[:, 2] - h * rate[:, 1])
+    ) / (2 * h)
+    np.testing.assert_allclose(
+        omega_rate_matrix(a[:, 1], a[:, 2], rate[:, 0], rate[:, 1]), fd, rtol=0, atol=1e-9
+    )
 
 
 def test_paper_state_round_trips_mujocos_free_joint_on_the_branch_near_psi0():
@@ -197,7 +224,8 @@ def test_paper_acceleration_inverts_omega_dot():
     qd, qdd = rng.standard_normal((n, 6)), rng.standard_normal((n, 6))
     om = omega_matrix(q[:, 1], q[:, 2])
     omega_dot = np.einsum("nij,nj->ni", om, qdd[:, :3]) + np.einsum(
-        "nij,nj->ni", omega_rate_matrix(q[:, 1], q[:, 2], qd[:, 1], qd[:, 2]), qd[:, :3])
+        "nij,nj->ni", omega_rate_matrix(q[:, 1], q[:, 2], qd[:, 1], qd[:, 2]), qd[:, :3]
+    )
     state = paper_state(qpos_from_q(q), qvel_from_qd(q, qd), psi_ref=q[:, 0])
     got = paper_acceleration(np.concatenate([qdd[:, 3:], omega_dot], axis=1), state)
     np.testing.assert_allclose(got, qdd, rtol=0, atol=1e-12)
@@ -221,8 +249,17 @@ def test_paper_jacobian_is_the_derivative_of_mujocos_tendon_lengths(mujoco_model
         return d.ten_length.copy()
 
     for _ in range(5):
-        q = np.array([PSI0 + rng.uniform(-0.3, 0.3), *rng.uniform(-0.3, 0.3, 2), *rng.uniform(-0.3, 0.3, 2), 3.4])
+        q = np.array(
+            [
+                PSI0 + rng.uniform(-0.3, 0.3),
+                *rng.uniform(-0.3, 0.3, 2),
+                *rng.uniform(-0.3, 0.3, 2),
+                3.4,
+            ]
+        )
         fd = np.stack([(lengths(q + h * e) - lengths(q - h * e)) / (2 * h) for e in np.eye(6)])
         lengths(q)
         mujoco.mju_sparse2dense(jac, d.ten_J, m.ten_J_rownnz, m.ten_J_rowadr, m.ten_J_colind)
-        np.testing.assert_allclose(paper_jacobian(jac, paper_state(d.qpos, d.qvel)), fd, rtol=0, atol=1e-8)
+        np.testing.assert_allclose(
+            paper_jacobian(jac, paper_state(d.qpos, d.qvel)), fd, rtol=0, atol=1e-8
+        )

@@ -29,5 +29,7 @@ def test_solver_reaches_the_rounding_floor_of_a_nonlinear_balance():
 
 
 def test_a_balance_without_a_zero_is_infeasible_not_a_wrong_answer():
-    with pytest.raises(InfeasibleError, match=r"^no equilibrium found on the engine: residual 1 > 1e-09$"):
+    with pytest.raises(
+        InfeasibleError, match=r"^no equilibrium found on the engine: residual 1 > 1e-09$"
+    ):
         solve_equilibrium(lambda q: 1.0 + q * q, np.zeros(6), tol=1e-9)

@@ -22,13 +22,20 @@ def test_a_diverging_engine_raises_a_simulation_error():
     plant = MujocoPlant(Design.paper())
     plant.reset_equilibrium()
     plant.data.qvel[:] = np.inf  # what a blown-up step leaves behind
-    with pytest.raises(errors.SimulationError, match=r"^MuJoCo diverged in the step ending at t = 0.001 s \(") as info:
+    with pytest.raises(
+        errors.SimulationError, match=r"^MuJoCo diverged in the step ending at t = 0.001 s \("
+    ) as info:
         plant.step()
     assert not isinstance(info.value, ValueError)
 
 
-@pytest.mark.parametrize("error", [errors.SimulationError("MuJoCo diverged in the step ending at t = 1 s"),
-                                   errors.InfeasibleError("no trim at 3000 m")])
+@pytest.mark.parametrize(
+    "error",
+    [
+        errors.SimulationError("MuJoCo diverged in the step ending at t = 1 s"),
+        errors.InfeasibleError("no trim at 3000 m"),
+    ],
+)
 def test_cli_reports_either_family_as_one_line_with_exit_code_2(error, monkeypatch, capsys):
     from tensegrity_mj.flight import aircraft
 

@@ -51,11 +51,13 @@ def euler312_to_matrix(psi, phi, theta) -> np.ndarray:
 
 
 def quat_multiply(p, q) -> np.ndarray:
-    """Hamilton product p ⊗ q of quaternions [w, x, y, z] (stacks on the leading axes)."""
+    """Hamilton product p ⊗ q of quaternions [w, x, y, z] (stacks on leading axes)."""
     w1, x1, y1, z1 = np.moveaxis(np.asarray(p, dtype=float), -1, 0)
     w2, x2, y2, z2 = np.moveaxis(np.asarray(q, dtype=float), -1, 0)
-    return np.stack([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2], -1)
+    return np.stack([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+                     w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+                     w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2], -1)
 
 
 def _axis_quat(a, axis: int) -> np.ndarray:
@@ -69,7 +71,8 @@ def _axis_quat(a, axis: int) -> np.ndarray:
 def euler312_to_quat(psi, phi, theta) -> np.ndarray:
     """Unit quaternion [w, x, y, z] of R3(ψ) R1(φ) R2(θ) (S + (4,))."""
     psi, phi, theta = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (psi, phi, theta)))
-    return quat_multiply(quat_multiply(_axis_quat(psi, 2), _axis_quat(phi, 0)), _axis_quat(theta, 1))
+    yaw_roll = quat_multiply(_axis_quat(psi, 2), _axis_quat(phi, 0))
+    return quat_multiply(yaw_roll, _axis_quat(theta, 1))
 
 
 def euler312_from_quat(quat) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
