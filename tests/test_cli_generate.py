@@ -88,8 +88,8 @@ def test_outputs_get_ordinary_file_permissions(tmp_path):
 
 
 def test_two_models_in_one_folder_keep_their_own_files(tmp_path, capsys):
-    """Issue 12: `generate -o a.xml` then `-o d.xml` into one folder overwrote a's assets and scene.
-    Every file is named for its model now; each scene loads with its own model's meshes."""
+    """`generate -o a.xml` then `-o d.xml` into one folder keeps a's assets and scene (they were
+    once overwritten): every file is named for its model; each scene loads its own model's meshes."""
     import numpy as np
 
     assert main(["generate", "-o", str(tmp_path / "a.xml"), "--scene"]) == 0

@@ -1,4 +1,4 @@
-"""CLI habits (issue 12): --version, defaults and a runnable example in every --help, the paper's
+"""CLI habits: --version, defaults and a runnable example in every --help, the paper's
 flight conditions in trim's help, no raw RST at the root, and "stopped early" said first."""
 
 import argparse

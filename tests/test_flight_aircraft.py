@@ -81,7 +81,7 @@ def test_coordinated_turn_gives_g_over_cos_bank_along_body_z(turn):
 def test_coordinated_turn_holds_30_degrees_and_rolls_out(turn):
     # the 40 s turn: bank commanded 0 → 30° at 5°/s from t1 = 4 s (there at 10 s), back to 0 from t2 = 24 s (level at
     # 30 s). The aileron loop's integral (held while the command ramps) trims out the propeller's rolling moment
-    # that left a P-D loop 1.6° short. ±1°: the tolerance; observed 29.93–30.03° in the turn and ≤ 0.19°
+    # that left a P-D loop 1.6° short. ±1°: the bank tolerance the turn is flown to; observed 29.93–30.03° in the turn and ≤ 0.19°
     # after the roll-out, while the loop without the integral gave 28.3–28.4° and 1.44° (it fails both checks)
     phi = np.degrees(turn.attitude[:, 0])
     steady = (turn.t >= 14.0) & (turn.t <= 24.0)

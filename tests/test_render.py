@@ -127,9 +127,10 @@ def flap():
 
 
 def test_every_frame_is_drawn_with_the_rest_lengths_in_force(gl, flap, tmp_path, monkeypatch):
-    """Issue 12: the video drew tendons carrying kN as slack catenaries. MuJoCo draws a pull-only
-    tendon (springlength 0 X) as a catenary of length X whenever it is shorter than X, so each
-    frame must carry the rest lengths (and rates k/l_r) the run held at that instant. Checked on
+    """Tendons carrying kN are drawn taut, not as slack catenaries (as videos once were). MuJoCo
+    draws a pull-only tendon (springlength 0 X) as a catenary of length X whenever it is shorter
+    than X, so each frame must carry the rest lengths (and rates k/l_r) the run held at that
+    instant. Checked on
     MuJoCo's own drawing decision: the scene's geoms per tendon (one segment straight, many for
     a catenary)."""
     import mujoco

@@ -1,4 +1,4 @@
-"""Issue 12: an unwritable output is a one-line error (exit 2), found before the work, also as root.
+"""An unwritable output is a one-line error (exit 2), found before the work, also as root.
 
 ``os.access`` says yes to root for any folder, so the tool tries: it creates the output's
 temporary file beside the destination first (``tensegrity_mj.io.reserve_output``). Folders
