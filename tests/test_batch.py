@@ -35,6 +35,7 @@ def path(request, monkeypatch):
     return request.param
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("factor", [1.0, 1.5])
 def test_batch_of_one_equals_the_single_simulation_loop(factor, path):
     d = Design.paper()
@@ -44,6 +45,7 @@ def test_batch_of_one_equals_the_single_simulation_loop(factor, path):
     assert [f.as_dict() for f in single.result.faults] == [f.as_dict() for f in run.results[0].faults]
 
 
+@pytest.mark.slow
 def test_each_simulation_of_a_batch_equals_its_own_run(path):
     d = Design.paper()
     cabins = [ex.perturbed(d, 0.5), d, dataclasses.replace(d, mass=170.0, inertia=(250.0, 450.0, 600.0))]
@@ -54,6 +56,7 @@ def test_each_simulation_of_a_batch_equals_its_own_run(path):
     assert not np.array_equal(run.results[0].q, run.results[1].q)
 
 
+@pytest.mark.slow
 def test_thread_count_does_not_change_the_results():
     if not kernels.enabled():
         pytest.skip("numba not installed")

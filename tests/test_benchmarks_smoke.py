@@ -5,11 +5,14 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from tensegrity_mj.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
+@pytest.mark.slow
 def test_benchmark_script_quick_prints_one_json_object():
     out = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "run.py"), "--quick"], capture_output=True,
                          text=True, check=True, timeout=300)
@@ -27,6 +30,7 @@ def test_benchmark_script_quick_prints_one_json_object():
     assert res["bounds_beta3_rel_diff"] < 1e-12 and res["bounds_sample_max_below_beta3"]
 
 
+@pytest.mark.slow
 def test_robustness_cli(tmp_path, capsys):
     out = tmp_path / "r"
     assert main(["robustness", "--samples", "2", "--duration", "0.1", "--threads", "1", "-o", str(out)]) == 0

@@ -17,11 +17,13 @@ def bounds():
     return controller_bounds(Design.paper(), Q_G_PAPER, variant="paper")
 
 
+@pytest.mark.slow
 def test_grid_is_the_papers(bounds):
     # 13 angles (±30° by 5°) cubed, 5 positions (±b/3 by b/6) cubed, 51 masses (90..190 by 2 kg)
     assert bounds.n_points == 13**3 * 5**3 * 51 == 14_005_875
 
 
+@pytest.mark.slow
 def test_structured_bounds_equal_the_naive_evaluation(bounds):
     d = Design.paper()
     grid = BoundsGrid.paper(Q_G_PAPER, d.base_side)
@@ -38,6 +40,7 @@ def test_structured_bounds_equal_the_naive_evaluation(bounds):
     assert naive_point_values(d, Q_G_PAPER, active, q, mu, variant="paper")[3] == pytest.approx(bounds.beta3, rel=1e-12)
 
 
+@pytest.mark.slow
 def test_mass_convexity_shortcut_is_exact():
     # ‖F(q, μ)‖ is convex in μ, so no interior mass beats both ends: check on random poses
     d = Design.paper()
@@ -49,6 +52,7 @@ def test_mass_convexity_shortcut_is_exact():
         assert max(vals) == pytest.approx(max(vals[0], vals[-1]), rel=1e-12)
 
 
+@pytest.mark.slow
 def test_paper_bounds_cover_the_paper_variant_but_not_the_rigid_beta3(bounds):
     # eq 52: β0 = 90, β1 = 700, β2 = 500, β3 = 40000 — valid bounds must satisfy β0 ≤ min, others ≥ max
     assert bounds.beta0 == pytest.approx(90.0)  # the lightest cabin mass

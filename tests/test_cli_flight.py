@@ -12,6 +12,7 @@ def run_cli(*args):
     return subprocess.run([sys.executable, "-m", "tensegrity_mj", *args], capture_output=True, text=True)
 
 
+@pytest.mark.slow
 def test_trim_json_reproduces_the_papers_trim():
     r = run_cli("trim", "--altitude", "3000", "--speed", "86.4", "--json")
     out = json.loads(r.stdout)
@@ -20,6 +21,7 @@ def test_trim_json_reproduces_the_papers_trim():
     assert out["thrust"] == pytest.approx(1479.0, abs=0.5)
 
 
+@pytest.mark.slow
 def test_simulate_writes_npz_summary_and_plots(tmp_path):
     npz, js, plots = tmp_path / "run.npz", tmp_path / "s.json", tmp_path / "plots"
     r = run_cli("simulate", "throttle", "--duration", "0.6", "-o", str(npz), "--summary-json", str(js), "--plot", str(plots))
@@ -36,6 +38,7 @@ def test_simulate_writes_npz_summary_and_plots(tmp_path):
     assert json.loads(str(data["summary_json"]))["provenance"]["mujoco_version"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("args,message", [
     (["simulate", "loop", "-o", "x.npz"], "invalid choice"),
     (["simulate", "elevator", "-o", "x.npz", "--active", "1,2,3"], "six"),
@@ -55,6 +58,7 @@ def test_bad_input_exit_2_one_line(tmp_path, args, message):
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_statics_json_keys():
     r = run_cli("statics", "--model", "paper", "--json")
     out = json.loads(r.stdout)
@@ -66,6 +70,7 @@ def test_statics_json_keys():
     assert out["active_tendons"] == [1, 2, 3, 4, 5, 6]
 
 
+@pytest.mark.slow
 def test_bounds_json_reports_both_variants_next_to_the_paper():
     out = json.loads(run_cli("bounds", "--json").stdout)
     assert set(out) == {"paper_eq52", "rigid", "paper"}

@@ -15,6 +15,7 @@ def run_cli(*args):
     return subprocess.run([sys.executable, "-m", "tensegrity_mj", *args], capture_output=True, text=True)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("cueing", ["classical", "mpc"])
 def test_fly_writes_a_run_a_summary_and_plots(tmp_path, cueing):
     npz, js, plots = tmp_path / "run.npz", tmp_path / "s.json", tmp_path / "plots"
@@ -35,6 +36,7 @@ def test_fly_writes_a_run_a_summary_and_plots(tmp_path, cueing):
                                                         f"c172p_turn_{cueing}_workspace.png"]
 
 
+@pytest.mark.slow
 def test_fly_none_leaves_the_domain_and_says_so(tmp_path):
     # the paper's exact tracking of the paper's elevator step leaves D after about 2 s (docs/sign_conventions.md)
     npz, js = tmp_path / "run.npz", tmp_path / "s.json"
@@ -46,6 +48,7 @@ def test_fly_none_leaves_the_domain_and_says_so(tmp_path):
     assert 1.5 < s["duration_flown"] < 3.0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("args,message", [
     (["--aircraft", "b52", "--manoeuvre", "turn"], "unknown aircraft 'b52': choose one of paper, 737"),
     (["--manoeuvre", "loop"], "unknown manoeuvre 'loop': choose one of elevator"),
@@ -64,6 +67,7 @@ def test_bad_inputs_are_one_line_errors(tmp_path, args, message):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_missing_extra_is_named(tmp_path):
     # without jsbsim importable, a JSBSim aircraft names the extra to install (no traceback)
     code = ("import sys; sys.modules['jsbsim'] = None\n"
@@ -73,6 +77,7 @@ def test_missing_extra_is_named(tmp_path):
     assert r.returncode == 2 and "pip install 'tensegrity-mj[flight]'" in r.stderr
 
 
+@pytest.mark.slow
 def test_fly_on_the_analytic_backend_agrees_with_mujoco(tmp_path):
     # the paper's elevator step (at 0.5 s) through classical washout, 1 s, on the analytic plant from the command
     # line and on MuJoCo in process: both integrate the same rigid structure with the same controller, so they

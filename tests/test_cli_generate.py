@@ -14,6 +14,7 @@ def run_cli(*args):
     return subprocess.run([sys.executable, "-m", "tensegrity_mj", *args], capture_output=True, text=True)
 
 
+@pytest.mark.slow
 def test_generate_writes_a_loadable_model_and_scene(tmp_path):
     out = tmp_path / "sub" / "model.xml"
     assert main(["generate", "-o", str(out), "--alpha", "50", "--delta", "45", "--bar-length", "4",
@@ -25,6 +26,7 @@ def test_generate_writes_a_loadable_model_and_scene(tmp_path):
     assert "--alpha 50 --delta 45 --bar-length 4 --base-side 3 --mass 80 --inertia 100 120 150" in out.read_text()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("args,message", [
     (["--alpha", "20"], "alpha must lie in (30, 90) or (210, 270) deg"),
     (["--delta", "95"], "delta must satisfy 0 < delta < 90 deg"),
@@ -43,6 +45,7 @@ def test_bad_input_exit_2_one_line_no_file(tmp_path, args, message):
     assert not out.exists() and list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_bad_output_paths(tmp_path):
     r = run_cli("generate", "-o", str(tmp_path))
     assert r.returncode == 2 and "must end in .xml" in r.stderr
@@ -53,6 +56,7 @@ def test_bad_output_paths(tmp_path):
     assert r.returncode == 2 and "cannot create the folder" in r.stderr
 
 
+@pytest.mark.slow
 def test_help_explains_units():
     r = run_cli("generate", "--help")
     assert r.returncode == 0
@@ -60,6 +64,7 @@ def test_help_explains_units():
         assert unit in r.stdout
 
 
+@pytest.mark.slow
 def test_design_json():
     r = run_cli("design", "--json")
     info = json.loads(r.stdout)
@@ -67,6 +72,7 @@ def test_design_json():
     assert info["design"]["alpha_deg"] == pytest.approx(60.0)
 
 
+@pytest.mark.slow
 def test_every_subcommand_has_working_help():
     from tensegrity_mj.cli import build_parser
 
@@ -77,6 +83,7 @@ def test_every_subcommand_has_working_help():
         assert r.returncode == 0 and "Traceback" not in r.stderr, name
 
 
+@pytest.mark.slow
 def test_outputs_get_ordinary_file_permissions(tmp_path):
     import os
 
@@ -87,6 +94,7 @@ def test_outputs_get_ordinary_file_permissions(tmp_path):
     assert out.stat().st_mode & 0o777 == 0o666 & ~umask  # as open() would make it, not mkstemp's 0600
 
 
+@pytest.mark.slow
 def test_two_models_in_one_folder_keep_their_own_files(tmp_path, capsys):
     """`generate -o a.xml` then `-o d.xml` into one folder keeps a's assets and scene (they were
     once overwritten): every file is named for its model; each scene loads its own model's meshes."""
@@ -117,6 +125,7 @@ def test_two_models_in_one_folder_keep_their_own_files(tmp_path, capsys):
         np.testing.assert_allclose(stl.bounds, assets.meshes(design)["base_plate"].bounds, atol=1e-6)
 
 
+@pytest.mark.slow
 def test_a_file_of_another_model_is_refused(tmp_path):
     (tmp_path / "a.xml").write_text("<mujoco/>")
     (tmp_path / "b_scene.xml").write_text('<mujoco model="x">\n  <include file="a.xml"/>\n</mujoco>\n')
@@ -127,6 +136,7 @@ def test_a_file_of_another_model_is_refused(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.xml", "b_scene.xml"]
 
 
+@pytest.mark.slow
 def test_standalone_scene_is_one_self_contained_file(tmp_path, capsys):
     out = tmp_path / "m.xml"
     assert main(["generate", "-o", str(out), "--scene", "standalone"]) == 0
@@ -140,6 +150,7 @@ def test_standalone_scene_is_one_self_contained_file(tmp_path, capsys):
     assert "Regenerate: tensegrity-mj generate -o " + str(out) + " --scene standalone" in text
 
 
+@pytest.mark.slow
 def test_a_dependency_that_refuses_the_environment_is_one_line_exit_2(tmp_path):
     import os
 

@@ -21,6 +21,7 @@ def subparsers():
     return sub.choices
 
 
+@pytest.mark.slow
 def test_version():
     import mujoco
 
@@ -30,6 +31,7 @@ def test_version():
     assert r.returncode == 0 and r.stdout == f"tensegrity-mj {__version__} (MuJoCo {mujoco.__version__})\n"
 
 
+@pytest.mark.slow
 def test_root_help_lists_every_subcommand_without_raw_rst():
     r = run_cli("--help")
     assert r.returncode == 0 and "``" not in r.stdout and ":func:" not in r.stdout
@@ -57,12 +59,14 @@ def test_every_help_shows_its_defaults_and_runnable_examples(name):
                 assert f"(default: {shown(action.default)})" in flat, (name, action.dest)
 
 
+@pytest.mark.slow
 def test_trim_help_names_the_papers_flight_conditions():
     r = run_cli("trim", "--help")
     flat = " ".join(r.stdout.split())
     assert "3000 m at 86.4 m/s" in flat and "100 m at 74.8 m/s" in flat
 
 
+@pytest.mark.slow
 def test_a_run_that_stopped_early_says_so_first(tmp_path, capsys):
     # the elevator's desired motion leaves D at t = 2.04 s (docs/sign_conventions.md): 2.5 s is cut short
     assert main(["simulate", "elevator", "--duration", "2.5", "-o", str(tmp_path / "e.npz")]) == 0

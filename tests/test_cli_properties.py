@@ -103,6 +103,7 @@ def run_main(argv):
     return code, err.getvalue()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(subcommands()))
 def test_random_arguments_never_give_a_traceback(name):
     sub = subcommands()[name]

@@ -17,6 +17,7 @@ def hold_prestress(setup: ControllerSetup):
     return lambda reading, desired: (rest, rates)
 
 
+@pytest.mark.slow
 def test_the_papers_controller_as_a_controller_equals_the_built_in_run():
     paper = ex.run_experiment("elevator", duration=0.3)
 
@@ -39,6 +40,7 @@ def test_the_papers_controller_as_a_controller_equals_the_built_in_run():
     assert paper.summary()["guarantee_holds"] is True
 
 
+@pytest.mark.slow
 def test_an_open_loop_controller_flies_and_is_recorded_as_such():
     e = ex.run_experiment("elevator", duration=0.5, controller_factory=hold_prestress)
     r = e.result
@@ -46,6 +48,7 @@ def test_an_open_loop_controller_flies_and_is_recorded_as_such():
     assert r.active == () and len(r.t) == 501
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("bad,msg", [
     (lambda reading, desired: None, "expected a TendonCommand or"),
     (lambda reading, desired: (np.ones(11), np.ones(11)), "12 positive finite numbers"),
@@ -57,6 +60,7 @@ def test_a_controller_returning_nonsense_is_a_typed_one_line_error(bad, msg):
     assert "\n" not in str(info.value)
 
 
+@pytest.mark.slow
 def test_a_factory_that_is_not_callable_or_returns_no_controller_is_refused():
     with pytest.raises(ControllerError, match="must be callable"):
         ex.run_experiment("elevator", duration=0.05, controller_factory=3)
@@ -64,6 +68,7 @@ def test_a_factory_that_is_not_callable_or_returns_no_controller_is_refused():
         ex.run_experiment("elevator", duration=0.05, controller_factory=lambda setup: 3)
 
 
+@pytest.mark.slow
 def test_the_batch_flies_a_user_controller_on_the_reference_loop():
     d = Design.paper()
     rest = d.prestress.rest_lengths

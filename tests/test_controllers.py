@@ -24,6 +24,7 @@ def _passive(setup):
     return lambda reading, desired: (rest, setup.design.stiffness / rest)
 
 
+@pytest.mark.slow
 def test_linear_feedback_example_flies_through_the_api():
     fb = run_experiment("elevator", duration=2.0, controller_factory=_example().make_controller)
     still = run_experiment("elevator", duration=2.0, controller_factory=_passive)
@@ -40,6 +41,7 @@ def test_linear_feedback_example_flies_through_the_api():
     assert np.isnan(fb.result.requested_tensions).all()  # this controller reports no tensions
 
 
+@pytest.mark.slow
 def test_linear_feedback_example_flies_through_the_cli(tmp_path, capsys):
     out = tmp_path / "run.npz"
     assert main(["simulate", "elevator", "--duration", "0.5", "-o", str(out),

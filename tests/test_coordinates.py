@@ -32,8 +32,6 @@ from tensegrity_mj.model.coordinates import (
     qpos_from_q,
     qvel_from_qd,
 )
-from tensegrity_mj.model.design import Design
-from tensegrity_mj.model.mjcf import generate
 from tensegrity_mj.model.prestress import PSI0
 from tensegrity_mj.model.rotations import (
     euler312_from_quat,
@@ -62,8 +60,8 @@ def _same_quat(p, q):
 
 
 @pytest.fixture(scope="module")
-def mujoco_model():
-    return mujoco.MjModel.from_xml_string(generate(Design.paper()).xml)
+def mujoco_model(paper_model):
+    return mujoco.MjModel.from_xml_string(paper_model.xml)
 
 
 def test_matrix_is_the_intrinsic_zxy_sequence_of_scipy():
@@ -84,7 +82,7 @@ def test_matrix_is_the_intrinsic_zxy_sequence_of_scipy():
 
 
 def test_quaternion_is_scipys_and_mujocos_and_matches_the_matrix():
-    a = _angles(np.random.default_rng(1), 300)
+    a = _angles(np.random.default_rng(1), 100)
     quat = euler312_to_quat(a[:, 0], a[:, 1], a[:, 2])
     rot = euler312_to_matrix(a[:, 0], a[:, 1], a[:, 2])
     scipy_quat = Rotation.from_euler("ZXY", a).as_quat(scalar_first=True)

@@ -34,6 +34,7 @@ def test_paper_prestress_by_hand():
     assert np.linalg.norm(ps.tensions) == pytest.approx(2000.0, rel=1e-13)
 
 
+@pytest.mark.slow
 @given(designs())
 def test_prestress_closed_forms_match_geometry(d):
     ps = d.prestress

@@ -30,7 +30,14 @@ def _installed(name):
     return all(importlib.util.find_spec(p) is not None for p in ENGINES[name].packages)
 
 
-@pytest.fixture(scope="module", params=[(n, d) for n in NAMES for d in DESIGNS], ids=lambda p: f"{p[0]}-{p[1]}")
+def _engine_case(name: str, design: str):
+    """Every engine on the paper's design; the second design and MuJoCo Warp (its kernels compile
+    and run on Warp's CPU device here: seconds per case) only in the full suite."""
+    slow = design != "paper" or name == "mujoco-warp"
+    return pytest.param((name, design), marks=pytest.mark.slow if slow else (), id=f"{name}-{design}")
+
+
+@pytest.fixture(scope="module", params=[_engine_case(n, d) for n in NAMES for d in DESIGNS])
 def engine(request):
     name, design_name = request.param
     if not _installed(name):

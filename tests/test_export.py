@@ -19,6 +19,7 @@ REPO = Path(__file__).resolve().parents[1]
 STL_FLOAT32 = 1e-6  #: STL stores float32: ~6e-8 relative at these sizes (≤ 5 m)
 
 
+@pytest.mark.slow
 def test_assets_are_closed_and_the_committed_files_match(paper_model):
     fresh = assets.meshes()
     assert tuple(fresh) == assets.MESH_NAMES
@@ -31,6 +32,7 @@ def test_assets_are_closed_and_the_committed_files_match(paper_model):
         assert f'<mesh name="{name}" {assets.mjcf_mesh_attributes(mesh)}/>' in paper_model.xml
 
 
+@pytest.mark.slow
 def test_generated_model_loads_from_any_folder(tmp_path, monkeypatch):
     out = tmp_path / "a" / "model.xml"
     assert main(["generate", "-o", str(out), "--scene"]) == 0
@@ -74,6 +76,7 @@ def expected_bounds(d, q):
     return pts.min(axis=0), pts.max(axis=0)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("pose", export.POSES)
 @pytest.mark.parametrize("fmt", [".stl", ".obj"])
 def test_export_round_trip(tmp_path, pose, fmt):
@@ -91,6 +94,7 @@ def test_export_round_trip(tmp_path, pose, fmt):
     assert info["all_parts_watertight"] and info["parts"] == 6 + 12 + len(assets.MESH_NAMES)
 
 
+@pytest.mark.slow
 def test_export_glb_keeps_named_coloured_parts(tmp_path):
     out = tmp_path / "s.glb"
     export.export_structure(out, pose="equilibrium")
@@ -102,6 +106,7 @@ def test_export_glb_keeps_named_coloured_parts(tmp_path):
     assert export.pose_q(Design.paper(), "equilibrium")[5] < Design.paper().prestress.z0
 
 
+@pytest.mark.slow
 def test_bar_clearance_at_q0_matches_the_mesh_distance():
     d = Design.paper()
     mesh = export.bar_clearance(d)

@@ -43,6 +43,7 @@ def setup():
     return d, TrackingController(tracker, d.prestress.rest_lengths, np.full(12, d.stiffness)), plant
 
 
+@pytest.mark.slow
 @needs_numba
 def test_each_kernel_piece_equals_its_numpy_function_on_random_states(setup):
     d, ctrl, plant = setup
@@ -168,6 +169,7 @@ def test_coordinates_are_one_function_for_stacks_and_single_states(setup):
         assert np.array_equal(paper_jacobian(np.array(jac), stack)[i], paper_jacobian(jac[i], one))
 
 
+@pytest.mark.slow
 @needs_numba
 @pytest.mark.parametrize("name,duration", [("elevator", 2.2), ("robust-plus", 0.4)])
 def test_fast_path_run_equals_the_reference_loop(name, duration, monkeypatch):
@@ -195,6 +197,7 @@ def test_fast_path_run_equals_the_reference_loop(name, duration, monkeypatch):
         assert any(f.kind == "slack" for f in ref.result.faults) and ref.result.stop_reason
 
 
+@pytest.mark.slow
 @needs_numba
 @pytest.mark.parametrize("integrator", ["euler", "implicit", "implicitfast"])
 def test_fast_path_flies_every_integrator_like_the_reference(integrator, monkeypatch):
@@ -236,6 +239,7 @@ def test_plant_step_is_mj_step_bit_for_bit(integrator):
         assert np.array_equal(plant.data.qpos, data.qpos) and np.array_equal(plant.data.qvel, data.qvel), i
 
 
+@pytest.mark.slow
 def test_physics_model_without_meshes_steps_bit_for_bit_like_the_full_model():
     d = Design.paper()
     full = MujocoPlant(d)
@@ -271,6 +275,7 @@ def _fly_both_from_rest_kicked(monkeypatch, velocity, n=5):
     return out
 
 
+@pytest.mark.slow
 @needs_numba
 def test_divergence_on_the_fast_path_is_reported_as_on_the_reference(monkeypatch, capfd):
     # above MuJoCo's 1e10 bound on qvel: the first step diverges
@@ -282,6 +287,7 @@ def test_divergence_on_the_fast_path_is_reported_as_on_the_reference(monkeypatch
     assert "WARNING" not in captured.out + captured.err  # MuJoCo's own print is silenced; the fault says it
 
 
+@pytest.mark.slow
 @needs_numba
 @pytest.mark.parametrize("speed,ends", [(1e50, "divergence"), (1e150, "singular_active_set")])
 def test_a_non_finite_command_stops_both_paths_alike(speed, ends, monkeypatch):
@@ -293,6 +299,7 @@ def test_a_non_finite_command_stops_both_paths_alike(speed, ends, monkeypatch):
     assert fast.stop_reason == ref.stop_reason and len(fast.t) == len(ref.t)
 
 
+@pytest.mark.slow
 def test_no_numba_environment_variable_forces_the_reference_path():
     import os
     import subprocess
@@ -313,6 +320,7 @@ def test_the_kernels_mujoco_constants_are_mujocos():
                                                                                                  "mj_solveM")
 
 
+@pytest.mark.slow
 def test_a_model_that_compares_forward_and_inverse_dynamics_stays_on_the_reference():
     """mjENBL_FWDINV adds a comparison to mj_step that the compiled step does not make."""
     from tensegrity_mj.loop import fast_path

@@ -60,6 +60,7 @@ def _close(fast: dict, ref: dict) -> None:
         assert np.nanmax(np.abs(x - y)) <= tol, (k, np.nanmax(np.abs(x - y)), tol)
 
 
+@pytest.mark.slow
 @needs_numba
 def test_analytic_row_equals_the_plant_reading_and_the_controller_on_random_states():
     """kernels.analytic_row (the analytic reading + the shared command row) against read() and TrackingController."""
@@ -107,6 +108,7 @@ def _experiment(name, duration, enabled, monkeypatch):
     return result, s.plant, steps0
 
 
+@pytest.mark.slow
 @needs_numba
 @pytest.mark.parametrize("name,duration", [("elevator", 2.2), ("robust-plus", 0.4)])
 def test_analytic_fast_path_run_equals_the_reference_loop(name, duration, monkeypatch):
@@ -128,6 +130,7 @@ def test_analytic_fast_path_run_equals_the_reference_loop(name, duration, monkey
     _close({"qdd": fast_plant.acceleration()}, {"qdd": ref_plant.acceleration()})
 
 
+@pytest.mark.slow
 @needs_numba
 def test_analytic_divergence_on_the_fast_path_is_reported_as_on_the_reference(monkeypatch):
     """A vertical velocity of 1e100 m/s: the command is finite, the first RK4 step overflows."""
@@ -155,6 +158,7 @@ def test_analytic_divergence_on_the_fast_path_is_reported_as_on_the_reference(mo
     assert np.array_equal(fast_plant.rest, ref_plant.rest)
 
 
+@pytest.mark.slow
 @needs_numba
 def test_analytic_cabins_fly_in_one_call_each_as_alone():
     """Two cabins (nominal, +50 % mass) in one compiled call: each bit for bit its own run, on any thread count."""
@@ -173,6 +177,7 @@ def test_analytic_cabins_fly_in_one_call_each_as_alone():
             assert np.array_equal(v, together[i].arrays()[k], equal_nan=v.dtype.kind == "f"), (i, k)
 
 
+@pytest.mark.slow
 def test_the_dop853_and_uncompiled_analytic_plants_stay_on_the_reference():
     d = Design.paper()
     plants = {"dop853": AnalyticPlant(d), "numpy rk4": AnalyticPlant(d, integrator="rk4", use_compiled=False)}

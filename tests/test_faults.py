@@ -89,6 +89,7 @@ def test_divergence_always_stops_with_its_cause():
     assert r.faults[-1].kind == "divergence" and "non-finite" in r.stop_reason and len(r.t) == 7
 
 
+@pytest.mark.slow
 def test_mujoco_divergence_is_detected_not_hidden():
     # RK4 at dt = 0.05 s with the paper's gains is unstable: MuJoCo warns (BADQVEL/BADQACC) and
     # would silently reset; the plant raises instead and the run records it
@@ -98,6 +99,7 @@ def test_mujoco_divergence_is_detected_not_hidden():
     assert s["faults"][-1]["time"] > 0.5 and s["max_tracking_error"] > 1.0
 
 
+@pytest.mark.slow
 def test_bars_closer_than_their_diameter_are_recorded_on_mujoco():
     # 0.3 m bars (0.6 m diameter) clear at q_g (1.03 m) but not late in the elevator dive
     s = run_experiment("elevator", design=Design(bar_radius=0.3), duration=2.0).summary()
@@ -105,6 +107,7 @@ def test_bars_closer_than_their_diameter_are_recorded_on_mujoco():
     assert touch and 1.0 < touch[0]["time"] < 2.0 and s["min_bar_distance"] < 0.6
 
 
+@pytest.mark.slow
 def test_singular_active_set_at_equilibrium_is_refused():
     # tendons 7, 8, 9 with 10, 11, 12 (all diagonals): check the set is refused if singular, else flies
     try:
@@ -113,6 +116,7 @@ def test_singular_active_set_at_equilibrium_is_refused():
         assert "singular at the equilibrium" in str(exc)
 
 
+@pytest.mark.slow
 def test_identical_inputs_give_bit_identical_outputs(tmp_path):
     for name in ("a", "b"):
         exp = run_experiment("throttle", duration=0.3)
@@ -123,6 +127,7 @@ def test_identical_inputs_give_bit_identical_outputs(tmp_path):
     assert (tmp_path / "a.json").read_bytes() == (tmp_path / "b.json").read_bytes()
 
 
+@pytest.mark.slow
 def test_ctrl_c_leaves_no_partial_output_and_says_so(tmp_path):
     out = tmp_path / "run.npz"
     # the analytic plant's numpy path (no numba kernels) flies 3 s in ~8 s here: still running after 4 s
@@ -137,6 +142,7 @@ def test_ctrl_c_leaves_no_partial_output_and_says_so(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_every_output_records_its_provenance(tmp_path):
     import json
 

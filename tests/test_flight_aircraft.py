@@ -57,6 +57,7 @@ def test_level_flight_specific_force_is_one_g_up(name):
     np.testing.assert_allclose(f[:, 2], g * np.cos(th), atol=2e-3)
 
 
+@pytest.mark.slow
 def test_coordinated_turn_gives_g_over_cos_bank_along_body_z(turn):
     # steady 30° turn (t in [14, 22] s): in level axes the specific force is (centripetal, 0... , g + ḧ); along
     # the body z axis it is g/cos φ (cos θ ≈ 1 within 0.1 %). Sideslip is held near zero by the rudder loop,

@@ -69,6 +69,7 @@ def test_quintic_knots_give_consistent_c2_motion():
     np.testing.assert_allclose(q, np.sin(np.outer(t, om)), atol=1e-8)
 
 
+@pytest.mark.slow
 def test_washout_high_pass_kills_a_constant():
     # a sustained deviation through s³/((s² + 2ζω s + ω²)(s + ω_b)), twice integrated: displacement, velocity
     # and acceleration all return to zero (the slowest pole ω_b = 0.1 ω_n decays as e^{−ω_b t}: after 60 s
@@ -82,6 +83,7 @@ def test_washout_high_pass_kills_a_constant():
     assert np.abs(out[:, 0]).max() <= c / 9.0
 
 
+@pytest.mark.slow
 def test_tilt_coordination_reproduces_a_sustained_force_by_tilt(workspace):
     # a sustained forward specific force f within the tilt limit: the cabin ends pitched nose up by asin(ũ/g)
     # with ũ = K L tanh(f/L) (the washout's scaled, limited input), and the pilot at its head feels ũ forward
@@ -102,6 +104,7 @@ def test_tilt_coordination_reproduces_a_sustained_force_by_tilt(workspace):
     assert fs[0, 0] == pytest.approx(G * math.sin(-target), abs=1e-4)
 
 
+@pytest.mark.slow
 def test_tilt_rate_limit_is_respected(workspace):
     # the rate-limited tilt loop on a target far beyond what it can reach in a second (0.3 rad): the rate stays
     # below r_max at every sample (exact first-order rate lag toward |r*| < r_max) and gets within 5 % of it
@@ -119,6 +122,7 @@ def test_tilt_rate_limit_is_respected(workspace):
     assert np.abs(res.knots.cd[:, 4]).max() < des["tilt_rate_max"][1]
 
 
+@pytest.mark.slow
 def test_mpc_keeps_the_domain_margin_and_the_tension_floor_on_a_hard_step(workspace):
     # a hard step (1 g forward, 0.5 g up, 20°/s roll): the plan stays within its pose bounds (D less the margin
     # and the taut ranges) and its linearized tensions above the floor, to OSQP's tolerance ε (1e-3) scaled by
@@ -189,6 +193,7 @@ def _perceived_plan(res, motion, workspace, t_end):
     return sim, air, c
 
 
+@pytest.mark.slow
 def test_mpc_tilts_for_a_sustained_force_without_a_perceived_rotation(workspace):
     # 1 m/s² leftward from 0.5 s, no rotation: the MPC gives it by rolling right (tilt) and, with its dead band at
     # 0.8 thresholds, keeps the pilot's perceived roll rate below the threshold: its soft-constraint weight bounds the
@@ -220,6 +225,7 @@ def test_mpc_dead_band_follows_the_aircrafts_cue():
     np.testing.assert_array_equal(hi, [np.inf, 0.8, 0.8])
 
 
+@pytest.mark.slow
 def test_mpc_update_that_does_not_finish_flies_the_previous_plan_exactly(workspace):
     # one solved update, then 15 that stop after one iteration (max iterations reached: a fallback each): the
     # platform's acceleration follows the solved plan's piecewise-linear acceleration at every update instant, into
@@ -245,6 +251,7 @@ def test_mpc_update_that_does_not_finish_flies_the_previous_plan_exactly(workspa
     assert np.all(np.abs(z[0:cm.NPLAT:3]) <= mpc.lim * (1 + 1e-2))
 
 
+@pytest.mark.slow
 def test_mpc_reports_its_bounded_update_times(workspace):
     # every update stops at OSQP's time limit (half the 40 ms period) at the latest; the run reports the
     # distribution of the update times and the solver's statuses (no wall-clock assertion: timing is benchmarked)

@@ -18,6 +18,7 @@ def plant():
     return MujocoPlant(Design.paper())
 
 
+@pytest.mark.slow
 def test_mujoco_jacobian_in_paper_coordinates_matches_finite_differences(plant):
     # A(q) from ten_J and Ω against central differences of MuJoCo's own tendon lengths in q:
     # truncation h²·l'''/6 ~ 1e-10 at h = 1e-5, rounding ε·l/h ~ 1e-10: tolerance 1e-8.
@@ -52,6 +53,7 @@ def elevator_onset():
     return run_experiment("elevator", duration=1.5)
 
 
+@pytest.mark.slow
 def test_elevator_onset_tracks_without_slack_and_within_the_guarantee(elevator_onset):
     r = elevator_onset.result
     s = elevator_onset.summary()
@@ -83,6 +85,7 @@ def test_rest_length_written_each_step_is_eq38(elevator_onset):
     np.testing.assert_array_equal(plant.model.tendon_stiffness, k / rest)
 
 
+@pytest.mark.slow
 def test_run_pushed_out_of_the_domain_stops_with_the_reason():
     # the elevator dive leaves D (Z_g − b/3) a little after 2 s; a 3 s run must stop there
     exp = run_experiment("elevator", duration=3.0)
@@ -98,6 +101,7 @@ def test_domain_is_the_papers_box():
     assert d.violation(np.array([math.radians(302.2), 0, 0, 0, 1.12, 3.46])) == 4
 
 
+@pytest.mark.slow
 def test_same_controller_flies_the_analytic_plant_and_agrees_with_mujoco():
     # 0.8 s of the elevator onset (command at 0.5 s) on both plants with the same controller
     mj = run_experiment("elevator", duration=0.8)
@@ -110,6 +114,7 @@ def test_same_controller_flies_the_analytic_plant_and_agrees_with_mujoco():
     np.testing.assert_allclose(mj.result.rest_lengths, an.result.rest_lengths, atol=1e-8)
 
 
+@pytest.mark.slow
 def test_paper_variant_closed_loop_holds_the_guarantee():
     s = run_experiment("elevator", backend="analytic", variant="paper", duration=0.8).summary()
     assert s["guarantee_holds"] and s["slack_events"] == []

@@ -57,6 +57,7 @@ def test_identical_signals_correlate_perfectly_and_have_no_error():
     assert m["delay_s"] == pytest.approx(0.0, abs=1e-9)  # the sums at ±1 are equal: the parabola is centred
 
 
+@pytest.mark.slow
 def test_false_cue_fraction_of_a_sign_flipped_signal():
     # s = −a for a = A sin(ω t): every sample with |a| > threshold is a false cue; the fraction of a period where
     # |sin| > θ/A is 1 − (2/π) arcsin(θ/A); over 50 whole periods of 1000 samples the sampling error is < 1/1000

@@ -29,6 +29,7 @@ def _fly_paper_controller(env):
     return np.array(qs), np.array(rests), np.array(rewards), info
 
 
+@pytest.mark.slow
 def test_registered_on_import_of_tensegrity_mj_gym_only():
     import subprocess
     import sys
@@ -40,6 +41,7 @@ def test_registered_on_import_of_tensegrity_mj_gym_only():
     assert subprocess.run([sys.executable, "-c", code]).returncode == 0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("action_type", ["rest_lengths", "rates"])
 def test_passes_gymnasiums_env_checker(action_type):
     from gymnasium.utils.env_checker import check_env
@@ -49,6 +51,7 @@ def test_passes_gymnasiums_env_checker(action_type):
     assert env.observation_space.shape == (30,) and env.action_space.shape == (6,)
 
 
+@pytest.mark.slow
 def test_paper_controller_through_the_env_matches_simulate(monkeypatch):
     design = Design.paper()
     env = gymnasium.make("TensegrityFlight-v0", design=design, scenario="elevator", duration=1.0)
@@ -72,6 +75,7 @@ def test_paper_controller_through_the_env_matches_simulate(monkeypatch):
     np.testing.assert_allclose(rewards, -err, rtol=0, atol=1e-15)
 
 
+@pytest.mark.slow
 def test_other_design_and_scenario_as_options():
     design = Design.from_degrees(55, 50, bar_length=4.0)
     env = gymnasium.make("TensegrityFlight-v0", design=design, scenario="robust-plus", duration=0.02)
@@ -85,6 +89,7 @@ def test_other_design_and_scenario_as_options():
         gymnasium.make("TensegrityFlight-v0", duration=0.02, action_type="torques")
 
 
+@pytest.mark.slow
 def test_slack_tendons_end_in_termination_and_penalties():
     # every active rest length at its upper bound: the saddles go slack and the cabin drops out of D
     env = gymnasium.make("TensegrityFlight-v0", scenario="throttle", duration=2.0)
@@ -98,6 +103,7 @@ def test_slack_tendons_end_in_termination_and_penalties():
     assert reward < -env.unwrapped.weights["domain"] * 0.99 or info["fault"] == "bars touch"
 
 
+@pytest.mark.slow
 def test_rgb_array_render_draws_the_cabin():
     from tensegrity_mj.outputs.render import gl_backend
 
@@ -117,6 +123,7 @@ def test_rgb_array_render_draws_the_cabin():
     env.close()
 
 
+@pytest.mark.slow
 def test_action_bounds_come_from_the_design():
     env = gymnasium.make("TensegrityFlight-v0", scenario="throttle", duration=0.02)
     base = env.unwrapped

@@ -65,6 +65,7 @@ def clean_env() -> dict:
     return env
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mujoco_gl", [None, "egl"])
 def test_importing_every_module_changes_no_process_state(mujoco_gl):
     env = clean_env()
@@ -81,6 +82,7 @@ def test_importing_every_module_changes_no_process_state(mujoco_gl):
     assert before["backend"] is None and not before["pyplot"]  # nothing chose a backend, nothing loaded pyplot
 
 
+@pytest.mark.slow
 def test_rendering_leaves_the_environment_as_it_was():
     """A frame drawn with the GL backend chosen automatically (MUJOCO_GL unset) leaves os.environ
     unchanged: the probe runs in a child with its own environment, and the PYOPENGL_PLATFORM that
@@ -112,6 +114,7 @@ print(json.dumps({"changed": {k: (before.get(k), after.get(k)) for k in set(befo
     assert out["changed"] == {} and out["std"] > 1.0, out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("module", ["analytic", "analytic.statics", "analytic.bounds", "analytic.dynamics",
                                     "analytic.integrate", "analytic.kinematics"])
 def test_analytic_loads_no_engine_and_no_mjcf_generator(module):

@@ -5,6 +5,7 @@ import sys
 from pathlib import Path
 
 import mujoco
+import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 PINS = ROOT / ".ci" / "constraints.txt"
@@ -27,6 +28,7 @@ def test_installed_versions_are_the_pinned_ones():
     assert res.returncode == 0, res.stderr
 
 
+@pytest.mark.slow
 def test_a_different_mujoco_fails_with_a_clear_message(tmp_path):
     """What a fresh machine resolving a newer MuJoCo than the pin would see (the check compares the
     installed version with the pin, so a wrong pin stands in for a wrong install)."""
@@ -38,6 +40,7 @@ def test_a_different_mujoco_fails_with_a_clear_message(tmp_path):
     assert f"mujoco is {mujoco.__version__} here but {tmp_path / 'c.txt'} pins 0.0.1" in res.stderr
 
 
+@pytest.mark.slow
 def test_an_unpinned_dependency_and_a_stale_pin_are_errors(tmp_path):
     lines = [line for line in PINS.read_text().splitlines() if not line.startswith("scipy==")]
     (tmp_path / "c.txt").write_text("\n".join([*lines, "not-a-real-dependency==1.0"]) + "\n")

@@ -3,6 +3,8 @@
 import json
 import sys
 
+import pytest
+
 from tensegrity_mj.cli import main
 from tensegrity_mj.provenance import API_COMMAND, cli_command, command_text, provenance
 
@@ -22,6 +24,7 @@ def test_commands_are_shell_quoted_text():
     assert command_text(None) == API_COMMAND
 
 
+@pytest.mark.slow
 def test_the_cli_hands_its_command_to_the_writers(tmp_path, capsys):
     from PIL import Image
 

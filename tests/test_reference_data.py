@@ -30,6 +30,7 @@ def _rows(path):
     return rows[0], np.array([[float(x) for x in r] for r in rows[1:]])
 
 
+@pytest.mark.slow
 def test_every_case_has_its_files_with_named_columns_and_units(data):
     assert {p.name for p in data.iterdir()} >= {"design.json", "model.xml", "README.md", "cases.json", *DATA_CASES}
     readme = (data / "README.md").read_text()
@@ -52,6 +53,7 @@ def test_every_case_has_its_files_with_named_columns_and_units(data):
     assert len(elevator_rest) == len(_rows(data / "elevator" / "reference.csv")[1])  # a schedule row per period
 
 
+@pytest.mark.slow
 def test_reference_csv_is_the_in_memory_reference_to_the_last_bit(data):
     mem = compute_case(Design.paper(), "free_response")
     _, values = _rows(data / "free_response" / "reference.csv")
@@ -66,6 +68,7 @@ def _write_run(path, resp):
     path.write_text("\n".join(lines) + "\n")
 
 
+@pytest.mark.slow
 def test_a_mujoco_run_exported_as_csv_scores_as_in_process(data, tmp_path, capsys):
     d = Design.paper()
     ctx = Context({"paper": d}, quick=False)
@@ -93,6 +96,7 @@ def _mujoco_energy_drift(d, lin):
     return float(np.abs(resp.energy - resp.energy[0]).max() / abs(resp.energy[0]))
 
 
+@pytest.mark.slow
 def test_a_slack_run_scores_its_first_slack_event(data, tmp_path, capsys):
     d = Design.paper()
     lin = Context({"paper": d}, quick=True).linearisation("paper")
@@ -106,6 +110,7 @@ def test_a_slack_run_scores_its_first_slack_event(data, tmp_path, capsys):
     assert out["first_slack_tendon"] == out["analytic_first_slack_tendon"] == 8 and out["slack_pass"]
 
 
+@pytest.mark.slow
 def test_score_without_a_dataset_computes_the_papers_reference(tmp_path, capsys):
     d = Design.paper()
     ref = compute_case(d, "equilibrium")

@@ -39,6 +39,7 @@ def decoded(path):
         reader.close()
 
 
+@pytest.mark.slow
 def test_video_has_the_expected_frames_size_and_motion(gl, flight, tmp_path):
     out = tmp_path / "v" / "elevator.mp4"
     stats = render.render_experiment(flight, out, width=320, height=180, fps=10, duration=1.2, gif=True)
@@ -58,6 +59,7 @@ def test_video_has_the_expected_frames_size_and_motion(gl, flight, tmp_path):
     assert stats.render_fps > 5  # generous: llvmpipe on two cores gives ~50 frames/s at this size
 
 
+@pytest.mark.slow
 def test_tendon_colours_follow_tension_and_slack_is_red(gl, flight, tmp_path):
     import mujoco
 
@@ -87,6 +89,7 @@ def test_tendon_colours_follow_tension_and_slack_is_red(gl, flight, tmp_path):
     assert redness(red) > redness(blue) + 200
 
 
+@pytest.mark.slow
 def test_still_png(gl, tmp_path):
     out = render.render_still(tmp_path / "s.png", width=320, height=200)
     img = imageio.imread(out)
@@ -126,6 +129,7 @@ def flap():
     return run_experiment("flap", duration=2.0)  # active tendons far below their prestress rest length by 1.5 s
 
 
+@pytest.mark.slow
 def test_every_frame_is_drawn_with_the_rest_lengths_in_force(gl, flap, tmp_path, monkeypatch):
     """Tendons carrying kN are drawn taut, not as slack catenaries (as videos once were). MuJoCo
     draws a pull-only tendon (springlength 0 X) as a catenary of length X whenever it is shorter
@@ -183,6 +187,7 @@ def _spy_frames(monkeypatch):
     return seen
 
 
+@pytest.mark.slow
 def test_render_replays_a_fly_run_with_its_channels(gl, fly_run_file, tmp_path, monkeypatch):
     from tensegrity_mj.outputs.inputs import load_run
 
@@ -206,6 +211,7 @@ def test_render_replays_a_fly_run_with_its_channels(gl, fly_run_file, tmp_path, 
     assert np.abs(frames[-1][:, :view_w].astype(int) - frames[0][:, :view_w].astype(int)).mean() > 0.5  # it moved
 
 
+@pytest.mark.slow
 def test_render_replays_a_simulate_run_file(gl, flight, tmp_path, monkeypatch):
     from tensegrity_mj.outputs.runfile import save_run
 

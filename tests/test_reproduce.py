@@ -15,6 +15,7 @@ def quick_run(tmp_path_factory):
     return rc, out
 
 
+@pytest.mark.slow
 def test_quick_reproduce_passes_and_links_every_figure(quick_run):
     rc, out = quick_run
     record = json.loads((out / "reproduce.json").read_text())

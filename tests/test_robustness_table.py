@@ -22,6 +22,7 @@ def test_api_bad_input_raises_the_typed_error(case):
     assert expected in str(info.value) and "\n" not in str(info.value)
 
 
+@pytest.mark.slow
 def test_inputs_accept_what_the_tool_wrote(tmp_path):
     from tensegrity_mj.cli import main
     from tensegrity_mj.outputs.inputs import load_model, load_run

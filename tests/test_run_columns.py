@@ -82,6 +82,7 @@ def test_inspect_lists_arrays_shapes_and_units(saved, capsys):
     assert "t [s], psi [rad]" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_simulate_writes_csv_and_refuses_other_suffixes(tmp_path, capsys):
     assert main(["simulate", "throttle", "--duration", "0.02", "-o", str(tmp_path / "r.csv")]) == 0
     names, table = load_run_csv(tmp_path / "r.csv")

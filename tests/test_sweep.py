@@ -37,6 +37,7 @@ def test_cli_bad_input_exit_2_and_no_files(tmp_path, capsys, args, match):
     assert not out.exists() or not any(out.iterdir())
 
 
+@pytest.mark.slow
 def test_unreachable_scheduler_is_a_one_line_error(tmp_path, capsys):
     pytest.importorskip("distributed")
     out = tmp_path / "out"
@@ -54,6 +55,7 @@ def local_rows():
     return sw.run_points(POINTS, "local", workers=2)
 
 
+@pytest.mark.slow
 def test_local_rows_are_sensible(local_rows):
     rows = {(r["alpha_deg"], r["delta_deg"]): r for r in local_rows}
     assert not rows[(25.0, 60.0)]["feasible"] and "alpha must lie in" in rows[(25.0, 60.0)]["reason"]
@@ -67,6 +69,7 @@ def _strip(rows):
     return [{k: v for k, v in r.items() if k != "seconds"} for r in rows]
 
 
+@pytest.mark.slow
 def test_dask_equals_local_bit_for_bit(local_rows):
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
@@ -78,6 +81,7 @@ def test_dask_equals_local_bit_for_bit(local_rows):
     assert json.dumps(_strip(rows2)) == json.dumps(_strip(local_rows[:2]))
 
 
+@pytest.mark.slow
 def test_cli_sweep_writes_table_and_maps(tmp_path):
     out = tmp_path / "s"
     assert main(["sweep", "--alpha", "50:70:2", "--delta", "60", "--workers", "1", "-o", str(out)]) == 0

@@ -26,6 +26,7 @@ def assert_one_line_error(r, command):
     assert r.stderr.startswith(f"tensegrity-mj {command}: error: cannot write output"), r.stderr
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("args", [
     ["simulate", "elevator", "-o", "/proc/r.npz"],
     ["generate", "-o", "/proc/m.xml"],
@@ -56,6 +57,7 @@ def read_only_folder(path):
         path.chmod(0o755)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("command", [
     ["simulate", "elevator", "--duration", "0.05", "-o", "{d}/r.npz"],
     ["generate", "-o", "{d}/m.xml"],

@@ -23,6 +23,7 @@ def run(tmp_path_factory):
     return out, metrics, code
 
 
+@pytest.mark.slow
 def test_every_engine_runs_every_case_with_thresholds_beside_the_figures(run):
     out, m, code = run
     assert list(m["engines"]) == [*INSTALLED, "user-rk4"]
@@ -41,12 +42,14 @@ def test_every_engine_runs_every_case_with_thresholds_beside_the_figures(run):
     assert m["all_pass"] == all(all(e["verdicts"].values()) for e in m["engines"].values())
 
 
+@pytest.mark.slow
 def test_every_engine_passes_on_the_papers_design(run):
     _, m, _ = run
     failed = {name: [c for c, ok in e["verdicts"].items() if not ok] for name, e in m["engines"].items()}
     assert not any(failed.values()), failed
 
 
+@pytest.mark.slow
 def test_report_matrix_figures_and_work_precision(run):
     out, m, _ = run
     report = (out / "report.md").read_text()
@@ -68,6 +71,7 @@ def test_report_matrix_figures_and_work_precision(run):
     assert "wall" not in (out / "metrics.json").read_text()  # wall times vary: kept out of the metrics
 
 
+@pytest.mark.slow
 def test_the_error_model_predicts_every_fixed_step_run(run):
     # measured/predicted within the margin (2) for every engine and integrator with a one-step matrix
     _, m, _ = run
@@ -81,6 +85,7 @@ def test_the_error_model_predicts_every_fixed_step_run(run):
                         assert 0.5 <= err / pred <= 2.0, (name, key, err, pred)
 
 
+@pytest.mark.slow
 def test_mujoco_thresholds_would_catch_a_30x_regression(run):
     # the old closed-loop threshold sat 1e4 above its figure; every MuJoCo threshold now sits within 30×
     _, m, _ = run
@@ -88,6 +93,7 @@ def test_mujoco_thresholds_would_catch_a_30x_regression(run):
         assert cell["measured"] > 0 and cell["threshold"] < 30 * cell["measured"], case
 
 
+@pytest.mark.slow
 def test_legacy_top_level_keys_are_mujocos(run):
     _, m, _ = run
     assert m["primary_engine"] == "mujoco"
@@ -105,6 +111,7 @@ def test_legacy_top_level_keys_are_mujocos(run):
     assert m["paper_vs_rigid"]["active_set"]["paper"] == [1, 2, 3, 4, 5, 6]
 
 
+@pytest.mark.slow
 def test_user_engine_from_a_factory_joins_every_case(run):
     _, m, _ = run
     user = m["engines"]["user-rk4"]
@@ -114,6 +121,7 @@ def test_user_engine_from_a_factory_joins_every_case(run):
     assert m["engines"]["analytic"]["closed_loop"]["integrator"] == "rk4"  # the fast path against the dop853 reference
 
 
+@pytest.mark.slow
 def test_bad_engine_options_are_one_line_errors(tmp_path, capsys):
     for args, text in ((["--engines", "bullet"], "unknown engine 'bullet'"), (["--engines", "mujoco,mujoco"], "twice"),
                        (["--engine-factory", "nomodule"], "module:function"),

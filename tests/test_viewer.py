@@ -106,6 +106,7 @@ def _view(target, display, tmp_path, *extra):
     return info, shot
 
 
+@pytest.mark.slow
 def test_model_opens_at_rest_at_its_equilibrium(display, tmp_path):
     import mujoco
 
@@ -121,6 +122,7 @@ def test_model_opens_at_rest_at_its_equilibrium(display, tmp_path):
     del mujoco
 
 
+@pytest.mark.slow
 def test_run_replays_with_its_recorded_rest_lengths(display, tmp_path):
     from tensegrity_mj.cli import main
     from tensegrity_mj.outputs.inputs import load_run
@@ -141,6 +143,7 @@ def test_run_replays_with_its_recorded_rest_lengths(display, tmp_path):
     _check_screenshot(shot, _cabin_mask(replay.model, info["qpos"], info["camera"], info["screenshot_size"]))
 
 
+@pytest.mark.slow
 def test_fly_run_replays_with_its_rest_lengths_and_cues(display, tmp_path, fly_run_file):
     from tensegrity_mj.outputs.inputs import load_run
     from tensegrity_mj.outputs.viewer import _Replay
@@ -161,6 +164,7 @@ def test_fly_run_replays_with_its_rest_lengths_and_cues(display, tmp_path, fly_r
     _check_screenshot(shot, _cabin_mask(replay.model, info["qpos"], info["camera"], info["screenshot_size"]))
 
 
+@pytest.mark.slow
 def test_scenario_flies_live_like_simulate(display, tmp_path):
     import mujoco
 
@@ -204,6 +208,7 @@ def test_playback_clock_pauses():
     assert clock.at(12.25) == 0.75 and clock.at(13.0) == 1.5
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("args,display_value,expected", [
     (["view", "missing.xml"], ":0", "model file 'missing.xml' does not exist"),
     (["view", "missing.npz"], ":0", "run file 'missing.npz' does not exist"),
@@ -222,6 +227,7 @@ def test_bad_input_is_one_line(args, display_value, expected, tmp_path):
     assert not (REPO / "x.png").exists()
 
 
+@pytest.mark.slow
 def test_not_a_model_is_one_line(tmp_path):
     bad = tmp_path / "bad.xml"
     bad.write_text("<html></html>")

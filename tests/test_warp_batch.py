@@ -86,6 +86,7 @@ def one_step():
     return ctrl, plant, des, ref, rows
 
 
+@pytest.mark.slow
 def test_control_kernel_equals_the_numpy_controller_within_float32(one_step):
     """The kernel's row against TrackingController.commands on the same float32 state, lengths and Jacobian.
 
@@ -194,6 +195,7 @@ def test_gauss_jordan_inverts_and_reports_a_singular_matrix():
     assert np.isnan(res[-1][0, 0])
 
 
+@pytest.mark.slow
 def test_divergence_is_reported_for_its_world_only(monkeypatch):
     """A world started above MuJoCo's 1e10 bound on qvel diverges in its first step (one row, as on MuJoCo C);
     the other world flies on unchanged."""
@@ -268,6 +270,7 @@ def _max_condition(cabin, res, every=50):
     return out
 
 
+@pytest.mark.slow
 def test_warp_flight_tracks_the_mujoco_c_flight_within_float32(flights):
     cabins, c, w = flights
     assert (w.backend, w.precision, w.device, c.backend, c.precision) == ("mujoco-warp", "float32", "cpu", "mujoco",
@@ -283,6 +286,7 @@ def test_warp_flight_tracks_the_mujoco_c_flight_within_float32(flights):
         assert np.all(np.isfinite(b.q)) and b.stop_reason == a.stop_reason
 
 
+@pytest.mark.slow
 def test_warp_flight_reports_the_same_faults(flights):
     """The same faults in the same order; a slack onset may move by a step only where that tendon's tension
     at the two onset rows is within its float32 bound of zero (the runs are not far from the threshold there)."""
@@ -306,6 +310,7 @@ def _requested(res, tendon, i):
     return res.requested_tensions[i, act.index(tendon)] if tendon in act else np.inf
 
 
+@pytest.mark.slow
 def test_record_false_keeps_the_last_row_of_the_recorded_run():
     d = Design.paper()
     cabins = [ex.perturbed(d, 0.8), ex.perturbed(d, 1.2)]
@@ -317,6 +322,7 @@ def test_record_false_keeps_the_last_row_of_the_recorded_run():
             np.testing.assert_array_equal(getattr(a, name)[-1:], getattr(b, name))
 
 
+@pytest.mark.slow
 def test_the_captured_step_equals_launching_every_kernel():
     """The graph replayed each step (the default) does exactly what launching each kernel from Python does."""
     d = Design.paper()
@@ -336,6 +342,7 @@ def test_the_captured_step_equals_launching_every_kernel():
 
 
 # ------------------------------------------------------------------------------- bad input
+@pytest.mark.slow
 def test_backend_errors_are_one_line(monkeypatch):
     d = Design.paper()
     with pytest.raises(TensegrityError, match="backend must be one of mujoco, mujoco-warp, got 'jax'"):
@@ -356,6 +363,7 @@ def test_backend_errors_are_one_line(monkeypatch):
         run_batch([d], d, duration=0.01, backend="mujoco-warp")
 
 
+@pytest.mark.slow
 def test_robustness_cli_on_mujoco_warp(tmp_path, capsys):
     from tensegrity_mj.cli import main
 
@@ -371,6 +379,7 @@ def test_robustness_cli_on_mujoco_warp(tmp_path, capsys):
     assert "needs --closed-loop" in capsys.readouterr().err and not bad.exists()
 
 
+@pytest.mark.slow
 def test_sweep_closed_loop_on_mujoco_warp_agrees_with_mujoco_c():
     """One design point's elevator onset on both backends (a batch of one; the float32 bounds above)."""
     from tensegrity_mj.loop import sweep as sw

@@ -25,6 +25,7 @@ def _states(design, rng, n=60):
         yield q, qd, rest, k
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("variant", ["rigid", "paper"])
 @pytest.mark.parametrize("name", DESIGNS)
 def test_compiled_acceleration_matches_the_lagrangian_reference(name, variant):
@@ -41,6 +42,7 @@ def test_compiled_acceleration_matches_the_lagrangian_reference(name, variant):
         assert np.abs(out - ref).max() <= 100 * EPS * kappa * np.abs(ref).max()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("variant", ["rigid", "paper"])
 def test_compiled_kinematics_match_the_reference(variant):
     d = Design.paper()
@@ -60,6 +62,7 @@ def test_compiled_kinematics_match_the_reference(variant):
         assert np.abs(compiled.lengths(q, consts, np.empty(12)) - ref_l).max() <= 32 * EPS * 10
 
 
+@pytest.mark.slow
 def test_compiled_rk4_step_matches_rk4_on_the_reference_right_hand_side():
     from tensegrity_mj.plants.analytic_plant import _rk4_numpy
 
@@ -76,6 +79,7 @@ def test_compiled_rk4_step_matches_rk4_on_the_reference_right_hand_side():
         assert np.abs(fast - ref).max() <= 1e-12 * np.abs(ref).max()
 
 
+@pytest.mark.slow
 def test_reference_integration_is_the_same_with_and_without_the_kernels():
     d = Design.paper()
     q0 = d.prestress.q0 + np.array([0.03, 0.02, -0.025, 0.03, -0.02, 0.04])
@@ -88,6 +92,7 @@ def test_reference_integration_is_the_same_with_and_without_the_kernels():
     assert np.abs(fast.q - slow.q).max() <= 10 * 1e-12 * 5.3
 
 
+@pytest.mark.slow
 def test_analytic_plant_rk4_is_the_same_compiled_or_not():
     from tensegrity_mj.plants.analytic_plant import AnalyticPlant
 

@@ -100,6 +100,7 @@ def _free_run(d, variant, t1=1.0):
     return m, tr
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("variant", ["rigid", "paper"])
 def test_energy_conserved(variant, paper_design):
     # DOP853 at rtol = atol = 1e-12 over ~100 steps: the global error stays within ~1e3 local
@@ -127,6 +128,7 @@ def test_slack_event_and_box(paper_design):
     assert math.isclose(np.min(np.minimum(tr.q[-1] - lo, hi - tr.q[-1])), 0.0, abs_tol=1e-9)
 
 
+@pytest.mark.slow
 @settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(alpha=st.floats(35.0, 85.0), delta=st.floats(10.0, 80.0))
 def test_energy_conserved_hypothesis_designs(alpha, delta):

@@ -124,6 +124,7 @@ def test_bad_input_raises(paper_design):
     assert issubclass(TensegrityError, ValueError)
 
 
+@pytest.mark.slow
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(alpha=st.floats(30.5, 89.5), delta=st.floats(1.0, 89.0), variant=st.sampled_from(["rigid", "paper"]),
        seed=st.integers(0, 2**31))

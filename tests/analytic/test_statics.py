@@ -67,6 +67,7 @@ def test_continuation_monotone(variant, branches):
         np.testing.assert_allclose(br.psi_deg, 300.0, atol=1e-9)
 
 
+@pytest.mark.slow
 def test_paper_variant_reproduces_published_statics(reports):
     r = reports["paper"]
     # the paper prints 302.2 deg and 3.46 m: rounding half-widths 0.05 deg and 0.005 m
@@ -105,6 +106,7 @@ def test_report_is_json_ready(reports):
         assert len(s["tensions"]) == 12 and len(s["rest_lengths"]) == 12 and len(s["stiffness_eigenvalues"]) == 6
 
 
+@pytest.mark.slow
 def test_branch_ends_by_bar_contact_not_slack(paper_design):
     """No tendon goes slack along either branch; it ends where bars come within one diameter
     (0.1 m): 777.9 kg (paper variant), 1039.7 kg (rigid). The paper's 0.7 m is reached at
@@ -130,6 +132,7 @@ def test_slack_reported(paper_design):
         equilibrium(paper_design, 500.0, "rigid", rest_lengths=lr, max_step=10.0)
 
 
+@pytest.mark.slow
 def test_plot(branches, tmp_path):
     p = plot_continuation(list(branches.values()), tmp_path / "fig3.png")
     assert p.exists() and p.stat().st_size > 1000
@@ -194,6 +197,7 @@ def test_k_translation_block_closed_form(paper_design):
 
 
 # ----------------------------------------------------------------------------- clearance
+@pytest.mark.slow
 def test_qp_exact_vs_brute_force(rng):
     n = 200
     p1, q1, p2, q2 = (rng.normal(size=(n, 3)) for _ in range(4))
@@ -228,6 +232,7 @@ def test_clearance_at_q0_and_map(paper_design):
 
 
 # ----------------------------------------------------------------------------- active sets
+@pytest.mark.slow
 def test_active_set_selection(paper_design):
     m = AnalyticModel(paper_design, "paper")
     eq = equilibrium(paper_design, 140.0, "paper")
