@@ -1,4 +1,4 @@
-"""Issue 12: an unwritable output is a one-line error (exit 2), found before the work, also as root.
+"""An unwritable output is a one-line error (exit 2), found before the work, also as root.
 
 ``os.access`` says yes to root for any folder, so the tool tries: it creates the output's
 temporary file beside the destination first (``tensegrity_mj.io.reserve_output``). Folders
@@ -26,6 +26,7 @@ def assert_one_line_error(r, command):
     assert r.stderr.startswith(f"tensegrity-mj {command}: error: cannot write output"), r.stderr
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("args", [
     ["simulate", "elevator", "-o", "/proc/r.npz"],
     ["generate", "-o", "/proc/m.xml"],
@@ -56,6 +57,7 @@ def read_only_folder(path):
         path.chmod(0o755)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("command", [
     ["simulate", "elevator", "--duration", "0.05", "-o", "{d}/r.npz"],
     ["generate", "-o", "{d}/m.xml"],
