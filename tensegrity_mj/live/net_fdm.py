@@ -53,7 +53,7 @@ from __future__ import annotations
 import math
 import operator
 import struct
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -263,7 +263,7 @@ class FdmPacket(NamedTuple):
 
 def blank_packet(**fields) -> FdmPacket:
     """A valid packet at rest (zeros, 1 g specific force, JSBSim's cur_time), ``fields`` set."""
-    zero = {name: (0,) * n if n > 1 else 0 for name, _, n, _ in LAYOUT}
+    zero: dict[str, Any] = {name: (0,) * n if n > 1 else 0 for name, _, n, _ in LAYOUT}
     zero.update(version=VERSION, cur_time=JSBSIM_CUR_TIME, a_z_pilot=-STANDARD_GRAVITY)
     unknown = set(fields) - set(zero)
     if unknown:
@@ -323,10 +323,12 @@ _COUNT_INDEX = tuple((FdmPacket._fields.index(name), name, most) for name, most 
 
 def _check_ranges(p: FdmPacket) -> None:
     for i, name, most in _COUNT_INDEX:
-        if p[i] > most:
-            _reject("out_of_range", f"{name} = {p[i]} above FGNetFDM's {most}")
+        count: Any = p[i]
+        if count > most:
+            _reject("out_of_range", f"{name} = {count} above FGNetFDM's {most}")
     for i, name, lo, hi in _BOUND_INDEX:
-        if not lo <= p[i] <= hi:
+        value: Any = p[i]
+        if not lo <= value <= hi:
             _reject("out_of_range", f"{name} = {p[i]:.9g} outside [{lo:.9g}, {hi:.9g}] (SI)")
     f = math.sqrt(p.a_x_pilot**2 + p.a_y_pilot**2 + p.a_z_pilot**2)
     if f > MAX_SPECIFIC_FORCE:

@@ -97,7 +97,7 @@ def output_directive(
 def _logger_class():
     jsbsim = _jsbsim()
 
-    class _JSBSimLog(jsbsim.FGLogger):
+    class _JSBSimLog(jsbsim.FGLogger):  # type: ignore[name-defined]
         """JSBSim's records forwarded to :mod:`logging` (DEBUG), errors counted, the last kept."""
 
         def __init__(self):

@@ -99,6 +99,7 @@ class StimulusHold:
             s.attitude[2] = psi
             self.latest = s
         self.updates += len(received)
+        assert self.latest is not None  # set above: ``received`` held at least one packet
         if self.reference_force is None:
             self.reference_force = self.latest.specific_force.copy()
         self._fresh = True

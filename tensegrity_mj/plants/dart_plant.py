@@ -67,7 +67,7 @@ class DartPlant:
         self._world.addSkeleton(self._skeleton)
         self._psi_ref = float(design.prestress.q0[0])
         self._steps = 0
-        self._equilibrium = None
+        self._equilibrium: np.ndarray | None = None
         self.reset(design.prestress.q0, np.zeros(6))
 
     # -- state ---------------------------------------------------------------------------
@@ -94,7 +94,7 @@ class DartPlant:
         if self._equilibrium is None:
             from analytic.statics import equilibrium
 
-            self._equilibrium = rc.newton_equilibrium(
+            self._equilibrium = rc.solve_equilibrium(
                 self._rest_acceleration, equilibrium(self.design).q, tol=EQUILIBRIUM_TOL
             )
         self.reset(self._equilibrium, np.zeros(6))

@@ -109,7 +109,7 @@ class NewtonPlant:
             self._control = self._model.control()
         self._psi_ref = float(design.prestress.q0[0])
         self._steps = 0
-        self._equilibrium = None
+        self._equilibrium: np.ndarray | None = None
         self.reset(design.prestress.q0, np.zeros(6))
 
     # -- state ---------------------------------------------------------------------------
@@ -142,7 +142,7 @@ class NewtonPlant:
         if self._equilibrium is None:
             from analytic.statics import equilibrium
 
-            self._equilibrium = rc.newton_equilibrium(
+            self._equilibrium = rc.solve_equilibrium(
                 self._rest_acceleration,
                 equilibrium(self.design).q,
                 fd_step=FD_STEP,
