@@ -126,9 +126,9 @@ def _heave_and_roll(q_g, dt: float, duration: float):
 
 
 def _fly(plant, duration: float):
+    from tensegrity_mj.compiled.closed_loop import Domain, run_closed_loop
     from tensegrity_mj.control import ACTIVE_SADDLES, ControllerParams
-    from tensegrity_mj.loop.closed_loop import Domain, run_closed_loop
-    from tensegrity_mj.loop.experiments import design_tracker
+    from tensegrity_mj.studies.experiments import design_tracker
 
     params = ControllerParams.paper()
     tracker = design_tracker(plant, UNSEEN, ACTIVE_SADDLES, params)

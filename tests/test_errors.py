@@ -4,6 +4,8 @@ continue (SimulationError, not a ValueError); the CLI reports either as one line
 import numpy as np
 import pytest
 
+from analytic.errors import AnalyticError
+
 from tensegrity_mj import errors
 from tensegrity_mj.cli import main
 from tensegrity_mj.model.design import Design
@@ -15,7 +17,7 @@ def test_bad_input_is_a_value_error_and_a_run_failure_is_not():
         assert issubclass(cls, errors.TensegrityError) and issubclass(cls, ValueError)
     assert issubclass(errors.SimulationError, RuntimeError)
     assert not issubclass(errors.SimulationError, (ValueError, errors.TensegrityError))
-    assert errors.REPORTED_ERRORS == (errors.TensegrityError, errors.SimulationError)
+    assert errors.REPORTED_ERRORS == (errors.TensegrityError, AnalyticError, errors.SimulationError)
 
 
 def test_a_diverging_engine_raises_a_simulation_error():

@@ -28,7 +28,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from tensegrity_mj.loop import kernels
+from tensegrity_mj.compiled import kernels
 from tensegrity_mj.model.design import Design
 from tensegrity_mj.plants.mujoco_plant import DIVERGENCE_WARNINGS, MujocoPlant
 

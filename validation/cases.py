@@ -23,6 +23,8 @@ from .engines import EngineUnderTest, Method, resolve_kind
 from .error_model import Linearisation, estimator_bias, frequency_error, predict_free_response, spectral_peak
 from .harness import errors, free_response, observed_order, reference
 
+#: the cases, in the order every engine runs them and the report lists them
+CASES = ("equilibrium", "free_response", "energy", "modes", "slack", "closed_loop")
 #: perturbation exciting all six coordinates (rad, m) and their rates, about q_g; small enough
 #: that every tendon stays taut (checked), large enough to sit far above round-off
 PERTURBATION = np.array([0.03, 0.02, -0.025, 0.03, -0.02, 0.04])
@@ -267,12 +269,12 @@ SLACK_SAMPLE = 0.02  #: s
 # ------------------------------------------------------------------------------------------ 6
 def fly_elevator(plant, design, duration: float):
     """The elevator onset flown by the paper's controller on ``plant`` (designed on it, from its
-    own equilibrium, 1 ms zero-order hold), as :func:`tensegrity_mj.loop.experiments.run_experiment` does."""
+    own equilibrium, 1 ms zero-order hold), as :func:`tensegrity_mj.studies.experiments.run_experiment` does."""
+    from tensegrity_mj.compiled.closed_loop import Domain, run_closed_loop
     from tensegrity_mj.control import ACTIVE_SADDLES, ControllerParams
     from tensegrity_mj.flight import aircraft
     from tensegrity_mj.flight.motion import DesiredMotion
-    from tensegrity_mj.loop.closed_loop import Domain, run_closed_loop
-    from tensegrity_mj.loop.experiments import design_tracker
+    from tensegrity_mj.studies.experiments import design_tracker
 
     params = ControllerParams.paper()
     tracker = design_tracker(plant, design, ACTIVE_SADDLES, params)
@@ -339,8 +341,8 @@ def one_step_errors(plant, ref, design, stride: int = 1) -> tuple[float, float]:
 def paper_vs_rigid_case(out, *, duration: float = 1.5) -> dict:
     """The elevator onset on the analytic `paper` and `rigid` variants: what Appendix A changes."""
     from analytic.statics import active_tendon_selection
-    from tensegrity_mj.loop.experiments import run_experiment
     from tensegrity_mj.model.design import Design
+    from tensegrity_mj.studies.experiments import run_experiment
 
     from . import figures
 

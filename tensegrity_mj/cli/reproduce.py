@@ -92,11 +92,12 @@ class Job:
 
         from ..model.assets import cabin_mass_properties
         from ..model.files import scene_path, write_model_files
-        from ..model.mjcf import default_command, generate, q_from_qpos
+        from ..model.mjcf import generate, q_from_qpos
+        from .main import generate_command
 
         folder = self.out / "models"
         model_path = folder / "tensegrity_simulator.xml"
-        gen = generate(self.design, command=default_command(self.design, True, str(model_path)))
+        gen = generate(self.design, command=generate_command(self.design, True, str(model_path)))
         write_model_files(gen, model_path, scene="include")
         model = mujoco.MjModel.from_xml_path(str(scene_path(model_path)))  # loads from its own folder
         q_eq = q_from_qpos(gen.qpos_equilibrium)
@@ -108,9 +109,10 @@ class Job:
                                   "cabin_mass_properties": mp.as_dict(), "cabin_mass_table": mp.table()}
 
     def statics(self):
-        from analytic.statics import continuation, continuation_figure, statics_report
+        from analytic.statics import continuation, statics_report
 
         from ..io import save_figure
+        from ..outputs.plots import continuation_figure
 
         reports = {v: statics_report(self.design, None, v) for v in ("paper", "rigid")}
         write_text_atomic(self.out / "statics.json", json.dumps(reports, indent=2) + "\n")
@@ -170,9 +172,9 @@ class Job:
                        f"δ_e0 = {r['delta_e_deg']:.4f}° (−1.34 ± 0.005), T_r0 = {r['thrust']:.2f} N (1479 ± 0.5)")
 
     def experiments_stage(self, progress=None):
-        from ..loop import experiments as ex
         from ..outputs.plots import experiment_figures, robustness
         from ..outputs.runfile import save_run
+        from ..studies import experiments as ex
 
         duration = 1.0 if self.quick else ex.DEFAULT_DURATION
         figs = self.out / "figures"

@@ -21,7 +21,7 @@ configuration) and then nearest a reference ψ (the last value read), so that a 
 is continuous. Every function takes stacks (leading axes) and returns stacks; the rotations
 themselves are :mod:`.rotations`. ``tests/test_coordinates.py`` checks these maps against SciPy
 and MuJoCo (``mju_*``, ``mj_integratePos``, finite differences of its tendon lengths); the
-compiled kernels (:mod:`tensegrity_mj.loop.kernels`) mirror the formulas operation by
+compiled kernels (:mod:`tensegrity_mj.compiled.kernels`) mirror the formulas operation by
 operation, and ``tests/test_fast_path.py`` pins them to these functions.
 """
 

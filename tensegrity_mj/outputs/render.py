@@ -1,6 +1,6 @@
 """Offscreen rendering of a flown manoeuvre: MP4 (imageio-ffmpeg) and GIF (pillow), headless.
 
-The experiment is run first (:func:`tensegrity_mj.loop.experiments.run_experiment`), or a run file of
+The experiment is run first (:func:`tensegrity_mj.studies.experiments.run_experiment`), or a run file of
 ``simulate`` or ``fly`` is read (:func:`render_run_file`); the recorded states are then replayed at the
 video frame rate on a *render model*, derived from the model
 with :class:`mujoco.MjSpec` (:func:`render_spec`): the scene (floor, sky, lights) plus a mocap
@@ -42,7 +42,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..checks import positive
-from ..errors import TensegrityError
+from ..errors import TensegrityError, about
 from ..io import Reservation, atomic_path, check_writable
 from ..provenance import provenance
 
@@ -71,17 +71,20 @@ def check_options(output, *, width: int, height: int, fps: float, camera: str, d
         raise TensegrityError(f"video output {str(out)!r} must end in .mp4 or .gif")
     for name, value, lo, hi in (("width", width, MIN_SIZE[0], MAX_SIZE[0]), ("height", height, MIN_SIZE[1], MAX_SIZE[1])):
         if not isinstance(value, (int, np.integer)) or isinstance(value, bool):
-            raise TensegrityError(f"--{name} must be a whole number of pixels, got {value!r}")
+            raise about(TensegrityError(f"{name} must be a whole number of pixels, got {value!r}"), name)
         if not lo <= value <= hi or value % 2:
-            raise TensegrityError(f"--{name} must be an even number of pixels in [{lo}, {hi}] (H.264 needs even sizes), "
-                                  f"got {value}")
+            raise about(TensegrityError(f"{name} must be an even number of pixels in [{lo}, {hi}] (H.264 needs "
+                                        f"even sizes), got {value}"), name)
     fps_ok = not isinstance(fps, bool) and isinstance(fps, (int, float)) and math.isfinite(fps)
     if not (fps_ok and 1.0 <= fps <= MAX_FPS):
-        raise TensegrityError(f"--fps must be in [1, {MAX_FPS:g}] frames per second, got {fps!r}")
+        raise about(TensegrityError(f"fps must be in [1, {MAX_FPS:g}] frames per second, got {fps!r}"), "fps")
     if camera not in CAMERAS:
         raise TensegrityError(f"unknown camera {camera!r}: choose one of {', '.join(CAMERAS)}")
     if duration is not None:
-        positive("--duration", duration, "s")
+        try:
+            positive("duration", duration, "s")
+        except TensegrityError as exc:
+            raise about(exc, "duration") from None
     return output if isinstance(output, Reservation) else check_writable(out)
 
 
@@ -408,7 +411,7 @@ class Recording:
 
 
 def experiment_recording(exp) -> Recording:
-    """An :class:`~tensegrity_mj.loop.experiments.Experiment` just flown."""
+    """An :class:`~tensegrity_mj.studies.experiments.Experiment` just flown."""
     return Recording(exp.name, exp.design, exp.q_g, exp.result,
                      experiment_panel(exp.name, exp.result, exp.q_g, exp.surge, exp.backend))
 
@@ -529,7 +532,7 @@ def _write_video(frames, out, fps: float, gif: bool, comment: str) -> tuple[list
 
 
 def render_experiment(exp, output, **options) -> RenderStats:
-    """Replay ``exp`` (an :class:`~tensegrity_mj.loop.experiments.Experiment`) into ``output``: :func:`render_recording`."""
+    """Replay ``exp`` (an :class:`~tensegrity_mj.studies.experiments.Experiment`) into ``output``: :func:`render_recording`."""
     return render_recording(experiment_recording(exp), output, **options)
 
 
@@ -578,7 +581,7 @@ def render_scenario(scenario: str, output, *, design=None, duration: float | Non
                     height: int = 360, fps: float = 30.0, camera: str = "auto", gif: bool = False,
                     panel: bool = True, flight_duration: float | None = None, command=None):
     """Fly ``scenario`` on MuJoCo and render it; returns (experiment, :class:`RenderStats`)."""
-    from ..loop.experiments import experiment, run_experiment
+    from ..studies.experiments import experiment, run_experiment
 
     experiment(scenario)
     check_options(output, width=width, height=height, fps=fps, camera=camera, duration=duration)

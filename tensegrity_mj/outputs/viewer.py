@@ -14,7 +14,7 @@ MuJoCo's ``simulate``) on one of three things:
   plant, one control period per step, paced to the wall clock (the window shows the plant's
   own MjModel and MjData).
 
-Space pauses and resumes a replay or a flight. ``close_after`` closes the window after that
+Space pauses and resumes a replay or a live run. ``close_after`` closes the window after that
 many seconds of wall time; with ``screenshot`` the window's 3-D view is saved as PNG just
 before. A display is needed (X11 ``DISPLAY`` or Wayland); under CI, Xvfb provides one.
 """
@@ -31,11 +31,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import TensegrityError
+from ..errors import TensegrityError, about
 from ..io import atomic_path, check_writable
 
 KEY_SPACE = 32  #: GLFW key code of the space bar
 FRAME_S = 1.0 / 60.0  #: the window is synced at about this period
+LIVE_ROWS = 1024  #: rows a live run keeps (its monitors see every row; nothing else reads them)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -46,7 +47,7 @@ class Target:
 
 def resolve(target: str) -> Target:
     """What ``target`` names: a scenario, a model file (.xml) or a run file (.npz); one-line error otherwise."""
-    from ..loop.experiments import EXPERIMENTS
+    from ..studies.experiments import EXPERIMENTS
 
     if target in EXPERIMENTS:
         return Target("scenario", target)
@@ -62,11 +63,12 @@ def resolve(target: str) -> Target:
 
 def check_options(close_after: float | None, screenshot) -> Path | None:
     if close_after is not None and not (math.isfinite(close_after) and close_after > 0):
-        raise TensegrityError(f"--close-after must be positive (s), got {close_after:g}")
+        raise about(TensegrityError(f"close_after must be positive (s), got {close_after:g}"), "close_after")
     if screenshot is None:
         return None
     if close_after is None:
-        raise TensegrityError("--screenshot needs --close-after S (the picture is taken as the window closes)")
+        raise about(TensegrityError("screenshot needs close_after S (the picture is taken as the window closes)"),
+                    "screenshot", "close_after")
     out = Path(screenshot)
     if out.suffix.lower() != ".png":
         raise TensegrityError(f"screenshot {str(out)!r} must end in .png")
@@ -97,7 +99,7 @@ class _Show:
 
     title = ""
     duration = 0.0  #: s of simulated time it has (0: a still)
-    stopped: str | None = None  #: why a flight ended early
+    stopped: str | None = None  #: why a live run ended early
     shown = 0.0  #: simulated time on screen, s
 
     def advance(self, t: float) -> None:  # pragma: no cover - interface
@@ -169,41 +171,45 @@ class _Replay(_Show):
 
 
 class _Live(_Show):
-    """A scenario flown by the paper's controller on the MuJoCo plant, one control period per step."""
+    """A scenario flown by the paper's controller on the MuJoCo plant, one control period per step.
+
+    The run is the closed loop's :class:`~tensegrity_mj.loop.stepper.Stepper` (the reference loop
+    of ``simulate``), keeping only its latest rows; each frame advances it to the wall clock's time,
+    and its monitors decide what a fault is (the latest is shown beside the time).
+    """
 
     def __init__(self, scenario: str, design, duration: float, active=None):
-        from ..loop.experiments import prepare_flight
-        from ..loop.live import as_command, desired_state, paper_controller
+        from ..loop.stepper import Stepper
+        from ..studies.experiments import prepare_run
 
-        s = prepare_flight(scenario, design=design, duration=duration, active=active)
+        s = prepare_run(scenario, design=design, duration=duration, active=active)
         self.setup, self.plant = s, s.plant
         self.model, self.data = s.plant.model, s.plant.data
         # the plant's model has no scene lights: brighten its headlight (visual only) as the scene does
         self.model.vis.headlight.ambient[:] = 0.3
         self.model.vis.headlight.diffuse[:] = 0.6
-        self.controller, self._desired, self._command = paper_controller(s), desired_state, as_command
+        self.stepper = Stepper([s.plant], s.paper_controller(), [s.domain], bar_diameter=2 * s.nominal.bar_radius,
+                               keep=LIVE_ROWS)
+        self.stepper.reset()
         self.n = len(s.desired[0])
         self.i = 0
         self.duration = float(s.desired[0][-1])
         self.title = f"{scenario} live"
 
     def advance(self, t: float) -> None:
-        from ..errors import SimulationError
-
         target = min(int(math.floor(t / self.plant.dt + 1e-9)), self.n - 1)
         while self.i < target and self.stopped is None:
-            if self.setup.domain.violation(self.setup.desired[1][self.i]) is not None:
-                self.stopped = f"the desired motion left D at t = {self.setup.desired[0][self.i]:.3g} s"
-                break
-            cmd = self._command(self.controller(self.plant.read(), self._desired(self.setup, self.i)))
-            self.plant.set_tendons(cmd.rest_lengths, cmd.spring_rates)
-            try:
-                self.plant.step()
-            except SimulationError as exc:
-                self.stopped = str(exc)
-                break
-            self.i += 1
+            self.stepper.step(self.setup.desired_state(self.i))
+            if self.stepper.advance()[0]:
+                self.i += 1
+            else:
+                self.stopped = self.stepper.stop_reason()
         self.shown = float(self.setup.desired[0][self.i])
+
+    def cues(self) -> str:
+        """The latest fault the loop's monitors reported, if any."""
+        faults = self.stepper.faults()
+        return f"\nlast fault: {faults[-1].kind} at t = {faults[-1].time:.3g} s" if faults else ""
 
 
 def _still(path) -> _Still:
@@ -340,12 +346,12 @@ class PlaybackClock:
 def view(target: str, *, design=None, duration: float | None = None, active=None, close_after: float | None = None,
          screenshot=None, ui: bool = True) -> dict:
     """Open the viewer on ``target`` (model .xml, run .npz or scenario name); see the module docstring."""
-    from ..loop.experiments import DEFAULT_DURATION
+    from ..studies.experiments import DEFAULT_DURATION
 
     what = resolve(target)
     out = check_options(close_after, screenshot)
     if duration is not None and not (math.isfinite(duration) and duration > 0):
-        raise TensegrityError(f"--duration must be positive (s), got {duration:g}")
+        raise about(TensegrityError(f"duration must be positive (s), got {duration:g}"), "duration")
     if what.kind == "model":
         show = _still(what.value)
     elif what.kind == "run":
@@ -366,7 +372,7 @@ def grab_window(handle, path: Path) -> tuple[int, int]:
 
     display = os.environ.get("DISPLAY")
     if not display:
-        raise TensegrityError("--screenshot needs an X display (DISPLAY)")
+        raise about(TensegrityError("screenshot needs an X display (DISPLAY)"), "screenshot")
     box = window_box(display, "MuJoCo")
     try:
         image = ImageGrab.grab(xdisplay=display)

@@ -205,7 +205,7 @@ class MujocoPlant:
         here: 11 k of 252 k instructions per RK4 step of this plant (4 %) and 17 k of 171 k per
         Euler step (10 %), counted with callgrind over 1000 steps of the paper's design, where the
         Python around the calls dominates. So the plain plant calls MuJoCo's mj_step; the compiled
-        loop (:mod:`tensegrity_mj.loop.kernels`), whose step is MuJoCo's work alone, skips it and
+        loop (:mod:`tensegrity_mj.compiled.kernels`), whose step is MuJoCo's work alone, skips it and
         is pinned against this plant (tests/test_fast_path.py).
         """
         m, d = self.model, self.data
@@ -240,7 +240,7 @@ class MujocoPlant:
 
     # -- the compiled loop's view ------------------------------------------------------------
     def native(self) -> NativeHandles:
-        """Addresses of this plant's MuJoCo memory for the compiled loop (:mod:`tensegrity_mj.loop.fast_path`)."""
+        """Addresses of this plant's MuJoCo memory for the compiled loop (:mod:`tensegrity_mj.compiled.fast_path`)."""
         m, d = self.model, self.data
         arrays = (d.qpos, d.qvel, d.qacc, d.ten_J, d.ten_length, d.site_xpos, d.warning.lastinfo,
                   m.tendon_lengthspring, m.tendon_stiffness)

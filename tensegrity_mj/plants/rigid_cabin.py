@@ -20,11 +20,11 @@ import mujoco
 import numpy as np
 import scipy.optimize
 
-from ..control import spring_tensions
 from ..errors import InfeasibleError
 from ..model import geometry
 from ..model.coordinates import PaperState, paper_acceleration, paper_jacobian, paper_state, qpos_from_q, qvel_from_qd
 from ..model.rotations import euler312_to_matrix
+from ..model.tendons import spring_tensions
 
 
 class CabinTendons:

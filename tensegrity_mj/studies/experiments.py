@@ -18,13 +18,23 @@ import time
 import numpy as np
 
 from ..checks import positive
-from ..control import ACTIVE_SADDLES, ControllerParams, ControllerSetup, RobustTracker, TrackingController, spring_tensions
-from ..errors import ControllerError, TensegrityError
+from ..compiled.closed_loop import run_closed_loop
+from ..control import (
+    ACTIVE_SADDLES,
+    ControllerParams,
+    ControllerSetup,
+    DesiredState,
+    RobustTracker,
+    TrackingController,
+)
+from ..errors import ControllerError, TensegrityError, about
 from ..flight import aircraft as ac
 from ..flight.motion import DesiredMotion
+from ..loop.monitors import CHANNELS, SINGULAR_COND, Domain
+from ..loop.reference import guarantee_holds
+from ..loop.stepper import RunResult
 from ..model.design import Design
-from .closed_loop import RunResult, guarantee_holds, run_closed_loop
-from .monitors import CHANNELS, SINGULAR_COND, Domain
+from ..model.tendons import spring_tensions
 
 EXPERIMENTS = {
     "elevator": ("elevator", 1.0),
@@ -57,9 +67,10 @@ def parse_active(text: str | None) -> tuple[int, ...]:
     try:
         active = tuple(int(x) for x in str(text).split(","))
     except ValueError:
-        raise ControllerError(f"--active must be six comma-separated tendon numbers 1..12, got {text!r}") from None
+        raise about(ControllerError(f"active must be six comma-separated tendon numbers 1..12, got {text!r}"),
+                    "active") from None
     if len(active) != 6 or len(set(active)) != 6 or not all(1 <= a <= 12 for a in active):
-        raise ControllerError(f"--active must be six distinct tendon numbers in 1..12, got {text!r}")
+        raise about(ControllerError(f"active must be six distinct tendon numbers in 1..12, got {text!r}"), "active")
     return active
 
 
@@ -85,7 +96,7 @@ class Experiment:
 def equilibrium_reading(plant):
     """Reset ``plant`` to its equilibrium under gravity (``plant.reset_equilibrium()``); returns its readings there.
 
-    Public: the flight loop (:mod:`.flight`) and the experiments start every run from it.
+    Public: the cued flights (:mod:`.cued_flight`) and the experiments start every run from it.
     """
     plant.reset_equilibrium()
     return plant.read()
@@ -108,8 +119,8 @@ def design_tracker(nominal_plant, nominal: Design, active, params: ControllerPar
 
 
 @dataclasses.dataclass
-class FlightSetup:
-    """Everything a flight of one experiment needs before its first step (see :func:`prepare_flight`)."""
+class RunSetup:
+    """Everything a closed-loop run of one experiment needs before its first step (see :func:`prepare_run`)."""
 
     name: str
     backend: str
@@ -133,10 +144,20 @@ class FlightSetup:
         """What a controller factory (``simulate --controller module:function``) is given."""
         return ControllerSetup(self.nominal, float(self.plant.dt), self.equilibrium, self.active, self.params)
 
+    def paper_controller(self) -> TrackingController:
+        """The paper's controller of this setup as a Controller: eq 41's u, T^a = A^a(q)⁻¹(u0 − u), eq 38's
+        rest lengths for the active tendons, the prestress ones for the passive, spring rates k/l_r."""
+        return TrackingController(self.tracker, self.passive_rest_lengths, self.stiffness)
 
-def prepare_flight(name: str, *, backend: str = "mujoco", variant: str = "rigid", design: Design | None = None,
+    def desired_state(self, i: int) -> DesiredState:
+        """The desired motion at step ``i`` of the setup's grid."""
+        t, q, qd, qdd = self.desired
+        return DesiredState(float(t[i]), q[i], qd[i], qdd[i])
+
+
+def prepare_run(name: str, *, backend: str = "mujoco", variant: str = "rigid", design: Design | None = None,
                    duration: float = DEFAULT_DURATION, active=None, params: ControllerParams | None = None,
-                   dt: float | None = None, surge: str = "cabin", integrator: str | None = None) -> FlightSetup:
+                   dt: float | None = None, surge: str = "cabin", integrator: str | None = None) -> RunSetup:
     """The plant at its equilibrium, the controller, the desired motion and D of experiment ``name``."""
     from ..plants import make_plant
 
@@ -158,7 +179,7 @@ def prepare_flight(name: str, *, backend: str = "mujoco", variant: str = "rigid"
     q_g = r0.q.copy()
     traj = ac.run_scenario(scenario_name, t_end=duration + plant.dt)
     desired = DesiredMotion(traj, q_g, surge=surge).sample(plant.dt, t_end=duration)
-    return FlightSetup(name, backend, variant, plant_design, nominal, params, active, tracker, plant, q_g, desired,
+    return RunSetup(name, backend, variant, plant_design, nominal, params, active, tracker, plant, q_g, desired,
                        Domain.paper(q_g, nominal.base_side), nominal.prestress.rest_lengths.copy(),
                        np.full(12, nominal.stiffness), float(duration), surge, equilibrium)
 
@@ -174,9 +195,9 @@ def run_experiment(name: str, *, backend: str = "mujoco", variant: str = "rigid"
     replaces the paper's controller by the one it returns (docs/controllers.md); it is designed
     on the nominal plant, like the paper's.
     """
-    s = prepare_flight(name, backend=backend, variant=variant, design=design, duration=duration, active=active,
+    s = prepare_run(name, backend=backend, variant=variant, design=design, duration=duration, active=active,
                        params=params, dt=dt, surge=surge, integrator=integrator)
-    controller = TrackingController(s.tracker, s.passive_rest_lengths, s.stiffness)
+    controller = s.paper_controller()
     if controller_factory is not None:
         controller = _user_controller(controller_factory, s.controller_setup())
     start = time.perf_counter()
