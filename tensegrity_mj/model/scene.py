@@ -46,10 +46,15 @@ class SceneLayout:
     @classmethod
     def of(cls, design: Design) -> SceneLayout:
         l = design.bar_length
-        s = 2 * l * math.cos(design.delta) + l
+        return cls.of_scale(2 * l * math.cos(design.delta) + l, -0.04 * l)
+
+    @classmethod
+    def of_scale(cls, s: float, floor_z: float) -> SceneLayout:
+        """The layout of a structure of height scale ``s`` (m) standing on a floor at ``floor_z``
+        (another motion base's scene uses it with its own scale)."""
         lights = (((0.0, 0.0, 2.5 * s), (0.0, 0.0, -1.0), None, True),
                   ((s, -s, 2 * s), (-1.0, 1.0, -2.0), (0.4, 0.4, 0.4), False))
-        return cls(s, 4.0 * s, -0.04 * l, lights)
+        return cls(s, 4.0 * s, floor_z, lights)
 
     @property
     def center(self) -> tuple:
@@ -57,9 +62,10 @@ class SceneLayout:
         return (0.0, 0.0, 0.5 * self.scale)
 
 
-def scene_lines(design: Design) -> list[str]:
-    """The scene's children of ``<mujoco>`` (statistic, visual, asset, worldbody) as MJCF text lines."""
-    lay = SceneLayout.of(design)
+def scene_lines(design: Design, layout: SceneLayout | None = None) -> list[str]:
+    """The scene's children of ``<mujoco>`` (statistic, visual, asset, worldbody) as MJCF text lines
+    (``layout``: the design's tensegrity by default)."""
+    lay = layout or SceneLayout.of(design)
     h, g, s = HEADLIGHT, GROUND, SKY
     lights = [f'    <light pos="{_v(pos)}" dir="{_v(d)}"' + (f' diffuse="{_v(diffuse)}"' if diffuse else "")
               + (' directional="true"' if directional else "") + "/>" for pos, d, diffuse, directional in lay.lights]
@@ -86,19 +92,20 @@ def scene_lines(design: Design) -> list[str]:
     ]
 
 
-def scene_xml(design: Design, model_file: str) -> str:
+def scene_xml(design: Design, model_file: str, layout: SceneLayout | None = None,
+              model_name: str = SCENE_MODEL_NAME) -> str:
     """The text of a scene file that includes ``model_file`` (a path relative to the scene)."""
-    return "\n".join([f'<mujoco model="{SCENE_MODEL_NAME}">', f'  <include file="{model_file}"/>',
-                      *scene_lines(design), "</mujoco>"]) + "\n"
+    return "\n".join([f'<mujoco model="{model_name}">', f'  <include file="{model_file}"/>',
+                      *scene_lines(design, layout), "</mujoco>"]) + "\n"
 
 
-def add_scene(spec, design: Design):
+def add_scene(spec, design: Design, layout: SceneLayout | None = None, model_name: str = SCENE_MODEL_NAME):
     """Add the floor, sky, lights and viewpoint of :func:`scene_xml` to ``spec`` (a
     :class:`mujoco.MjSpec` of the model); returns ``spec``."""
     import mujoco
 
-    lay = SceneLayout.of(design)
-    spec.modelname = SCENE_MODEL_NAME
+    lay = layout or SceneLayout.of(design)
+    spec.modelname = model_name
     spec.stat.center, spec.stat.extent = lay.center, lay.scale
     head = spec.visual.headlight
     head.diffuse, head.ambient, head.specular = HEADLIGHT["diffuse"], HEADLIGHT["ambient"], HEADLIGHT["specular"]
