@@ -45,6 +45,7 @@ lock: venv
 
 models: venv
 	$(BIN)/tensegrity-mj generate -o models/tensegrity_simulator.xml --scene
+	$(BIN)/tensegrity-mj generate --base stewart -o models/stewart_platform.xml --scene
 
 bench: venv
 	$(BIN)/python benchmarks/run.py

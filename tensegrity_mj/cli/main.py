@@ -79,6 +79,11 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     if Path(args.output).suffix.lower() != ".xml":
         raise TensegrityError(f"output {args.output!r} must end in .xml")
     design = design_from_args(args)
+    if args.base == "stewart":  # the same-footprint hexapod (tensegrity_mj/stewart/)
+        from ..stewart.mjcf import generate_command
+
+        print(generate_command(design, args.output, args.scene))
+        return 0
     files.refuse_foreign(args.output, args.scene)
     # The model inlines its meshes (it loads alone, from any folder); the same meshes go to
     # NAME_assets/ beside it as STL, the scene to NAME_scene.xml: every file is named for its model.
@@ -302,11 +307,15 @@ def _model_and_statics_commands() -> list[dict]:
                          "keyframes 'prestress' and 'equilibrium'; with --scene also NAME_scene.xml (floor, sky, "
                          "lights); the meshes as STL in NAME_assets/. Every file is named for its model.",
              examples=("tensegrity-mj generate -o models/tensegrity_simulator.xml --scene",
-                       "tensegrity-mj generate -o light.xml --mass 100 --inertia 200 260 330 --scene standalone"),
+                       "tensegrity-mj generate -o light.xml --mass 100 --inertia 200 260 330 --scene standalone",
+                       "tensegrity-mj generate --base stewart -o models/stewart_platform.xml --scene"),
              options=(option(*OUTPUT, required=True, metavar="NAME.xml", help="model file to write (.xml)"),
                       option("--scene", nargs="?", const="include", choices=("include", "standalone"), default=None,
                              help="also write NAME_scene.xml: 'include' (when given alone) includes NAME.xml beside "
-                                  "it, 'standalone' is one self-contained file")),
+                                  "it, 'standalone' is one self-contained file"),
+                      option("--base", choices=("tensegrity", "stewart"), default="tensegrity",
+                             help="the motion base: the tensegrity, or a Stewart platform of the design's footprint "
+                                  "(docs/stewart.md)")),
              design_arguments=add_design_arguments),
         dict(name="design", func=_cmd_design, help="print a design and its prestressable configuration",
              description="Print the design, its prestressable configuration q0 and rest lengths (eqs 16-25).",

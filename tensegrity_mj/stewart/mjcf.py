@@ -298,3 +298,51 @@ def generate(design: Design | None = None, *, command: str | None = None) -> Gen
     xml = _model_xml(g, timestep, ctrl, command)
     mujoco.MjModel.from_xml_string(xml)  # never hand out a model MuJoCo refuses
     return GeneratedStewart(g, xml, timestep, home_qpos(g), ctrl, command)
+
+
+def planned_files(model_path, scene: str | None) -> list:
+    """The files :func:`write_model_files` writes: ``NAME.xml`` and, with a scene, ``NAME_scene.xml``
+    (the meshes are inlined; the tensegrity's STL folder is not repeated)."""
+    from pathlib import Path
+
+    from ..model.files import scene_path
+
+    p = Path(model_path)
+    return [p, *([scene_path(p)] if scene else [])]
+
+
+def write_model_files(generated: GeneratedStewart, model_path, *, scene: str | None = None) -> list:
+    """Write the model as ``model_path`` and, with ``scene`` ('include' or 'standalone'), its scene
+    beside it, each atomically; a file that belongs to another model is refused first
+    (:func:`tensegrity_mj.model.files.refuse_foreign`). ``model_path`` may be a Reservation."""
+    from pathlib import Path
+
+    from ..errors import TensegrityError
+    from ..io import write_text_atomic
+    from ..model.files import SCENES, refuse_foreign, scene_path
+
+    if scene is not None and scene not in SCENES:
+        raise TensegrityError(f"scene must be one of {', '.join(SCENES)}, got {scene!r}")
+    p = Path(model_path)
+    if p.suffix.lower() != ".xml":
+        raise TensegrityError(f"model output {str(p)!r} must end in .xml")
+    refuse_foreign(p, scene)
+    written = [write_text_atomic(model_path, generated.xml)]
+    if scene:
+        text = generated.scene_xml(p.name) if scene == "include" else generated.standalone_scene_xml()
+        written.append(write_text_atomic(scene_path(p), text))
+    return written
+
+
+def generate_command(design: Design, output: str, scene: str | None) -> str:
+    """``generate --base stewart``: write the files, return the line the CLI prints."""
+    from ..io import reserved
+    from ..model.files import refuse_foreign
+
+    refuse_foreign(output, scene)
+    with reserved(*planned_files(output, scene)) as (out, *_):
+        model = generate(design, command=default_command(design, scene, str(output)))
+        written = write_model_files(model, out, scene=scene)
+    g = model.geometry
+    return (f"wrote {', '.join(str(p) for p in written)} (timestep {model.timestep:g} s, home Z = {g.home[5]:.4f} m, "
+            f"legs {g.leg_length_min:.4f} .. {g.leg_length_max:.4f} m)")
