@@ -1,4 +1,4 @@
-"""The Stewart platform's geometry: footprint, proportions, leg kinematics, statics, and the datasheet."""
+"""The Stewart platform's geometry: footprint, proportions, leg kinematics, statics, datasheet."""
 
 import math
 
@@ -24,7 +24,9 @@ def geometry():
 def random_poses(geometry, n, seed=3):
     """Poses around home inside the workspace (±10°, ±0.2 m)."""
     rng = np.random.default_rng(seed)
-    return geometry.home + rng.uniform(-1, 1, (n, 6)) * np.array([*(math.radians(10),) * 3, 0.2, 0.2, 0.2])
+    return geometry.home + rng.uniform(-1, 1, (n, 6)) * np.array(
+        [*(math.radians(10),) * 3, 0.2, 0.2, 0.2]
+    )
 
 
 @pytest.mark.parametrize("base_side", [3.33, 2.5])
@@ -37,17 +39,26 @@ def test_footprint_and_proportions_are_the_moog_class_scaled(base_side):
     # base joints on the base triangle's circumcircle, in its plane; platform joints at σ·0.572 m
     np.testing.assert_allclose(np.linalg.norm(g.base_joints, axis=1), radius, rtol=4 * EPS)
     np.testing.assert_array_equal(g.base_joints[:, 2], 0.0)
-    np.testing.assert_allclose(np.linalg.norm(g.platform_joints, axis=1), sigma * ds.PLATFORM_RADIUS, rtol=4 * EPS)
+    np.testing.assert_allclose(
+        np.linalg.norm(g.platform_joints, axis=1), sigma * ds.PLATFORM_RADIUS, rtol=4 * EPS
+    )
     # the two joints of each pair sit σ·0.102 m either side of the pair's centre line
-    for joints, half in ((g.base_joints, ds.BASE_HALF_SPACING), (g.platform_joints, ds.PLATFORM_HALF_SPACING)):
-        spacing = sorted(np.linalg.norm(joints[i] - joints[j]) for i in range(6) for j in range(i + 1, 6))
+    for joints, half in (
+        (g.base_joints, ds.BASE_HALF_SPACING),
+        (g.platform_joints, ds.PLATFORM_HALF_SPACING),
+    ):
+        spacing = sorted(
+            np.linalg.norm(joints[i] - joints[j]) for i in range(6) for j in range(i + 1, 6)
+        )
         assert spacing[:3] == pytest.approx([2 * sigma * half] * 3, rel=1e-12)
     # settled at σ·0.478 m with every leg at L_min; stroke σ·0.34 m; home level at mid-stroke
     settled = g.home.copy()
     settled[5] = sigma * ds.SETTLED_HEIGHT
     np.testing.assert_allclose(g.leg_lengths(settled), g.leg_length_min, rtol=1e-14)
     assert g.stroke == pytest.approx(sigma * ds.LEG_STROKE, rel=1e-13)
-    np.testing.assert_allclose(g.leg_lengths(g.home), 0.5 * (g.leg_length_min + g.leg_length_max), rtol=1e-14)
+    np.testing.assert_allclose(
+        g.leg_lengths(g.home), 0.5 * (g.leg_length_min + g.leg_length_max), rtol=1e-14
+    )
     np.testing.assert_array_equal(g.home[:5], 0.0)
 
 
@@ -62,12 +73,18 @@ def test_leg_jacobian_matches_central_differences(geometry):
     and arms of 1.4 m) plus rounding ε·L/h ≈ 6e-11; 1e-9 leaves a margin of ten."""
     h = 1e-5
     for q in random_poses(geometry, 5):
-        fd = np.array([(geometry.leg_lengths(q + h * e) - geometry.leg_lengths(q - h * e)) / (2 * h) for e in np.eye(6)])
+        fd = np.array(
+            [
+                (geometry.leg_lengths(q + h * e) - geometry.leg_lengths(q - h * e)) / (2 * h)
+                for e in np.eye(6)
+            ]
+        )
         np.testing.assert_allclose(geometry.leg_jacobian(q), fd, atol=1e-9)
 
 
 def test_universal_angles_turn_each_leg_onto_its_axis(geometry):
-    """F_i Rx(α) Ry(β) e3 is the leg's direction (the hinges' composition, as MuJoCo's body of two hinges)."""
+    """F_i Rx(α) Ry(β) e3 is the leg's direction (the hinges composed as in MuJoCo's body of two
+    hinges)."""
     poses = random_poses(geometry, 10)
     angles = geometry.universal_angles(poses)
     vec = geometry.leg_vectors(poses)
@@ -99,7 +116,8 @@ def plant():
 
 def static_residual(plant, q, forces):
     """Virtual work with MuJoCo's own Jacobians and gravity: the leg forces hold the closed chain
-    at rest at q when Nᵀ(τ_actuators − τ_gravity) = 0 for N a basis of the motions the connects allow."""
+    at rest at q when Nᵀ(τ_actuators − τ_gravity) = 0, N a basis of the motions the connects
+    allow."""
     plant.reset(q, np.zeros(6))
     m, d = plant.model, plant.data
     jac = np.zeros((18, m.nv))
@@ -107,7 +125,7 @@ def static_residual(plant, q, forces):
     for i in range(6):
         mujoco.mj_jacSite(m, d, jp, jr, m.site(f"leg{i + 1}_tip").id)
         mujoco.mj_jacSite(m, d, jq, jr, m.site(f"platform_joint_{i + 1}").id)
-        jac[3 * i:3 * i + 3] = jp - jq
+        jac[3 * i : 3 * i + 3] = jp - jq
     null = np.linalg.svd(jac)[2][18:].T  # (24, 6): the closed chain's six motions
     tau = np.zeros(m.nv)
     tau[[m.joint(f"leg{n}").dofadr[0] for n in range(1, 7)]] = forces
@@ -120,8 +138,12 @@ def test_leg_statics_hold_the_closed_chain_at_rest(geometry, plant):
     residual of rounding only. The model file prints 12 significant digits (joints, masses: 5e-13
     relative), which the 6×6 leg statics amplify by its condition number (≈ 10): 1e-10."""
     for q in [geometry.home, *random_poses(geometry, 3)]:
-        forces = leg_forces(geometry, q, np.array([0.0, 0.0, geometry.design.mass * geometry.design.gravity]),
-                            np.zeros(3))
+        forces = leg_forces(
+            geometry,
+            q,
+            np.array([0.0, 0.0, geometry.design.mass * geometry.design.gravity]),
+            np.zeros(3),
+        )
         assert static_residual(plant, q, forces) < 1e-10
         # without the legs' weight the forces are visibly wrong: the check can fail
         bare = forces - leg_forces(geometry, q, np.zeros(3), np.zeros(3))
@@ -129,11 +151,13 @@ def test_leg_statics_hold_the_closed_chain_at_rest(geometry, plant):
 
 
 def test_inverse_dynamics_is_newton_euler_of_the_cabin(geometry):
-    """The leg forces' wrench on the cabin minus the legs' weight is M_t(Ẍ + g e3) and R(Jω̇ + ω×Jω)."""
+    """The leg forces' wrench on the cabin, less the legs' weight's, is M_t Ẍ and R(Jω̇ + ω×Jω)."""
     rng = np.random.default_rng(5)
     q = random_poses(geometry, 1)[0]
     qd, qdd = rng.normal(size=6) * 0.3, rng.normal(size=6)
-    f = inverse_dynamics(geometry, q, qd, qdd) - inverse_dynamics(geometry, q, np.zeros(6), np.zeros(6))
+    f = inverse_dynamics(geometry, q, qd, qdd) - inverse_dynamics(
+        geometry, q, np.zeros(6), np.zeros(6)
+    )
     # the difference is the pure inertial wrench, carried by the legs along their axes
     s = geometry.legs_at(q)
     force = (s.unit * f[:, None]).sum(axis=0)
@@ -146,7 +170,9 @@ def test_inverse_dynamics_is_newton_euler_of_the_cabin(geometry):
     w, wdot = om @ qd[:3], om @ qdd[:3] + omega_dot_terms(q, qd)
     inertia = np.array(d.inertia)
     np.testing.assert_allclose(force, d.mass * qdd[3:], atol=1e-9)
-    np.testing.assert_allclose(moment, s.rot @ (inertia * wdot + np.cross(w, inertia * w)), atol=1e-9)
+    np.testing.assert_allclose(
+        moment, s.rot @ (inertia * wdot + np.cross(w, inertia * w)), atol=1e-9
+    )
 
 
 def test_speed_and_force_limits_are_what_the_datasheet_asks(geometry):
@@ -163,13 +189,24 @@ def test_speed_and_force_limits_are_what_the_datasheet_asks(geometry):
 
 #: the geometry's single-axis range ends over the datasheet's, less 1 (measured; docs/stewart.md):
 #: within 10 % on surge aft, sway, roll and pitch; heave, yaw and surge forward exceed the datasheet
-DEVIATIONS = {("surge", 0): 0.0906, ("surge", 1): 0.1389, ("sway", 0): -0.0214, ("sway", 1): -0.0214,
-              ("heave", 0): 0.2869, ("heave", 1): 0.1435, ("roll", 0): 0.0121, ("roll", 1): 0.0121,
-              ("pitch", 0): -0.0225, ("pitch", 1): 0.0619, ("yaw", 0): 0.1703, ("yaw", 1): 0.1703}
+DEVIATIONS = {
+    ("surge", 0): 0.0906,
+    ("surge", 1): 0.1389,
+    ("sway", 0): -0.0214,
+    ("sway", 1): -0.0214,
+    ("heave", 0): 0.2869,
+    ("heave", 1): 0.1435,
+    ("roll", 0): 0.0121,
+    ("roll", 1): 0.0121,
+    ("pitch", 0): -0.0225,
+    ("pitch", 1): 0.0619,
+    ("yaw", 0): 0.1703,
+    ("yaw", 1): 0.1703,
+}
 
 
 def test_single_axis_excursions_against_the_datasheet(geometry):
-    """Ranges recomputed from the geometry (stroke, joints, clearance), translations scaled back by σ.
+    """Ranges recomputed from the geometry (stroke, joints, clearance), translations over σ.
     Each deviation is pinned to 0.1 percentage point (the ranges' resolution, 1 mm/σ over 0.18 m and
     0.05° over 21°, is 0.25 %, and the bisection refines that by 1024)."""
     ranges = axis_ranges(geometry)
@@ -184,3 +221,35 @@ def test_single_axis_excursions_against_the_datasheet(geometry):
         within += abs(deviation) <= 0.10
         assert deviation > -0.03, "the geometry reaches (nearly) every end the datasheet rates"
     assert within == 7
+
+
+def test_cueing_constraints_are_the_leg_margins_linearized(geometry):
+    """The 24 linear margins against the nonlinear ones: exact in c̈ (the forces are linear in q̈ at
+    rest), second order in c (halving c quarters the error, to within 10 %)."""
+    from tensegrity_mj.flight.cueing import paper_map
+    from tensegrity_mj.stewart.cueing import leg_constraints
+
+    lim = leg_limits(geometry)
+    lc = leg_constraints(geometry, lim)
+    m = paper_map(geometry.home[0])
+
+    def margins(c, cdd):
+        q = geometry.home + m @ c
+        lengths = geometry.leg_lengths(q)
+        f = inverse_dynamics(geometry, q, np.zeros(6), m @ cdd)
+        return np.concatenate(
+            [lengths - lim.length_min, lim.length_max - lengths, lim.force - f, lim.force + f]
+        )
+
+    np.testing.assert_allclose(margins(np.zeros(6), np.zeros(6)), lc.value, rtol=1e-14)
+    cdd = np.array([1.0, -2.0, 3.0, 0.5, -0.4, 0.3])
+    np.testing.assert_allclose(
+        margins(np.zeros(6), cdd), lc.value + lc.accel @ cdd, rtol=0, atol=1e-9
+    )
+    c = np.array([0.02, -0.03, 0.01, 0.02, -0.01, 0.015])
+    err = [
+        np.abs(margins(s * c, np.zeros(6)) - (lc.value + lc.pose @ (s * c))).max()
+        for s in (1.0, 0.5)
+    ]
+    assert err[0] / err[1] == pytest.approx(4.0, rel=0.1)
+    assert (lc.value > 0).all() and (lc.floor == 0).all()

@@ -1,4 +1,5 @@
-"""The Stewart platform's MuJoCo model and plant: structure, closure, readings, holding home, files, CLI."""
+"""The Stewart platform's MuJoCo model and plant: structure, closure, readings, holding home,
+files and the CLI."""
 
 import math
 from pathlib import Path
@@ -27,11 +28,20 @@ def plant():
 def test_model_structure_and_names(plant):
     m = plant.model
     d = Design.paper()
-    assert (m.nq, m.nv, m.nu, m.neq) == (25, 24, 6, 6)  # free cabin + 6 × (2 hinges, 1 slide); 6 connects
+    assert (m.nq, m.nv, m.nu, m.neq) == (
+        25,
+        24,
+        6,
+        6,
+    )  # free cabin + 6 × (2 hinges, 1 slide); 6 connects
     assert m.joint("cabin").type == mujoco.mjtJoint.mjJNT_FREE and m.joint("cabin").qposadr[0] == 0
-    assert m.body("cabin").mass[0] == pytest.approx(d.mass) and np.allclose(m.body("cabin").inertia, d.inertia)
+    assert m.body("cabin").mass[0] == pytest.approx(d.mass) and np.allclose(
+        m.body("cabin").inertia, d.inertia
+    )
     for n in range(1, 7):
-        assert m.joint(f"leg{n}_u1").type == m.joint(f"leg{n}_u2").type == mujoco.mjtJoint.mjJNT_HINGE
+        assert (
+            m.joint(f"leg{n}_u1").type == m.joint(f"leg{n}_u2").type == mujoco.mjtJoint.mjJNT_HINGE
+        )
         assert m.joint(f"leg{n}").type == mujoco.mjtJoint.mjJNT_SLIDE
         assert m.eq(f"leg{n}_spherical").type == mujoco.mjtEq.mjEQ_CONNECT
         assert m.actuator(f"leg{n}").trnid[0] == m.joint(f"leg{n}").id
@@ -71,13 +81,21 @@ def test_reset_closes_every_leg_and_reads_back_the_state(plant):
         np.testing.assert_allclose(r.lengths, g.leg_lengths(q), atol=1e-12)
         np.testing.assert_allclose(r.rates, g.leg_rates(q, qd), atol=1e-12)
         np.testing.assert_allclose(r.universal, g.universal_angles(q), atol=1e-12)
-        np.testing.assert_allclose(r.spherical, g.spherical_angles(q), atol=1e-9)  # arctan2 of two readings
+        np.testing.assert_allclose(
+            r.spherical, g.spherical_angles(q), atol=1e-9
+        )  # arctan2 of two readings
         np.testing.assert_allclose(r.jacobian, g.leg_jacobian(q))
         vel = np.zeros(6)
-        for n in range(1, 7):  # the tips' velocities equal the platform joints' (the connects' rows)
-            mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_SITE, m.site(f"leg{n}_tip").id, vel, 0)
+        for n in range(
+            1, 7
+        ):  # the tips' velocities equal the platform joints' (the connects' rows)
+            mujoco.mj_objectVelocity(
+                m, d, mujoco.mjtObj.mjOBJ_SITE, m.site(f"leg{n}_tip").id, vel, 0
+            )
             v_tip = vel[3:].copy()
-            mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_SITE, m.site(f"platform_joint_{n}").id, vel, 0)
+            mujoco.mj_objectVelocity(
+                m, d, mujoco.mjtObj.mjOBJ_SITE, m.site(f"platform_joint_{n}").id, vel, 0
+            )
             np.testing.assert_allclose(v_tip, vel[3:], atol=2e-11)
 
 
@@ -123,13 +141,20 @@ def test_servo_holds_home_under_gravity_without_warnings(plant):
 
 def test_committed_model_matches_a_fresh_generation():
     committed = (REPO / "models" / "stewart_platform.xml").read_text()
-    gen = generate(Design.paper(), command="tensegrity-mj generate --base stewart -o models/stewart_platform.xml "
-                                           "--scene")
+    gen = generate(
+        Design.paper(),
+        command="tensegrity-mj generate --base stewart -o models/stewart_platform.xml --scene",
+    )
     assert_same_model_text(committed, gen.xml)
-    assert (REPO / "models" / "stewart_platform_scene.xml").read_text() == gen.scene_xml("stewart_platform.xml")
+    assert (REPO / "models" / "stewart_platform_scene.xml").read_text() == gen.scene_xml(
+        "stewart_platform.xml"
+    )
     from importlib import metadata
 
-    assert PROVENANCE_PHRASE.search(gen.xml).groups() == (metadata.version("tensegrity-mj"), mujoco.__version__)
+    assert PROVENANCE_PHRASE.search(gen.xml).groups() == (
+        metadata.version("tensegrity-mj"),
+        mujoco.__version__,
+    )
 
 
 def test_scenes_load_and_hold_the_keyframe_without_warnings(tmp_path):
@@ -146,27 +171,49 @@ def test_scenes_load_and_hold_the_keyframe_without_warnings(tmp_path):
         for _ in range(200):
             mujoco.mj_step(scene, data)
         assert_no_warnings(data)
-        # the static forces alone hold home over 0.2 s: only the connects' settling (≲ 0.1 mm) moves it
+        # the static forces alone hold home over 0.2 s: only the connects' settling (≲ 0.1 mm)
+        # moves it
         np.testing.assert_allclose(data.qpos[:3], gen.qpos_home[:3], atol=1e-4)
 
 
 def test_generate_base_stewart_cli(tmp_path):
     out = tmp_path / "sub" / "hexapod.xml"
-    assert main(["generate", "--base", "stewart", "-o", str(out), "--base-side", "2.5", "--mass", "90",
-                 "--scene"]) == 0
+    assert (
+        main(
+            [
+                "generate",
+                "--base",
+                "stewart",
+                "-o",
+                str(out),
+                "--base-side",
+                "2.5",
+                "--mass",
+                "90",
+                "--scene",
+            ]
+        )
+        == 0
+    )
     model = mujoco.MjModel.from_xml_path(str(out))
     assert model.body("cabin").mass[0] == pytest.approx(90.0)
     joints = np.array([model.site(f"base_joint_{n}").pos for n in range(1, 7)])
     np.testing.assert_allclose(np.linalg.norm(joints, axis=1), 2.5 / math.sqrt(3), rtol=1e-11)
     assert "Regenerate: tensegrity-mj generate --base stewart -o " in out.read_text()
     assert "--base-side 2.5 --mass 90 --scene" in out.read_text()
-    assert mujoco.MjModel.from_xml_path(str(out.with_name("hexapod_scene.xml"))).ngeom == model.ngeom + 1
+    assert (
+        mujoco.MjModel.from_xml_path(str(out.with_name("hexapod_scene.xml"))).ngeom
+        == model.ngeom + 1
+    )
 
 
-@pytest.mark.parametrize("args,message", [
-    (["-o", "m.txt"], "must end in .xml"),
-    (["-o", "m.xml", "--base-side", "-1"], "base_side must be positive and finite (m)"),
-])
+@pytest.mark.parametrize(
+    "args,message",
+    [
+        (["-o", "m.txt"], "must end in .xml"),
+        (["-o", "m.xml", "--base-side", "-1"], "base_side must be positive and finite (m)"),
+    ],
+)
 def test_generate_base_stewart_bad_input(tmp_path, monkeypatch, capsys, args, message):
     monkeypatch.chdir(tmp_path)
     assert main(["generate", "--base", "stewart", *args]) == 2
@@ -178,3 +225,26 @@ def test_generate_unknown_base_is_a_usage_error(capsys):
     with pytest.raises(SystemExit) as exc:
         main(["generate", "--base", "hexapod", "-o", "m.xml"])
     assert exc.value.code == 2 and "invalid choice: 'hexapod'" in capsys.readouterr().err
+
+
+def test_scalar_cabin_state_is_the_coordinates_modules():
+    """The plant's per-step conversion against tensegrity_mj.model.coordinates (the one
+    implementation): the same formulas, the same numbers to a few ulp."""
+    from tensegrity_mj.model.coordinates import paper_acceleration, paper_state
+    from tensegrity_mj.stewart.plant import cabin_acceleration, cabin_state
+
+    rng = np.random.default_rng(2)
+    for _ in range(20):
+        quat = rng.normal(size=4)
+        qpos = np.concatenate(
+            [rng.normal(size=3), quat / np.linalg.norm(quat) * rng.uniform(0.9, 1.1)]
+        )
+        qvel, qacc = rng.normal(size=6), rng.normal(size=6)
+        psi_ref = rng.uniform(-7, 7)
+        ref = paper_state(qpos, qvel, psi_ref)
+        q, qd = cabin_state(qpos, qvel, psi_ref)
+        np.testing.assert_allclose(q, ref.q, rtol=1e-14, atol=1e-14)
+        np.testing.assert_allclose(qd, ref.qd, rtol=1e-12, atol=1e-13)
+        np.testing.assert_allclose(
+            cabin_acceleration(qacc, q, qd), paper_acceleration(qacc, ref), rtol=1e-12, atol=1e-12
+        )

@@ -88,8 +88,12 @@ class ServoGains:
     effective_mass: float  #: μ_max, kg
 
     @classmethod
-    def for_geometry(cls, geometry: StewartGeometry, bandwidth_hz: float = BANDWIDTH_HZ,
-                     damping_ratio: float = DAMPING_RATIO) -> ServoGains:
+    def for_geometry(
+        cls,
+        geometry: StewartGeometry,
+        bandwidth_hz: float = BANDWIDTH_HZ,
+        damping_ratio: float = DAMPING_RATIO,
+    ) -> ServoGains:
         """k_p = ω_n² μ_max, k_d = 2 ζ ω_n μ_max with ω_n = 2π ``bandwidth_hz``."""
         w = 2.0 * math.pi * positive("bandwidth", bandwidth_hz, "Hz", error=ControllerError)
         zeta = positive("damping ratio", damping_ratio, error=ControllerError)
@@ -98,9 +102,12 @@ class ServoGains:
 
 
 class LegServo:
-    """Inverse kinematics and a PD servo on each leg with inverse-dynamics feedforward (module docstring)."""
+    """Inverse kinematics and a PD servo on each leg with inverse-dynamics feedforward (module
+    docstring)."""
 
-    def __init__(self, geometry: StewartGeometry, limits: LegLimits, gains: ServoGains | None = None):
+    def __init__(
+        self, geometry: StewartGeometry, limits: LegLimits, gains: ServoGains | None = None
+    ):
         self.geometry = geometry
         self.limits = limits
         self.gains = gains or ServoGains.for_geometry(geometry)
@@ -116,7 +123,11 @@ class LegServo:
     def command(self, reading, lengths, rates, feedforward) -> LegCommand:
         """The servo law on one reading for the references of one step."""
         k = self.gains
-        requested = feedforward + k.stiffness * (lengths - reading.lengths) + k.damping * (rates - reading.rates)
+        requested = (
+            feedforward
+            + k.stiffness * (lengths - reading.lengths)
+            + k.damping * (rates - reading.rates)
+        )
         forces = np.clip(requested, -self.limits.force, self.limits.force)
         return LegCommand(forces, requested, lengths, rates)
 

@@ -52,7 +52,9 @@ from ..model.rotations import omega_matrix
 from . import datasheet as ds
 
 BASE_PAIR_AZIMUTHS = np.radians([60.0, 180.0, 300.0])  #: centres of the base joint pairs in e
-PLATFORM_PAIR_AZIMUTHS = np.radians([0.0, 120.0, 240.0])  #: centres of the platform joint pairs in s
+PLATFORM_PAIR_AZIMUTHS = np.radians(
+    [0.0, 120.0, 240.0]
+)  #: centres of the platform joint pairs in s
 #: each hinge of a universal joint turns at most this far from its position at home (rad);
 #: cardan joints reach 45°; 40° keeps a margin. It does not bind on any single axis here.
 UNIVERSAL_LIMIT = math.radians(40.0)
@@ -80,7 +82,9 @@ def _leg_order(base: np.ndarray, platform: np.ndarray) -> np.ndarray:
     az_p = np.arctan2(platform[:, 1], platform[:, 0])
     gap = np.abs(np.angle(np.exp(1j * (az_b[:, None] - az_p[None, :]))))
     order = np.argmin(gap, axis=1)
-    if sorted(order.tolist()) != list(range(6)):  # pragma: no cover (the fixed layout pairs one to one)
+    if sorted(order.tolist()) != list(
+        range(6)
+    ):  # pragma: no cover (the fixed layout pairs one to one)
         raise AssertionError("the joint layout does not pair base and platform joints one to one")
     return order
 
@@ -121,7 +125,8 @@ class LegBuild:
     def first_moment(self, leg_length):
         """Σ m_k c_k about the base joint (kg m): housing centre at h/2, rod centre at L − r_l/2."""
         return self.housing_mass * 0.5 * self.housing_length + self.rod_mass * (
-            np.asarray(leg_length) - 0.5 * self.rod_length)
+            np.asarray(leg_length) - 0.5 * self.rod_length
+        )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -161,14 +166,20 @@ class StewartGeometry:
         radius = design.base_side / math.sqrt(3.0)
         scale = radius / ds.BASE_RADIUS
         base = _pair_joints(radius, scale * ds.BASE_HALF_SPACING, BASE_PAIR_AZIMUTHS)
-        platform = _pair_joints(scale * ds.PLATFORM_RADIUS, scale * ds.PLATFORM_HALF_SPACING, PLATFORM_PAIR_AZIMUTHS)
+        platform = _pair_joints(
+            scale * ds.PLATFORM_RADIUS, scale * ds.PLATFORM_HALF_SPACING, PLATFORM_PAIR_AZIMUTHS
+        )
         platform = platform[_leg_order(base, platform)]
-        reach = float(np.linalg.norm(platform[0, :2] - base[0, :2]))  # the same for every leg (symmetry)
+        reach = float(
+            np.linalg.norm(platform[0, :2] - base[0, :2])
+        )  # the same for every leg (symmetry)
         l_min = math.hypot(reach, scale * ds.SETTLED_HEIGHT)
         l_max = l_min + scale * ds.LEG_STROKE
         z_home = math.sqrt((0.5 * (l_min + l_max)) ** 2 - reach**2)
         home = np.array([0.0, 0.0, 0.0, 0.0, 0.0, z_home])
-        return cls(design, scale, base, platform, l_min, l_max, home, LegBuild.of(design.bar_radius, l_min))
+        return cls(
+            design, scale, base, platform, l_min, l_max, home, LegBuild.of(design.bar_radius, l_min)
+        )
 
     # -- derived constants ---------------------------------------------------------------
     @property
@@ -206,7 +217,7 @@ class StewartGeometry:
         return _rotations(q.reshape(-1, 6)).reshape(q.shape[:-1] + (3, 3))
 
     def legs_at(self, q) -> LegState:
-        """Every leg's rotation-dependent terms at poses q (..., 6), computed once (:class:`LegState`)."""
+        """Every leg's terms at poses q (..., 6), computed once (:class:`LegState`)."""
         q = np.asarray(q, dtype=float)
         rot = self.rotations(q)
         arm = np.swapaxes(rot @ self.platform_joints.T, -1, -2)  # R p_i (..., 6, 3)
@@ -269,29 +280,41 @@ class StewartGeometry:
         top = s.top.reshape(-1, 6, 3)
         i, j = (np.array(k) for k in zip(*LEG_PAIRS))
         n = len(top)
-        d = segment_distances(np.broadcast_to(self.base_joints[i], (n, 15, 3)).reshape(-1, 3),
-                              top[:, i].reshape(-1, 3),
-                              np.broadcast_to(self.base_joints[j], (n, 15, 3)).reshape(-1, 3),
-                              top[:, j].reshape(-1, 3))
+        d = segment_distances(
+            np.broadcast_to(self.base_joints[i], (n, 15, 3)).reshape(-1, 3),
+            top[:, i].reshape(-1, 3),
+            np.broadcast_to(self.base_joints[j], (n, 15, 3)).reshape(-1, 3),
+            top[:, j].reshape(-1, 3),
+        )
         return d.reshape(lead + (15,))
 
     def as_dict(self) -> dict:
         """The geometry as the workspace JSON carries it (m, degrees)."""
         h = self.home
         return {
-            "base_joints": self.base_joints.tolist(), "platform_joints": self.platform_joints.tolist(),
-            "leg_length_min": self.leg_length_min, "leg_length_max": self.leg_length_max,
-            "home": {"psi": math.degrees(h[0]), "phi": math.degrees(h[1]), "theta": math.degrees(h[2]),
-                     "X": float(h[3]), "Y": float(h[4]), "Z": float(h[5])},
-            "scale": self.scale, "leg_radius": self.legs.radius,
+            "base_joints": self.base_joints.tolist(),
+            "platform_joints": self.platform_joints.tolist(),
+            "leg_length_min": self.leg_length_min,
+            "leg_length_max": self.leg_length_max,
+            "home": {
+                "psi": math.degrees(h[0]),
+                "phi": math.degrees(h[1]),
+                "theta": math.degrees(h[2]),
+                "X": float(h[3]),
+                "Y": float(h[4]),
+                "Z": float(h[5]),
+            },
+            "scale": self.scale,
+            "leg_radius": self.legs.radius,
             "universal_limit_deg": math.degrees(self.universal_limit),
             "spherical_limit_deg": math.degrees(self.spherical_limit),
         }
 
 
 def _rotations(q: np.ndarray) -> np.ndarray:
-    """R3(ψ) R1(φ) R2(θ) for rows of q (n, 6): :func:`~tensegrity_mj.model.rotations.euler312_to_matrix`
-    multiplied out, for stacks of poses (``tests/test_stewart_geometry.py`` checks the two agree)."""
+    """R3(ψ) R1(φ) R2(θ) for rows of q (n, 6): ``euler312_to_matrix`` of
+    :mod:`tensegrity_mj.model.rotations` multiplied out, for stacks of poses
+    (``tests/test_stewart_geometry.py`` checks the two agree)."""
     cs, ss = np.cos(q[:, 0]), np.sin(q[:, 0])
     cp, sp = np.cos(q[:, 1]), np.sin(q[:, 1])
     ct, st = np.cos(q[:, 2]), np.sin(q[:, 2])

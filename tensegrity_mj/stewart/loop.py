@@ -23,8 +23,7 @@ import numpy as np
 
 from ..control import DesiredState
 from ..errors import ControllerError, SimulationError
-from ..loop.monitors import Domain, Fault, desired_left_domain, first_violations
-from ..loop.monitors import CHANNELS
+from ..loop.monitors import CHANNELS, Domain, Fault, desired_left_domain, first_violations
 from .control import LegCommand
 from .monitors import LegRows, detect_leg_faults
 
@@ -53,18 +52,25 @@ class StewartRun:
     dt: float
 
     def arrays(self) -> dict:
-        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
-                if isinstance(getattr(self, f.name), np.ndarray)}
+        return {
+            f.name: getattr(self, f.name)
+            for f in dataclasses.fields(self)
+            if isinstance(getattr(self, f.name), np.ndarray)
+        }
 
 
 def _checked(out, t: float) -> LegCommand:
     if not isinstance(out, LegCommand):
-        raise ControllerError(f"the leg controller returned {type(out).__name__} at t = {t:.4g} s: expected a "
-                              "LegCommand")
+        raise ControllerError(
+            f"the leg controller returned {type(out).__name__} at t = {t:.4g} s: expected a "
+            "LegCommand"
+        )
     forces = np.asarray(out.forces, dtype=float)
     if forces.shape != (6,) or not np.isfinite(forces).all():
-        raise ControllerError(f"the leg controller's forces at t = {t:.4g} s must be 6 finite numbers (N), "
-                              f"got shape {forces.shape}")
+        raise ControllerError(
+            f"the leg controller's forces at t = {t:.4g} s must be 6 finite numbers (N), "
+            f"got shape {forces.shape}"
+        )
     return out
 
 
@@ -86,9 +92,18 @@ class _Rows:
         self.universal[i], self.spherical[i] = r.universal, r.spherical
 
     def monitored(self, t, rows: slice) -> LegRows:
-        requested = np.where(np.isnan(self.requested[rows]), self.forces[rows], self.requested[rows])
-        return LegRows(t[rows], self.lengths[rows], self.rates[rows], requested, self.universal[rows],
-                       self.spherical[rows], self.distances[rows])
+        requested = np.where(
+            np.isnan(self.requested[rows]), self.forces[rows], self.requested[rows]
+        )
+        return LegRows(
+            t[rows],
+            self.lengths[rows],
+            self.rates[rows],
+            requested,
+            self.universal[rows],
+            self.spherical[rows],
+            self.distances[rows],
+        )
 
 
 def _stepper(controller, t, q, qd, qdd):
@@ -102,17 +117,27 @@ def _stepper(controller, t, q, qd, qdd):
 
 
 def _domain_faults(t, q, domain: Domain | None) -> list[Fault]:
-    """``state_left_domain`` where the state first leaves the domain (and again after each return)."""
+    """``state_left_domain`` where the state leaves the domain (first, and after each return)."""
     if domain is None:
         return []
     viol = first_violations(domain, q)
     out = viol >= 0
     start = np.nonzero(out & ~np.concatenate([[False], out[:-1]]))[0]
-    return [Fault(float(t[i]), "state_left_domain", f"state left D in {CHANNELS[viol[i]]}") for i in start]
+    return [
+        Fault(float(t[i]), "state_left_domain", f"state left D in {CHANNELS[viol[i]]}")
+        for i in start
+    ]
 
 
-def run_stewart(plant, controller, desired, *, t_end: float, domain: Domain | None = None,
-                on_fault: str = "record") -> StewartRun:
+def run_stewart(
+    plant,
+    controller,
+    desired,
+    *,
+    t_end: float,
+    domain: Domain | None = None,
+    on_fault: str = "record",
+) -> StewartRun:
     """Fly ``plant`` along ``desired`` = (t, q^d, q̇^d, q̈^d) ((n,) and (n, 6) arrays on the plant's
     step grid) with ``controller`` (reading, DesiredState) -> :class:`~.control.LegCommand`.
 
@@ -125,7 +150,9 @@ def run_stewart(plant, controller, desired, *, t_end: float, domain: Domain | No
         raise ValueError(f"on_fault must be 'stop' or 'record', got {on_fault!r}")
     t, q_des, qd_des, qdd_des = (np.asarray(x, dtype=float) for x in desired)
     if q_des.shape != (len(t), 6) or qd_des.shape != q_des.shape or qdd_des.shape != q_des.shape:
-        raise SimulationError(f"desired motion of shape {q_des.shape} does not fit {len(t)} steps of 6 coordinates")
+        raise SimulationError(
+            f"desired motion of shape {q_des.shape} does not fit {len(t)} steps of 6 coordinates"
+        )
     n = min(len(t), int(round(t_end / plant.dt)) + 1)
     end_fault = None
     if domain is not None:
@@ -146,10 +173,13 @@ def run_stewart(plant, controller, desired, *, t_end: float, domain: Domain | No
         if on_fault == "stop":
             rows.distances[i] = plant.geometry.leg_distances(r.q)
             new, flags = detect_leg_faults(rows.monitored(t, slice(i, i + 1)), plant.limits, flags)
-            new += _domain_faults(t[i:i + 1], r.q[None], domain)
+            new += _domain_faults(t[i : i + 1], r.q[None], domain)
             if new:
                 faults += new
-                stop, last = f"stopped on fault: {new[0].kind} at t = {t[i]:.4g} s ({new[0].detail})", i + 1
+                stop, last = (
+                    f"stopped on fault: {new[0].kind} at t = {t[i]:.4g} s ({new[0].detail})",
+                    i + 1,
+                )
                 break
         if i == n - 1:
             break
@@ -162,14 +192,34 @@ def run_stewart(plant, controller, desired, *, t_end: float, domain: Domain | No
         rows.qdd[i + 1] = plant.acceleration()
     if on_fault == "record":  # the monitors observed only: run them on the histories once
         rows.distances[:last] = plant.geometry.leg_distances(rows.q[:last])
-        faults = (detect_leg_faults(rows.monitored(t, slice(0, last)), plant.limits)[0]
-                  + _domain_faults(t[:last], rows.q[:last], domain) + faults)
-        faults.sort(key=lambda f: f.time)  # stable: within a time, legs first, then the domain, then divergence
+        faults = (
+            detect_leg_faults(rows.monitored(t, slice(0, last)), plant.limits)[0]
+            + _domain_faults(t[:last], rows.q[:last], domain)
+            + faults
+        )
+        faults.sort(
+            key=lambda f: f.time
+        )  # stable: within a time, legs first, then the domain, then divergence
     if end_fault is not None and stop is None:
         faults.append(end_fault)
     sl = slice(0, last)
-    return StewartRun(t[sl].copy(), rows.q[sl], rows.qd[sl], rows.qdd[sl], q_des[sl].copy(), qd_des[sl].copy(),
-                      qdd_des[sl].copy(), rows.lengths[sl], rows.rates[sl], rows.lengths_des[sl], rows.forces[sl],
-                      rows.requested[sl], rows.universal[sl], rows.spherical[sl],
-                      np.nanmin(rows.distances[sl], axis=1) if last else np.zeros(0), faults,
-                      stop or (end_fault.detail if end_fault else None), float(plant.dt))
+    return StewartRun(
+        t[sl].copy(),
+        rows.q[sl],
+        rows.qd[sl],
+        rows.qdd[sl],
+        q_des[sl].copy(),
+        qd_des[sl].copy(),
+        qdd_des[sl].copy(),
+        rows.lengths[sl],
+        rows.rates[sl],
+        rows.lengths_des[sl],
+        rows.forces[sl],
+        rows.requested[sl],
+        rows.universal[sl],
+        rows.spherical[sl],
+        np.nanmin(rows.distances[sl], axis=1) if last else np.zeros(0),
+        faults,
+        stop or (end_fault.detail if end_fault else None),
+        float(plant.dt),
+    )

@@ -1,5 +1,5 @@
-"""What the Stewart loop watches on every step: the legs' stroke, speed and force, the joints' angles
-and the legs' clearance. The counterpart of the tensegrity's slack and touching-bar monitors.
+"""What the Stewart loop watches on every step: the legs' stroke, speed and force, the joints'
+angles and the legs' clearance. The counterpart of the tensegrity's slack and touching-bar monitors.
 
 A flag is raised per leg (per pair of legs for clearance) and reported, as a
 :class:`~tensegrity_mj.loop.monitors.Fault`, at the row where it comes on; the kinds are
@@ -46,21 +46,60 @@ def _columns(rows: LegRows, lim: LegLimits):
     """Every flag as one (n, C) bool matrix, with the kind and the wording of each column."""
     deg = math.degrees
     hinge = np.abs(rows.universal).max(axis=-1)
-    flags = [rows.lengths < lim.length_min, rows.lengths > lim.length_max, np.abs(rows.rates) > lim.speed,
-             np.abs(np.nan_to_num(rows.requested)) > lim.force, hinge > lim.universal,
-             rows.spherical > lim.spherical, rows.distances < lim.clearance]
+    flags = [
+        rows.lengths < lim.length_min,
+        rows.lengths > lim.length_max,
+        np.abs(rows.rates) > lim.speed,
+        np.abs(np.nan_to_num(rows.requested)) > lim.force,
+        hinge > lim.universal,
+        rows.spherical > lim.spherical,
+        rows.distances < lim.clearance,
+    ]
     words = [
-        ("leg_stroke", lambda r, i: f"leg {i + 1} length {rows.lengths[r, i]:.4f} m < L_min {lim.length_min:.4f} m"),
-        ("leg_stroke", lambda r, i: f"leg {i + 1} length {rows.lengths[r, i]:.4f} m > L_max {lim.length_max:.4f} m"),
-        ("leg_speed", lambda r, i: f"leg {i + 1} speed {abs(rows.rates[r, i]):.4g} m/s > {lim.speed:.4g} m/s"),
-        ("leg_force", lambda r, i: f"leg {i + 1} force {rows.requested[r, i]:.5g} N asked, beyond "
-                                   f"±{lim.force:.5g} N (clamped)"),
-        ("joint_angle", lambda r, i: f"leg {i + 1} universal joint hinge {deg(hinge[r, i]):.3f} deg > "
-                                     f"{deg(lim.universal):.3g} deg"),
-        ("joint_angle", lambda r, i: f"leg {i + 1} spherical joint tilt {deg(rows.spherical[r, i]):.3f} deg > "
-                                     f"{deg(lim.spherical):.3g} deg"),
-        ("legs_touch", lambda r, i: f"legs {LEG_PAIRS[i][0] + 1} and {LEG_PAIRS[i][1] + 1}: axes "
-                                    f"{rows.distances[r, i]:.4g} m apart < {lim.clearance:.4g} m"),
+        (
+            "leg_stroke",
+            lambda r, i: (
+                f"leg {i + 1} length {rows.lengths[r, i]:.4f} m < L_min {lim.length_min:.4f} m"
+            ),
+        ),
+        (
+            "leg_stroke",
+            lambda r, i: (
+                f"leg {i + 1} length {rows.lengths[r, i]:.4f} m > L_max {lim.length_max:.4f} m"
+            ),
+        ),
+        (
+            "leg_speed",
+            lambda r, i: f"leg {i + 1} speed {abs(rows.rates[r, i]):.4g} m/s > {lim.speed:.4g} m/s",
+        ),
+        (
+            "leg_force",
+            lambda r, i: (
+                f"leg {i + 1} force {rows.requested[r, i]:.5g} N asked, beyond "
+                f"±{lim.force:.5g} N (clamped)"
+            ),
+        ),
+        (
+            "joint_angle",
+            lambda r, i: (
+                f"leg {i + 1} universal joint hinge {deg(hinge[r, i]):.3f} deg > "
+                f"{deg(lim.universal):.3g} deg"
+            ),
+        ),
+        (
+            "joint_angle",
+            lambda r, i: (
+                f"leg {i + 1} spherical joint tilt {deg(rows.spherical[r, i]):.3f} deg > "
+                f"{deg(lim.spherical):.3g} deg"
+            ),
+        ),
+        (
+            "legs_touch",
+            lambda r, i: (
+                f"legs {LEG_PAIRS[i][0] + 1} and {LEG_PAIRS[i][1] + 1}: axes "
+                f"{rows.distances[r, i]:.4g} m apart < {lim.clearance:.4g} m"
+            ),
+        ),
     ]
     kinds, say = [], []
     for f, (kind, text) in zip(flags, words):
@@ -70,15 +109,20 @@ def _columns(rows: LegRows, lim: LegLimits):
     return np.concatenate(flags, axis=1), kinds, say
 
 
-def detect_leg_faults(rows: LegRows, limits: LegLimits, previous: np.ndarray | None = None
-                      ) -> tuple[list[Fault], np.ndarray | None]:
+def detect_leg_faults(
+    rows: LegRows, limits: LegLimits, previous: np.ndarray | None = None
+) -> tuple[list[Fault], np.ndarray | None]:
     """The faults that start in ``rows``, in row order (within a row, in the order of
     :data:`LEG_FAULT_KINDS`, legs ascending). ``previous``: the flags of the row before the first
     (None: all off). Returns the faults and the flags of the last row."""
     if not len(rows.t):
         return [], previous
     flags, kinds, say = _columns(rows, limits)
-    before = np.zeros((1, flags.shape[1]), bool) if previous is None else np.asarray(previous, bool)[None]
+    before = (
+        np.zeros((1, flags.shape[1]), bool)
+        if previous is None
+        else np.asarray(previous, bool)[None]
+    )
     new = flags & ~np.concatenate([before, flags[:-1]])
     faults = []
     for r in np.nonzero(new.any(axis=1))[0]:

@@ -51,8 +51,14 @@ def omega_dot_terms(q, qd) -> np.ndarray:
     q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
     cp, sp, ct, st = np.cos(q[..., 1]), np.sin(q[..., 1]), np.cos(q[..., 2]), np.sin(q[..., 2])
     psid, phid, thetad = qd[..., 0], qd[..., 1], qd[..., 2]
-    return np.stack([(sp * st * phid - cp * ct * thetad) * psid - st * thetad * phid, cp * phid * psid,
-                     (-sp * ct * phid - cp * st * thetad) * psid + ct * thetad * phid], axis=-1)
+    return np.stack(
+        [
+            (sp * st * phid - cp * ct * thetad) * psid - st * thetad * phid,
+            cp * phid * psid,
+            (-sp * ct * phid - cp * st * thetad) * psid + ct * thetad * phid,
+        ],
+        axis=-1,
+    )
 
 
 def cabin_wrench(geometry: StewartGeometry, q, qd, qdd) -> tuple[np.ndarray, np.ndarray]:
@@ -81,19 +87,28 @@ def leg_forces(geometry: StewartGeometry, q, force, moment) -> np.ndarray:
     length, u, arm = s.length, s.unit, s.arm  # arm: r_i = R p_i
     e3 = np.array([0.0, 0.0, 1.0])
     uz = u[..., 2]
-    weight = -(g * geometry.legs.first_moment(length) / length)[..., None] * (e3 - uz[..., None] * u)
-    wrench = np.concatenate([np.swapaxes(u, -1, -2), np.swapaxes(np.cross(arm, u), -1, -2)], axis=-2)
-    rhs = np.concatenate([force - weight.sum(axis=-2), moment - np.cross(arm, weight).sum(axis=-2)], axis=-1)
+    weight = -(g * geometry.legs.first_moment(length) / length)[..., None] * (
+        e3 - uz[..., None] * u
+    )
+    wrench = np.concatenate(
+        [np.swapaxes(u, -1, -2), np.swapaxes(np.cross(arm, u), -1, -2)], axis=-2
+    )
+    rhs = np.concatenate(
+        [force - weight.sum(axis=-2), moment - np.cross(arm, weight).sum(axis=-2)], axis=-1
+    )
     cond = np.linalg.cond(wrench, 1)
     if np.any(~np.isfinite(cond) | (cond > SINGULAR_COND)):
-        raise InfeasibleError(f"the legs cannot hold the cabin at this pose: their wrench matrix is singular "
-                              f"(1-norm condition number {np.max(cond):.3g})")
+        raise InfeasibleError(
+            f"the legs cannot hold the cabin at this pose: their wrench matrix is singular "
+            f"(1-norm condition number {np.max(cond):.3g})"
+        )
     tau = np.linalg.solve(wrench, rhs[..., None])[..., 0]
     return tau + geometry.legs.rod_mass * g * uz
 
 
 def inverse_dynamics(geometry: StewartGeometry, q, qd, qdd) -> np.ndarray:
-    """Leg forces (..., 6) for the cabin's motion q, q̇, q̈: :func:`cabin_wrench` then :func:`leg_forces`."""
+    """Leg forces (..., 6) for the cabin's motion q, q̇, q̈: :func:`cabin_wrench`, then
+    :func:`leg_forces`."""
     return leg_forces(geometry, q, *cabin_wrench(geometry, q, qd, qdd))
 
 
@@ -110,13 +125,19 @@ class LegLimits:
     clearance: float  #: least distance between leg axes
 
     def as_dict(self) -> dict:
-        return {"leg_length_min": self.length_min, "leg_length_max": self.length_max, "leg_speed_max": self.speed,
-                "leg_force_max": self.force, "universal_limit_deg": math.degrees(self.universal),
-                "spherical_limit_deg": math.degrees(self.spherical), "leg_clearance": self.clearance}
+        return {
+            "leg_length_min": self.length_min,
+            "leg_length_max": self.length_max,
+            "leg_speed_max": self.speed,
+            "leg_force_max": self.force,
+            "universal_limit_deg": math.degrees(self.universal),
+            "spherical_limit_deg": math.degrees(self.spherical),
+            "leg_clearance": self.clearance,
+        }
 
 
 def datasheet_poses(geometry: StewartGeometry) -> np.ndarray:
-    """Home and the datasheet's twelve single-axis excursion ends (13, 6), translations scaled by σ."""
+    """Home and the datasheet's twelve single-axis excursion ends (13, 6), translations × σ."""
     poses = [geometry.home]
     for axis, (lo, hi) in ds.EXCURSIONS.items():
         k = DATASHEET_AXES[axis]
@@ -146,5 +167,12 @@ def force_limit(geometry: StewartGeometry) -> float:
 
 def leg_limits(geometry: StewartGeometry) -> LegLimits:
     """The limits of :class:`LegLimits` for ``geometry`` (module docstring)."""
-    return LegLimits(geometry.leg_length_min, geometry.leg_length_max, speed_limit(geometry), force_limit(geometry),
-                     geometry.universal_limit, geometry.spherical_limit, geometry.clearance)
+    return LegLimits(
+        geometry.leg_length_min,
+        geometry.leg_length_max,
+        speed_limit(geometry),
+        force_limit(geometry),
+        geometry.universal_limit,
+        geometry.spherical_limit,
+        geometry.clearance,
+    )

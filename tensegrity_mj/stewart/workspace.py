@@ -31,7 +31,13 @@ from ..loop.monitors import Domain
 from .geometry import LEG_PAIRS, StewartGeometry
 
 AXES = ("psi", "phi", "theta", "X", "Y", "Z")
-LIMIT_NAMES = ("leg stroke min", "leg stroke max", "universal joint", "spherical joint", "leg clearance")
+LIMIT_NAMES = (
+    "leg stroke min",
+    "leg stroke max",
+    "universal joint",
+    "spherical joint",
+    "leg clearance",
+)
 ANGLE_STEP = math.radians(0.05)  #: scan grid of the angles, rad
 LENGTH_STEP = 1e-3  #: scan grid of the positions, m
 BISECTIONS = 10  #: the bracket is bisected to step / 2^10
@@ -57,19 +63,27 @@ class Margins:
 
 
 def margins(geometry: StewartGeometry, poses, *, clearance: bool = True) -> Margins:
-    """:class:`Margins` of poses (..., 6); ``clearance=False`` leaves the legs' distances out (+inf)."""
+    """:class:`Margins` of poses (..., 6); ``clearance=False`` leaves the distances out (+inf)."""
     poses = np.asarray(poses, dtype=float)
     s = geometry.legs_at(poses)
     hinge = np.abs(geometry.universal_angles(poses, s)).max(axis=-1)
-    dist = (geometry.leg_distances(poses, s) - geometry.clearance if clearance
-            else np.full(poses.shape[:-1] + (15,), np.inf))
-    return Margins(s.length - geometry.leg_length_min, geometry.leg_length_max - s.length,
-                   geometry.universal_limit - hinge, geometry.spherical_limit - geometry.spherical_angles(poses, s),
-                   dist)
+    dist = (
+        geometry.leg_distances(poses, s) - geometry.clearance
+        if clearance
+        else np.full(poses.shape[:-1] + (15,), np.inf)
+    )
+    return Margins(
+        s.length - geometry.leg_length_min,
+        geometry.leg_length_max - s.length,
+        geometry.universal_limit - hinge,
+        geometry.spherical_limit - geometry.spherical_angles(poses, s),
+        dist,
+    )
 
 
 def feasible(geometry: StewartGeometry, poses) -> np.ndarray:
-    """Whether each pose (..., 6) is feasible (...,): the stroke and joints first, then the clearance
+    """Whether each pose (..., 6) is feasible (...,): the stroke and joints first, then the
+    clearance
     of the poses that pass them."""
     poses = np.asarray(poses, dtype=float)
     m = margins(geometry, poses, clearance=False)
@@ -84,7 +98,8 @@ def feasible(geometry: StewartGeometry, poses) -> np.ndarray:
 
 def binding(geometry: StewartGeometry, pose) -> tuple[str, list]:
     """What an infeasible pose (6,) violates: the name of the most violated constraint (relative to
-    the step that measures it, mm or 0.05°) and the legs (pairs of legs, 1-based) it is violated on."""
+    the step that measures it, mm or 0.05°) and the legs (pairs of legs, 1-based) it is violated
+    on."""
     m = margins(geometry, np.asarray(pose, dtype=float))
     scale = (LENGTH_STEP, LENGTH_STEP, ANGLE_STEP, ANGLE_STEP, LENGTH_STEP)
     worst = [float(np.min(g)) / s for g, s in zip(m.groups(), scale)]
@@ -92,7 +107,11 @@ def binding(geometry: StewartGeometry, pose) -> tuple[str, list]:
     if worst[k] >= 0.0:
         raise InfeasibleError("the pose is feasible: nothing binds")
     which = np.nonzero(m.groups()[k] < 0.0)[0]
-    legs = [[LEG_PAIRS[i][0] + 1, LEG_PAIRS[i][1] + 1] for i in which] if k == 4 else [int(i) + 1 for i in which]
+    legs = (
+        [[LEG_PAIRS[i][0] + 1, LEG_PAIRS[i][1] + 1] for i in which]
+        if k == 4
+        else [int(i) + 1 for i in which]
+    )
     return LIMIT_NAMES[k], legs
 
 
@@ -109,8 +128,14 @@ class AxisRange:
 
     def as_dict(self, axis: int) -> dict:
         scale = math.degrees(1.0) if axis < 3 else 1.0
-        return {"lower": self.lower * scale, "upper": self.upper * scale, "lower_limit": self.lower_limit,
-                "upper_limit": self.upper_limit, "lower_legs": self.lower_legs, "upper_legs": self.upper_legs}
+        return {
+            "lower": self.lower * scale,
+            "upper": self.upper * scale,
+            "lower_limit": self.lower_limit,
+            "upper_limit": self.upper_limit,
+            "lower_legs": self.lower_legs,
+            "upper_legs": self.upper_legs,
+        }
 
 
 def scan_limits(geometry: StewartGeometry) -> np.ndarray:
@@ -120,7 +145,9 @@ def scan_limits(geometry: StewartGeometry) -> np.ndarray:
 def axis_ranges(geometry: StewartGeometry) -> list[AxisRange]:
     """The first-exit range along each of ψ, φ, θ, X, Y, Z from home (module docstring)."""
     home = geometry.home
-    if not feasible(geometry, home[None])[0]:  # pragma: no cover (home is mid-stroke by construction)
+    if not feasible(geometry, home[None])[
+        0
+    ]:  # pragma: no cover (home is mid-stroke by construction)
         raise InfeasibleError(f"home is not feasible ({binding(geometry, home)[0]})")
     steps = np.array([ANGLE_STEP] * 3 + [LENGTH_STEP] * 3)
     limits = scan_limits(geometry)
@@ -135,7 +162,7 @@ def axis_ranges(geometry: StewartGeometry) -> list[AxisRange]:
         ok = feasible(geometry, poses)
         at = 0
         for d, j in zip(todo, js):
-            bad = np.nonzero(~ok[at:at + len(j)])[0]
+            bad = np.nonzero(~ok[at : at + len(j)])[0]
             at += len(j)
             if bad.size:
                 exit_step[d] = int(j[bad[0]])
@@ -167,8 +194,17 @@ def _refined(geometry: StewartGeometry, dirs, exit_step, steps, limits) -> list[
         else:
             name, legs = binding(geometry, _along(geometry.home, d, [hi[d]])[0])
             ends[d] = (d[1] * lo[d], name, legs)
-    return [AxisRange(ends[(k, -1.0)][0], ends[(k, 1.0)][0], ends[(k, -1.0)][1], ends[(k, 1.0)][1],
-                      ends[(k, -1.0)][2], ends[(k, 1.0)][2]) for k in range(6)]
+    return [
+        AxisRange(
+            ends[(k, -1.0)][0],
+            ends[(k, 1.0)][0],
+            ends[(k, -1.0)][1],
+            ends[(k, 1.0)][1],
+            ends[(k, -1.0)][2],
+            ends[(k, 1.0)][2],
+        )
+        for k in range(6)
+    ]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -179,7 +215,9 @@ class Volume:
     box: tuple  #: half-widths (X, Y, Z) of the final grid around home, m
 
 
-def reachable_volume(geometry: StewartGeometry, ranges: list[AxisRange], cell: float = VOLUME_CELL) -> Volume:
+def reachable_volume(
+    geometry: StewartGeometry, ranges: list[AxisRange], cell: float = VOLUME_CELL
+) -> Volume:
     """Volume of the poses at home's orientation connected to home (module docstring)."""
     half = np.array([1.5 * max(-r.lower, r.upper, 4 * cell) for r in ranges[3:]])
     while True:
@@ -225,18 +263,26 @@ class StewartWorkspace:
             "volume_m3": self.volume.volume_m3,
             "volume": dataclasses.asdict(self.volume),
             "limits": leg_limits(g).as_dict(),
-            "settings": {"angle_step_deg": math.degrees(ANGLE_STEP), "length_step_m": LENGTH_STEP,
-                         "bisections": BISECTIONS, "volume_cell_m": self.volume.cell,
-                         "scan_limits": {a: (math.degrees(v) if k < 3 else float(v))
-                                         for k, (a, v) in enumerate(zip(AXES, scan))},
-                         "constraints": list(LIMIT_NAMES)},
-            "design": g.design.as_dict(), "design_hash": g.design.digest(),
+            "settings": {
+                "angle_step_deg": math.degrees(ANGLE_STEP),
+                "length_step_m": LENGTH_STEP,
+                "bisections": BISECTIONS,
+                "volume_cell_m": self.volume.cell,
+                "scan_limits": {
+                    a: (math.degrees(v) if k < 3 else float(v))
+                    for k, (a, v) in enumerate(zip(AXES, scan))
+                },
+                "constraints": list(LIMIT_NAMES),
+            },
+            "design": g.design.as_dict(),
+            "design_hash": g.design.digest(),
             "provenance": provenance(g.design, command),
         }
 
 
 def stewart_workspace(design=None, *, cell: float = VOLUME_CELL) -> StewartWorkspace:
-    """Ranges and volume of the Stewart platform of ``design``'s footprint (the paper's by default)."""
+    """Ranges and volume of the Stewart platform of ``design``'s footprint (the paper's by
+    default)."""
     g = StewartGeometry.of(design)
     ranges = axis_ranges(g)
     return StewartWorkspace(g, ranges, reachable_volume(g, ranges, cell))
