@@ -22,7 +22,7 @@ inertia M_L = A⁻¹ M_q A⁻ᵀ (M_q = diag(Ωᵀ J Ω, M_t I), cabin only, at 
 its diagonal. With μ_max its largest eigenvalue, k_p = ω_n² μ_max and k_d = 2 ζ ω_n μ_max put the
 slowest mode at ω_n with damping ζ; the faster ones are stiffer and more damped. The default
 ω_n = 2π · 5 Hz is an electric motion base's servo bandwidth and about the tensegrity
-controller's Λ = 26 s⁻¹; its fastest pole, 2ζω_n μ_max/μ_min ≈ 7 ω_n, times the 1 ms period
+controller's Λ = 26 s⁻¹; its fastest pole, 2ζω_n μ_max/μ_min ≈ 6.4 ω_n, times the 1 ms period
 is ≈ 0.2, well inside the explicit (zero-order hold) loop's stability limit of 2.
 
 **The command.** The Controller protocol's ``TendonCommand`` (12 rest lengths and spring rates)

@@ -7,8 +7,8 @@ quoted for that class (see ``docs/stewart.md``); they are used as given, not re-
 Reading of "base joints at radius 0.787 m ± 0.102 m": the six joints form three pairs on a
 circle of radius 0.787 m; the two joints of a pair sit 0.102 m either side of the pair's
 centre line (a chord of 0.204 m), the usual way a ± spacing is quoted. The other reading
-(joints 0.102 m apart) fits the datasheet's excursions worse (heave +38 % instead of
-+15 % to +29 %, roll +10 % instead of +1 %: ``docs/stewart.md``), so it is not used.
+(joints 0.102 m apart) fits the datasheet's excursions worse: RMS deviation over the twelve
+single-axis ends 15.2 % instead of 12.7 %, heave +38 % instead of +29 % (``docs/stewart.md``).
 """
 
 from __future__ import annotations
