@@ -248,3 +248,13 @@ def test_scalar_cabin_state_is_the_coordinates_modules():
         np.testing.assert_allclose(
             cabin_acceleration(qacc, q, qd), paper_acceleration(qacc, ref), rtol=1e-12, atol=1e-12
         )
+
+
+def test_reset_refuses_a_state_that_is_not_six_finite_numbers(plant):
+    from tensegrity_mj.errors import SimulationError
+
+    with pytest.raises(SimulationError, match="6 finite numbers"):
+        plant.reset(np.full(6, np.nan), np.zeros(6))
+    with pytest.raises(SimulationError, match="6 finite numbers"):
+        plant.reset(np.zeros(7), np.zeros(6))
+    plant.reset_equilibrium()

@@ -164,6 +164,14 @@ class StewartPlant:
         """The cabin at q, q̇ (paper coordinates) and the legs where the closure puts them, time 0;
         the leg forces are the static ones at home."""
         q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
+        if (
+            q.shape != (6,)
+            or qd.shape != (6,)
+            or not (np.isfinite(q).all() and np.isfinite(qd).all())
+        ):
+            raise SimulationError(
+                f"q and qd must be 6 finite numbers each (rad, m), got shapes {q.shape}, {qd.shape}"
+            )
         g = self.geometry
         mujoco.mj_resetDataKeyframe(self.model, self.data, self.model.key("home").id)
         d = self.data
