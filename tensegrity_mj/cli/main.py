@@ -308,14 +308,15 @@ def _model_and_statics_commands() -> list[dict]:
                          "lights); the meshes as STL in NAME_assets/. Every file is named for its model.",
              examples=("tensegrity-mj generate -o models/tensegrity_simulator.xml --scene",
                        "tensegrity-mj generate -o light.xml --mass 100 --inertia 200 260 330 --scene standalone",
-                       "tensegrity-mj generate --base stewart -o models/stewart_platform.xml --scene"),
+                       "tensegrity-mj generate --base stewart -o models/stewart_platform.xml "
+                       "--scene"),
              options=(option(*OUTPUT, required=True, metavar="NAME.xml", help="model file to write (.xml)"),
                       option("--scene", nargs="?", const="include", choices=("include", "standalone"), default=None,
                              help="also write NAME_scene.xml: 'include' (when given alone) includes NAME.xml beside "
                                   "it, 'standalone' is one self-contained file"),
                       option("--base", choices=("tensegrity", "stewart"), default="tensegrity",
-                             help="the motion base: the tensegrity, or a Stewart platform of the design's footprint "
-                                  "(docs/stewart.md)")),
+                             help="the motion base: the tensegrity, or a Stewart platform of the "
+                                  "design's footprint (docs/stewart.md)")),
              design_arguments=add_design_arguments),
         dict(name="design", func=_cmd_design, help="print a design and its prestressable configuration",
              description="Print the design, its prestressable configuration q0 and rest lengths (eqs 16-25).",

@@ -99,7 +99,8 @@ def scene_xml(design: Design, model_file: str, layout: SceneLayout | None = None
                       *scene_lines(design, layout), "</mujoco>"]) + "\n"
 
 
-def add_scene(spec, design: Design, layout: SceneLayout | None = None, model_name: str = SCENE_MODEL_NAME):
+def add_scene(spec, design: Design, layout: SceneLayout | None = None,
+              model_name: str = SCENE_MODEL_NAME):
     """Add the floor, sky, lights and viewpoint of :func:`scene_xml` to ``spec`` (a
     :class:`mujoco.MjSpec` of the model); returns ``spec``."""
     import mujoco
