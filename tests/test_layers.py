@@ -35,7 +35,7 @@ LAYERS = (
     ("tensegrity_mj.plants",),
     ("tensegrity_mj.loop",),
     ("tensegrity_mj.compiled",),
-    ("tensegrity_mj.studies",),
+    ("tensegrity_mj.studies", "tensegrity_mj.stewart"),
     ("validation", "tensegrity_mj.live"),
     ("tensegrity_mj.outputs",),
     ("tensegrity_mj.cli", "tensegrity_mj.gym", "tensegrity_mj.__main__"),
