@@ -1,15 +1,25 @@
-"""Typed exceptions. Every one carries a one-line message naming the parameter and its valid range.
+"""Typed exceptions, each with a one-line message.
 
-The CLI turns any of :data:`INPUT_ERRORS` — a :class:`TensegrityError`, or an error of the
-analytic model (``analytic.errors.AnalyticError``: ``analytic`` imports nothing of this package,
-so it has its own) — into ``error: <message>`` on stderr and exit code 2.
+Two families, because a caller handles them differently:
+
+* :class:`TensegrityError` (a ``ValueError``): bad input or an infeasible request, found before
+  or instead of doing the work — a parameter out of its range (the message names it and the
+  range), a design that cannot carry its mass, a request a back-end cannot serve. The analytic
+  model raises its own (``analytic.errors.AnalyticError``: ``analytic`` imports nothing of this
+  package); :data:`INPUT_ERRORS` holds both;
+* :class:`SimulationError` (a ``RuntimeError``, not a ``ValueError``): a run that started on
+  valid input cannot continue — an engine diverged, the state is no longer finite, an
+  integrator failed. The closed loop records such an error as a fault and stops that cabin.
+
+The CLI prints any of :data:`REPORTED_ERRORS` as ``error: <message>`` on stderr and exits with
+code 2.
 """
 
 from analytic.errors import AnalyticError
 
 
 class TensegrityError(ValueError):
-    """Base of every error this package raises on purpose (bad input, infeasible request)."""
+    """Base of the errors for bad input or an infeasible request."""
 
 
 #: what a caller catches for bad input or an infeasible request, this package's or the analytic model's
@@ -20,7 +30,7 @@ def about(error: Exception, *parameters: str) -> Exception:
     """``error``, whose message names the ``parameters`` it is about (each as a whole word), marked
     so: the library names its parameters, the CLI says the flags that set them instead
     (``--bar-length`` for ``bar_length``: ``tensegrity_mj.cli.main.as_flags``)."""
-    error.parameters = parameters
+    error.parameters = parameters  # type: ignore[attr-defined]  # any exception can carry it
     return error
 
 
@@ -36,8 +46,12 @@ class ControllerError(TensegrityError):
     """Controller parameters violate eq 42, or the active set is not usable."""
 
 
-class SimulationError(TensegrityError):
-    """A run cannot continue: engine divergence or a non-finite state."""
+class SimulationError(RuntimeError):
+    """A run cannot continue: engine divergence, a non-finite state, a failed integration."""
+
+
+#: every error raised on purpose, bad input or a run that cannot go on (the CLI's one-line errors)
+REPORTED_ERRORS = (*INPUT_ERRORS, SimulationError)
 
 
 class NetworkError(TensegrityError):

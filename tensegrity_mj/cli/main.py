@@ -11,9 +11,10 @@ import json
 import math
 import sys
 from pathlib import Path
+from typing import Any
 
 from ..checks import cli_number, positive
-from ..errors import INPUT_ERRORS, TensegrityError
+from ..errors import REPORTED_ERRORS, TensegrityError
 from ..model.design import Design
 from ..plants import ENGINES
 from .parsing import Parser, VersionAction, add_subcommand, examples_epilog, option
@@ -106,6 +107,13 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     if Path(args.output).suffix.lower() != ".xml":
         raise TensegrityError(f"output {args.output!r} must end in .xml")
     design = design_from_args(args)
+    if args.base == "stewart":  # the same-footprint hexapod (tensegrity_mj/stewart/)
+        from ..stewart.mjcf import write_stewart_model
+
+        command = generate_command(design, args.scene, str(args.output)).replace(
+            "tensegrity-mj generate", "tensegrity-mj generate --base stewart", 1)
+        print(write_stewart_model(design, args.output, args.scene, command))
+        return 0
     files.refuse_foreign(args.output, args.scene)
     # The model inlines its meshes (it loads alone, from any folder); the same meshes go to
     # NAME_assets/ beside it as STL, the scene to NAME_scene.xml: every file is named for its model.
@@ -121,7 +129,7 @@ def _cmd_generate(args: argparse.Namespace) -> int:
 def _cmd_design(args: argparse.Namespace) -> int:
     design = design_from_args(args)
     ps = design.prestress
-    info = {
+    info: dict[str, Any] = {
         "design": design.as_dict(), "design_hash": design.digest(),
         "prestress": {"h0": ps.h0, "z0": ps.z0, "saddle_length": ps.saddle_length,
                       "diagonal_length": ps.diagonal_length, "saddle_tension": ps.saddle_tension,
@@ -168,6 +176,8 @@ def load_controller_factory(spec: str):
             if not path.is_file():
                 raise TensegrityError(f"--controller: no file {module_name!r}")
             mod_spec = importlib.util.spec_from_file_location(path.stem, path)
+            if mod_spec is None or mod_spec.loader is None:
+                raise TensegrityError(f"--controller: cannot import {module_name!r} (not a Python source file)")
             module = importlib.util.module_from_spec(mod_spec)
             mod_spec.loader.exec_module(module)
         else:
@@ -330,11 +340,16 @@ def _model_and_statics_commands() -> list[dict]:
                          "keyframes 'prestress' and 'equilibrium'; with --scene also NAME_scene.xml (floor, sky, "
                          "lights); the meshes as STL in NAME_assets/. Every file is named for its model.",
              examples=("tensegrity-mj generate -o models/tensegrity_simulator.xml --scene",
-                       "tensegrity-mj generate -o light.xml --mass 100 --inertia 200 260 330 --scene standalone"),
+                       "tensegrity-mj generate -o light.xml --mass 100 --inertia 200 260 330 --scene standalone",
+                       "tensegrity-mj generate --base stewart -o models/stewart_platform.xml "
+                       "--scene"),
              options=(option(*OUTPUT, required=True, metavar="NAME.xml", help="model file to write (.xml)"),
                       option("--scene", nargs="?", const="include", choices=("include", "standalone"), default=None,
                              help="also write NAME_scene.xml: 'include' (when given alone) includes NAME.xml beside "
-                                  "it, 'standalone' is one self-contained file")),
+                                  "it, 'standalone' is one self-contained file"),
+                      option("--base", choices=("tensegrity", "stewart"), default="tensegrity",
+                             help="the motion base: the tensegrity, or a Stewart platform of the "
+                                  "design's footprint (docs/stewart.md)")),
              design_arguments=add_design_arguments),
         dict(name="design", func=_cmd_design, help="print a design and its prestressable configuration",
              description="Print the design, its prestressable configuration q0 and rest lengths (eqs 16-25).",
@@ -450,7 +465,7 @@ def main(argv: list[str] | None = None) -> int:
     args.invocation = cli_command(argv)  # recorded by every output this command writes
     try:
         return int(args.func(args) or 0)
-    except INPUT_ERRORS as exc:  # ours or the analytic model's: one line, exit code 2
+    except REPORTED_ERRORS as exc:  # bad input (ours or the analytic model's), or a run that could not go on
         print(f"tensegrity-mj {args.command}: error: {as_flags(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -13,7 +13,7 @@ import serves a run::
 
 from __future__ import annotations
 
-from ..errors import SimulationError
+from ..errors import TensegrityError
 from ..loop.monitors import CHANNELS, SINGULAR_COND, Domain, Fault
 from ..loop.reference import DesiredTrack, run_cabins_reference, run_closed_loop_reference
 from ..loop.stepper import RunResult, as_controller
@@ -91,7 +91,7 @@ def run_cabins(
     ``threads`` caps the fast path's worker threads (default: every core).
     """
     if on_fault not in ("stop", "record"):
-        raise ValueError(f"on_fault must be 'stop' or 'record', got {on_fault!r}")
+        raise TensegrityError(f"on_fault must be 'stop' or 'record', got {on_fault!r}")
     plants = list(plants)
     controller = as_controller(controller, passive_rest_lengths, stiffness)
     track = DesiredTrack.of(desired, len(plants))
@@ -100,7 +100,7 @@ def run_cabins(
     back_end = fast_path.backend(plants, controller) if on_fault == "record" else None
     eligible = back_end is not None
     if fast and not eligible:
-        raise SimulationError(
+        raise TensegrityError(
             "the compiled fast path needs MuJoCo plants or analytic plants with integrator "
             "'rk4', the paper's controller, on_fault='record' and numba "
             "(pip install 'tensegrity-mj[perf]')"
@@ -118,7 +118,7 @@ def run_cabins(
             back_end=back_end,
         )
     if not record:
-        raise SimulationError("record=False needs the compiled fast path")
+        raise TensegrityError("record=False needs the compiled fast path")
     return run_cabins_reference(
         plants,
         controller,

@@ -57,7 +57,7 @@ class Workspace:
     ``tension`` T_g (12,), ``tension_pose`` K_c (12, 6) (static tensions at nearby poses) and
     ``tension_accel`` K_a (12, 6) (what accelerating the cabin asks of the active tendons);
     every tendon must stay above ``tension_floor`` (12,). Built by
-    :func:`tensegrity_mj.loop.flight.workspace`. ``margin`` is the fraction of D's half-width
+    :func:`tensegrity_mj.studies.cued_flight.workspace`. ``margin`` is the fraction of D's half-width
     (measured from q_g) kept free for the controller's tracking error; ``head`` the pilot's
     head in the cabin frame s (m).
     """

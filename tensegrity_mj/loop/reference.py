@@ -31,7 +31,7 @@ import dataclasses
 import numpy as np
 
 from ..control import DesiredState
-from ..errors import SimulationError
+from ..errors import TensegrityError
 from .monitors import CHANNELS, SINGULAR_COND, Domain, Fault, desired_left_domain, first_violations
 from .stepper import RunResult, Stepper, as_controller
 
@@ -55,13 +55,13 @@ class DesiredTrack:
         """From a (t, q^d, q̇^d, q̈^d) tuple with (n, 6) arrays (one motion for all cabins) or (N, n, 6)."""
         if isinstance(desired, DesiredTrack):
             if len(desired.index) != n_cabins:
-                raise SimulationError(f"desired motions for {len(desired.index)} cabins, not {n_cabins}")
+                raise TensegrityError(f"desired motions for {len(desired.index)} cabins, not {n_cabins}")
             return desired
         t, q, qd, qdd = (np.asarray(x, dtype=float) for x in desired)
         if q.ndim == 2:
             q, qd, qdd = q[None], qd[None], qdd[None]
         if q.shape[0] not in (1, n_cabins) or not q.shape == qd.shape == qdd.shape or q.shape[1:] != (len(t), 6):
-            raise SimulationError(f"desired motion of shape {q.shape} does not fit {n_cabins} cabins on {len(t)} steps")
+            raise TensegrityError(f"desired motion of shape {q.shape} does not fit {n_cabins} cabins on {len(t)} steps")
         index = np.zeros(n_cabins, dtype=np.int64) if q.shape[0] == 1 else np.arange(n_cabins)
         return cls(t, q, qd, qdd, index)
 

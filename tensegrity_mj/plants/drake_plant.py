@@ -44,7 +44,7 @@ from .base import PlantReadings
 DEFAULT_DT = 1e-3  #: s, the generated MuJoCo model's control period for the paper's design
 INTEGRATORS = ("runge_kutta3", "runge_kutta2", "runge_kutta5", "semi_explicit_euler")
 ACCURACY = 1e-8  #: target accuracy of the error-controlled runge_kutta3 (Drake's relative local error)
-#: Newton on Drake's accelerations stops at its rounding floor; accept ‖v̇‖∞ below this (m/s², rad/s²)
+#: the root of Drake's accelerations stops at its rounding floor; accept ‖v̇‖∞ below this (m/s², rad/s²)
 EQUILIBRIUM_TOL = 1e-9
 
 
@@ -89,17 +89,19 @@ class DrakePlant:
         self.tendons = self._forces.tendons
         self._psi_ref = float(design.prestress.q0[0])
         self._steps = 0
-        self._equilibrium = None
+        self._equilibrium: np.ndarray | None = None
         self.reset(design.prestress.q0, np.zeros(6))
 
     def _build(self, design) -> None:
         builder = DiagramBuilder()
-        plant = builder.AddSystem(MultibodyPlant(0.0))  # time_step 0: a continuous plant
+        plant = MultibodyPlant(0.0)  # time_step 0: a continuous plant
+        builder.AddSystem(plant)
         inertia = SpatialInertia(design.mass, np.zeros(3), UnitInertia(*(np.asarray(design.inertia) / design.mass)))
         self._body = plant.AddRigidBody("cabin", inertia)
         plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, -design.gravity])
         plant.Finalize()
-        forces = builder.AddSystem(TendonForces(design, self._body.index()))
+        forces = TendonForces(design, self._body.index())
+        builder.AddSystem(forces)
         builder.Connect(plant.get_body_poses_output_port(), forces.poses)
         builder.Connect(forces.get_output_port(0), plant.get_applied_spatial_force_input_port())
         self._plant, self._forces = plant, forces
@@ -130,11 +132,11 @@ class DrakePlant:
         self._simulator.Initialize()
 
     def reset_equilibrium(self) -> None:
-        """At rest in Drake's own equilibrium: Newton on Drake's accelerations v̇(q, 0), from the analytic one."""
+        """At rest in Drake's own equilibrium: the root of its accelerations v̇(q, 0), from the analytic one."""
         if self._equilibrium is None:
             from analytic.statics import equilibrium
 
-            self._equilibrium = rc.newton_equilibrium(self._rest_acceleration, equilibrium(self.design).q,
+            self._equilibrium = rc.solve_equilibrium(self._rest_acceleration, equilibrium(self.design).q,
                                                       tol=EQUILIBRIUM_TOL)
         self.reset(self._equilibrium, np.zeros(6))
 
