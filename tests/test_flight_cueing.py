@@ -14,7 +14,7 @@ from tensegrity_mj.flight.vestibular import VestibularModel
 
 G = 9.81
 H = 0.008
-#: the MPC without its wall-clock limit: iteration counts alone decide, so a loaded machine gives the same plans
+#: the MPC without a wall-clock budget even in real time: iteration counts alone decide (as offline by default)
 DETERMINISTIC = cm.MPCParams(solve_budget=0.0)
 
 
@@ -246,11 +246,31 @@ def test_mpc_update_that_does_not_finish_flies_the_previous_plan_exactly(workspa
 
 
 def test_mpc_reports_its_bounded_update_times(workspace):
-    # every update stops at OSQP's time limit (half the 40 ms period) at the latest; the run reports the
-    # distribution of the update times and the solver's statuses (no wall-clock assertion: timing is benchmarked)
+    # offline the iteration bound alone stops OSQP (no wall-clock budget applies, and the run says so); the run
+    # reports the distribution of the update times, wall and CPU, and of the iterations, and the solver's statuses
+    # (no wall-clock assertion: timing is benchmarked)
     motion = synthetic(2.0, f=lambda t: np.outer(t >= 0.5, [0.5, 0.5, 0.0]))
     res = cu.cue("mpc", motion, workspace)
     i = res.info
-    assert i["time_limit_s"] == pytest.approx(0.5 * i["period"]) and i["updates"] == len(res.solve_times) == 51
+    assert not i["wall_clock_budget_applied"] and i["wall_clock_budget_s"] is None and i["updates_over_budget"] is None
+    assert i["iteration_limit"] == cm.MPCParams().max_iter and i["updates"] == len(res.solve_times) == 51
     assert i["solve_time_mean_s"] <= i["solve_time_p99_s"] <= i["solve_time_max_s"] == res.solve_times.max()
+    assert 0 < i["update_cpu_mean_s"] <= i["update_cpu_p99_s"] <= i["update_cpu_max_s"]
+    assert 1 <= i["iterations_mean"] <= i["iterations_max"] <= i["iteration_limit"]
     assert sum(i["solver_status"].values()) == i["updates"] and i["fallbacks"] <= i["updates"]
+
+
+def test_mpc_offline_repeats_exactly_whatever_its_wall_clock_budget(workspace):
+    # a budget of 1 µs per update would stop every solve at its first check if it applied: offline it does not, so
+    # the plans are those of no budget at all, bit for bit (the iterations alone decide; a loaded machine gives
+    # the same plans); in real time it applies, is recorded, and the updates it cuts short fly the previous plan
+    motion = synthetic(2.0, f=lambda t: np.outer(t >= 0.5, [0.5, -0.5, 0.0]))
+    tiny = dataclasses.replace(DETERMINISTIC, solve_budget=1e-6 / DETERMINISTIC.period)
+    a, b = cu.cue("mpc", motion, workspace, tiny), cu.cue("mpc", motion, workspace, DETERMINISTIC)
+    for name in ("t", "c", "cd", "cdd"):
+        np.testing.assert_array_equal(getattr(a.knots, name), getattr(b.knots, name))
+    assert a.info["fallbacks"] == 0 and not a.info["wall_clock_budget_applied"]
+    live = cu.cue("mpc", motion, workspace, tiny, realtime=True).info
+    assert live["wall_clock_budget_applied"] and live["wall_clock_budget_s"] == pytest.approx(1e-6)
+    assert live["updates_over_budget"] == live["updates"] and live["fallbacks"] > 0
+    assert live["solver_status"].get("run time limit reached", 0) > 0

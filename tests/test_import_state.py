@@ -120,3 +120,84 @@ def test_analytic_loads_no_engine_and_no_mjcf_generator(module):
             "'pydrake', 'pybullet', 'warp') or m.startswith('tensegrity_mj.model.mjcf') or "
             "m.startswith('tensegrity_mj.plants'))))")
     assert run_child(code, clean_env()) == []
+
+
+def import_graph() -> dict[str, set[str]]:
+    """Module -> the package modules it imports anywhere in its body (a function's lazy import counts: it
+    is a cycle all the same, only deferred), read from the source with :mod:`ast`; edges to a module's own
+    parent packages are left out (importing a submodule loads its package first: not a cycle of ours)."""
+    import ast
+
+    files = {}
+    for pkg in PACKAGES:
+        for path in (REPO / pkg).rglob("*.py"):
+            parts = path.relative_to(REPO).with_suffix("").parts
+            files[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = path
+    graph = {}
+    for name, path in files.items():
+        base = name.split(".") if path.name == "__init__.py" else name.split(".")[:-1]
+        targets = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                targets.update(a.name for a in node.names)
+            elif isinstance(node, ast.ImportFrom):
+                prefix = ".".join(base[:len(base) - node.level + 1] + [node.module or ""]).strip(".") \
+                    if node.level else node.module
+                targets.update([prefix] + [f"{prefix}.{a.name}" for a in node.names])
+        graph[name] = {t for t in targets if t in files and t != name and not name.startswith(t + ".")}
+    return graph
+
+
+def import_cycles(graph: dict[str, set[str]]) -> list[set[str]]:
+    """The strongly connected components with more than one module (Tarjan's algorithm, iterative)."""
+    index, low, stack, on_stack, out = {}, {}, [], set(), []
+    for root in graph:
+        if root in index:
+            continue
+        work = [(root, iter(sorted(graph[root])))]
+        index[root] = low[root] = len(index)
+        stack.append(root)
+        on_stack.add(root)
+        while work:
+            v, it = work[-1]
+            w = next(it, None)
+            if w is None:
+                work.pop()
+                if work:
+                    low[work[-1][0]] = min(low[work[-1][0]], low[v])
+                if low[v] == index[v]:
+                    comp = set()
+                    while True:
+                        x = stack.pop()
+                        on_stack.discard(x)
+                        comp.add(x)
+                        if x == v:
+                            break
+                    if len(comp) > 1:
+                        out.append(comp)
+            elif w not in index:
+                index[w] = low[w] = len(index)
+                stack.append(w)
+                on_stack.add(w)
+                work.append((w, iter(sorted(graph[w]))))
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+    return out
+
+
+#: cycles that predate this test, to be broken where their modules are reworked (the loop's move into new
+#: folders, the validation report): the test fails on any other, so no new one comes in
+KNOWN_CYCLES = ({"tensegrity_mj.loop.closed_loop", "tensegrity_mj.loop.fast_path"},
+                {"validation.report", "validation.suite"})
+
+
+def test_import_graph_finds_a_cycle():
+    # the finder on a hand-made graph: a -> b -> c -> a is one cycle, d -> a is not part of it
+    assert import_cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [{"a", "b", "c"}]
+
+
+def test_no_new_module_import_cycles():
+    graph = import_graph()
+    assert "tensegrity_mj.flight.cueing_mpc" in graph["tensegrity_mj.flight.cueing"]  # the graph sees imports
+    new = [c for c in import_cycles(graph) if c not in KNOWN_CYCLES]
+    assert not new, f"modules that import each other (directly or through others): {new}"

@@ -41,145 +41,16 @@ import numpy as np
 from scipy import signal
 
 from ..errors import TensegrityError
+from .cueing_mpc import cue_mpc
+from .knots import CabinKnots, CueingResult, delayed, sample_knots
 from .vestibular import VestibularModel
+from .workspace import Workspace, paper_map
+
+__all__ = ["ALGORITHMS", "AXES", "CabinKnots", "ClassicalParams", "CueingResult", "Workspace", "cue",
+           "cue_classical", "cue_none", "paper_map", "sample_knots"]
 
 ALGORITHMS = ("none", "classical", "mpc")
 AXES = ("x", "y", "z", "roll", "pitch", "yaw")
-
-
-# ----------------------------------------------------------------------------------- workspace
-@dataclasses.dataclass(frozen=True)
-class Workspace:
-    """What the cabin may do: the domain D less a margin, and poses and accelerations that keep the tendons taut.
-
-    ``lower``/``upper``: D in the paper's coordinates. The tendon tensions are linearized
-    about the rest at q_g in cueing coordinates: T ≈ T_g + K_c c + K_a c̈ with
-    ``tension`` T_g (12,), ``tension_pose`` K_c (12, 6) (static tensions at nearby poses) and
-    ``tension_accel`` K_a (12, 6) (what accelerating the cabin asks of the active tendons);
-    every tendon must stay above ``tension_floor`` (12,). Built by
-    :func:`tensegrity_mj.loop.flight.workspace`. ``margin`` is the fraction of D's half-width
-    (measured from q_g) kept free for the controller's tracking error; ``head`` the pilot's
-    head in the cabin frame s (m).
-    """
-
-    q_g: np.ndarray
-    lower: np.ndarray
-    upper: np.ndarray
-    tension: np.ndarray
-    tension_pose: np.ndarray
-    tension_accel: np.ndarray
-    tension_floor: np.ndarray
-    head: np.ndarray = dataclasses.field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
-    gravity: float = 9.81
-    margin: float = 0.1
-
-    def paper_map(self) -> np.ndarray:
-        """M (6, 6) with q − q_g = M c for cueing coordinates c = [x, y, z, roll, pitch, yaw]."""
-        return paper_map(self.q_g[0])
-
-    def room(self) -> np.ndarray:
-        """Symmetric bounds on |c| (6,) from D less its margin: translations such that the box rotated by ψ_g
-        fits D's X–Y box (|cos ψ x − sin ψ y| ≤ (|cos ψ| + |sin ψ|) max(|x|, |y|)), angles as D's."""
-        q_g = np.asarray(self.q_g, dtype=float)
-        room = (1.0 - self.margin) * np.minimum(self.upper - q_g, q_g - self.lower)
-        c, s = abs(math.cos(q_g[0])), abs(math.sin(q_g[0]))
-        xy = min(room[3], room[4]) / (c + s)
-        return np.array([xy, xy, room[5], room[1], room[2], room[0]])
-
-    def budget(self) -> np.ndarray:
-        """Tension each tendon may lose before reaching its floor (12,), N."""
-        return np.asarray(self.tension) - np.asarray(self.tension_floor)
-
-    def taut_range(self, share: float = 1.0) -> np.ndarray:
-        """Largest |c_j| (either sign), one axis at a time, that costs no tendon more than ``share`` of its budget (6,)."""
-        budget = self.budget()
-        return np.array([float(np.min(share * budget / np.maximum(np.abs(self.tension_pose[:, j]), 1e-300)))
-                         for j in range(6)])
-
-    def box(self, pose_share: float = 0.7, simultaneity: float = 0.5):
-        """Per-axis bounds (|c| ≤ c_max, |c̈| ≤ a_max) for algorithms without constraints (classical washout).
-
-        Single-axis limits: the largest |c_j| (either sign) that costs no tendon more than
-        ``pose_share`` of its budget (capped by :meth:`room`), and the largest |c̈_j| costing no
-        more than the rest; both scaled by ``simultaneity`` (1: one axis at a time). The box
-        whose every corner is safe would need the scale min_i share·budget_i / Σ_j |K_ij| c_j,
-        far smaller: classical washout is tuned for manoeuvres, not for the worst input.
-        """
-        budget = self.budget()
-        pose = np.minimum(self.room(), self.taut_range(pose_share))
-        acc = np.array([float(np.min((1 - pose_share) * budget / np.maximum(np.abs(self.tension_accel[:, j]), 1e-300)))
-                        for j in range(6)])
-        if not (np.all(pose > 0) and np.all(acc > 0)):
-            raise TensegrityError("the tendons leave no room to move the cabin at q_g (tension floor too high)")
-        return simultaneity * pose, simultaneity * acc
-
-    def to_paper(self, c, cd, cdd):
-        """(q, q̇, q̈) in the paper's coordinates for cueing-coordinate (c, ċ, c̈) arrays (..., 6)."""
-        m = self.paper_map()
-        return self.q_g + c @ m.T, cd @ m.T, cdd @ m.T
-
-
-def paper_map(psi_g: float) -> np.ndarray:
-    """M (6, 6): q − q_g = M c (see the module docstring)."""
-    c, s = math.cos(psi_g), math.sin(psi_g)
-    m = np.zeros((6, 6))
-    m[0, 5] = m[1, 3] = m[2, 4] = m[5, 2] = 1.0
-    m[3, 0], m[3, 1], m[4, 0], m[4, 1] = c, -s, s, c
-    return m
-
-
-# ----------------------------------------------------------------------------------- knots
-@dataclasses.dataclass
-class CabinKnots:
-    """Cabin states at update instants, cueing coordinates: t (K,), c, ċ, c̈ (K, 6)."""
-
-    t: np.ndarray
-    c: np.ndarray
-    cd: np.ndarray
-    cdd: np.ndarray
-
-
-@dataclasses.dataclass
-class CueingResult:
-    """Knots plus what the algorithm reports (e.g. the MPC's solve time per update)."""
-
-    algorithm: str
-    knots: CabinKnots
-    solve_times: np.ndarray | None = None  #: s per update (mpc)
-    info: dict = dataclasses.field(default_factory=dict)
-
-
-def sample_knots(knots: CabinKnots, dt: float, t_end: float):
-    """(t, c, ċ, c̈) on the grid t_j = j dt ≤ t_end: the C² quintic Hermite interpolant of the knots.
-
-    On [t_k, t_k+1] with τ = (t − t_k)/Δ: c = Σ c_i τ^i, i = 0..5, with c_0 = c_k, c_1 = Δ ċ_k,
-    c_2 = Δ² c̈_k/2 and, for P = c_k+1 − c_0 − c_1 − c_2, V = Δ ċ_k+1 − c_1 − 2c_2,
-    A = Δ² c̈_k+1 − 2c_2: c_3 = 10P − 4V + A/2, c_4 = −15P + 7V − A, c_5 = 6P − 3V + A/2.
-    """
-    n = int(math.floor(t_end / dt * (1 + 1e-12))) + 1
-    t = dt * np.arange(n)
-    tk = knots.t
-    if t[-1] > tk[-1] * (1 + 1e-12) + 1e-12:
-        raise TensegrityError(f"cueing knots end at {tk[-1]:g} s, before the requested {t_end:g} s")
-    k = np.clip(np.searchsorted(tk, t, side="right") - 1, 0, len(tk) - 2)
-    h = (tk[k + 1] - tk[k])[:, None]
-    tau = (t - tk[k])[:, None] / h
-    c0, c1, c2 = knots.c[k], h * knots.cd[k], 0.5 * h * h * knots.cdd[k]
-    p = knots.c[k + 1] - c0 - c1 - c2
-    v = h * knots.cd[k + 1] - c1 - 2 * c2
-    a = h * h * knots.cdd[k + 1] - 2 * c2
-    c3, c4, c5 = 10 * p - 4 * v + 0.5 * a, -15 * p + 7 * v - a, 6 * p - 3 * v + 0.5 * a
-    q = c0 + tau * (c1 + tau * (c2 + tau * (c3 + tau * (c4 + tau * c5))))
-    qd = (c1 + tau * (2 * c2 + tau * (3 * c3 + tau * (4 * c4 + 5 * tau * c5)))) / h
-    qdd = (2 * c2 + tau * (6 * c3 + tau * (12 * c4 + 20 * tau * c5))) / (h * h)
-    return t, q, qd, qdd
-
-
-def _delayed(t, c, cd, cdd, delay: float) -> CabinKnots:
-    """Knots at t + delay, with the rest state prepended at t = 0 (the cabin waits at q_g meanwhile)."""
-    zero = np.zeros((1, 6))
-    return CabinKnots(np.concatenate([[0.0], t + delay]), np.vstack([zero, c]), np.vstack([zero, cd]),
-                      np.vstack([zero, cdd]))
 
 
 # ----------------------------------------------------------------------------------- none
@@ -196,7 +67,7 @@ def cue_none(motion, workspace: Workspace) -> CueingResult:
     c = np.hstack([motion.position, (motion.attitude - motion.attitude[0]) * sign])
     cd = np.hstack([motion.velocity, motion.attitude_rate * sign])
     cdd = np.hstack([motion.acceleration, motion.attitude_acceleration * sign])
-    return CueingResult("none", _delayed(motion.t, c, cd, cdd, motion.dt))
+    return CueingResult("none", delayed(motion.t, c, cd, cdd, motion.dt))
 
 
 # ----------------------------------------------------------------------------------- classical
@@ -364,18 +235,20 @@ def cue_classical(motion, workspace: Workspace, params: ClassicalParams | None =
         cd[:, axis] += tilt[:, 1]
         cdd[:, axis] += tilt[:, 2]
     info = {k: np.asarray(v).tolist() if isinstance(v, np.ndarray) else v for k, v in des.items()}
-    return CueingResult("classical", _delayed(motion.t, c, cd, cdd, dt), info=info)
+    return CueingResult("classical", delayed(motion.t, c, cd, cdd, dt), info=info)
 
 
 # ----------------------------------------------------------------------------------- dispatch
-def cue(algorithm: str, motion, workspace: Workspace, params=None, model: VestibularModel | None = None) -> CueingResult:
-    """Run cueing ``algorithm`` (one of :data:`ALGORITHMS`) on an :class:`~.sources.AircraftMotion`."""
+def cue(algorithm: str, motion, workspace: Workspace, params=None, model: VestibularModel | None = None, *,
+        realtime: bool = False) -> CueingResult:
+    """Run cueing ``algorithm`` (one of :data:`ALGORITHMS`) on an :class:`~.sources.AircraftMotion`.
+
+    ``realtime``: the MPC's updates get their wall-clock budget (:func:`.cueing_mpc.cue_mpc`); the
+    other algorithms' cost does not depend on it."""
     if algorithm == "none":
         return cue_none(motion, workspace)
     if algorithm == "classical":
         return cue_classical(motion, workspace, params, model)
     if algorithm == "mpc":
-        from .cueing_mpc import cue_mpc
-
-        return cue_mpc(motion, workspace, params, model)
+        return cue_mpc(motion, workspace, params, model, realtime=realtime)
     raise TensegrityError(f"unknown cueing {algorithm!r}: choose one of {', '.join(ALGORITHMS)}")

@@ -43,13 +43,19 @@ when the others rest; the ceiling bounds the accelerations that would pull harde
 tendon); at the horizon's end velocity and acceleration are zero, so the plan ends at rest
 inside the taut workspace (a state from which staying there is always feasible).
 
-Each update is bounded: OSQP is warm-started from the previous plan shifted onto the new horizon,
-and stops after ``max_iter`` iterations or ``solve_budget`` × the period of wall time. If it
-does not return a solution (status other than solved / solved inaccurate), the previous plan is
-flown on — exactly: its acceleration is piecewise linear, evaluated at the next update instant,
-and at rest after its end. The cabin's state followed that plan exactly, so the rest of the plan
-is still feasible (it ends at rest inside the taut workspace). ``info`` counts the fallbacks and
-every solver status, and gives the update times (mean, p99, max: update, warm start and solve).
+Each update is bounded: OSQP is warm-started from the previous plan shifted onto the new horizon
+and stops after ``max_iter`` iterations (and at a fixed interval of its ρ adaptation: OSQP's
+timing-based choice would tie the iterates to the machine), so identical inputs give identical
+plans on any machine, however loaded. A wall-clock budget (``solve_budget`` × the period) applies
+only in real time (``realtime=True``: ``fly --realtime``), where a late plan is worth less than the
+previous one: OSQP then gets what is left of the budget after the update's own work, and ``info``
+records that the budget applied and how many updates overran it. If OSQP does not return a solution
+(status other than solved / solved inaccurate), the previous plan is flown on — exactly: its
+acceleration is piecewise linear, evaluated at the next update instant, and at rest after its end.
+The cabin's state followed that plan exactly, so the rest of the plan is still feasible (it ends at
+rest inside the taut workspace). ``info`` counts the fallbacks and every solver status, and gives
+the iterations and the update times (mean, p99, max), by the wall clock and in the thread's own CPU
+time (what the update costs, whatever else the machine runs).
 """
 
 from __future__ import annotations
@@ -62,11 +68,14 @@ import numpy as np
 from scipy import signal
 
 from ..errors import TensegrityError
-from .cueing import CabinKnots, CueingResult, Workspace
+from .knots import CabinKnots, CueingResult
 from .vestibular import VestibularModel
+from .workspace import Workspace
 
 NDOF = 6
 NPLAT = 3 * NDOF  #: platform states: (position, velocity, acceleration) per coordinate
+NO_TIME_LIMIT = 1e10  #: s: OSQP's "no time limit" (its default)
+MIN_SOLVE_TIME = 1e-4  #: s: OSQP's time limit when the update's own work has used up its budget (one iteration)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -98,8 +107,10 @@ class MPCParams:
     #: 0.2-threshold margin between band and threshold even where one excursion serves five predicted cues
     false_cue_weight: float = 1000.0
     tolerance: float = 1e-3  #: OSQP eps_abs = eps_rel (the cost is in threshold units, the constraints carry margins)
-    max_iter: int = 4000  #: OSQP iterations per update (deterministic bound; ~25-50 µs each)
-    solve_budget: float = 0.5  #: OSQP's wall-clock limit per update, as a fraction of the period; 0: none
+    max_iter: int = 4000  #: OSQP iterations per update: the bound offline (deterministic; ~60-80 µs each)
+    #: the wall-clock budget of an update in real time, as a fraction of the period (0: none); offline it does not apply
+    solve_budget: float = 0.5
+    adaptive_rho_interval: int = 50  #: OSQP iterations between ρ adaptations (fixed: 0 would make it timing-based)
 
 
 def require_osqp():
@@ -154,8 +165,11 @@ class MPCCueing:
     predicted perceived cue's excess beyond its dead band (see :meth:`_false_cue_bounds`).
     """
 
-    def __init__(self, workspace: Workspace, params: MPCParams, model: VestibularModel, period: float):
+    def __init__(self, workspace: Workspace, params: MPCParams, model: VestibularModel, period: float, *,
+                 realtime: bool = False):
         self.params, self.model, self.workspace, self.period = params, model, workspace, float(period)
+        #: s of wall clock per update, None offline (iterations alone bound a solve there)
+        self.budget = params.solve_budget * self.period if realtime and params.solve_budget > 0 else None
         self.steps = np.array([period] * params.fine_steps + [period * params.coarse_factor] * params.coarse_steps)
         self.ends = np.cumsum(self.steps)
         self.nu = len(self.steps) * NDOF
@@ -289,7 +303,7 @@ class MPCCueing:
         self.solver.setup(sp.triu(hessian, format="csc"), np.zeros(self.nu + self.nv), sp.csc_matrix(self.c_gam),
                           *self._bounds(np.zeros(self.nz), None, None), verbose=False, eps_abs=p.tolerance,
                           eps_rel=p.tolerance, max_iter=p.max_iter, polishing=False, warm_starting=True,
-                          time_limit=p.solve_budget * self.period if p.solve_budget > 0 else 1e10)  # 1e10: none
+                          adaptive_rho_interval=p.adaptive_rho_interval, time_limit=NO_TIME_LIMIT)
         self._ok = {osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE}
 
     def _bounds(self, z, x_air, u_air):
@@ -305,10 +319,12 @@ class MPCCueing:
         t = np.atleast_1d(t)
         return np.stack([np.interp(t, self._plan_t, self._plan_a[:, d], right=0.0) for d in range(NDOF)], axis=-1)
 
-    def step(self, z, x_air, u_air) -> tuple[np.ndarray, object]:
+    def step(self, z, x_air, u_air, started: float | None = None) -> tuple[np.ndarray, object]:
         """Jerks (6,) to fly over the next period from augmented state z, given the aircraft's vestibular state and
-        stimulus, and the solver's result. If OSQP does not solve the QP within its iteration or time limit, the
-        previous plan — feasible for this state, which followed it exactly — is flown on (``ok`` False)."""
+        stimulus, and the solver's result. If OSQP does not solve the QP within its iteration limit (or, in real
+        time, the wall-clock budget left since ``started``, a :func:`time.perf_counter` reading), the previous
+        plan — feasible for this state, which followed it exactly — is flown on (``ok`` False)."""
+        started = time.perf_counter() if started is None else started
         t0 = self._clock
         acc_now = z[2:NPLAT:3]
         q = np.concatenate([self.q_z @ z + self.q_x @ x_air + self.q_u @ u_air, np.zeros(self.nv)])
@@ -316,6 +332,9 @@ class MPCCueing:
         self.solver.update(q=q, l=lo, u=hi)
         shifted = self._plan_at(t0 + self.ends).ravel()  # the previous plan on this horizon: the warm start
         self.solver.warm_start(x=np.concatenate([shifted, np.zeros(self.nv)]))
+        if self.budget is not None:
+            left = self.budget - (time.perf_counter() - started)
+            self.solver.update_settings(time_limit=max(left, MIN_SOLVE_TIME))
         res = self.solver.solve(raise_error=False)
         ok = res.info.status_val in self._ok and bool(np.all(np.isfinite(res.x)))
         if ok:
@@ -327,26 +346,30 @@ class MPCCueing:
 
 
 def cue_mpc(motion, workspace: Workspace, params: MPCParams | None = None,
-            model: VestibularModel | None = None) -> CueingResult:
-    """MPC cueing of an :class:`~.sources.AircraftMotion`; knots every period, each update's wall time measured."""
+            model: VestibularModel | None = None, *, realtime: bool = False) -> CueingResult:
+    """MPC cueing of an :class:`~.sources.AircraftMotion`; knots every period, each update's time measured.
+
+    ``realtime``: each update gets the wall-clock budget ``params.solve_budget`` × the period (see the
+    module docstring); offline (the default) the iteration bound alone stops OSQP, so the plans repeat.
+    """
     params = params or MPCParams()
     model = model or VestibularModel()
     h = motion.dt
     m = max(1, int(round(params.period / h)))
-    mpc = MPCCueing(workspace, params, model, m * h)
+    mpc = MPCCueing(workspace, params, model, m * h, realtime=realtime)
     stim = motion.stimulus(workspace.gravity) - np.array([0.0, 0.0, workspace.gravity, 0.0, 0.0, 0.0])
     _, x_air = model.discrete(h).simulate(stim)
     updates = range(0, len(motion.t), m)
     knots = np.zeros((len(updates) + 1, NPLAT))
-    times, iters = np.empty(len(updates)), np.empty(len(updates), dtype=int)
+    times, cpu, iters = (np.empty(len(updates)) for _ in range(3))
     status: dict[str, int] = {}
     fallbacks = 0
     z = np.zeros(mpc.nz)
     for j, k in enumerate(updates):
         knots[j] = z[:NPLAT]
-        start = time.perf_counter()
-        jerk, (ok, info) = mpc.step(z, x_air[k], stim[k])
-        times[j] = time.perf_counter() - start
+        start, start_cpu = time.perf_counter(), time.thread_time()
+        jerk, (ok, info) = mpc.step(z, x_air[k], stim[k], started=start)
+        times[j], cpu[j] = time.perf_counter() - start, time.thread_time() - start_cpu
         iters[j] = info.iter
         status[info.status] = status.get(info.status, 0) + 1
         fallbacks += not ok
@@ -355,12 +378,17 @@ def cue_mpc(motion, workspace: Workspace, params: MPCParams | None = None,
     t = np.arange(len(knots)) * mpc.period
     c, cd, cdd = knots[:, 0::3], knots[:, 1::3], knots[:, 2::3]
     info = {"period": mpc.period, "horizon_s": float(mpc.steps.sum()), "updates": len(updates),
-            "fallbacks": int(fallbacks), "solver_status": status,
-            "time_limit_s": params.solve_budget * mpc.period, "max_iter": params.max_iter,
-            "solve_time_mean_s": float(times.mean()), "solve_time_p99_s": float(np.percentile(times, 99)),
-            "solve_time_max_s": float(times.max()),
-            "updates_over_time_limit": int(np.sum(times > params.solve_budget * mpc.period)) if params.solve_budget else 0,
-            "updates_over_period": int(np.sum(times > mpc.period)), "iterations_mean": float(iters.mean()),
-            "iterations_max": int(iters.max()), "limits": mpc.lim.tolist(), "cost_scales": mpc.scale_c.tolist(),
-            "accel_scales": mpc.acc.tolist()}
+            "fallbacks": int(fallbacks), "solver_status": status, "iteration_limit": params.max_iter,
+            "wall_clock_budget_applied": mpc.budget is not None, "wall_clock_budget_s": mpc.budget,
+            **_spread("solve_time", times), **_spread("update_cpu", cpu), **_spread("iterations", iters),
+            "updates_over_budget": None if mpc.budget is None else int(np.sum(times > mpc.budget)),
+            "updates_over_period": int(np.sum(times > mpc.period)), "limits": mpc.lim.tolist(),
+            "cost_scales": mpc.scale_c.tolist(), "accel_scales": mpc.acc.tolist()}
     return CueingResult("mpc", CabinKnots(t, c, cd, cdd), solve_times=times, info=info)
+
+
+def _spread(name: str, values: np.ndarray) -> dict:
+    """{name_mean(_s), name_p99(_s), name_max(_s)} of per-update values (seconds, unless iterations)."""
+    unit = "" if name == "iterations" else "_s"
+    return {f"{name}_{k}{unit}": float(f(values)) for k, f in
+            (("mean", np.mean), ("p99", lambda v: np.percentile(v, 99)), ("max", np.max))}

@@ -191,7 +191,7 @@ def fly(aircraft: str = "c172p", manoeuvre: str = "elevator", duration: float = 
                           pilot_offset=HEAD, seed=seed)
     wall["aircraft_s"] = time.perf_counter() - start
     start = time.perf_counter()
-    cue = cu.cue(cueing, motion, ws, params)
+    cue = cu.cue(cueing, motion, ws, params, realtime=realtime)
     t, c, cd, cdd = cu.sample_knots(cue.knots, plant.dt, duration)
     desired = (t, *ws.to_paper(c, cd, cdd))
     wall["cueing_s"] = time.perf_counter() - start
@@ -417,12 +417,13 @@ def realtime_markdown(aircraft: str, rows: list[dict]) -> str:
     return (f"* {aircraft}, mpc: slowest flight ({slow['manoeuvre']}) {slow['wall_s'] / slow['duration']:.2f} s of wall "
             f"time per simulated second (aircraft {per_s['aircraft_s']:.3f}, cueing {per_s['cueing_s']:.3f}, closed loop "
             f"{per_s['closed_loop_s']:.3f}; one process, {_threads(slow.get('threads', {}))}); "
-            f"MPC updates ({updates} in all, period {1e3 * info[0]['period']:.0f} ms, time limit "
-            f"{1e3 * info[0]['time_limit_s']:.0f} ms): mean {1e3 * mean:.2f} ms, worst p99 "
-            f"{1e3 * max(i['solve_time_p99_s'] for i in info):.1f} ms, max {1e3 * max(i['solve_time_max_s'] for i in info):.1f}"
-            f" ms ({sum(i.get('updates_over_time_limit', 0) for i in info)} over the time limit, "
-            f"{sum(i.get('updates_over_period', 0) for i in info)} over the period: OSQP stops at its limit; the "
-            "excess is the work around it and the process waiting for a core); solver status "
+            f"MPC updates ({updates} in all, period {1e3 * info[0]['period']:.0f} ms, at most "
+            f"{info[0]['iteration_limit']} OSQP iterations, no wall-clock limit offline): wall clock mean "
+            f"{1e3 * mean:.2f} ms, worst p99 {1e3 * max(i['solve_time_p99_s'] for i in info):.1f} ms, max "
+            f"{1e3 * max(i['solve_time_max_s'] for i in info):.1f} ms ({sum(i['updates_over_period'] for i in info)} over "
+            f"the period); CPU time worst p99 {1e3 * max(i['update_cpu_p99_s'] for i in info):.1f} ms, max "
+            f"{1e3 * max(i['update_cpu_max_s'] for i in info):.1f} ms; iterations worst p99 "
+            f"{max(i['iterations_p99'] for i in info):.0f}, max {max(i['iterations_max'] for i in info):.0f}; solver status "
             f"{', '.join(f'{k} {v}' for k, v in sorted(status.items()))}; fallbacks to the previous plan "
             f"{sum(i['fallbacks'] for i in info)}.")
 

@@ -67,9 +67,10 @@ def _run(args: argparse.Namespace) -> int:
             f"{', '.join(f'{x:.3g}' for x in f_rmse)} m/s^2")
     if s["solve_time_max_s"] is not None:
         i = run.cue.info
+        limit = (f"wall-clock budget {1e3 * i['wall_clock_budget_s']:.3g} ms, {i['updates_over_budget']} over it"
+                 if i["wall_clock_budget_applied"] else f"at most {i['iteration_limit']} iterations")
         line += (f", MPC updates mean {1e3 * i['solve_time_mean_s']:.3g} / p99 {1e3 * i['solve_time_p99_s']:.3g} / max "
-                 f"{1e3 * s['solve_time_max_s']:.3g} ms (time limit {1e3 * i['time_limit_s']:.3g} ms), "
-                 f"{i['fallbacks']} fallbacks")
+                 f"{1e3 * s['solve_time_max_s']:.3g} ms ({limit}), {i['fallbacks']} fallbacks")
     if run.realtime is not None:
         rt = run.realtime
         line += f"; realtime: {rt['late_chunks']} of {rt['chunks']} chunks late (worst {1e3 * rt['worst_lag_s']:.3g} ms)"
@@ -110,7 +111,10 @@ def register(sub, add_design_arguments) -> None:
     p.add_argument("-o", "--output", required=True, metavar="RUN.npz", help="time histories to write")
     p.add_argument("--summary-json", metavar="PATH", help="also write the summary as JSON")
     p.add_argument("--plot", metavar="DIR", help="write plots (aircraft vs simulator vs perceived; workspace use) into DIR")
-    p.add_argument("--realtime", action="store_true", help="pace the closed loop to the wall clock; report late chunks")
+    p.add_argument("--realtime", action="store_true",
+                   help="pace the closed loop to the wall clock and give each MPC update its wall-clock "
+                        "budget (half its period; offline an iteration bound alone, so runs repeat exactly); "
+                        "report late chunks")
     p.add_argument("--json", action="store_true", help="also print the summary as JSON")
     add_design_arguments(p)
     p.set_defaults(func=_run)
