@@ -192,7 +192,7 @@ def _perceived_plan(res, motion, workspace, t_end):
 def test_mpc_tilts_for_a_sustained_force_without_a_perceived_rotation(workspace):
     # 1 m/s² leftward from 0.5 s, no rotation: the MPC gives it by rolling right (tilt) and, with its dead band at
     # 0.8 thresholds, keeps the pilot's perceived roll rate below the threshold: its soft-constraint weight bounds the
-    # excess over the band by ~0.2 threshold (MPCParams.false_cue_weight): < 1 threshold (observed 0.88). Without
+    # excess over the band by ~0.2 threshold (MPCParams.false_cue_weight): < 1 threshold (observed 0.85). Without
     # the band the same MPC tilts faster and the pilot perceives a roll the aircraft does not make (1.6 thresholds)
     motion = synthetic(10.0, f=lambda t: np.outer(t >= 0.5, [0.0, 1.0, 0.0]))
     thr = VestibularModel().thresholds[3]
@@ -274,3 +274,25 @@ def test_mpc_offline_repeats_exactly_whatever_its_wall_clock_budget(workspace):
     assert live["wall_clock_budget_applied"] and live["wall_clock_budget_s"] == pytest.approx(1e-6)
     assert live["updates_over_budget"] == live["updates"] and live["fallbacks"] > 0
     assert live["solver_status"].get("run time limit reached", 0) > 0
+
+
+def unconstrained_closed_loop(mpc) -> np.ndarray:
+    """The platform's update map z⁺ = A_cl z of the receding-horizon MPC without constraints and with the aircraft
+    at trim: U* = −H⁻¹ q_z z (the QP's minimizer), the first period's jerk (U*_0 − a_now)/τ flown exactly."""
+    gain = -np.linalg.solve(mpc.hessian, mpc.q_z)[:cm.NDOF]
+    acc_now = np.zeros((cm.NDOF, mpc.nz))
+    acc_now[np.arange(cm.NDOF), np.arange(2, cm.NPLAT, 3)] = 1.0
+    return mpc.a0 + mpc.b0 @ (gain - acc_now) / mpc.period
+
+
+def test_mpc_has_no_ringing_mode_at_half_its_update_rate(workspace):
+    # the plan's acceleration is piecewise linear: an acceleration that alternates from one knot to the next moves
+    # no velocity or position at the knots, and split as a_y = h φ̈ not even the head's specific force, so only the
+    # acceleration and jerk weights damp it. Every pole of the unconstrained loop whose frequency exceeds a quarter
+    # of the update rate (|arg λ| > π/2) must have |λ| ≤ 0.25: such a mode loses 12 dB per update, so a gust does
+    # not ring at 12.5 Hz into the next second (a jerk weight of 0.001 left real poles at −0.80, −0.63, −0.54)
+    mpc = cm.MPCCueing(workspace, DETERMINISTIC, VestibularModel(), 5 * H)
+    lam = np.linalg.eigvals(unconstrained_closed_loop(mpc))
+    fast = lam[np.abs(np.angle(lam)) > math.pi / 2]
+    assert np.all(np.abs(fast) <= 0.25), np.sort_complex(fast)[:4]
+    assert np.all(np.abs(lam) < 1.0)  # and the loop is stable (the washout brings the platform home)

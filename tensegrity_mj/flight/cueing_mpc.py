@@ -89,7 +89,14 @@ class MPCParams:
     position_weight: float = 0.05
     velocity_weight: float = 0.05
     acceleration_weight: float = 0.01
-    jerk_weight: float = 0.001
+    #: 0.1, not less: the plan's acceleration is piecewise linear, so an acceleration alternating from one knot to
+    #: the next moves neither velocity nor position and, split between translation and tilt (a_y = h φ̈), not even
+    #: the head's specific force; only the acceleration and jerk terms see it. At 0.001 the receding-horizon loop
+    #: (unconstrained) had real poles at −0.80 (yaw), −0.63 (sway + roll) and −0.54 (surge + pitch): a mode at half
+    #: the update rate that rang on every gust, and which the closed loop's unequal tracking of translation and
+    #: rotation turned into vibration at the head. At 0.1 every pole of frequency above a quarter of the update rate
+    #: has |λ| ≤ 0.18 (each such mode decays 5× per update) and the perceived errors do not change
+    jerk_weight: float = 0.1
     washout_frequency: float = 0.5  #: ω_w, rad/s: velocity scale x_max ω_w
     jerk_frequency: float = 10.0  #: ω_j, rad/s: jerk scale ā ω_j
     excursion: float = 2.0  #: pose bound in units of each axis' own taut range
