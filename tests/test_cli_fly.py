@@ -29,6 +29,14 @@ def test_fly_writes_a_run_a_summary_and_plots(tmp_path, cueing):
     assert set(s["perceived"]["specific_force_z"]) == {"rmse", "correlation", "delay_s", "delay_reason",
                                                            "false_cue_fraction"}
     assert (s["solve_time_max_s"] is not None) == (cueing == "mpc")
+    # the octave-band vibration at the head, every channel and band, and the units of every number
+    assert set(s["vibration"]["channels"]["specific_force_y"]) == {"2-4 Hz", "4-8 Hz", "8-16 Hz", "16-32 Hz"}
+    assert set(s["vibration"]["channels"]["angular_velocity_x"]["8-16 Hz"]) == {"simulator", "aircraft", "limit",
+                                                                                 "within"}
+    assert "vibration" in r.stdout
+    units = s["units"]
+    assert units["perceived.angular_velocity_*.rmse"] == "rad/s" and units["min_tension"] == "N"
+    assert units["vibration.channels.specific_force_*"].startswith("m/s^2")
     data, summary = load_run(npz)  # the run loads like simulate's
     assert data["q"].shape == (3001, 6) and summary["cueing"] == cueing
     assert sorted(p.name for p in plots.iterdir()) == [f"c172p_turn_{cueing}_channels.png",
@@ -62,6 +70,20 @@ def test_bad_inputs_are_one_line_errors(tmp_path, args, message):
     assert r.stderr.startswith("tensegrity-mj fly: error:") and message in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
     assert not out.exists()
+
+
+def test_plot_folder_that_is_a_file_is_refused_before_the_flight(tmp_path):
+    # --plot names a folder; an existing file there cannot hold the figures: a one-line error before any work,
+    # the run file not written and the file left as it was
+    taken = tmp_path / "plots"
+    taken.write_text("mine\n")
+    out = tmp_path / "run.npz"
+    r = run_cli("fly", "--manoeuvre", "turn", "--duration", "1", "--cueing", "classical", "-o", str(out),
+                "--plot", str(taken))
+    assert r.returncode == 2 and r.stderr.startswith("tensegrity-mj fly: error:"), r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and str(taken) in r.stderr
+    assert not out.exists() and taken.read_text() == "mine\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["plots"]  # no temporary file left behind either
 
 
 def test_missing_extra_is_named(tmp_path):
@@ -99,3 +121,18 @@ def test_fly_on_the_analytic_backend_agrees_with_mujoco(tmp_path):
     np.testing.assert_allclose(an["simulator_perceived"], mj.simulator_perceived, rtol=0, atol=3e-6)
     assert summary["perceived"]["specific_force_z"]["rmse"] == pytest.approx(
         mj.summary()["perceived"]["specific_force_z"]["rmse"], abs=3e-6)
+
+
+@pytest.mark.slow
+def test_mpc_on_the_a320_turn_carries_no_vibration_and_repeats():
+    # the 90 s turn where the MPC's plan alternated from one update to the next (f_y in 8-16 Hz 0.018 m/s² against
+    # the aircraft's 0.0067): now in no octave band above 2 Hz does any channel exceed max(2 × the aircraft's,
+    # 0.01 m/s² or 0.2 °/s); and a second identical flight gives the same poses and tensions bit for bit (the
+    # iteration bound, not the wall clock, stops each solve offline)
+    from tensegrity_mj.loop.flight import fly
+
+    runs = [fly("A320", "turn", 90.0, "mpc") for _ in range(2)]
+    v = runs[0].vibration
+    assert v["within_target"], v["worst"]
+    np.testing.assert_array_equal(runs[0].result.q, runs[1].result.q)
+    np.testing.assert_array_equal(runs[0].result.tensions, runs[1].result.tensions)

@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy import signal
 
 from tensegrity_mj.flight import fidelity as fd
 
@@ -105,3 +106,43 @@ def test_head_motion_against_finite_differences_of_the_head_point():
         rdot = (euler312_to_matrix(*q_of(t + d)[:3]) - euler312_to_matrix(*q_of(t - d)[:3])) / (2 * d)
         skew = rot.T @ rdot
         np.testing.assert_allclose(w[0], [skew[2, 1], skew[0, 2], skew[1, 0]], atol=1e-7)
+
+
+def test_band_rms_of_sines_is_the_filters_gain_times_their_rms():
+    # 3 Hz and 11 Hz sines over a large 0.1 Hz swing (a manoeuvre), 60 s at 8 ms: each band's RMS is
+    # sqrt(Σ (a_i² / 2) |H(f_i)|⁴) (|H|² per pass, forward and back) with H the band's Butterworth response, to 1 %.
+    # The swing leaks |H(0.1 Hz)|² ≤ 1e-7 of itself (3rd order, a decade and more below 2 Hz); the record's edges
+    # leak about (the filter's transient, ≤ 0.5 s) / (60 s) of the sines' RMS (0.014): 1.2e-4 absolute, which
+    # decides in the bands that hold neither sine (observed 1e-5 there)
+    dt = 0.008
+    t = dt * np.arange(7500)
+    x = (0.02 * np.sin(2 * np.pi * 3.0 * t) + 0.005 * np.sin(2 * np.pi * 11.0 * t) + 2.0 * np.sin(2 * np.pi * 0.1 * t))
+    for band in fd.OCTAVE_BANDS:
+        sos = signal.butter(fd.BAND_ORDER, band, btype="bandpass", fs=1 / dt, output="sos")
+        gain = [abs(signal.sosfreqz(sos, worN=[f], fs=1 / dt)[1][0]) ** 2 for f in (3.0, 11.0)]
+        expected = math.sqrt((0.02 * gain[0]) ** 2 / 2 + (0.005 * gain[1]) ** 2 / 2)
+        got = fd.band_rms(x[:, None], dt, band)[0]
+        assert got == pytest.approx(expected, rel=0.01, abs=1.2e-4), band
+
+
+def test_vibration_catches_an_alternation_at_half_the_update_rate():
+    # the MPC's chatter, an acceleration alternating every 40 ms: its fundamental, 12.5 Hz of 0.03 m/s² (0.021 RMS)
+    # on a smooth aircraft signal, exceeds the 0.01 m/s² floor in 8-16 Hz (gain ≈ 1 there); the neighbouring bands'
+    # skirts pass |H(12.5 Hz)|² ≤ 0.031 of it (3rd-order Butterworth), far below the floor, so every other band of
+    # every channel holds. The perception metrics would not see it: the otoliths pass 12.5 Hz at about
+    # 0.4·13.2/(5.33·0.66·2π·12.5) ≈ 0.03
+    dt = 0.008
+    t = dt * np.arange(7500)
+    air = np.zeros((len(t), 6))
+    air[:, 1] = 0.5 * np.sin(2 * np.pi * 0.2 * t)
+    sim = air.copy()
+    sim[:, 1] += 0.03 * np.sin(2 * np.pi * 12.5 * t)
+    v = fd.vibration_metrics(sim, air, dt)
+    bad = [(ch, b) for ch, bands in v["channels"].items() for b, m in bands.items() if not m["within"]]
+    assert bad == [("specific_force_y", "8-16 Hz")] and not v["within_target"]
+    assert v["worst"]["channel"] == "specific_force_y" and v["worst"]["band"] == "8-16 Hz"
+    assert fd.vibration_metrics(air, air, dt)["within_target"]
+    assert set(v["channels"]["angular_velocity_z"]) == {"2-4 Hz", "4-8 Hz", "8-16 Hz", "16-32 Hz"}
+    # a band the sampling cannot resolve (16-32 Hz needs more than 64 samples/s: here 41.7) is left out, not made up
+    coarse = fd.vibration_metrics(sim[::3], air[::3], 3 * dt)["channels"]["specific_force_x"]
+    assert set(coarse) == {"2-4 Hz", "4-8 Hz", "8-16 Hz"}

@@ -21,6 +21,13 @@ the simulator-perceived signal s_k (vestibular model of :mod:`.vestibular` appli
 * ``false_cue_fraction``: fraction of samples where the simulator's perceived deviation from
   trim exceeds the perception threshold and has the opposite sign of the aircraft's.
 
+Vibration (:func:`vibration_metrics`): per channel and per octave band above 2 Hz (2–4, 4–8, 8–16,
+16–32 Hz), the RMS of the simulator's stimulus at the head and of the aircraft's, each band-passed by
+the same zero-phase Butterworth filter (order 3, run forward and back: |H(f)|²); a band is within
+the target when the simulator's RMS ≤ max(2 × the aircraft's, a floor of 0.01 m/s² or 0.2 °/s —
+well below what the pilot perceives, so a smooth aircraft is not held to zero). The perception
+metrics miss vibration: the vestibular model's own lags filter it out, while the pilot feels it.
+
 Workspace use (:func:`workspace_use`): |q_i − q_g,i| / (half-width of D on that side) per
 coordinate, its maximum over the run, and the maximum over coordinates.
 """
@@ -30,6 +37,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy import signal
 
 from .vestibular import CHANNELS, VestibularModel
 
@@ -137,6 +145,57 @@ def perceived_metrics(sim_stimulus, air_stimulus, dt: float, model: VestibularMo
     sim, _ = vest.simulate(sim_stimulus, x0=vest.steady_state(air_stimulus[0]))
     out = {name: channel_metrics(sim[:, i], air[:, i], dt, model.thresholds[i], max_lag) for i, name in enumerate(CHANNELS)}
     return out, sim, air
+
+
+OCTAVE_BANDS = ((2.0, 4.0), (4.0, 8.0), (8.0, 16.0), (16.0, 32.0))  #: Hz
+#: the vibration target's floor per channel: specific force m/s², angular velocity rad/s (0.2 °/s)
+VIBRATION_FLOOR = (0.01, 0.01, 0.01) + (math.radians(0.2),) * 3
+VIBRATION_RATIO = 2.0  #: the simulator may carry up to this many times the aircraft's band RMS
+BAND_ORDER = 3  #: Butterworth order of each band-pass (applied twice: zero phase)
+
+
+def band_label(band) -> str:
+    lo, hi = band
+    return f"{lo:g}-{hi:g} Hz"
+
+
+def band_rms(x, dt: float, band) -> np.ndarray | None:
+    """RMS per column of ``x`` (N, m) sampled every ``dt``, band-passed to ``band`` = (lo, hi) Hz by a zero-phase
+    Butterworth filter (:data:`BAND_ORDER`, forward and back, the record extended by its odd reflection over three
+    periods of the low edge); None where the band reaches the Nyquist frequency or the record is shorter than that
+    padding."""
+    lo, hi = band
+    x = np.asarray(x, dtype=float)
+    if hi >= 0.5 / dt:
+        return None
+    sos = signal.butter(BAND_ORDER, [lo, hi], btype="bandpass", fs=1.0 / dt, output="sos")
+    pad = int(math.ceil(3.0 / (lo * dt)))  # three periods of the low edge: the filter's transient settles there
+    if len(x) <= pad:
+        return None
+    y = signal.sosfiltfilt(sos, x - x.mean(axis=0), axis=0, padlen=pad)
+    return np.sqrt(np.mean(y**2, axis=0))
+
+
+def vibration_metrics(sim_stimulus, air_stimulus, dt: float, bands=OCTAVE_BANDS) -> dict:
+    """Per channel and band: the simulator's and the aircraft's band RMS, the limit, and whether it holds.
+
+    Returns ``{"channels": {channel: {band: {"simulator", "aircraft", "limit", "within"}}}, "within_target",
+    "worst": {"channel", "band", "ratio_to_limit"}}`` (stimuli (N, 6) sampled every dt, SI units; a band the
+    sampling cannot resolve is left out)."""
+    channels = {name: {} for name in CHANNELS}
+    worst = {"channel": None, "band": None, "ratio_to_limit": 0.0}
+    for band in bands:
+        sim, air = band_rms(sim_stimulus, dt, band), band_rms(air_stimulus, dt, band)
+        if sim is None:
+            continue
+        for i, name in enumerate(CHANNELS):
+            limit = max(VIBRATION_RATIO * air[i], VIBRATION_FLOOR[i])
+            channels[name][band_label(band)] = {"simulator": float(sim[i]), "aircraft": float(air[i]),
+                                                "limit": float(limit), "within": bool(sim[i] <= limit)}
+            if sim[i] / limit > worst["ratio_to_limit"]:
+                worst = {"channel": name, "band": band_label(band), "ratio_to_limit": float(sim[i] / limit)}
+    within = all(b["within"] for bands_ in channels.values() for b in bands_.values())
+    return {"channels": channels, "within_target": within, "worst": worst}
 
 
 def workspace_use(q, q_g, lower, upper, names=("psi", "phi", "theta", "X", "Y", "Z")):

@@ -35,6 +35,7 @@ from ..flight.vestibular import CHANNELS, VestibularModel
 from ..io import atomic_path, write_text_atomic
 from ..model.design import Design
 from ..model.rotations import omega_matrix
+from ..outputs.columns import FLIGHT_SUMMARY_UNITS
 from ..provenance import provenance
 from .closed_loop import Domain, RunResult, run_closed_loop
 from .experiments import design_tracker, equilibrium_reading
@@ -42,7 +43,7 @@ from .experiments import design_tracker, equilibrium_reading
 HEAD = (0.0, 0.0, 1.0)  #: the pilot's head in the cabin frame s: 1 m above the cabin's mass centre
 TENSION_MARGIN = 0.2  #: the cueing keeps every tendon above this fraction of its equilibrium tension
 SUMMARY_KEYS = ("duration_flown", "completed", "stopped_reason", "slack_events", "min_tension", "min_bar_distance",
-                "workspace_use", "perceived", "solve_time_max_s")
+                "workspace_use", "perceived", "vibration", "solve_time_max_s")
 
 
 def control_period(dt: float) -> float:
@@ -121,6 +122,7 @@ class FlightRun:
     workspace_use_t: np.ndarray  #: (n,) max use over coordinates at each step
     wall: dict  #: seconds per stage (kept out of the summary: not deterministic)
     realtime: dict | None = None
+    vibration: dict = dataclasses.field(default_factory=dict)  #: octave-band RMS at the head (fidelity.vibration_metrics)
 
     def summary(self) -> dict:
         r = self.result
@@ -135,6 +137,7 @@ class FlightRun:
             "min_bar_distance": _f(np.nanmin(r.min_bar_distance)) if len(r.t) else None,
             "workspace_use": self.workspace_use,
             "perceived": self.perceived,
+            "vibration": self.vibration,
             "solve_time_max_s": float(np.max(st)) if st is not None and len(st) else None,
         }
 
@@ -149,7 +152,7 @@ class FlightRun:
                 "faults": [f.as_dict() for f in r.faults], "trim": self.motion.trim,
                 "cueing_info": self.cue.info, "head": list(HEAD),
                 "q_g": {"psi_deg": math.degrees(self.q_g[0]), "z": float(self.q_g[5])},
-                "design": self.design.as_dict(), "design_hash": self.design.digest()}
+                "design": self.design.as_dict(), "design_hash": self.design.digest(), "units": FLIGHT_SUMMARY_UNITS}
 
 
 def _f(x):
@@ -222,7 +225,8 @@ def _measure(aircraft, manoeuvre, cueing, backend, duration, design, q_g, domain
     perceived, sim_p, air_p = fd.perceived_metrics(sim, air, h, model)
     use, use_t = fd.workspace_use(result.q, q_g, domain.lower, domain.upper)
     return FlightRun(aircraft, manoeuvre, cueing, backend, float(duration), design, q_g, domain, motion, cue, result,
-                     result.t[rows], air, sim, air_p, sim_p, perceived, use, use_t, wall, rt)
+                     result.t[rows], air, sim, air_p, sim_p, perceived, use, use_t, wall, rt,
+                     vibration=fd.vibration_metrics(sim, air, h))
 
 
 def _paced(plant, tracker, desired, domain, loop: dict, duration: float, chunk: float = 0.05):
@@ -353,9 +357,10 @@ def _fmt(x, spec=".3g"):
 def table_markdown(rows: list[dict]) -> str:
     """The results table (one line per flight) and the target checks, as Markdown."""
     head = ("| aircraft | manoeuvre | cueing | completed | slack | inside D | min T (N) | min bar dist (m) | D use | "
-            + " | ".join(f"{CHANNEL_LABELS[c]} RMSE / r / delay (s) / false %" for c in CHANNELS)
-            + " | MPC update mean / p99 / max (ms) |")
-    lines = [head, "|" + "---|" * (10 + len(CHANNELS))]
+            + " | ".join(f"{CHANNEL_LABELS[c]} RMSE ({'m/s²' if c.startswith('specific') else '°/s'}) / r / delay (s) / "
+                         "false %" for c in CHANNELS)
+            + " | worst vibration band: sim / limit RMS | MPC update mean / p99 / max (ms) |")
+    lines = [head, "|" + "---|" * (11 + len(CHANNELS))]
     for r in rows:
         cells = []
         for c in CHANNELS:
@@ -369,17 +374,38 @@ def table_markdown(rows: list[dict]) -> str:
         lines.append(f"| {r['aircraft']} | {r['manoeuvre']} | {r['cueing']} | {'yes' if r['completed'] else 'NO'} | "
                      f"{len(r['slack_events'])} | {'yes' if r['inside_domain'] else 'NO'} | {_fmt(r['min_tension'], '.1f')} | "
                      f"{_fmt(r['min_bar_distance'], '.3f')} | {r['workspace_use']['max']:.2f} | " + " | ".join(cells)
-                     + f" | {update} |")
+                     + f" | {_worst_band(r['vibration'])} | {update} |")
     none = sum(m["delay_s"] is None for r in rows for m in r["perceived"].values())
-    note = (f"Angular RMSE in °/s. A delay '–' ({none} of {6 * len(rows)} channels) is not meaningful and not reported: "
+    note = ("Units: specific force m/s², angular rates °/s (the JSON beside this table and every fly summary hold the "
+            "same numbers in SI, angular rates in rad/s: their `units` table says so). "
+            f"Vibration: the simulator's RMS at the head per octave band above 2 Hz (2–4, 4–8, 8–16, 16–32 Hz) against "
+            f"the limit max({fd.VIBRATION_RATIO:g} × the aircraft's, {fd.VIBRATION_FLOOR[0]:g} m/s² or "
+            f"{math.degrees(fd.VIBRATION_FLOOR[3]):g} °/s); the table shows the band nearest its limit, a * marks one over "
+            f"it. A delay '–' ({none} of {6 * len(rows)} channels) is not meaningful and not reported: "
             "the signal varies less than the perception threshold, or the cross-correlation peaks on the ±2 s window's "
             "edge (a sustained signal); its `delay_reason` is in the JSON beside this table.")
     return "\n".join(lines) + "\n\n" + note + "\n\n" + targets_markdown(rows)
 
 
+def _worst_band(vibration: dict) -> str:
+    """The band nearest its limit, as "f_y 8-16 Hz 0.0052 / 0.0134" (angular rates in °/s; * where over it)."""
+    w = vibration["worst"]
+    if w["channel"] is None:
+        return "–"
+    m = vibration["channels"][w["channel"]][w["band"]]
+    scale = 1.0 if w["channel"].startswith("specific") else 180.0 / math.pi
+    return (f"{CHANNEL_LABELS[w['channel']]} {w['band']} {_fmt(m['simulator'] * scale, '.2g')} / "
+            f"{_fmt(m['limit'] * scale, '.2g')}{'' if m['within'] else ' *'}")
+
+
 def targets_markdown(rows: list[dict]) -> str:
     """The issue's targets, checked on the rows."""
     out = []
+    shaky = [f"{r['aircraft']}/{r['manoeuvre']}/{r['cueing']} ({_worst_band(r['vibration'])})" for r in rows
+             if not r["vibration"]["within_target"]]
+    out.append(f"* In no octave band above 2 Hz does any channel exceed max({fd.VIBRATION_RATIO:g} × the aircraft's, "
+               f"{fd.VIBRATION_FLOOR[0]:g} m/s² or {math.degrees(fd.VIBRATION_FLOOR[3]):g} °/s): "
+               + ("yes." if not shaky else f"NO in {len(shaky)} of {len(rows)}: " + ", ".join(shaky) + "."))
     ok = [r for r in rows if r["cueing"] in ("classical", "mpc")]
     bad = [f"{r['aircraft']}/{r['manoeuvre']}/{r['cueing']}" for r in ok
            if not (r["completed"] and not r["slack_events"] and r["inside_domain"])]

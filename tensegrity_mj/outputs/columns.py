@@ -92,6 +92,22 @@ SUMMARY_UNITS = {
     "controller.c2": "s",
 }
 
+#: units of the numbers in a flight's summary (fly --summary-json, the npz's summary_json, the results table's JSON):
+#: SI throughout, angular rates in rad/s (the Markdown results table shows them in deg/s and says so)
+FLIGHT_SUMMARY_UNITS = {
+    "duration": "s", "duration_flown": "s", "dt": "s", "steps": "1", "min_tension": "N", "min_bar_distance": "m",
+    "slack_events.time": "s", "faults.time": "s", "head": "m (cabin frame s)",
+    "workspace_use": "1 (|q_i - q_g,i| / D's half-width on that side)",
+    "perceived.specific_force_*.rmse": "m/s^2", "perceived.angular_velocity_*.rmse": "rad/s",
+    "perceived.*.correlation": "1", "perceived.*.delay_s": "s", "perceived.*.false_cue_fraction": "1",
+    "vibration.channels.specific_force_*": "m/s^2 (RMS in the band)",
+    "vibration.channels.angular_velocity_*": "rad/s (RMS in the band)", "vibration.worst.ratio_to_limit": "1",
+    "solve_time_max_s": "s", "cueing_info.*_s": "s", "cueing_info.iterations_*": "1",
+    "trim": "altitude m, speed m/s, *_deg deg, thrust N; throttle, elevator, pitch_trim, flaps: commands in [-1, 1]",
+    "q_g.psi_deg": "deg", "q_g.z": "m",
+    "design": "SI (alpha_deg, delta_deg in deg; inertia kg m^2; stiffness N; pretension 1)",
+}
+
 
 def unit_of(column: str) -> str:
     """The unit written in a column name (``"psi [rad]"`` -> ``"rad"``), or ``""`` for a flag or count."""

@@ -69,10 +69,16 @@ def workspace(run, path) -> Path:
     return _save(fig, Path(path), run.design)
 
 
+def figure_paths(aircraft: str, manoeuvre: str, cueing: str, folder) -> tuple[Path, Path]:
+    """The files :func:`flight_figures` writes into ``folder`` (known before the flight: check them first)."""
+    stem = Path(folder) / f"{aircraft}_{manoeuvre}_{cueing}"
+    return stem.with_name(stem.name + "_channels.png"), stem.with_name(stem.name + "_workspace.png")
+
+
 def flight_figures(run, folder) -> list[Path]:
     from ..io import check_writable
 
-    folder = Path(folder)
-    stem = f"{run.aircraft}_{run.manoeuvre}_{run.cueing}"
-    check_writable(folder / f"{stem}_channels.png")
-    return [channels(run, folder / f"{stem}_channels.png"), workspace(run, folder / f"{stem}_workspace.png")]
+    paths = figure_paths(run.aircraft, run.manoeuvre, run.cueing, folder)
+    for path in paths:
+        check_writable(path)
+    return [channels(run, paths[0]), workspace(run, paths[1])]

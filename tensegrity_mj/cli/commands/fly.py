@@ -50,6 +50,11 @@ def _run(args: argparse.Namespace) -> int:
     check_writable(out)
     if args.summary_json:
         check_writable(args.summary_json)
+    if args.plot:  # the figures' names are known: try them now, not after the flight has written the run
+        from ...outputs.flight_plots import figure_paths
+
+        for path in figure_paths(args.aircraft, args.manoeuvre, args.cueing, args.plot):
+            check_writable(path)
     design = design_from_args(args)
     run = flight.fly(args.aircraft, args.manoeuvre, args.duration, args.cueing, args.backend, design,
                      altitude=args.altitude, speed=args.speed, seed=args.seed, realtime=args.realtime,
@@ -71,6 +76,13 @@ def _run(args: argparse.Namespace) -> int:
                  if i["wall_clock_budget_applied"] else f"at most {i['iteration_limit']} iterations")
         line += (f", MPC updates mean {1e3 * i['solve_time_mean_s']:.3g} / p99 {1e3 * i['solve_time_p99_s']:.3g} / max "
                  f"{1e3 * s['solve_time_max_s']:.3g} ms ({limit}), {i['fallbacks']} fallbacks")
+    w = s["vibration"]["worst"]
+    if w["channel"] is not None:
+        m = s["vibration"]["channels"][w["channel"]][w["band"]]
+        unit = "m/s^2" if w["channel"].startswith("specific") else "deg/s"
+        scale = 1.0 if unit == "m/s^2" else 180.0 / math.pi
+        line += (f"; vibration {'within' if s['vibration']['within_target'] else 'OVER'} target, nearest its limit "
+                 f"{w['channel']} {w['band']}: {m['simulator'] * scale:.2g} of {m['limit'] * scale:.2g} {unit} RMS")
     if run.realtime is not None:
         rt = run.realtime
         line += f"; realtime: {rt['late_chunks']} of {rt['chunks']} chunks late (worst {1e3 * rt['worst_lag_s']:.3g} ms)"
