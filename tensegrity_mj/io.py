@@ -8,13 +8,19 @@ A command that runs for a while reserves its outputs first (:func:`reserve_outpu
 :func:`reserved`): the temporary file is created beside the destination before the run and
 renamed onto it when the output is written, so an unwritable destination is reported before
 any work is done. Every writer here takes a path or a :class:`Reservation`.
+
+The temporary files go on the way out of their ``with`` blocks, on an error and on Ctrl-C
+(KeyboardInterrupt) alike; :func:`sigterm_as_interrupt` makes SIGTERM take the same way (the
+CLI runs every command inside it), instead of ending the process where it stands.
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
+import signal
 import tempfile
+import threading
 from pathlib import Path
 
 from .errors import TensegrityError
@@ -164,3 +170,26 @@ def save_figure(fig, path, *, design=None, dpi: int = 120, command=None):
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=dpi, format="png", metadata=png_metadata(design, command))
     return Path(path)
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised wherever the process is when it arrives (see :func:`sigterm_as_interrupt`)."""
+
+
+@contextlib.contextmanager
+def sigterm_as_interrupt():
+    """While inside, SIGTERM raises :class:`Terminated` (a KeyboardInterrupt) instead of ending the process at once,
+    so ``with`` blocks unwind and temporary files are removed as for Ctrl-C; the previous handler is restored on
+    leaving. Outside the main thread (where Python cannot take signals) it does nothing."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def raise_terminated(signum, frame):
+        raise Terminated(f"terminated by signal {signum} (SIGTERM)")
+
+    previous = signal.signal(signal.SIGTERM, raise_terminated)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)

@@ -123,18 +123,27 @@ def test_identical_inputs_give_bit_identical_outputs(tmp_path):
     assert (tmp_path / "a.json").read_bytes() == (tmp_path / "b.json").read_bytes()
 
 
-def test_ctrl_c_leaves_no_partial_output_and_says_so(tmp_path):
+@pytest.mark.parametrize("signum, code, says", [(signal.SIGINT, 130, "interrupted"),
+                                                (signal.SIGTERM, 143, "terminated (SIGTERM)")])
+def test_ctrl_c_and_sigterm_leave_no_partial_output_and_say_so(tmp_path, signum, code, says):
+    # Ctrl-C, or SIGTERM (a job scheduler's stop, `kill`), once the run has reserved its output (the hidden
+    # temporary file beside it exists) and is flying: the command unwinds, removes the temporary file, says so in
+    # one line and exits 128 + the signal's number. The analytic plant's numpy path (no numba kernels) flies 3 s
+    # in ~8 s here, so the run is still going 0.5 s after the reservation
     out = tmp_path / "run.npz"
-    # the analytic plant's numpy path (no numba kernels) flies 3 s in ~8 s here: still running after 4 s
     env = dict(os.environ, TENSEGRITY_MJ_NO_NUMBA="1")
     proc = subprocess.Popen([sys.executable, "-m", "tensegrity_mj", "simulate", "throttle", "--backend", "analytic",
                              "--duration", "3", "-o", str(out)], stderr=subprocess.PIPE, text=True, env=env)
-    time.sleep(4.0)  # imports, model and trim done; the analytic loop is running
-    proc.send_signal(signal.SIGINT)
+    deadline = time.monotonic() + 120  # imports, model and trim first: slow on a loaded machine
+    while not list(tmp_path.glob(".run.npz.*")) and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    assert list(tmp_path.glob(".run.npz.*")), "the run never reserved its output"
+    time.sleep(0.5)
+    proc.send_signal(signum)
     _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130
-    assert "interrupted; no partial output was written" in err and "Traceback" not in err
-    assert list(tmp_path.iterdir()) == []
+    assert proc.returncode == code, err
+    assert f"{says}; no partial output was written" in err and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1 and list(tmp_path.iterdir()) == []
 
 
 def test_every_output_records_its_provenance(tmp_path):

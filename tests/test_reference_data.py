@@ -137,3 +137,26 @@ def test_unknown_case_and_missing_dataset_are_one_line_errors(tmp_path, capsys):
     assert "unknown case 'bogus'" in capsys.readouterr().err
     assert main(["score", str(run), "--case", "equilibrium", "--data", str(tmp_path / "none")]) == 2
     assert "is not a reference dataset" in capsys.readouterr().err
+
+
+def test_a_trajectory_that_stops_early_fails_the_case(tmp_path, capsys):
+    # the reference's own first 19 of 101 rows: every metric on them is perfect, yet the rest of the case was
+    # never flown, so the verdict fails (exit 1) and says why; the whole reference passes
+    from validation.harness import Response
+
+    ref = compute_case(Design.paper(), "free_response")
+    for rows, code in ((19, 1), (len(ref["t"]), 0)):
+        run = tmp_path / f"first_{rows}.csv"
+        _write_run(run, Response(ref["t"][:rows], ref["q"][:rows], ref["qd"][:rows]))
+        assert main(["score", str(run), "--case", "free_response", "--kind", "rk4", "--dt", "0.001", "--json"]) == code
+        out = json.loads(capsys.readouterr().out)
+        assert out["rows_scored"] == rows and out["rows_expected"] == 101
+        assert out["covers_case_pass"] is (rows == 101) and out["pass"] is (rows == 101)
+
+
+def test_a_binary_file_is_a_one_line_error(tmp_path, capsys):
+    run = tmp_path / "run.npz"
+    np.savez_compressed(run, q=np.zeros((3, 6)))
+    assert main(["score", str(run), "--case", "free_response"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "is not a CSV text file" in err[0], err

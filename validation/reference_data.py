@@ -167,6 +167,9 @@ def read_csv(path, required=COLUMNS[:7]) -> dict[str, np.ndarray]:
             rows = list(csv.reader(fh))
     except OSError as exc:
         raise TensegrityError(f"cannot read {str(path)!r}: {exc.strerror}") from None
+    except (UnicodeDecodeError, csv.Error):  # binary bytes, a NUL: an npz or another program's file
+        raise TensegrityError(f"{str(path)!r} is not a CSV text file (a header line, then one row of numbers per "
+                              "sample; simulate -o run.csv writes a run as one)") from None
     if len(rows) < 2:
         raise TensegrityError(f"{str(path)!r} has no data rows (a header line, then one row per sample)")
     names = [h.split("[")[0].strip() for h in rows[0]]
@@ -225,7 +228,8 @@ def trajectory_from_csv(path) -> Response:
 
 
 def _align(traj: Response, ref: dict) -> Response:
-    """The trajectory's rows at the reference's sample times (each must be there within 1e-9 s)."""
+    """The trajectory's rows at the reference's sample times (each must be there within 1e-9 s), as far as the
+    trajectory goes (:func:`score` fails one that stops before the reference's end)."""
     idx = []
     for t in ref["t"]:
         hits = np.nonzero(np.abs(traj.t - t) <= 1e-9 * max(1.0, abs(t)))[0]
@@ -258,7 +262,10 @@ def score(traj: Response, case: str, ref: dict, design, *, kind: str | None = No
     scorer = {"equilibrium": _score_equilibrium, "free_response": _score_free, "modes": _score_modes,
               "slack": _score_slack, "elevator": _score_replay}[case]
     out = scorer(aligned, ref, design, kind, dt, tolerance, precision)
-    out.update(case=case, rows_scored=len(aligned.t), kind=kind, dt=dt, tolerance=tolerance, precision=precision)
+    out.update(case=case, rows_scored=len(aligned.t), rows_expected=len(ref["t"]), kind=kind, dt=dt,
+               tolerance=tolerance, precision=precision)
+    # a trajectory that stops early is not scored on the rest of the case: it fails, whatever its part scored
+    out["covers_case_pass"] = len(aligned.t) == len(ref["t"])
     verdicts = [v for k, v in out.items() if k.endswith("pass") and v is not None]
     out["pass"] = all(verdicts) if verdicts else None
     return out

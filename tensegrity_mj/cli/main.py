@@ -414,6 +414,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from ..io import Terminated, sigterm_as_interrupt
     from ..provenance import cli_command
 
     argv = sys.argv[1:] if argv is None else list(argv)
@@ -421,10 +422,14 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     args.invocation = cli_command(argv)  # recorded by every output this command writes
     try:
-        return int(args.func(args) or 0)
+        with sigterm_as_interrupt():  # SIGTERM unwinds like Ctrl-C: temporary files go on the way out
+            return int(args.func(args) or 0)
     except TensegrityError as exc:
         print(f"tensegrity-mj {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except Terminated:
+        print(f"tensegrity-mj {args.command}: terminated (SIGTERM); no partial output was written", file=sys.stderr)
+        return 128 + 15  # the shell's code for a process ended by SIGTERM
     except KeyboardInterrupt:
         print(f"tensegrity-mj {args.command}: interrupted; no partial output was written", file=sys.stderr)
         return 130

@@ -41,8 +41,9 @@ def register(sub, add_design_arguments) -> None:
         sub, "score", func=_run, help="score a trajectory (CSV) against a case's analytic reference",
         description="The metrics, thresholds and verdicts of the validation cases for a trajectory from any engine: "
                     "CSV with a header naming t, psi, phi, theta, X, Y, Z (and their rates psi_dot ... Z_dot for the "
-                    "energy), sampled at the reference's times. Thresholds need what produced it: --kind and --dt, "
-                    "or --tolerance. Exit 1 if a verdict fails.",
+                    "energy), sampled at the reference's times, all of them: a trajectory that stops before the case's "
+                    "end fails it. Thresholds need what produced it: --kind and --dt, or --tolerance. Exit 1 if a "
+                    "verdict fails.",
         examples=("tensegrity-mj score run.csv --case free_response --data reference --kind rk4 --dt 0.001",
                   "tensegrity-mj score run.csv --case slack --kind symplectic_euler --dt 0.001 --json"),
         options=(option("trajectory", metavar="TRAJ.csv", help="the trajectory to score"),
