@@ -259,6 +259,27 @@ class TendonCommand:
     condition: float | np.ndarray = math.nan  #: condition number of the map from u to the tensions
 
 
+def command_problem(values: np.ndarray) -> str | None:
+    """What is wrong with a command vector that must hold 12 positive finite numbers (rest lengths, spring
+    rates), in words naming the tendons; None when nothing is."""
+    if values.shape != (12,):
+        return f"shape {values.shape}"
+    bad = []
+    for label, mask in (("NaN", np.isnan(values)), ("infinite", np.isinf(values)), ("zero or negative", values <= 0)):
+        if mask.any():
+            tendons = np.nonzero(mask)[0] + 1
+            shown = ", ".join(f"t{k} = {values[k - 1]:.4g}" for k in tendons[:4]) + (", ..." if len(tendons) > 4 else "")
+            bad.append(f"{label} at {len(tendons)} tendon(s) ({shown})")
+    return "; ".join(bad) or None
+
+
+def controller_name(controller) -> str:
+    """How an error names a controller: its function's or its class's qualified name, with its module."""
+    name = getattr(controller, "__qualname__", None) or type(controller).__qualname__
+    module = getattr(controller, "__module__", None) or type(controller).__module__
+    return f"{module}.{name}" if module and module != "__main__" else name
+
+
 class Controller(Protocol):
     """A controller the closed loop can fly: readings and desired motion in, tendon settings out.
 

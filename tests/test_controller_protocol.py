@@ -69,3 +69,56 @@ def test_the_batch_flies_a_user_controller_on_the_reference_loop():
     rest = d.prestress.rest_lengths
     run = run_batch([d, ex.perturbed(d, 1.2)], d, duration=0.1, controller=lambda r, des: (rest, d.stiffness / rest))
     assert all(np.all(r.rest_lengths == rest) for r in run.results) and run.steps == 2 * 100
+
+
+def _raising_after(steps):
+    def factory(setup):
+        rest = setup.design.prestress.rest_lengths
+        count = [0]
+
+        def control(reading, desired):
+            count[0] += 1
+            if count[0] > steps:
+                raise ZeroDivisionError("the gain went to zero")
+            return rest, setup.design.stiffness / rest
+
+        return control
+
+    return factory
+
+
+def test_a_controller_that_raises_is_named_with_the_step_and_the_exception():
+    with pytest.raises(ControllerError) as info:
+        ex.run_experiment("elevator", duration=0.05, controller_factory=_raising_after(5))
+    msg = str(info.value)
+    assert "\n" not in msg and "control raised ZeroDivisionError at step 5 (t = 0.005 s): the gain went to zero" in msg
+    assert isinstance(info.value.__cause__, ZeroDivisionError)  # the user's traceback is kept for --debug
+
+
+def test_nan_and_negative_rest_lengths_say_which_tendons_and_what_is_wrong():
+    def factory(setup):
+        rest = np.array(setup.design.prestress.rest_lengths, dtype=float)
+        rest[2], rest[6] = np.nan, -0.1
+        return lambda reading, desired: (rest, np.full(12, 1e4))
+
+    with pytest.raises(ControllerError) as info:
+        ex.run_experiment("elevator", duration=0.05, controller_factory=factory)
+    msg = str(info.value)
+    assert "at step 0 (t = 0 s) returned rest_lengths that are not 12 positive finite numbers" in msg
+    assert "NaN at 1 tendon(s) (t3 = nan)" in msg and "zero or negative at 1 tendon(s) (t7 = -0.1)" in msg
+
+
+def test_the_cli_shows_the_controllers_traceback_only_with_debug(tmp_path, capsys):
+    from tensegrity_mj.cli import main
+
+    user = tmp_path / "mine.py"
+    user.write_text("def make(setup):\n    def control(reading, desired):\n        return {}['gain']\n    return control\n")
+    args = ["simulate", "elevator", "--duration", "0.01", "-o", str(tmp_path / "r.npz"), "--controller", f"{user}:make"]
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "make.<locals>.control raised KeyError at step 0" in err[0], err
+    assert main([*args, "--debug"]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" in err and "return {}['gain']" in err and err.strip().splitlines()[-1].startswith(
+        "tensegrity-mj simulate: error: the controller")
+    assert not (tmp_path / "r.npz").exists()

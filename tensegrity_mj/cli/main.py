@@ -385,7 +385,10 @@ def _flight_commands() -> list[dict]:
                       option("--controller", metavar="MODULE:FUNCTION", default=None,
                              help="fly your own controller instead of the paper's: FUNCTION(setup) returns a "
                                   "controller (reading, desired) -> TendonCommand; MODULE may be a .py file, e.g. "
-                                  "docs/examples/linear_feedback.py:make_controller (docs/controllers.md)")),
+                                  "docs/examples/linear_feedback.py:make_controller (docs/controllers.md)"),
+                      option("--debug", action="store_true", default=argparse.SUPPRESS,
+                             help="on an error (e.g. your controller raising), print its traceback before the "
+                                  "one-line message")),
              design_arguments=add_design_arguments),
         dict(name="robustness-figure", func=_cmd_robustness_figure,
              help="Fig. 11: nominal controller on the nominal and +/-50%% cabins",
@@ -405,6 +408,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     parser = Parser(prog="tensegrity-mj", description=ROOT_DESCRIPTION, epilog=examples_epilog(ROOT_EXAMPLES))
     parser.add_argument("--version", action=VersionAction)
+    parser.add_argument("--debug", action="store_true",
+                        help="on an error, print its traceback before the one-line message (e.g. your controller's)")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser, metavar="SUBCOMMAND")
     for spec in _model_and_statics_commands() + _flight_commands():
         add_subcommand(sub, **spec)
@@ -425,6 +430,10 @@ def main(argv: list[str] | None = None) -> int:
         with sigterm_as_interrupt():  # SIGTERM unwinds like Ctrl-C: temporary files go on the way out
             return int(args.func(args) or 0)
     except TensegrityError as exc:
+        if getattr(args, "debug", False):
+            import traceback
+
+            traceback.print_exception(exc, file=sys.stderr)
         print(f"tensegrity-mj {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except Terminated:

@@ -31,7 +31,15 @@ import dataclasses
 
 import numpy as np
 
-from ..control import DesiredState, RobustTracker, TendonCommand, TrackingController, tensions_at_rates
+from ..control import (
+    DesiredState,
+    RobustTracker,
+    TendonCommand,
+    TrackingController,
+    command_problem,
+    controller_name,
+    tensions_at_rates,
+)
 from ..errors import ControllerError, SimulationError
 from .monitors import (
     CHANNELS,
@@ -196,27 +204,36 @@ def _commands(controller, readings: list, track: DesiredTrack, live: list, i: in
                                    track.qdd[k, i])
     rows = []
     for r, s in zip(readings, live):
-        out = controller(r, DesiredState(float(track.t[i]), *track.of_cabin(s, i)))
-        rows.append(_checked_command(out, float(track.t[i])))
+        where = f"at step {i} (t = {track.t[i]:.4g} s)"
+        try:
+            out = controller(r, DesiredState(float(track.t[i]), *track.of_cabin(s, i)))
+        except Exception as exc:  # the user's code: one line naming it; the traceback stays on the chain (--debug)
+            raise ControllerError(f"the controller {controller_name(controller)} raised {type(exc).__name__} "
+                                  f"{where}: {' '.join(str(exc).split()) or '(no message)'}") from exc
+        rows.append(_checked_command(out, f"{controller_name(controller)} {where}"))
     stack = lambda name, fill: np.stack([fill if getattr(c, name) is None else getattr(c, name) for c in rows])  # noqa: E731
     return TendonCommand(stack("rest_lengths", None), stack("spring_rates", None), stack("slack", np.zeros(12, bool)),
                          stack("requested_tensions", np.full(6, np.nan)), stack("control", np.full(6, np.nan)),
                          np.array([float(c.condition) for c in rows]))
 
 
-def _checked_command(out, t: float) -> TendonCommand:
+def _checked_command(out, where: str) -> TendonCommand:
     if not isinstance(out, TendonCommand):
         try:
             rest, rates = out
         except (TypeError, ValueError):
-            raise ControllerError(f"the controller returned {type(out).__name__} at t = {t:.4g} s: expected a "
+            raise ControllerError(f"the controller {where} returned {type(out).__name__}: expected a "
                                   "TendonCommand or (rest_lengths, spring_rates)") from None
         out = TendonCommand(np.asarray(rest, dtype=float), np.asarray(rates, dtype=float))
     for name in ("rest_lengths", "spring_rates"):
-        v = np.asarray(getattr(out, name), dtype=float)
-        if v.shape != (12,) or not (np.isfinite(v).all() and (v > 0).all()):
-            raise ControllerError(f"the controller's {name} at t = {t:.4g} s must be 12 positive finite numbers, "
-                                  f"got shape {v.shape}")
+        try:
+            v = np.asarray(getattr(out, name), dtype=float)
+        except (TypeError, ValueError):
+            v = np.full(0, np.nan)
+        wrong = command_problem(v)
+        if wrong:
+            raise ControllerError(f"the controller {where} returned {name} that are not 12 positive finite "
+                                  f"numbers: {wrong}")
         setattr(out, name, v)
     return out
 
