@@ -30,6 +30,7 @@ CLI_CASES: list[tuple[list[str], str]] = [
     (["generate", "-o", "{FILE}.xml", "--bar-radius", "0.7"], "touch at the prestressable configuration"),
     (["generate", "-o", "{FILE}.xml", "--pretension", "300"], "cannot carry its mass: tendon(s) t7"),
     (["generate", "-o", "{FILE}.xml", "--mass", "5000"], "cannot carry its mass: bars"),
+    (["generate", "-o", "{FILE}.xml", "--bar-length", "0.001"], "the cabin's equilibrium is not above the base"),
     (["generate", "-o", "{FILE}.txt"], "must end in .xml"),
     (["generate", "-o", "/proc/none/m.xml"], "cannot create the folder"),
     (["generate"], "the following arguments are required: -o/--output"),
@@ -68,6 +69,8 @@ CLI_CASES: list[tuple[list[str], str]] = [
     (["inspect", "@foreign.npz"], "is not a tensegrity-mj run: missing"),
     (["inspect", "@foreign.xml"], "is not a tensegrity-mj model: missing site"),
     (["inspect", "@broken.xml"], "does not compile"),
+    (["inspect", "@negative_stiffness.xml"], "is not physical: tendon stiffness t3 = -1801"),
+    (["score", "@foreign.npz", "--case", "free_response"], "is not a CSV text file"),
     (["frobnicate"], "invalid choice: 'frobnicate'"),
 ]
 
@@ -83,6 +86,16 @@ def _foreign_npz(path):
     import numpy as np
 
     np.savez(path, a=np.ones(3))
+
+
+def _negative_stiffness_model(path):
+    """The paper's model with tendon t3's spring rate negated (it compiles: only a physical check catches it)."""
+    from tensegrity_mj.model.mjcf import generate
+
+    xml = generate().xml
+    head = 'name="t3" class="saddle" stiffness="'
+    assert xml.count(head) == 1
+    path.write_text(xml.replace(head, head + "-"))
 
 
 def api_cases():
@@ -132,7 +145,9 @@ FAULTS = [
      "tests/test_faults.py::test_mujoco_divergence_is_detected_not_hidden"),
     ("non-finite state", "run stops (SimulationError recorded)", "tests/test_faults.py (scripted plant)"),
     ("Ctrl-C during simulate", "exit 130, 'no partial output was written', no file",
-     "tests/test_faults.py::test_ctrl_c_leaves_no_partial_output_and_says_so"),
+     "tests/test_faults.py::test_ctrl_c_and_sigterm_leave_no_partial_output_and_say_so"),
+    ("SIGTERM (`kill`) during simulate", "exit 143, 'terminated (SIGTERM); no partial output was written', no file, "
+     "no hidden temporary", "same test"),
     ("stdout closed early (piped into head)", "exit 0, no traceback", "tensegrity_mj/cli/main.py"),
 ]
 
@@ -144,6 +159,7 @@ def prepare_folder(folder) -> None:
     for name, content in FIXTURE_FILES.items():
         (folder / name).write_bytes(content)
     _foreign_npz(folder / "foreign.npz")
+    _negative_stiffness_model(folder / "negative_stiffness.xml")
 
 
 def expand(argv, folder) -> list[str]:
@@ -173,7 +189,7 @@ def run_cli_case(argv, folder):
             code = main(expand(argv, folder))
         except SystemExit as exc:
             code = exc.code
-    fixtures = set(FIXTURE_FILES) | {"foreign.npz"}
+    fixtures = set(FIXTURE_FILES) | {"foreign.npz", "negative_stiffness.xml"}
     left = [p.name for p in Path(folder).rglob("*") if p.name not in fixtures]
     return code, err.getvalue(), left
 

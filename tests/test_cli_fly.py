@@ -86,6 +86,15 @@ def test_plot_folder_that_is_a_file_is_refused_before_the_flight(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["plots"]  # no temporary file left behind either
 
 
+def test_jsbsims_own_messages_stay_off_stdout(tmp_path):
+    # the ball's file makes JSBSim warn on std::cout while loading ("No direction element ..."): stdout is the
+    # command's own (empty here: the run is refused), stderr one line
+    r = run_cli("fly", "--aircraft", "ball", "--manoeuvre", "turn", "-o", str(tmp_path / "run.npz"))
+    assert r.returncode == 2 and r.stdout == "", r.stdout
+    assert r.stderr.strip().splitlines() == ["tensegrity-mj fly: error: no default trim for aircraft 'ball': give the "
+                                             "altitude and speed"]
+
+
 def test_missing_extra_is_named(tmp_path):
     # without jsbsim importable, a JSBSim aircraft names the extra to install (no traceback)
     code = ("import sys; sys.modules['jsbsim'] = None\n"

@@ -44,6 +44,7 @@ import functools
 import math
 import os
 import shutil
+import sys
 import tempfile
 import xml.etree.ElementTree as ET
 
@@ -85,17 +86,44 @@ def available() -> tuple[str, ...]:
 
 @contextlib.contextmanager
 def quiet():
-    """JSBSim prints (banner, mass tables, trim reports) unless its process-wide debug level is 0: set it, then restore it.
+    """JSBSim prints (banner, mass tables, trim reports) unless its process-wide debug level is 0: set it, then
+    restore it; and its warnings (an aircraft file's defaults, "No direction element ...") go to the process's
+    stdout whatever the level: they are kept off it meanwhile (:func:`jsbsim_messages`), so a command's stdout
+    holds only what the command prints (``fly --json`` stays one JSON object).
 
-    Wrap every stretch of JSBSim calls in it (:meth:`JSBSimAircraft.trim_level` and friends do).
+    Wrap every stretch of JSBSim calls in it (:meth:`JSBSimAircraft.trim_level` and friends do). Yields the
+    list that receives JSBSim's messages when the block ends.
     """
     base = _jsbsim().FGJSBBase()
     old = base.debug_lvl
     base.debug_lvl = 0
     try:
-        yield
+        with jsbsim_messages() as messages:
+            yield messages
     finally:
         base.debug_lvl = old
+
+
+@contextlib.contextmanager
+def jsbsim_messages():
+    """Point file descriptor 1 (C++'s std::cout, where JSBSim writes) at a temporary file while inside; yields a
+    list that gets the lines written there when the block ends. Python's own sys.stdout is flushed first."""
+    import ctypes
+
+    lines: list[str] = []
+    sys.stdout.flush()
+    saved = os.dup(1)
+    with tempfile.TemporaryFile(mode="w+b") as sink:
+        os.dup2(sink.fileno(), 1)
+        try:
+            yield lines
+        finally:
+            with contextlib.suppress(OSError, AttributeError):
+                ctypes.CDLL(None).fflush(None)  # C stdio's buffer (std::cout writes through it) into the file
+            os.dup2(saved, 1)
+            os.close(saved)
+            sink.seek(0)
+            lines.extend(line for line in sink.read().decode(errors="replace").splitlines() if line.strip())
 
 
 def _socket_free_copy(name: str, tmp: str) -> str | None:
@@ -119,7 +147,7 @@ def load(name: str, dt: float = DEFAULT_DT):
     jsbsim = _jsbsim()
     if name not in available():
         raise TensegrityError(f"unknown aircraft {name!r}: choose one of paper, {', '.join(available())}")
-    with quiet():
+    with quiet() as messages:
         fdm = jsbsim.FGFDMExec(root_dir())
         fdm.set_debug_level(0)
         with tempfile.TemporaryDirectory(prefix="tensegrity-mj-jsbsim-") as tmp:
@@ -128,7 +156,8 @@ def load(name: str, dt: float = DEFAULT_DT):
                   fdm.load_model_with_paths(name, path, os.path.join(root_dir(), "engine"),
                                             os.path.join(root_dir(), "systems")))
     if not ok:
-        raise TensegrityError(f"JSBSim could not load aircraft {name!r}")
+        said = f" (JSBSim: {messages[-1].strip()})" if messages else ""
+        raise TensegrityError(f"JSBSim could not load aircraft {name!r}{said}")
     fdm.set_dt(float(dt))
     return fdm
 

@@ -276,12 +276,27 @@ def _refuse_touching_bars(design: Design, qpos, fraction: float) -> None:
             f"{dist:.3g} m < diameter {2 * design.bar_radius:.3g} m) at {100 * fraction:.0f}% of gravity")
 
 
+def _refuse_cabin_below_the_base(design: Design, qpos) -> None:
+    """The equilibrium must hold every cabin node (B_i2, A_i2) above the base plate's top face (z = 0) by at
+    least a bar's diameter, the clearance the bars keep from each other: a cabin resting on or under the base
+    is no flight simulator (a 1 mm bar puts its equilibrium at Z = −0.34 m)."""
+    nodes = geometry.world_nodes(design, q_from_qpos(qpos))
+    name, z = min(((n, float(nodes[n][2])) for n in geometry.CABIN_NODES), key=lambda item: item[1])
+    clearance = 2 * design.bar_radius
+    if z < clearance:
+        raise InfeasibleError(
+            f"the cabin's equilibrium is not above the base: node {name} sits at z = {z:.3g} m (cabin centre "
+            f"Z = {float(qpos[2]):.3g} m), less than a bar diameter ({clearance:.3g} m) above the base plate; "
+            "longer bars (--bar-length) or stiffer, more pretensioned tendons raise it")
+
+
 def generate(design: Design | None = None, *, command: str | None = None) -> GeneratedModel:
     """Build, compile and return the MJCF model of ``design`` (the paper's by default).
 
     The equilibrium keyframe is found with MuJoCo on the compiled model (Newton with
     continuation in gravity, :func:`~tensegrity_mj.model.equilibrium.find_equilibrium`); a design
-    that cannot carry its mass raises :class:`~tensegrity_mj.errors.InfeasibleError`.
+    that cannot carry its mass, or whose equilibrium does not hold the cabin clear above the base,
+    raises :class:`~tensegrity_mj.errors.InfeasibleError`.
     """
     design = design or Design.paper()
     command = command or default_command(design)
@@ -289,6 +304,7 @@ def generate(design: Design | None = None, *, command: str | None = None) -> Gen
     # Pass 1: compile with a provisional timestep to find the equilibrium and its fastest mode.
     draft = mujoco.MjModel.from_xml_string(_model_xml(design, MAX_TIMESTEP, qpos0, qpos0, 0.0, command))
     qpos_eq = find_equilibrium(draft, qpos0, check=lambda qpos, fraction: _refuse_touching_bars(design, qpos, fraction))
+    _refuse_cabin_below_the_base(design, qpos_eq)
     omega_max = float(oscillation_frequencies(draft, qpos_eq)[-1])
     timestep = choose_timestep(omega_max)
     xml = _model_xml(design, timestep, qpos0, qpos_eq, omega_max, command)

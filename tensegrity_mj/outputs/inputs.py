@@ -177,3 +177,31 @@ def load_model(path):
     if "cabin" not in names("joint", model.njnt) or model.joint("cabin").type != mujoco.mjtJoint.mjJNT_FREE:
         raise TensegrityError(f"model file {str(p)!r} is not a tensegrity-mj model: no free joint 'cabin'")
     return model
+
+
+def model_problems(model) -> list[str]:
+    """What makes a compiled tensegrity-mj model physically wrong, in words (empty: nothing found).
+
+    Each tendon must pull only, with a positive spring rate k/l_r (``tendon_stiffness``) and the dead
+    band ``springlength = 0 l_r`` with l_r > 0 (``tendon_lengthspring``); damping may not be negative;
+    the cabin must have a positive mass and inertia. An edited model can break any of these without
+    failing to compile: a negative stiffness pushes as the tendon stretches.
+    """
+    import numpy as np
+
+    out = []
+    checks = (("stiffness", model.tendon_stiffness, lambda v: np.isfinite(v) & (v > 0), "a positive spring rate k/l_r"),
+              ("damping", model.tendon_damping, lambda v: np.isfinite(v) & (v >= 0), "no negative damping"),
+              ("rest length", model.tendon_lengthspring[:, 1], lambda v: np.isfinite(v) & (v > 0),
+               "a positive rest length l_r (springlength 0 l_r)"),
+              ("springlength's lower end", model.tendon_lengthspring[:, 0], lambda v: v == 0,
+               "0 (pull only: the dead band 0 l_r)"))
+    for what, values, ok, should in checks:
+        bad = np.nonzero(~ok(np.asarray(values, dtype=float)))[0]
+        if bad.size:
+            listed = ", ".join(f"{model.tendon(int(i)).name} = {values[i]:.4g}" for i in bad[:4])
+            out.append(f"tendon {what} {listed}{', ...' if bad.size > 4 else ''} (each tendon needs {should})")
+    cabin = model.body("cabin")
+    if not (cabin.mass[0] > 0 and np.all(cabin.inertia > 0)):
+        out.append(f"cabin mass {cabin.mass[0]:.4g} kg, inertia {cabin.inertia.tolist()} (both must be positive)")
+    return out

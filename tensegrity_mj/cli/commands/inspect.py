@@ -29,7 +29,7 @@ def _arrays(data: dict) -> dict:
 
 def _run(args: argparse.Namespace) -> int:
     from ...outputs.columns import SUMMARY_UNITS
-    from ...outputs.inputs import load_model, load_run, load_run_csv
+    from ...outputs.inputs import load_model, load_run, load_run_csv, model_problems
 
     path = Path(args.file)
     if path.suffix == ".npz":
@@ -44,6 +44,9 @@ def _run(args: argparse.Namespace) -> int:
         info = {"kind": "run (CSV)", "steps": int(table.shape[0]), "columns": names}
     elif path.suffix == ".xml":
         model = load_model(path)
+        problems = model_problems(model)
+        if problems:
+            raise TensegrityError(f"model file {str(path)!r} is not physical: " + "; ".join(problems))
         info = {"kind": "model", "timestep": model.opt.timestep, "cabin_mass": float(model.body("cabin").mass[0]),
                 "cabin_inertia": model.body("cabin").inertia.tolist(),
                 "rest_lengths": model.tendon_lengthspring[:, 1].tolist(), "spring_rates": model.tendon_stiffness.tolist()}
