@@ -69,6 +69,7 @@ CLI_CASES: list[tuple[list[str], str]] = [
     (["inspect", "@foreign.npz"], "is not a tensegrity-mj run: missing"),
     (["inspect", "@foreign.xml"], "is not a tensegrity-mj model: missing site"),
     (["inspect", "@broken.xml"], "does not compile"),
+    (["fly", "--manoeuvre", "turn", "--duration", "1e9", "-o", "{FILE}.npz"], "would need about"),
     (["inspect", "@negative_stiffness.xml"], "is not physical: tendon stiffness t3 = -1801"),
     (["score", "@foreign.npz", "--case", "free_response"], "is not a CSV text file"),
     (["frobnicate"], "invalid choice: 'frobnicate'"),

@@ -171,3 +171,25 @@ def felt_motion(motion: DesiredMotion, t) -> FeltMotion:
                       aircraft_pitch_acc=qdda[..., 2], desired_ax=qdd[..., 3], desired_ay=qdd[..., 4],
                       desired_az=qdd[..., 5], desired_surge=ux * qdd[..., 3] + uy * qdd[..., 4],
                       desired_pitch_rate=qd[..., 2], desired_pitch_acc=qdd[..., 2])
+
+
+def sample_while_flyable(motion_to, dt: float, t_end: float, leaves, *, first_window: float = 4.0, check=None):
+    """(t, q^d, q̇^d, q̈^d) on the step grid up to ``t_end``, or up to where the motion leaves the flyable region.
+
+    A run stops where its desired motion leaves the domain D, so the motion is built only as far as the run
+    can fly: in windows of ``first_window``, 2 ×, 4 × ... seconds (each a fresh ``motion_to(t_window)`` — a
+    :class:`DesiredMotion` integrated to at least t_window —, so the work is at most twice that of the last
+    window), stopping at the first window in which ``leaves(q)`` (the index of the first row outside, or None)
+    finds an exit; the samples then end one row past it. ``check(seconds)``, if given, is called before each
+    window is built (e.g. to refuse one that would not fit in memory).
+    """
+    window = min(float(t_end), float(first_window))
+    while True:
+        if check is not None:
+            check(window)
+        t, q, qd, qdd = motion_to(window).sample(dt, t_end=window)
+        exit_row = leaves(q)
+        if exit_row is not None or window >= t_end:
+            rows = len(t) if exit_row is None else min(len(t), exit_row + 1)
+            return t[:rows], q[:rows], qd[:rows], qdd[:rows]
+        window = min(float(t_end), 2.0 * window)

@@ -17,14 +17,15 @@ import time
 
 import numpy as np
 
+from .. import budget
 from ..checks import positive
 from ..control import ACTIVE_SADDLES, ControllerParams, ControllerSetup, RobustTracker, TrackingController, spring_tensions
 from ..errors import ControllerError, TensegrityError
 from ..flight import aircraft as ac
-from ..flight.motion import DesiredMotion
+from ..flight.motion import DesiredMotion, sample_while_flyable
 from ..model.design import Design
 from .closed_loop import RunResult, guarantee_holds, run_closed_loop
-from .monitors import CHANNELS, SINGULAR_COND, Domain
+from .monitors import CHANNELS, SINGULAR_COND, Domain, first_violations
 
 EXPERIMENTS = {
     "elevator": ("elevator", 1.0),
@@ -156,11 +157,29 @@ def prepare_flight(name: str, *, backend: str = "mujoco", variant: str = "rigid"
         plant = make_plant(backend, plant_design, variant=variant, dt=dt, integrator=integrator)
         r0 = equilibrium_reading(plant)
     q_g = r0.q.copy()
-    traj = ac.run_scenario(scenario_name, t_end=duration + plant.dt)
-    desired = DesiredMotion(traj, q_g, surge=surge).sample(plant.dt, t_end=duration)
+    domain = Domain.paper(q_g, nominal.base_side)
+    desired = flyable_desired(scenario_name, q_g, surge, plant.dt, duration, domain)
     return FlightSetup(name, backend, variant, plant_design, nominal, params, active, tracker, plant, q_g, desired,
-                       Domain.paper(q_g, nominal.base_side), nominal.prestress.rest_lengths.copy(),
+                       domain, nominal.prestress.rest_lengths.copy(),
                        np.full(12, nominal.stiffness), float(duration), surge, equilibrium)
+
+
+def flyable_desired(scenario_name: str, q_g, surge: str, dt: float, duration: float, domain: Domain):
+    """The scenario's desired motion on the step grid, built only as far as the run can fly (it stops where the
+    motion leaves D: the paper's leave it within seconds, whatever the duration asked), and refused with a
+    one-line error where that much would not fit in memory (:mod:`tensegrity_mj.budget`)."""
+    def motion_to(seconds):
+        return DesiredMotion(ac.run_scenario(scenario_name, t_end=seconds + dt), q_g, surge=surge)
+
+    def leaves(q):
+        hit = np.nonzero(first_violations(domain, q) >= 0)[0]
+        return int(hit[0]) if hit.size else None
+
+    def check(seconds):
+        budget.require_fits(f"a run whose desired motion stays inside D for {seconds:.3g} s", seconds,
+                            budget.bytes_per_step() / dt, "give a shorter --duration")
+
+    return sample_while_flyable(motion_to, dt, duration, leaves, check=check)
 
 
 def run_experiment(name: str, *, backend: str = "mujoco", variant: str = "rigid", design: Design | None = None,

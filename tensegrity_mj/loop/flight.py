@@ -25,6 +25,7 @@ import time
 
 import numpy as np
 
+from .. import budget
 from ..control import ACTIVE_SADDLES, ControllerParams, spring_tensions
 from ..errors import TensegrityError
 from ..flight import cueing as cu
@@ -181,12 +182,14 @@ def fly(aircraft: str = "c172p", manoeuvre: str = "elevator", duration: float = 
     wall = {}
     start = time.perf_counter()
     plant = make_plant(backend, design, dt=dt, integrator=integrator)
+    h = control_period(plant.dt)
+    budget.require_fits("a flight", duration, budget.bytes_per_step() / plant.dt + budget.FLIGHT_BYTES_PER_SAMPLE / h,
+                        "fly a shorter --duration")
     tracker = design_tracker(plant, design, ACTIVE_SADDLES, ControllerParams.paper())
     reading = equilibrium_reading(plant)
     q_g = reading.q.copy()
     domain = Domain.paper(q_g, design.base_side)
     ws = workspace(plant, tracker, design, q_g, domain, tension_margin=tension_margin, margin=margin)
-    h = control_period(plant.dt)
     wall["setup_s"] = time.perf_counter() - start
 
     start = time.perf_counter()
