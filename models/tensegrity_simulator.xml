@@ -69,10 +69,12 @@
       <site name="A12" pos="0.500063509461 2.7887118018 -2.5"/>
       <site name="A22" pos="2.16506350946 -1.8274236036 -2.5"/>
       <site name="A32" pos="-2.66512701892 -0.961288198201 -2.5"/>
+      <site name="pilot_head" pos="0 0 1" size="0.04" rgba="0.95 0.80 0.20 1" group="3"/>  <!-- the pilot's head: its sensors measure what the pilot feels -->
     </body>
   </worldbody>
   <tendon>
-    <!-- rest lengths (eq 25): S_r = 2.77612838035 m, D_r = 2.77612838035 m; stiffness k/l_r; prestress tensions T_S = 577.35026919 N, T_D = 577.35026919 N -->
+    <!-- rest lengths (eq 25): S_r = 2.77612838035 m, D_r = 2.77612838035 m; stiffness k/l_r; prestress tensions T_S = 577.35026919 N, T_D = 577.35026919 N.
+         No actuators: a controller drives the model by writing, every step, BOTH model.tendon_lengthspring[:, 1] = l_r (column 0 stays 0: pull only) AND model.tendon_stiffness = k/l_r (k = 5000 N); the rate follows the rest length, a tendon's tension is (k/l_r)(l - l_r) when l > l_r, else 0. -->
     <spatial name="t1" class="saddle" stiffness="1801.06944455" springlength="0 2.77612838035">  <!-- A12B21, saddle S2 -->
       <site site="A12"/>
       <site site="B21"/>
@@ -122,6 +124,39 @@
       <site site="B32"/>
     </spatial>
   </tendon>
+  <sensor>
+    <!-- at the pilot's head, cabin axes s: specific force (acceleration minus gravity: (0 0 g) at rest) and body angular velocity, what the pilot feels -->
+    <accelerometer name="pilot_head_accelerometer" site="pilot_head"/>
+    <gyro name="pilot_head_gyro" site="pilot_head"/>
+    <!-- the cabin frame s in e: origin (the cabin's mass centre) and orientation (w x y z) -->
+    <framepos name="cabin_pos" objtype="body" objname="cabin"/>
+    <framequat name="cabin_quat" objtype="body" objname="cabin"/>
+    <!-- every tendon's length (m) and its rate (m/s), paper numbering -->
+    <tendonpos name="t1_length" tendon="t1"/>
+    <tendonpos name="t2_length" tendon="t2"/>
+    <tendonpos name="t3_length" tendon="t3"/>
+    <tendonpos name="t4_length" tendon="t4"/>
+    <tendonpos name="t5_length" tendon="t5"/>
+    <tendonpos name="t6_length" tendon="t6"/>
+    <tendonpos name="t7_length" tendon="t7"/>
+    <tendonpos name="t8_length" tendon="t8"/>
+    <tendonpos name="t9_length" tendon="t9"/>
+    <tendonpos name="t10_length" tendon="t10"/>
+    <tendonpos name="t11_length" tendon="t11"/>
+    <tendonpos name="t12_length" tendon="t12"/>
+    <tendonvel name="t1_velocity" tendon="t1"/>
+    <tendonvel name="t2_velocity" tendon="t2"/>
+    <tendonvel name="t3_velocity" tendon="t3"/>
+    <tendonvel name="t4_velocity" tendon="t4"/>
+    <tendonvel name="t5_velocity" tendon="t5"/>
+    <tendonvel name="t6_velocity" tendon="t6"/>
+    <tendonvel name="t7_velocity" tendon="t7"/>
+    <tendonvel name="t8_velocity" tendon="t8"/>
+    <tendonvel name="t9_velocity" tendon="t9"/>
+    <tendonvel name="t10_velocity" tendon="t10"/>
+    <tendonvel name="t11_velocity" tendon="t11"/>
+    <tendonvel name="t12_velocity" tendon="t12"/>
+  </sensor>
   <keyframe>
     <key name="prestress" qpos="0 0 3.75 -0.866025403784 0 0 0.5"/>  <!-- q0, an equilibrium without gravity -->
     <key name="equilibrium" qpos="7.05877459795e-13 -8.43325832498e-13 3.49588513658 -0.866025403784 -2.18012097688e-13 -8.22989818912e-14 0.5"/>  <!-- feasible equilibrium under gravity -->

@@ -152,7 +152,8 @@ def test_names_and_site_positions_follow_the_conventions(paper_model):
     mujoco.mj_forward(model, data)
     d = Design.paper()
     assert [model.tendon(i).name for i in range(12)] == [f"t{i}" for i in range(1, 13)]
-    assert {model.site(i).name for i in range(model.nsite)} == set(geometry.BASE_NODES + geometry.CABIN_NODES)
+    assert {model.site(i).name for i in range(model.nsite)} == set(geometry.BASE_NODES + geometry.CABIN_NODES) | {
+        "pilot_head"}
     assert model.body("cabin").id > 0 and model.joint("cabin").type == mujoco.mjtJoint.mjJNT_FREE
     assert [model.key(i).name for i in range(model.nkey)] == ["prestress", "equilibrium"]
     assert model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
@@ -312,3 +313,60 @@ def test_render_model_adds_only_a_mocap_ghost(paper_model):
         np.testing.assert_allclose(g.pos, c.pos, atol=1e-12)
         assert g.size[0] == pytest.approx(1.4 * paper_model.design.bar_radius)
     assert np.all(model.geom_contype[model.geom_bodyid == ghost] == 0)
+
+
+def _tumbling_plant():
+    """The paper's MuJoCo plant flying free (prestress rest lengths held) from q_g kicked in every coordinate:
+    the cabin translates, rotates and its tendons stretch and relax."""
+    from tensegrity_mj.plants.mujoco_plant import MujocoPlant
+
+    plant = MujocoPlant(Design.paper())
+    q_g = plant.read().q
+    plant.reset(q_g + np.array([0.05, -0.04, 0.03, 0.05, -0.04, 0.06]), np.array([0.4, -0.3, 0.5, 0.3, 0.2, -0.4]))
+    return plant
+
+
+def test_pilot_head_sensors_measure_the_projects_specific_force():
+    # MuJoCo's accelerometer and gyro at site pilot_head against the project's own kinematics at the pilot's head
+    # (fidelity.head_motion: f = Rᵀ(Ẍ + g e3) + ω̇ × r + ω × (ω × r), ω = Ω q̇ in s) on the same state and the same
+    # qacc, over 300 steps of a tumbling cabin. Two float64 paths through the same kinematics (MuJoCo's spatial
+    # accelerations, and the 3-1-2 angles with Ω, Ω̇ and the qacc -> q̈ map, well conditioned at |φ|, |θ| < 0.1):
+    # a few hundred operations on terms up to |f| + |ω̇||r| ≲ 30 m/s², so ≲ 300 ε · 30 ≈ 2e-12 m/s²: the tolerance
+    from tensegrity_mj.flight.fidelity import head_motion
+
+    plant = _tumbling_plant()
+    m, d = plant.model, plant.data
+    acc, gyro = (d.sensor(f"pilot_head_{k}") for k in ("accelerometer", "gyro"))
+    worst_f = worst_w = 0.0
+    spread = []
+    for _ in range(300):
+        plant.step()
+        r = plant.read()
+        f, w = head_motion(r.q[None], r.qd[None], plant.acceleration()[None], geometry.PILOT_HEAD, Design.paper().gravity)
+        worst_f = max(worst_f, float(np.abs(acc.data - f[0]).max()))
+        worst_w = max(worst_w, float(np.abs(gyro.data - w[0]).max()))
+        spread.append(f[0].copy())
+        # the tendon and frame sensors are MuJoCo's own state, copied
+        np.testing.assert_array_equal(d.sensordata[m.sensor("t1_length").adr[0]:][:12], d.ten_length)
+        np.testing.assert_array_equal(d.sensor("cabin_pos").data, d.xpos[m.body("cabin").id])
+        np.testing.assert_array_equal(d.sensor("cabin_quat").data, d.xquat[m.body("cabin").id])
+    assert np.ptp(np.array(spread), axis=0).max() > 1.0  # the motion was not a rest: metres per second² of change
+    assert worst_f <= 2e-12 and worst_w <= 2e-12, (worst_f, worst_w)  # observed 3e-14 m/s², 2e-15 rad/s
+    np.testing.assert_allclose(d.sensordata[m.sensor("t1_velocity").adr[0]:][:12], d.ten_velocity, rtol=0, atol=0)
+
+
+def test_sensors_do_not_change_the_dynamics():
+    # the same 300 free steps with MuJoCo's sensors computed and with them disabled (mjDSBL_SENSOR): the states
+    # are bit-identical (the sensors read the state, they feed nothing back)
+    runs = []
+    for disable in (False, True):
+        plant = _tumbling_plant()
+        if disable:
+            plant.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+        start = plant.data.sensordata.copy()
+        for _ in range(300):
+            plant.step()
+        runs.append((plant.data.qpos.copy(), plant.data.qvel.copy(), np.any(plant.data.sensordata != start)))
+    np.testing.assert_array_equal(runs[0][0], runs[1][0])
+    np.testing.assert_array_equal(runs[0][1], runs[1][1])
+    assert runs[0][2] and not runs[1][2]  # ... and the sensors were computed in the first run only

@@ -35,13 +35,14 @@ from ..flight.sources import AircraftMotion, check_aircraft, fly_aircraft
 from ..flight.vestibular import CHANNELS, VestibularModel
 from ..io import atomic_path, write_text_atomic
 from ..model.design import Design
+from ..model.geometry import PILOT_HEAD
 from ..model.rotations import omega_matrix
 from ..outputs.columns import FLIGHT_SUMMARY_UNITS
 from ..provenance import provenance
 from .closed_loop import Domain, RunResult, run_closed_loop
 from .experiments import design_tracker, equilibrium_reading
 
-HEAD = (0.0, 0.0, 1.0)  #: the pilot's head in the cabin frame s: 1 m above the cabin's mass centre
+HEAD = PILOT_HEAD  #: the pilot's head in the cabin frame s: 1 m above the cabin's mass centre (site pilot_head)
 TENSION_MARGIN = 0.2  #: the cueing keeps every tendon above this fraction of its equilibrium tension
 SUMMARY_KEYS = ("duration_flown", "completed", "stopped_reason", "slack_events", "min_tension", "min_bar_distance",
                 "workspace_use", "perceived", "vibration", "solve_time_max_s")

@@ -23,6 +23,9 @@ BASE_NODES = ("A11", "A21", "A31", "B11", "B21", "B31")  #: nodes fixed to the b
 CABIN_NODES = ("B12", "B22", "B32", "A12", "A22", "A32")  #: nodes fixed to the cabin (frame s)
 BARS = (("A11", "B11"), ("A21", "B21"), ("A31", "B31"), ("A12", "B12"), ("A22", "B22"), ("A32", "B32"))
 BAR_NAMES = tuple(f"A{n[0][1:]}B{n[1][1:]}" for n in BARS)  #: 'A11B11', … as the paper writes bars
+#: the pilot's head in the cabin frame s (m): 1 m above the cabin's mass centre, where the flights measure what
+#: the pilot feels and where the model's site ``pilot_head`` carries MuJoCo's accelerometer and gyro
+PILOT_HEAD = (0.0, 0.0, 1.0)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -15,7 +15,16 @@ Model layout (names are the project's public interface, see docs/conventions.md)
   cockpit, bars A_i2B_i2, sites B12..A32;
 * spatial tendons ``t1``..``t12`` (paper numbering), stiffness k/l_r, springlength ``0 l_r``:
   a dead band below l_r, so a tendon only pulls (it may go slack);
+* site ``pilot_head`` on the cabin (:data:`~tensegrity_mj.model.geometry.PILOT_HEAD` in s) and sensors:
+  its accelerometer (specific force, s axes: (0, 0, g) at rest) and gyro (body angular velocity),
+  each tendon's length and velocity (``t1_length``, ``t1_velocity``, ...), the cabin frame's
+  origin and orientation in e (``cabin_pos``, ``cabin_quat``). Sensors read the state; they do
+  not change the dynamics;
 * keyframes ``prestress`` (q0) and ``equilibrium`` (feasible equilibrium under gravity).
+
+The model has no actuators: it is driven by writing, every control step, both arrays
+``model.tendon_lengthspring[:, 1]`` = l_r (column 0 stays 0) and ``model.tendon_stiffness`` = k/l_r
+(the tendon's spring rate follows its rest length; both are live views, read at the next step).
 
 Contacts are disabled: bars are modelled as lines (as in the paper) and their clearance is
 monitored by the simulation, not resolved by a contact solver.
@@ -199,6 +208,8 @@ def _worldbody_lines(design: Design, qpos_equilibrium) -> list[str]:
         '      <geom name="fuselage" type="mesh" mesh="cabin_fuselage" material="fuselage"/>',
         '      <geom name="canopy" type="mesh" mesh="cabin_canopy" material="canopy"/>',
         *_bar_and_site_lines(geometry.cabin_nodes(design), geometry.BARS[3:], geometry.CABIN_NODES),
+        f'      <site name="pilot_head" pos="{_v(geometry.PILOT_HEAD)}" size="{_f(0.8 * design.bar_radius)}" '
+        'rgba="0.95 0.80 0.20 1" group="3"/>  <!-- the pilot\'s head: its sensors measure what the pilot feels -->',
         "    </body>",
         "  </worldbody>",
     ]
@@ -210,13 +221,33 @@ def _tendon_lines(design: Design) -> list[str]:
     ps = design.prestress
     lines = ["  <tendon>",
              f"    <!-- rest lengths (eq 25): S_r = {_f(ps.saddle_rest_length)} m, D_r = {_f(ps.diagonal_rest_length)} m;"
-             f" stiffness k/l_r; prestress tensions T_S = {_f(ps.saddle_tension)} N, T_D = {_f(ps.diagonal_tension)} N -->"]
+             f" stiffness k/l_r; prestress tensions T_S = {_f(ps.saddle_tension)} N, T_D = {_f(ps.diagonal_tension)} N.",
+             f"         No actuators: a controller drives the model by writing, every step, BOTH"
+             f" model.tendon_lengthspring[:, 1] = l_r (column 0 stays 0: pull only) AND model.tendon_stiffness = k/l_r"
+             f" (k = {_f(design.stiffness)} N); the rate follows the rest length, a tendon's tension is"
+             " (k/l_r)(l - l_r) when l > l_r, else 0. -->"]
     for t in geometry.TENDONS:
         lr = ps.rest_lengths[t.number - 1]
         lines += [f'    <spatial name="{t.name}" class="{t.kind}" stiffness="{_f(design.stiffness / lr)}" '
                   f'springlength="0 {_f(lr)}">  <!-- {t.nodes[0]}{t.nodes[1]}, {t.kind} {t.group} -->',
                   f'      <site site="{t.nodes[0]}"/>', f'      <site site="{t.nodes[1]}"/>', "    </spatial>"]
     return lines + ["  </tendon>"]
+
+
+def _sensor_lines() -> list[str]:
+    """MuJoCo's own measurements: at the pilot's head, of every tendon, of the cabin frame."""
+    lines = ["  <sensor>",
+             "    <!-- at the pilot's head, cabin axes s: specific force (acceleration minus gravity: (0 0 g) at rest)"
+             " and body angular velocity, what the pilot feels -->",
+             '    <accelerometer name="pilot_head_accelerometer" site="pilot_head"/>',
+             '    <gyro name="pilot_head_gyro" site="pilot_head"/>',
+             "    <!-- the cabin frame s in e: origin (the cabin's mass centre) and orientation (w x y z) -->",
+             '    <framepos name="cabin_pos" objtype="body" objname="cabin"/>',
+             '    <framequat name="cabin_quat" objtype="body" objname="cabin"/>',
+             "    <!-- every tendon's length (m) and its rate (m/s), paper numbering -->"]
+    lines += [f'    <tendonpos name="{t.name}_length" tendon="{t.name}"/>' for t in geometry.TENDONS]
+    lines += [f'    <tendonvel name="{t.name}_velocity" tendon="{t.name}"/>' for t in geometry.TENDONS]
+    return lines + ["  </sensor>"]
 
 
 def _keyframe_lines(qpos_prestress, qpos_equilibrium) -> list[str]:
@@ -231,7 +262,7 @@ def _model_lines(design: Design, timestep: float, qpos_prestress, qpos_equilibri
     """The children of ``<mujoco>`` of the model file, section by section."""
     return [*_header_lines(design, command), *_option_lines(design, timestep, omega_max),
             *_default_lines(design.bar_radius), *_asset_lines(design), *_worldbody_lines(design, qpos_equilibrium),
-            *_tendon_lines(design), *_keyframe_lines(qpos_prestress, qpos_equilibrium)]
+            *_tendon_lines(design), *_sensor_lines(), *_keyframe_lines(qpos_prestress, qpos_equilibrium)]
 
 
 def _model_xml(design: Design, timestep: float, qpos_prestress, qpos_equilibrium, omega_max: float,
