@@ -14,7 +14,7 @@ from tensegrity_mj.flight.vestibular import VestibularModel
 
 G = 9.81
 H = 0.008
-#: the MPC without its wall-clock limit: iteration counts alone decide, so a loaded machine gives the same plans
+#: the MPC without a wall-clock budget even in real time: iteration counts alone decide (as offline by default)
 DETERMINISTIC = cm.MPCParams(solve_budget=0.0)
 
 
@@ -197,7 +197,7 @@ def _perceived_plan(res, motion, workspace, t_end):
 def test_mpc_tilts_for_a_sustained_force_without_a_perceived_rotation(workspace):
     # 1 m/s² leftward from 0.5 s, no rotation: the MPC gives it by rolling right (tilt) and, with its dead band at
     # 0.8 thresholds, keeps the pilot's perceived roll rate below the threshold: its soft-constraint weight bounds the
-    # excess over the band by ~0.2 threshold (MPCParams.false_cue_weight): < 1 threshold (observed 0.88). Without
+    # excess over the band by ~0.2 threshold (MPCParams.false_cue_weight): < 1 threshold (observed 0.85). Without
     # the band the same MPC tilts faster and the pilot perceives a roll the aircraft does not make (1.6 thresholds)
     motion = synthetic(10.0, f=lambda t: np.outer(t >= 0.5, [0.0, 1.0, 0.0]))
     thr = VestibularModel().thresholds[3]
@@ -253,11 +253,53 @@ def test_mpc_update_that_does_not_finish_flies_the_previous_plan_exactly(workspa
 
 @pytest.mark.slow
 def test_mpc_reports_its_bounded_update_times(workspace):
-    # every update stops at OSQP's time limit (half the 40 ms period) at the latest; the run reports the
-    # distribution of the update times and the solver's statuses (no wall-clock assertion: timing is benchmarked)
+    # offline the iteration bound alone stops OSQP (no wall-clock budget applies, and the run says so); the run
+    # reports the distribution of the update times, wall and CPU, and of the iterations, and the solver's statuses
+    # (no wall-clock assertion: timing is benchmarked)
     motion = synthetic(2.0, f=lambda t: np.outer(t >= 0.5, [0.5, 0.5, 0.0]))
     res = cu.cue("mpc", motion, workspace)
     i = res.info
-    assert i["time_limit_s"] == pytest.approx(0.5 * i["period"]) and i["updates"] == len(res.solve_times) == 51
+    assert not i["wall_clock_budget_applied"] and i["wall_clock_budget_s"] is None and i["updates_over_budget"] is None
+    assert i["iteration_limit"] == cm.MPCParams().max_iter and i["updates"] == len(res.solve_times) == 51
     assert i["solve_time_mean_s"] <= i["solve_time_p99_s"] <= i["solve_time_max_s"] == res.solve_times.max()
+    assert 0 < i["update_cpu_mean_s"] <= i["update_cpu_p99_s"] <= i["update_cpu_max_s"]
+    assert 1 <= i["iterations_mean"] <= i["iterations_max"] <= i["iteration_limit"]
     assert sum(i["solver_status"].values()) == i["updates"] and i["fallbacks"] <= i["updates"]
+
+
+def test_mpc_offline_repeats_exactly_whatever_its_wall_clock_budget(workspace):
+    # a budget of 1 µs per update would stop every solve at its first check if it applied: offline it does not, so
+    # the plans are those of no budget at all, bit for bit (the iterations alone decide; a loaded machine gives
+    # the same plans); in real time it applies, is recorded, and the updates it cuts short fly the previous plan
+    motion = synthetic(2.0, f=lambda t: np.outer(t >= 0.5, [0.5, -0.5, 0.0]))
+    tiny = dataclasses.replace(DETERMINISTIC, solve_budget=1e-6 / DETERMINISTIC.period)
+    a, b = cu.cue("mpc", motion, workspace, tiny), cu.cue("mpc", motion, workspace, DETERMINISTIC)
+    for name in ("t", "c", "cd", "cdd"):
+        np.testing.assert_array_equal(getattr(a.knots, name), getattr(b.knots, name))
+    assert a.info["fallbacks"] == 0 and not a.info["wall_clock_budget_applied"]
+    live = cu.cue("mpc", motion, workspace, tiny, realtime=True).info
+    assert live["wall_clock_budget_applied"] and live["wall_clock_budget_s"] == pytest.approx(1e-6)
+    assert live["updates_over_budget"] == live["updates"] and live["fallbacks"] > 0
+    assert live["solver_status"].get("run time limit reached", 0) > 0
+
+
+def unconstrained_closed_loop(mpc) -> np.ndarray:
+    """The platform's update map z⁺ = A_cl z of the receding-horizon MPC without constraints and with the aircraft
+    at trim: U* = −H⁻¹ q_z z (the QP's minimizer), the first period's jerk (U*_0 − a_now)/τ flown exactly."""
+    gain = -np.linalg.solve(mpc.hessian, mpc.q_z)[:cm.NDOF]
+    acc_now = np.zeros((cm.NDOF, mpc.nz))
+    acc_now[np.arange(cm.NDOF), np.arange(2, cm.NPLAT, 3)] = 1.0
+    return mpc.a0 + mpc.b0 @ (gain - acc_now) / mpc.period
+
+
+def test_mpc_has_no_ringing_mode_at_half_its_update_rate(workspace):
+    # the plan's acceleration is piecewise linear: an acceleration that alternates from one knot to the next moves
+    # no velocity or position at the knots, and split as a_y = h φ̈ not even the head's specific force, so only the
+    # acceleration and jerk weights damp it. Every pole of the unconstrained loop whose frequency exceeds a quarter
+    # of the update rate (|arg λ| > π/2) must have |λ| ≤ 0.25: such a mode loses 12 dB per update, so a gust does
+    # not ring at 12.5 Hz into the next second (a jerk weight of 0.001 left real poles at −0.80, −0.63, −0.54)
+    mpc = cm.MPCCueing(workspace, DETERMINISTIC, VestibularModel(), 5 * H)
+    lam = np.linalg.eigvals(unconstrained_closed_loop(mpc))
+    fast = lam[np.abs(np.angle(lam)) > math.pi / 2]
+    assert np.all(np.abs(fast) <= 0.25), np.sort_complex(fast)[:4]
+    assert np.all(np.abs(lam) < 1.0)  # and the loop is stable (the washout brings the platform home)

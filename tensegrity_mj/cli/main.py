@@ -428,7 +428,10 @@ def _flight_commands() -> list[dict]:
                       option("--controller", metavar="MODULE:FUNCTION", default=None,
                              help="fly your own controller instead of the paper's: FUNCTION(setup) returns a "
                                   "controller (reading, desired) -> TendonCommand; MODULE may be a .py file, e.g. "
-                                  "docs/examples/linear_feedback.py:make_controller (docs/controllers.md)")),
+                                  "docs/examples/linear_feedback.py:make_controller (docs/controllers.md)"),
+                      option("--debug", action="store_true", default=argparse.SUPPRESS,
+                             help="on an error (e.g. your controller raising), print its traceback before the "
+                                  "one-line message")),
              design_arguments=add_design_arguments),
         dict(name="robustness-figure", func=_cmd_robustness_figure,
              help="Fig. 11: nominal controller on the nominal and +/-50%% cabins",
@@ -448,6 +451,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     parser = Parser(prog="tensegrity-mj", description=ROOT_DESCRIPTION, epilog=examples_epilog(ROOT_EXAMPLES))
     parser.add_argument("--version", action=VersionAction)
+    parser.add_argument("--debug", action="store_true",
+                        help="on an error, print its traceback before the one-line message (e.g. your controller's)")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser, metavar="SUBCOMMAND")
     for spec in _model_and_statics_commands() + _flight_commands():
         add_subcommand(sub, **spec)
@@ -457,6 +462,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from ..io import Terminated, sigterm_as_interrupt
     from ..provenance import cli_command
 
     argv = sys.argv[1:] if argv is None else list(argv)
@@ -464,10 +470,18 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     args.invocation = cli_command(argv)  # recorded by every output this command writes
     try:
-        return int(args.func(args) or 0)
+        with sigterm_as_interrupt():  # SIGTERM unwinds like Ctrl-C: temporary files go on the way out
+            return int(args.func(args) or 0)
     except REPORTED_ERRORS as exc:  # bad input (ours or the analytic model's), or a run that could not go on
+        if getattr(args, "debug", False):
+            import traceback
+
+            traceback.print_exception(exc, file=sys.stderr)
         print(f"tensegrity-mj {args.command}: error: {as_flags(exc)}", file=sys.stderr)
         return 2
+    except Terminated:
+        print(f"tensegrity-mj {args.command}: terminated (SIGTERM); no partial output was written", file=sys.stderr)
+        return 128 + 15  # the shell's code for a process ended by SIGTERM
     except KeyboardInterrupt:
         print(f"tensegrity-mj {args.command}: interrupted; no partial output was written", file=sys.stderr)
         return 130

@@ -48,7 +48,14 @@ import dataclasses
 
 import numpy as np
 
-from ..control import DesiredState, RobustTracker, TendonCommand, TrackingController
+from ..control import (
+    DesiredState,
+    RobustTracker,
+    TendonCommand,
+    TrackingController,
+    command_problem,
+    controller_name,
+)
 from ..errors import ControllerError, SimulationError, TensegrityError
 from ..model.tendons import tensions_at_rates
 from .monitors import (
@@ -111,37 +118,52 @@ def as_controller(controller, passive_rest_lengths=None, stiffness=None):
     return controller
 
 
-def checked_command(out, t: float) -> TendonCommand:
-    """A controller's return value as a TendonCommand; a one-line ControllerError if it is none."""
+def checked_command(out, where: str) -> TendonCommand:
+    """A controller's return value as a TendonCommand; a one-line ControllerError saying what is
+    wrong with it otherwise (``where`` names the controller and the instant)."""
     if not isinstance(out, TendonCommand):
         try:
             rest, rates = out
         except (TypeError, ValueError):
             raise ControllerError(
-                f"the controller returned {type(out).__name__} at t = {t:.4g} s: "
+                f"the controller {where} returned {type(out).__name__}: "
                 "expected a TendonCommand or (rest_lengths, spring_rates)"
             ) from None
         out = TendonCommand(np.asarray(rest, dtype=float), np.asarray(rates, dtype=float))
     for name in ("rest_lengths", "spring_rates"):
-        v = np.asarray(getattr(out, name), dtype=float)
-        if v.shape != (12,) or not (np.isfinite(v).all() and (v > 0).all()):
-            raise ControllerError(
-                f"the controller's {name} at t = {t:.4g} s must be 12 positive finite "
-                f"numbers, got shape {v.shape}"
-            )
+        try:
+            v = np.asarray(getattr(out, name), dtype=float)
+        except (TypeError, ValueError):
+            v = np.full(0, np.nan)
+        wrong = command_problem(v)
+        if wrong:
+            raise ControllerError(f"the controller {where} returned {name} that are not 12 positive "
+                                  f"finite numbers: {wrong}")
         setattr(out, name, v)
     return out
 
 
-def _stacked_commands(controller, readings: list, t: float, q, qd, qdd, live: list):
+def _user_command(controller, reading, desired: DesiredState, step: int) -> TendonCommand:
+    """A user controller's command at row ``step``; what it raises becomes one line naming it,
+    the step and the exception (the traceback stays on the chain: the CLI prints it with --debug)."""
+    name, where = controller_name(controller), f"at step {step} (t = {desired.t:.4g} s)"
+    try:
+        out = controller(reading, desired)
+    except Exception as exc:  # the user's code
+        raise ControllerError(f"the controller {name} raised {type(exc).__name__} {where}: "
+                              f"{' '.join(str(exc).split()) or '(no message)'}") from exc
+    return checked_command(out, f"{name} {where}")
+
+
+def _stacked_commands(controller, readings: list, t: float, q, qd, qdd, live: list, steps):
     """The live cabins' TendonCommand (rows in ``live`` order); desired q, q̇, q̈: a row per cabin."""
     if len(live) != len(q):
         q, qd, qdd = q[live], qd[live], qdd[live]
     if isinstance(controller, TrackingController):
         st = lambda name: np.array([getattr(r, name) for r in readings])  # noqa: E731
         return controller.commands(st("q"), st("qd"), st("lengths"), st("jacobian"), q, qd, qdd)
-    rows = [checked_command(controller(r, DesiredState(t, q[j], qd[j], qdd[j])), t)
-            for j, r in enumerate(readings)]
+    rows = [_user_command(controller, r, DesiredState(t, q[j], qd[j], qdd[j]), int(steps[s]))
+            for j, (r, s) in enumerate(zip(readings, live, strict=True))]
 
     def stack(name, fill):
         return np.stack([fill if getattr(c, name) is None else getattr(c, name) for c in rows])
@@ -317,7 +339,7 @@ class Stepper:
         if not live:
             return self.live
         readings = [self.reading(s) for s in live]
-        cmd = _stacked_commands(self.controller, readings, t, q, qd, qdd, live)
+        cmd = _stacked_commands(self.controller, readings, t, q, qd, qdd, live, self.record.rows)
         for j, s in enumerate(live):
             commanded = np.isfinite(cmd.rest_lengths[j]).all()  # NaN: A^a had no inverse
             if commanded:

@@ -26,6 +26,7 @@ import time
 
 import numpy as np
 
+from .. import budget
 from ..compiled.closed_loop import run_closed_loop
 from ..control import ACTIVE_SADDLES, ControllerParams, DesiredState
 from ..errors import TensegrityError
@@ -37,14 +38,15 @@ from ..flight.vestibular import VestibularModel
 from ..loop.monitors import Domain
 from ..loop.stepper import RunResult, Stepper
 from ..model.design import Design
+from ..model.geometry import PILOT_HEAD
 from ..model.rotations import omega_matrix
 from ..model.tendons import spring_tensions
 from .experiments import design_tracker, equilibrium_reading
 
-HEAD = (0.0, 0.0, 1.0)  #: the pilot's head in the cabin frame s: 1 m above the cabin's mass centre
+HEAD = PILOT_HEAD  #: the pilot's head in the cabin frame s: 1 m above the cabin's mass centre (site pilot_head)
 TENSION_MARGIN = 0.2  #: the cueing keeps every tendon above this fraction of its equilibrium tension
 SUMMARY_KEYS = ("duration_flown", "completed", "stopped_reason", "slack_events", "min_tension", "min_bar_distance",
-                "workspace_use", "perceived", "solve_time_max_s")
+                "workspace_use", "perceived", "vibration", "solve_time_max_s")
 
 
 def control_period(dt: float) -> float:
@@ -123,6 +125,7 @@ class CuedFlight:
     workspace_use_t: np.ndarray  #: (n,) max use over coordinates at each step
     wall: dict  #: seconds per stage (kept out of the summary: not deterministic)
     realtime: dict | None = None
+    vibration: dict = dataclasses.field(default_factory=dict)  #: octave-band RMS at the head (fidelity.vibration_metrics)
 
     def summary(self) -> dict:
         r = self.result
@@ -137,6 +140,7 @@ class CuedFlight:
             "min_bar_distance": _f(np.nanmin(r.min_bar_distance)) if len(r.t) else None,
             "workspace_use": self.workspace_use,
             "perceived": self.perceived,
+            "vibration": self.vibration,
             "solve_time_max_s": float(np.max(st)) if st is not None and len(st) else None,
         }
 
@@ -181,12 +185,14 @@ def fly(aircraft: str = "c172p", manoeuvre: str = "elevator", duration: float = 
     wall = {}
     start = time.perf_counter()
     plant = make_plant(backend, design, dt=dt, integrator=integrator)
+    h = control_period(plant.dt)
+    budget.require_fits("a flight", duration, budget.bytes_per_step() / plant.dt + budget.FLIGHT_BYTES_PER_SAMPLE / h,
+                        "fly a shorter --duration")
     tracker = design_tracker(plant, design, ACTIVE_SADDLES, ControllerParams.paper())
     reading = equilibrium_reading(plant)
     q_g = reading.q.copy()
     domain = Domain.paper(q_g, design.base_side)
     ws = workspace(plant, tracker, design, q_g, domain, tension_margin=tension_margin, margin=margin)
-    h = control_period(plant.dt)
     wall["setup_s"] = time.perf_counter() - start
 
     start = time.perf_counter()
@@ -194,7 +200,7 @@ def fly(aircraft: str = "c172p", manoeuvre: str = "elevator", duration: float = 
                           pilot_offset=HEAD, seed=seed)
     wall["aircraft_s"] = time.perf_counter() - start
     start = time.perf_counter()
-    cue = cu.cue(cueing, motion, ws, params)
+    cue = cu.cue(cueing, motion, ws, params, realtime=realtime)
     t, c, cd, cdd = cu.sample_knots(cue.knots, plant.dt, duration)
     desired = (t, *ws.to_paper(c, cd, cdd))
     wall["cueing_s"] = time.perf_counter() - start
@@ -225,7 +231,8 @@ def _measure(aircraft, manoeuvre, cueing, backend, duration, design, q_g, domain
     perceived, sim_p, air_p = fd.perceived_metrics(sim, air, h, model)
     use, use_t = fd.workspace_use(result.q, q_g, domain.lower, domain.upper)
     return CuedFlight(aircraft, manoeuvre, cueing, backend, float(duration), design, q_g, domain, motion, cue, result,
-                     result.t[rows], air, sim, air_p, sim_p, perceived, use, use_t, wall, rt)
+                     result.t[rows], air, sim, air_p, sim_p, perceived, use, use_t, wall, rt,
+                      vibration=fd.vibration_metrics(sim, air, h))
 
 
 def _paced(plant, tracker, desired, domain, loop: dict, duration: float, chunk: float = 0.05):
