@@ -9,6 +9,10 @@ is 13³·5³·51 ≈ 14 million points for the paper's D):
   gives ‖C‖ ≤ ‖q̇‖ σ_max(C̃) (the paper's C = diag(q̇ᵀ)C̃ device). Γ depends on (φ, θ) only.
 * F(q, μ) = u0 + A^p(q)T^p(q) + μ g e6 is affine in μ, so ‖F‖ is convex in μ and its
   maximum over the mass grid sits at an end point: F needs the 13³·5³ poses, not ×51.
+* With all twelve tendons active there is no passive term: F = u0 + μ g e6 does not depend on
+  q, and β3 = max over the two end masses of ‖u0 + μ g e6‖ (for the nominal cabin u0 = −Ĝ,
+  so β3 is the weight of the mass uncertainty, 50 kg × g on the paper's Δ, plus the
+  equilibrium's residual).
 
 :func:`naive_point_values` evaluates the same quantities point by point, for checking.
 """
@@ -109,6 +113,9 @@ def controller_bounds(design, q_g, active=(1, 2, 3, 4, 5, 6), *, variant: str = 
     # F over poses; μ at the two ends of the mass grid (convexity in μ)
     u0 = active_equilibrium_force(model, np.asarray(q_g, dtype=float), active)
     passive = np.setdiff1d(np.arange(12), np.asarray(active) - 1)
+    if not passive.size:  # F = u0 + μ g e6 alone: the same at every pose
+        best, arg = _mass_only_bound(u0, grid, design.gravity, q_g)
+        return Bounds(beta0, beta1, beta2, best, grid.n_points, time.perf_counter() - start, arg)
     poses = grid.poses()
     best, arg = -1.0, None
     for lo in range(0, len(poses), chunk):
@@ -122,6 +129,17 @@ def controller_bounds(design, q_g, active=(1, 2, 3, 4, 5, 6), *, variant: str = 
             if nrm[i] > best:
                 best, arg = float(nrm[i]), (p[i].copy(), float(mu))
     return Bounds(beta0, beta1, beta2, best, grid.n_points, time.perf_counter() - start, arg)
+
+
+def _mass_only_bound(u0, grid: BoundsGrid, gravity: float, q_g) -> tuple[float, tuple]:
+    """max over the end masses of ‖u0 + μ g e6‖ and where (any pose: q_g is reported)."""
+    values = []
+    for mu in (grid.masses.min(), grid.masses.max()):
+        w = np.array(u0, dtype=float)
+        w[5] += mu * gravity
+        values.append((float(np.linalg.norm(w)), float(mu)))
+    best, mu = max(values)
+    return best, (np.array(q_g, dtype=float), mu)
 
 
 def naive_point_values(design, q_g, active, q, mass, *, variant: str = "rigid") -> tuple[float, float, float, float]:

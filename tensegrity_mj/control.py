@@ -141,7 +141,35 @@ class ControllerParams:
         return (self.c1 * q_err0 + self.c2 * q_err_dot0) * np.exp(-self.gamma * np.asarray(t)) + self.r
 
 
-class RobustTracker:
+class RobustLaw:
+    """Eq 41's control law: the generalized force u the tendons take from u0 (paper coordinates).
+
+    Shared by every way of turning u into tensions: the paper's six active tendons
+    (:class:`RobustTracker`) and a tension distribution over all twelve
+    (:mod:`tensegrity_mj.all_tendon_control`).
+    """
+
+    def __init__(self, params: ControllerParams):
+        self.params = params
+        self.Lambda = params.Lambda_matrix  #: Λ (6×6)
+        self.Q = params.Q_matrix  #: Q (6×6)
+        self.beta1, self.beta2, self.beta3 = params.beta[1:]
+        self.epsilon = params.epsilon
+
+    def control(self, q, qd, q_des, qd_des, qdd_des) -> np.ndarray:
+        """u of eq 41 (generalized force, paper coordinates), (..., 6)."""
+        lam, gain = self.Lambda, self.Q
+        q_err = q - q_des
+        qd_err = qd - qd_des
+        lq = (lam @ q_err[..., None])[..., 0]
+        nu = qd_des - lq
+        nu_dot = qdd_des - (lam @ qd_err[..., None])[..., 0]
+        eta = qd_err + lq
+        rho = self.beta1 * _norm(nu_dot) + self.beta2 * _norm(qd) * _norm(nu) + self.beta3
+        return -(gain @ eta[..., None])[..., 0] - (rho * rho / (rho * _norm(eta) + self.epsilon))[..., None] * eta
+
+
+class RobustTracker(RobustLaw):
     """Eq 41's control law plus eq 37/38's map to active tensions and rest lengths.
 
     Every method takes one cabin (vectors) or a stack of cabins (leading axis), row by row
@@ -162,27 +190,11 @@ class RobustTracker:
         u0 = np.asarray(u0, dtype=float)
         if u0.shape != (6,) or not np.all(np.isfinite(u0)):
             raise ControllerError(f"u0 must be 6 finite numbers, got {u0!r}")
-        self.params = params
+        super().__init__(params)
         self.active = active
         self.active_index = np.array(active) - 1
         self.u0 = u0
         self.k = np.broadcast_to(np.asarray(stiffness, dtype=float), (6,)).copy()
-        self.Lambda = params.Lambda_matrix  #: Λ (6×6)
-        self.Q = params.Q_matrix  #: Q (6×6)
-        self.beta1, self.beta2, self.beta3 = params.beta[1:]
-        self.epsilon = params.epsilon
-
-    def control(self, q, qd, q_des, qd_des, qdd_des) -> np.ndarray:
-        """u of eq 41 (generalized force, paper coordinates), (..., 6)."""
-        lam, gain = self.Lambda, self.Q
-        q_err = q - q_des
-        qd_err = qd - qd_des
-        lq = (lam @ q_err[..., None])[..., 0]
-        nu = qd_des - lq
-        nu_dot = qdd_des - (lam @ qd_err[..., None])[..., 0]
-        eta = qd_err + lq
-        rho = self.beta1 * _norm(nu_dot) + self.beta2 * _norm(qd) * _norm(nu) + self.beta3
-        return -(gain @ eta[..., None])[..., 0] - (rho * rho / (rho * _norm(eta) + self.epsilon))[..., None] * eta
 
     def active_tensions(self, u, a_active, *, singular: str = "raise") -> tuple[np.ndarray, np.ndarray]:
         """T^a = A^a(q)⁻¹ (u0 − u) (eq 37) and the 1-norm condition number ‖A^a‖₁‖A^a⁻¹‖₁.
@@ -246,17 +258,19 @@ class TendonCommand:
     """What a controller returns each step: all 12 rest lengths and spring rates, plus what it knows.
 
     ``slack`` marks tendons the controller asked to go slack (it could not pull them); the
-    loop records them as slack faults. The diagnostics (``requested_tensions``, ``control``,
-    ``condition``) are recorded where given and NaN otherwise. For a stack of cabins every
-    field gains a leading axis.
+    loop records them as slack faults. ``infeasible`` says that no tensions within the
+    controller's bounds deliver its generalized force (a ``tension_infeasible`` fault). The
+    diagnostics (``requested_tensions``, ``control``, ``condition``) are recorded where given
+    and NaN otherwise. For a stack of cabins every field gains a leading axis.
     """
 
     rest_lengths: np.ndarray  #: (12,) m
     spring_rates: np.ndarray  #: (12,) k/l_r, N/m
     slack: np.ndarray | None = None  #: (12,) bool
-    requested_tensions: np.ndarray | None = None  #: (6,) N, the active tensions asked for
+    requested_tensions: np.ndarray | None = None  #: (n_active,) N, the active tensions asked for
     control: np.ndarray | None = None  #: (6,) generalized force u
     condition: float | np.ndarray = math.nan  #: condition number of the map from u to the tensions
+    infeasible: bool | np.ndarray = False  #: no tensions within bounds deliver u
 
 
 class Controller(Protocol):

@@ -212,8 +212,8 @@ class _State:
         with np.errstate(divide="ignore"):
             cond = np.sqrt(eig[:, -1] / np.maximum(eig[:, 0], 0.0))
         ok = cond < SINGULAR_COND
-        w = _solve(gram, f - np.einsum("kmn,kn->km", A, c), ok)
-        T = c + np.einsum("kmn,km->kn", A, w)
+        w = _solve(gram, f - (A @ c[:, :, None])[:, :, 0], ok)
+        T = c + (w[:, None, :] @ A)[:, 0]
         status = np.where(ok, _RUNNING, SINGULAR).astype(np.int8)
         bounds = np.abs(np.concatenate([lo, hi], 1))
         scale = np.max(np.where(bounds < np.inf, bounds, 0.0), axis=1)
@@ -244,9 +244,9 @@ class _State:
         rows = np.arange(live.size)
         free = (act == 0).astype(float)
         # A_F A_Fᵀ: invertible while the active constraints are linearly independent
-        gram = np.einsum("kmn,kn,kln->kml", Al, free, Al)
+        gram = (Al * free[:, None, :]) @ Al.swapaxes(1, 2)
         w = _solve(gram, Al[rows, :, p], np.ones(live.size, bool))
-        atw = np.einsum("kmn,km->kn", Al, w)
+        atw = (w[:, None, :] @ Al)[:, 0]
         z = -free * atw  # the new normal's part orthogonal to the active constraints (sign aside)
         z[rows, p] += 1.0
         zeta = np.einsum("kn,kn->k", z, z)  # ‖z‖² from z itself: ~ε² cond⁴ where z = 0, not ε cond²
@@ -291,9 +291,10 @@ class _State:
         act = self.active[r]
         T = np.where(act > 0, lo[r], np.where(act < 0, hi[r], self.T[r]))
         free = (act == 0).astype(float)
-        gram = np.einsum("kmn,kn,kln->kml", A[r], free, A[r])
-        w = _solve(gram, f[r] - np.einsum("kmn,kn->km", A[r], T), np.ones(r.size, bool))
-        self.T[r] = T + free * np.einsum("kmn,km->kn", A[r], w)
+        Ar = A[r]
+        gram = (Ar * free[:, None, :]) @ Ar.swapaxes(1, 2)
+        w = _solve(gram, f[r] - (Ar @ T[:, :, None])[:, :, 0], np.ones(r.size, bool))
+        self.T[r] = T + free * (w[:, None, :] @ Ar)[:, 0]
 
 
 def _solve(gram, rhs, ok) -> np.ndarray:

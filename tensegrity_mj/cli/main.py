@@ -170,7 +170,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from ..loop import experiments as ex
 
     ex.experiment(args.scenario)
-    active = ex.parse_active(args.active)
+    active = ex.parse_active(args.active, allow_all=True)
     positive("--duration", args.duration, "s")
     from ..outputs.runfile import save_run
 
@@ -242,7 +242,7 @@ def _cmd_bounds(args: argparse.Namespace) -> int:
     from ..loop.experiments import parse_active
 
     design = design_from_args(args)
-    active = parse_active(args.active)
+    active = parse_active(args.active, allow_all=True)
     paper = {"beta0": 90.0, "beta1": 700.0, "beta2": 500.0, "beta3": 40000.0}
     out = {"paper_eq52": paper}
     for variant in ("rigid", "paper") if args.model == "both" else (args.model,):
@@ -341,9 +341,13 @@ def _model_and_statics_commands() -> list[dict]:
         dict(name="bounds", func=_cmd_bounds, help="controller bounds beta0..beta3 on the paper's grid (eq 40)",
              description="beta0..beta3 of eq 40 over the paper's grid of D x Delta (5 deg, b/6, 2 kg over [90, 190] "
                          "kg), next to the paper's eq 52 values.",
-             examples=("tensegrity-mj bounds", "tensegrity-mj bounds --model rigid --json"),
+             examples=("tensegrity-mj bounds", "tensegrity-mj bounds --model rigid --json",
+                       "tensegrity-mj bounds --active all"),
              options=(option("--model", choices=("rigid", "paper", "both"), default="both", help="analytic variant(s)"),
-                      option("--active", default=None, metavar="LIST", help="six active tendons (default 1,2,3,4,5,6)"),
+                      option("--active", default=None, metavar="LIST|all",
+                             help="six active tendons (default 1,2,3,4,5,6), or all: every tendon "
+                                  "active, no passive term in F (beta3 bounds the mass uncertainty "
+                                  "alone)"),
                       JSON),
              design_arguments=add_design_arguments),
     ]
@@ -362,7 +366,8 @@ def _flight_commands() -> list[dict]:
              examples=("tensegrity-mj simulate elevator -o elevator.npz",
                        "tensegrity-mj simulate flap --backend analytic --duration 2 -o flap.csv --plot figures",
                        "tensegrity-mj simulate throttle --backend drake --integrator runge_kutta2 -o throttle.npz",
-                       "tensegrity-mj simulate elevator -o lf.npz --controller docs/examples/linear_feedback.py:make_controller"),
+                       "tensegrity-mj simulate elevator -o lf.npz --controller docs/examples/linear_feedback.py:make_controller",
+                       "tensegrity-mj simulate elevator --active all -o elevator_all.npz"),
              options=(option("scenario", choices=list(EXPERIMENTS), metavar="SCENARIO", help=", ".join(EXPERIMENTS)),
                       option("--backend", choices=tuple(ENGINES), default="mujoco",
                              help="the engine that simulates the plant (docs/engines.md)"),
@@ -372,8 +377,10 @@ def _flight_commands() -> list[dict]:
                       option("--model", choices=("rigid", "paper"), default="rigid",
                              help="structure: rigid (every engine) or paper (Appendix A as printed: analytic only)"),
                       duration,
-                      option("--active", default=None, metavar="LIST",
-                             help="six active tendons, e.g. 1,2,3,4,5,6 (default: the saddles 1-6)"),
+                      option("--active", default=None, metavar="LIST|all",
+                             help="six active tendons, e.g. 1,2,3,4,5,6 (default: the saddles "
+                                  "1-6), or all: every tendon commanded through a tension distribution "
+                                  "(50 N <= T <= 10 kN)"),
                       SURGE,
                       option("--on-fault", choices=("record", "stop"), default="record",
                              help="record faults and go on (divergence always stops), or stop at the first"),

@@ -31,6 +31,7 @@ import dataclasses
 
 import numpy as np
 
+from ..all_tendon_control import AllTendonController
 from ..control import DesiredState, RobustTracker, TendonCommand, TrackingController, tensions_at_rates
 from ..errors import ControllerError, SimulationError
 from .monitors import (
@@ -189,7 +190,7 @@ def steps_to_fly(track: DesiredTrack, domains, dt: float, t_end: float) -> tuple
 
 def _commands(controller, readings: list, track: DesiredTrack, live: list, i: int) -> TendonCommand:
     """Stacked tendon commands for the live cabins (rows in ``live`` order)."""
-    if isinstance(controller, TrackingController):
+    if isinstance(controller, (TrackingController, AllTendonController)):
         st = lambda name: np.array([getattr(r, name) for r in readings])  # noqa: E731
         k = track.index[live]
         return controller.commands(st("q"), st("qd"), st("lengths"), st("jacobian"), track.q[k, i], track.qd[k, i],
@@ -200,8 +201,15 @@ def _commands(controller, readings: list, track: DesiredTrack, live: list, i: in
         rows.append(_checked_command(out, float(track.t[i])))
     stack = lambda name, fill: np.stack([fill if getattr(c, name) is None else getattr(c, name) for c in rows])  # noqa: E731
     return TendonCommand(stack("rest_lengths", None), stack("spring_rates", None), stack("slack", np.zeros(12, bool)),
-                         stack("requested_tensions", np.full(6, np.nan)), stack("control", np.full(6, np.nan)),
-                         np.array([float(c.condition) for c in rows]))
+                         stack("requested_tensions", np.full(_requested_width(controller), np.nan)),
+                         stack("control", np.full(6, np.nan)),
+                         np.array([float(c.condition) for c in rows]),
+                         np.array([bool(np.any(c.infeasible)) for c in rows]))
+
+
+def _requested_width(controller) -> int:
+    """``requested_tensions``' columns: one per active tendon (six if the controller names none)."""
+    return len(getattr(controller, "active", ())) or 6
 
 
 def _checked_command(out, t: float) -> TendonCommand:
@@ -227,13 +235,15 @@ class _History:
 
     n_cabins: int
     n: int
+    n_requested: int = 6  #: columns of the requested tensions (the active tendons)
 
     def __post_init__(self):
         shape = lambda w: (self.n_cabins, self.n, w)  # noqa: E731
         self.q, self.qd, self.qdd = (np.full(shape(6), np.nan) for _ in range(3))
         self.rest, self.tension = np.full(shape(12), np.nan), np.full(shape(12), np.nan)
-        self.req, self.u = np.full(shape(6), np.nan), np.full(shape(6), np.nan)
+        self.req, self.u = np.full(shape(self.n_requested), np.nan), np.full(shape(6), np.nan)
         self.slack = np.zeros(shape(12), dtype=bool)
+        self.infeasible = np.zeros((self.n_cabins, self.n), dtype=bool)
         self.bars = np.zeros((self.n_cabins, self.n, 6, 2, 3))
         self.dist, self.cond = np.full((self.n_cabins, self.n), np.nan), np.full((self.n_cabins, self.n), np.nan)
 
@@ -244,7 +254,7 @@ def run_cabins_reference(plants, controller, track: DesiredTrack, domains, *, ba
     n_cab = len(plants)
     dt = float(plants[0].dt)
     n, n_run, ends = steps_to_fly(track, domains, dt, t_end)
-    h = _History(n_cab, n)
+    h = _History(n_cab, n, _requested_width(controller))
     faults = [[] for _ in range(n_cab)]
     flags = [None] * n_cab
     stop = [None] * n_cab  #: stop reason of a cabin that stopped before its n_run
@@ -267,7 +277,8 @@ def run_cabins_reference(plants, controller, track: DesiredTrack, domains, *, ba
                 h.dist[s, i] = min_cross_bar_distances(r.bars)
                 new, flags[s] = detect_faults(track.t[i:i + 1], h.slack[s, i:i + 1], h.dist[s, i:i + 1],
                                               first_violations(domains[s], r.q[None]), h.cond[s, i:i + 1],
-                                              bar_diameter, flags[s])
+                                              bar_diameter, flags[s],
+                                              infeasible=h.infeasible[s, i:i + 1])
                 faults[s] += new
                 if new:
                     stop[s] = f"stopped on fault: {new[0].kind} at t = {track.t[i]:.4g} s ({new[0].detail})"
@@ -291,7 +302,8 @@ def run_cabins_reference(plants, controller, track: DesiredTrack, domains, *, ba
             h.dist[s, :last[s]] = min_cross_bar_distances(h.bars[s, :last[s]])
             faults[s] = detect_faults(track.t[:last[s]], h.slack[s, :last[s]], h.dist[s, :last[s]],
                                       first_violations(domains[s], h.q[s, :last[s]]), h.cond[s, :last[s]],
-                                      bar_diameter)[0] + faults[s]
+                                      bar_diameter,
+                                      infeasible=h.infeasible[s, :last[s]])[0] + faults[s]
         stop_reason, end = stop[s], (ends[s] if stop[s] is None else None)
         if stop_reason == "singular":
             stop_reason = singular_stop(float(track.t[last[s] - 1]), faults[s])
@@ -313,6 +325,8 @@ def _record_row(h: _History, s: int, i: int, r, cmd: TendonCommand, j: int) -> N
     h.tension[s, i] = tensions_at_rates(r.lengths, rest, rates)
     h.req[s, i], h.u[s, i], h.cond[s, i] = cmd.requested_tensions[j], cmd.control[j], cmd.condition[j]
     h.slack[s, i] = (h.tension[s, i] <= 0.0) | cmd.slack[j]
+    infeasible = np.asarray(cmd.infeasible)  # a scalar False from controllers without bounds
+    h.infeasible[s, i] = bool(infeasible[j] if infeasible.ndim else infeasible)
     h.bars[s, i] = r.bars
 
 

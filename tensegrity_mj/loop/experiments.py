@@ -17,6 +17,7 @@ import time
 
 import numpy as np
 
+from ..all_tendon_control import ALL_TENDONS, AllTendonController
 from ..checks import positive
 from ..control import ACTIVE_SADDLES, ControllerParams, ControllerSetup, RobustTracker, TrackingController, spring_tensions
 from ..errors import ControllerError, TensegrityError
@@ -35,6 +36,9 @@ EXPERIMENTS = {
     "robust-minus": ("robustness", 0.5),
 }
 DEFAULT_DURATION = 3.0  #: s: the onset (command at 0.5 s) and the first seconds after it
+#: the all-tendon controller's name in summaries: eq 41 with a tension distribution
+ALL_TENDON_LABEL = "all-tendons"
+GUARANTEED = ("paper", ALL_TENDON_LABEL)  #: controllers that fly eq 41 and so claim eq 39
 
 
 def experiment(name: str) -> tuple[str, float]:
@@ -51,15 +55,23 @@ def perturbed(design: Design, factor: float) -> Design:
     return dataclasses.replace(design, mass=design.mass * factor, inertia=tuple(j * factor for j in design.inertia))
 
 
-def parse_active(text: str | None) -> tuple[int, ...]:
+def parse_active(text: str | None, *, allow_all: bool = False) -> tuple[int, ...]:
+    """``--active``: six comma-separated tendon numbers (default the saddles), or with ``allow_all``
+    the word ``all``: every tendon active
+    (:class:`~tensegrity_mj.all_tendon_control.AllTendonController`)."""
     if text is None:
         return ACTIVE_SADDLES
+    if allow_all and str(text).strip().lower() == "all":
+        return ALL_TENDONS
+    alternative = " (or all)" if allow_all else ""
     try:
         active = tuple(int(x) for x in str(text).split(","))
     except ValueError:
-        raise ControllerError(f"--active must be six comma-separated tendon numbers 1..12, got {text!r}") from None
+        raise ControllerError("--active must be six comma-separated tendon numbers 1..12"
+                              f"{alternative}, got {text!r}") from None
     if len(active) != 6 or len(set(active)) != 6 or not all(1 <= a <= 12 for a in active):
-        raise ControllerError(f"--active must be six distinct tendon numbers in 1..12, got {text!r}")
+        raise ControllerError("--active must be six distinct tendon numbers in 1..12"
+                              f"{alternative}, got {text!r}")
     return active
 
 
@@ -118,7 +130,8 @@ class FlightSetup:
     nominal: Design  #: what the controller was designed for
     params: ControllerParams
     active: tuple
-    tracker: RobustTracker  #: the paper's controller, designed on the nominal plant
+    #: the paper's controller, designed on the nominal plant (None: all twelve active)
+    tracker: RobustTracker | None
     plant: object  #: a Plant at rest in its own equilibrium
     q_g: np.ndarray  #: that equilibrium
     desired: tuple  #: (t, q^d, q̇^d, q̈^d) on the plant's step grid
@@ -144,12 +157,15 @@ def prepare_flight(name: str, *, backend: str = "mujoco", variant: str = "rigid"
     duration = positive("duration", duration, "s")
     nominal = design or Design.paper()
     plant_design = perturbed(nominal, factor)
-    active = parse_active(active) if not isinstance(active, tuple) else active
+    active = parse_active(active, allow_all=True) if not isinstance(active, tuple) else active
     params = params or ControllerParams.paper()
 
     nominal_plant = make_plant(backend, nominal, variant=variant, dt=dt, integrator=integrator)
-    tracker = design_tracker(nominal_plant, nominal, active, params)
-    equilibrium = nominal_plant.read()  # design_tracker leaves it at rest in its equilibrium
+    if active == ALL_TENDONS:  # that controller is designed from the equilibrium's readings
+        tracker, equilibrium = None, equilibrium_reading(nominal_plant)
+    else:
+        tracker = design_tracker(nominal_plant, nominal, active, params)
+        equilibrium = nominal_plant.read()  # design_tracker leaves it at rest in its equilibrium
     if factor == 1.0:  # the nominal cabin flies: it is at rest in its equilibrium already
         plant, r0 = nominal_plant, equilibrium
     else:
@@ -176,14 +192,18 @@ def run_experiment(name: str, *, backend: str = "mujoco", variant: str = "rigid"
     """
     s = prepare_flight(name, backend=backend, variant=variant, design=design, duration=duration, active=active,
                        params=params, dt=dt, surge=surge, integrator=integrator)
-    controller = TrackingController(s.tracker, s.passive_rest_lengths, s.stiffness)
     if controller_factory is not None:
         controller = _user_controller(controller_factory, s.controller_setup())
+    elif s.tracker is None:
+        controller = AllTendonController.designed(s.controller_setup())
+    else:
+        controller = TrackingController(s.tracker, s.passive_rest_lengths, s.stiffness)
     start = time.perf_counter()
     result = run_closed_loop(s.plant, controller, s.desired, s.domain, bar_diameter=2 * s.nominal.bar_radius,
                              t_end=duration, on_fault=on_fault)
     wall = time.perf_counter() - start
-    label = "paper" if controller_factory is None else _qualified_name(controller_factory)
+    label = (_qualified_name(controller_factory) if controller_factory is not None
+             else "paper" if s.tracker is not None else ALL_TENDON_LABEL)
     return Experiment(name, backend, variant, s.design, s.nominal, s.params, s.active, s.q_g, result, wall, surge, label)
 
 
@@ -206,6 +226,13 @@ def _f(x):
     return None if x is None or not np.isfinite(x) else float(x)
 
 
+def max_rest_length_rates(r: RunResult) -> list:
+    """Per tendon, the largest |Δl_r|/dt between control periods (m/s); None if < 2 rows."""
+    if len(r.t) < 2:
+        return [None] * 12
+    return [_f(x) for x in np.nanmax(np.abs(np.diff(r.rest_lengths, axis=0)), axis=0) / r.dt]
+
+
 def summarize(exp: Experiment) -> dict:
     """The run's summary (deterministic: identical inputs give an identical dict; wall time is kept
     on :attr:`Experiment.wall_s`, not here)."""
@@ -221,12 +248,16 @@ def summarize(exp: Experiment) -> dict:
         "active_tendons": list(exp.active),
         "duration": float(r.t[-1] - r.t[0]) if len(r.t) else 0.0, "dt": r.dt, "steps": int(len(r.t)),
         "max_tracking_error": _f(err_norm.max()),
-        # eq 39 is the paper's controller's guarantee; another controller's runs report None
-        "guarantee_holds": guarantee_holds(r, exp.params) if exp.controller == "paper" else None,
+        # eq 39 is the robust law's guarantee (six active or all twelve); other controllers: None
+        "guarantee_holds": guarantee_holds(r, exp.params) if exp.controller in GUARANTEED else None,
         "guarantee_r": exp.params.r,
         "rms_accel_error": rms, "peak_desired_accel": peak,
         "rms_accel_error_relative": {c: (rms[c] / peak[c] if peak[c] else None) for c in CHANNELS},
         "min_tension": _f(np.nanmin(r.tensions)), "max_tension": _f(np.nanmax(r.tensions)),
+        # what a winch must do: its largest pull and rest-length speed, per tendon
+        "max_tension_per_tendon": ([_f(x) for x in np.nanmax(r.tensions, axis=0)] if len(r.t)
+                                   else [None] * 12),
+        "max_rest_length_rate": max_rest_length_rates(r),
         "slack_events": slack_events,
         "min_bar_distance": _f(np.nanmin(r.min_bar_distance)),
         "left_domain_at": left,

@@ -5,7 +5,8 @@ equilibrium (paper, after eq 52): [ψ_g ± 30°] × [±30°]² × [±b/3]² × [
 records, when each starts: a tendon going slack (its tension, or the tension the controller
 asked for, ≤ 0), bar axes closer than a bar diameter, the state leaving D, and an active
 tendon matrix A^a so ill-conditioned (1-norm condition number above :data:`SINGULAR_COND`)
-that its tensions are numerically meaningless. :func:`detect_faults` is the one
+that its tensions are numerically meaningless, and a controller with tension bounds finding
+no tensions within them (``tension_infeasible``). :func:`detect_faults` is the one
 implementation: the per-step reference loop calls it on each new row, the compiled fast path
 on the whole history after the run, and both report the same faults in the same order.
 """
@@ -24,7 +25,8 @@ CHANNELS = ("psi", "phi", "theta", "X", "Y", "Z")
 #: 1-norm cond(A^a) = ‖A^a‖₁‖(A^a)⁻¹‖₁ above which T^a = (A^a)⁻¹(u0 − u) has lost more than half
 #: the digits of a double (ε cond ≳ 1e-8): the tensions are numerically meaningless
 SINGULAR_COND = 1e8
-FAULT_KINDS = ("slack", "bars_touch", "state_left_domain", "singular_active_set", "divergence", "desired_left_domain")
+FAULT_KINDS = ("slack", "bars_touch", "state_left_domain", "singular_active_set", "divergence",
+               "desired_left_domain", "tension_infeasible")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -92,27 +94,35 @@ class MonitorFlags:
     bars_touch: bool
     state_left_domain: bool
     singular_active_set: bool
+    tension_infeasible: bool = False
 
 
 def detect_faults(t, slack, dist, state_viol, cond, bar_diameter: float,
-                  previous: MonitorFlags | None = None) -> tuple[list[Fault], MonitorFlags | None]:
+                  previous: MonitorFlags | None = None, *,
+                  infeasible=None) -> tuple[list[Fault], MonitorFlags | None]:
     """The faults that start in rows of a history, in the order a per-step monitor sees them.
 
     ``t`` (n,) s; ``slack`` (n, 12) bool; ``dist`` (n,) least cross-bar distance (m);
     ``state_viol`` (n,) first coordinate outside D or −1; ``cond`` (n,) cond(A^a) (NaN when
-    the controller has no A^a). A flag is reported at the row where it comes on: new slack
-    tendons (ascending), bars touching, the state leaving D, near-singular A^a. ``previous``
+    the controller has no A^a); ``infeasible`` (n,) bool, no tensions within the controller's
+    bounds delivered its force (None: never). A flag is reported at the row where it comes on:
+    new slack tendons (ascending), bars touching, the state leaving D, near-singular A^a,
+    tensions infeasible. ``previous``
     holds the flags of the row before the first (None: all off). Returns the faults and the
     flags of the last row.
     """
     slack = np.asarray(slack, dtype=bool)
     if not len(slack):
         return [], previous
+    infeasible = (np.zeros(len(slack), dtype=bool) if infeasible is None
+                  else np.asarray(infeasible, dtype=bool))
     flags = np.column_stack([np.asarray(dist) < bar_diameter, np.asarray(state_viol) >= 0,
-                             np.nan_to_num(np.asarray(cond, dtype=float), nan=0.0) > SINGULAR_COND])
+                             np.nan_to_num(np.asarray(cond, dtype=float), nan=0.0) > SINGULAR_COND,
+                             infeasible])
     before_slack = np.zeros((1, slack.shape[1]), dtype=bool) if previous is None else previous.slack[None]
-    before = np.zeros((1, 3), dtype=bool) if previous is None else np.array(
-        [[previous.bars_touch, previous.state_left_domain, previous.singular_active_set]])
+    before = np.zeros((1, 4), dtype=bool) if previous is None else np.array(
+        [[previous.bars_touch, previous.state_left_domain, previous.singular_active_set,
+          previous.tension_infeasible]])
     new_slack = slack & ~np.concatenate([before_slack, slack[:-1]])
     new = flags & ~np.concatenate([before, flags[:-1]])
     faults = []
@@ -126,7 +136,11 @@ def detect_faults(t, slack, dist, state_viol, cond, bar_diameter: float,
             faults.append(Fault(ti, "state_left_domain", f"state left D in {CHANNELS[state_viol[i]]}"))
         if new[i, 2]:
             faults.append(Fault(ti, "singular_active_set", f"cond(A^a) = {cond[i]:.3g}"))
-    last = MonitorFlags(slack[-1].copy(), bool(flags[-1, 0]), bool(flags[-1, 1]), bool(flags[-1, 2]))
+        if new[i, 3]:
+            faults.append(Fault(ti, "tension_infeasible",
+                                "no tensions within the controller's bounds deliver its generalized "
+                                "force (the closest within them were commanded)"))
+    last = MonitorFlags(slack[-1].copy(), *(bool(x) for x in flags[-1]))
     return faults, last
 
 

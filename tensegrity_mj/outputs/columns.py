@@ -29,7 +29,7 @@ def _tendons(stem: str, unit: str | None, numbers=range(1, 13)) -> list[str]:
 def run_columns(active=(1, 2, 3, 4, 5, 6)) -> dict[str, list[str]]:
     """Column names of each per-step array of a run, in the CSV's order.
 
-    ``active`` (the run's six active tendons) names the columns of ``requested_tensions``
+    ``active`` (the run's active tendons, six or twelve) names the columns of ``requested_tensions``
     (one per active tendon, by its paper number).
     """
     return {
@@ -68,7 +68,8 @@ RUN_ARRAY_MEANING = {
 
 #: the run file's other arrays: name -> (one name per entry, meaning)
 RUN_EXTRAS = {
-    "active": ([f"active_{i}" for i in range(1, 7)], "the six active tendons (paper numbers 1..12)"),
+    "active": ([f"active_{i}" for i in range(1, 7)],
+               "the active tendons (paper numbers 1..12): six, or all twelve"),
     "q_g": (_coords(), "the plant's equilibrium under gravity, where the run starts"),
 }
 
@@ -82,6 +83,8 @@ SUMMARY_UNITS = {
     "peak_desired_accel": "per coordinate: rad/s^2 (psi, phi, theta), m/s^2 (X, Y, Z)",
     "rms_accel_error_relative": "1 (rms error / peak desired acceleration)",
     "min_tension": "N", "max_tension": "N", "min_bar_distance": "m",
+    "max_tension_per_tendon": "N (tendons 1..12)",
+    "max_rest_length_rate": "m/s (tendons 1..12; |change| / dt)",
     "left_domain_at": "s", "slack_events.time": "s", "faults.time": "s",
     "q_g.psi_deg": "deg", "q_g.z": "m",
     "design": "SI (alpha_deg, delta_deg in deg; inertia kg m^2; stiffness N; pretension 1)",

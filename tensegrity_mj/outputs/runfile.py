@@ -57,6 +57,8 @@ def write_npz(exp, path, summary: dict) -> Path:
     arrays["active"], arrays["q_g"] = np.array(exp.active), np.asarray(exp.q_g)
     for key, (cols, _) in RUN_EXTRAS.items():
         arrays[f"columns_{key}"] = np.array(cols)
+    # six or twelve active tendons
+    arrays["columns_active"] = np.array([f"active_{i}" for i in range(1, len(exp.active) + 1)])
     with atomic_path(path) as tmp:
         with open(tmp, "wb") as fh:
             np.savez_compressed(fh, **arrays, summary_json=np.array(json.dumps(summary)))
