@@ -295,6 +295,57 @@ def statics(repeats=3):
     return {"active_set_s": _median(act, repeats), "continuation_s": _median(cont, repeats)}
 
 
+def workspace_speed(n=20000, repeats=3, workers=(1, 2)):
+    """Poses checked per second by ``tensegrity-mj workspace``'s feasibility test (the paper's
+    design, poses drawn around q_g over ±0.5 rad and ±1.3 m, ~45 % feasible): all twelve and the
+    paper's six, with the binding constraint named and as a yes or no; the all-twelve yes-or-no
+    over the local process pool by workers; the per-axis ranges' wall time; one tension
+    distribution at q_g (what the all-tendon controller pays per step on the reference loop)."""
+    import tensegrity_mj.workspace as ws
+    from analytic.statics import equilibrium
+    from tensegrity_mj.model.design import Design
+    from tensegrity_mj.tension_distribution import distribute
+
+    d = Design.paper()
+    q_g = equilibrium(d).q
+    poses = q_g + np.random.default_rng(0).uniform(-1, 1, (n, 6)) * np.array([0.5] * 3 + [1.3] * 3)
+    out = {}
+    for label, active in (("all", ws.ALL_TENDONS), ("six", ws.PAPER_SIX)):
+        chk = ws.PoseChecker(d, ws.WorkspaceSettings(active=active))
+        for named in (True, False):
+            def run(chk=chk, named=named):
+                t = time.perf_counter()
+                chk.classify(poses, name=named)
+                return time.perf_counter() - t
+            out[f"{label}{'_named' if named else ''}"] = n / _median(run, repeats)
+    by_workers = {}
+    for w in workers:
+        ex = ws.Executor("local", workers=w, chunk=max(1, n // (2 * w)))
+        def run_pool(ex=ex):
+            t = time.perf_counter()
+            ex.classify(d, ws.WorkspaceSettings(), poses, name=False)
+            return time.perf_counter() - t
+        by_workers[str(w)] = n / _median(run_pool, repeats)
+
+    def ranges():
+        t = time.perf_counter()
+        ws.axis_ranges(d, ws.WorkspaceSettings(), q_g)
+        return time.perf_counter() - t
+
+    _, A = ws.PoseChecker(d, ws.WorkspaceSettings()).kin.lengths_and_jacobian(q_g)
+    tg = equilibrium(d).tensions
+
+    def one_call(k=200):
+        t = time.perf_counter()
+        for _ in range(k):
+            distribute(A, A @ tg + 1.0, 50.0, 1e4, tg, closest=True)
+        return (time.perf_counter() - t) / k * 1e6
+
+    return {"workspace_poses_per_s": out, "workspace_poses_per_s_by_workers": by_workers,
+            "workspace_ranges_s": _median(ranges, repeats),
+            "tension_distribution_call_us": _median(one_call, repeats)}
+
+
 def sweep_scaling(workers=(1, 2), grid="40:80:4", delta="40:70:3"):
     from tensegrity_mj.loop import sweep as sw
 
@@ -350,7 +401,6 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     q = args.quick
     from tensegrity_mj.loop import kernels
-
     from tensegrity_mj.provenance import package_versions
 
     res = {"cpus": os.cpu_count(), "numba_kernels": kernels.enabled(),
@@ -375,6 +425,8 @@ def main(argv=None) -> int:
     res.update(statics(repeats=1 if q else 3))
     res.update(flight_realtime(duration=1.0 if q else 60.0, flights=(("c172p", "turn"),) if q else
                                (("c172p", "turbulence"), ("A320", "turbulence"))))
+    res.update(workspace_speed(n=200 if q else 20000, repeats=1 if q else 3,
+                               workers=(1,) if q else (1, 2)))
     res["sweep_designs_per_s_by_workers"] = sweep_scaling(workers=(1,) if q else (1, 2),
                                                           grid="60:60:1" if q else "40:80:4",
                                                           delta="60:60:1" if q else "40:70:3")

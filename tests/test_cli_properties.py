@@ -28,7 +28,7 @@ SENSIBLE = {"--alpha": ["60", "45", "240", "20"], "--delta": ["60", "30", "95"],
             "--mass": ["140", "100", "5000"], "--gravity": ["9.81", "0"], "--bar-radius": ["0.05", "0.7"],
             "--inertia": ["300 400 500", "100 100 500"], "--altitude": ["3000", "100", "50000"],
             "--speed": ["86.4", "74.8", "10"], "--flap": ["0", "5"], "--active": ["1,2,3,4,5,6", "1,2,3", "1,1,2,3,4,5",
-                                                                                  "7,8,9,10,11,12"]}
+                                                                                  "7,8,9,10,11,12", "all"]}
 #: options whose value sets the cost of a run: short values only (plus hostile ones)
 CHEAP = {"--duration": ["0.05", "0.1"], "--mass-max": ["50", "150"], "--steps": ["2", "5"], "--samples": ["1", "2"],
          "--width": ["64", "32"], "--height": ["48", "32"], "--fps": ["10", "5"], "--workers": ["1"]}
@@ -36,7 +36,7 @@ CHEAP = {"--duration": ["0.05", "0.1"], "--mass-max": ["50", "150"], "--steps": 
 OUTPUT_SUFFIX = {"generate": ".xml", "simulate": ".npz", "continuation": ".png", "robustness-figure": ".png",
                  "render": ".mp4", "export": ".stl"}
 #: subcommands whose shortest valid run still takes too long for a property test: hostile values only
-SLOW = {"reproduce", "validate", "sweep", "reference-data"}
+SLOW = {"reproduce", "validate", "sweep", "reference-data", "workspace"}
 
 
 def subcommands():

@@ -176,17 +176,27 @@ def dask_client(scheduler: str | None, workers: int | None, timeout: float = 5.0
 def run_points(points, executor: str = "local", *, workers: int | None = None, scheduler: str | None = None,
                client=None) -> list[dict]:
     """Evaluate ``points`` on the chosen executor; rows in the order of ``points``."""
+    return map_ordered(evaluate, points, executor, workers=workers, scheduler=scheduler, client=client)
+
+
+def map_ordered(func, items, executor: str = "local", *, workers: int | None = None,
+                scheduler: str | None = None, client=None) -> list:
+    """``[func(x) for x in items]`` on the chosen executor (a process pool, or Dask), in order.
+
+    ``func`` must be a module-level function (it travels to the workers by name).
+    """
     check_executor(executor, workers, scheduler)
+    items = list(items)
     if executor == "local":
-        if workers == 1:
-            return [evaluate(p) for p in points]
+        if workers == 1 or len(items) <= 1:
+            return [func(x) for x in items]
         with concurrent.futures.ProcessPoolExecutor(max_workers=workers) as pool:
-            return list(pool.map(evaluate, points, chunksize=1))
+            return list(pool.map(func, items, chunksize=1))
     own = None
     if client is None:
         client, own = dask_client(scheduler, workers)
     try:
-        futures = client.map(evaluate, points, pure=False)
+        futures = client.map(func, items, pure=False)
         return client.gather(futures)
     finally:
         if own is not None or scheduler:
