@@ -48,6 +48,7 @@ import dataclasses
 
 import numpy as np
 
+from ..all_tendon_control import AllTendonController
 from ..control import (
     DesiredState,
     RobustTracker,
@@ -159,7 +160,7 @@ def _stacked_commands(controller, readings: list, t: float, q, qd, qdd, live: li
     """The live cabins' TendonCommand (rows in ``live`` order); desired q, q̇, q̈: a row per cabin."""
     if len(live) != len(q):
         q, qd, qdd = q[live], qd[live], qdd[live]
-    if isinstance(controller, TrackingController):
+    if isinstance(controller, (TrackingController, AllTendonController)):
         st = lambda name: np.array([getattr(r, name) for r in readings])  # noqa: E731
         return controller.commands(st("q"), st("qd"), st("lengths"), st("jacobian"), q, qd, qdd)
     rows = [_user_command(controller, r, DesiredState(t, q[j], qd[j], qdd[j]), int(steps[s]))
@@ -170,9 +171,15 @@ def _stacked_commands(controller, readings: list, t: float, q, qd, qdd, live: li
 
     return TendonCommand(stack("rest_lengths", None), stack("spring_rates", None),
                          stack("slack", np.zeros(12, bool)),
-                         stack("requested_tensions", np.full(6, np.nan)),
+                         stack("requested_tensions", np.full(requested_width(controller), np.nan)),
                          stack("control", np.full(6, np.nan)),
-                         np.array([float(c.condition) for c in rows]))
+                         np.array([float(c.condition) for c in rows]),
+                         np.array([bool(np.any(c.infeasible)) for c in rows]))
+
+
+def requested_width(controller) -> int:
+    """``requested_tensions``' columns: one per active tendon (six if the controller names none)."""
+    return len(getattr(controller, "active", ())) or 6
 
 
 #: the recorded columns per row: name → (shape of one row, dtype, fill before it is written)
@@ -190,6 +197,7 @@ _COLUMNS = {
     "control": ((6,), float, np.nan),
     "condition": ((), float, np.nan),
     "slack": ((12,), bool, False),
+    "infeasible": ((), bool, False),
     "min_bar_distance": ((), float, np.nan),
     "bars": ((6, 2, 3), float, 0.0),
 }
@@ -201,12 +209,14 @@ class Record:
     ``rows[s]`` counts cabin s's rows since the reset; row r lives in slot r (r mod keep in a ring).
     """
 
-    def __init__(self, n_cabins: int, keep: int | None, capacity: int = 64):
+    def __init__(self, n_cabins: int, keep: int | None, capacity: int = 64, requested: int = 6):
         self.keep = keep
         self.rows = np.zeros(n_cabins, dtype=np.int64)
+        #: the columns' shapes: the requested tensions have one column per active tendon
+        self.shapes = dict(_COLUMNS, requested_tensions=((requested,), float, np.nan))
         self.columns = {
             name: np.full((n_cabins, keep or max(capacity, 1), *shape), fill, dtype=dtype)
-            for name, (shape, dtype, fill) in _COLUMNS.items()
+            for name, (shape, dtype, fill) in self.shapes.items()
         }
 
     def slot(self, s: int) -> int:
@@ -216,7 +226,7 @@ class Record:
             return r % self.keep
         cap = self.columns["t"].shape[1]
         if r >= cap:
-            for name, (_shape, _dtype, fill) in _COLUMNS.items():
+            for name, (_shape, _dtype, fill) in self.shapes.items():
                 a = self.columns[name]
                 self.columns[name] = np.concatenate([a, np.full_like(a, fill)], axis=1)
         return r
@@ -306,7 +316,7 @@ class Stepper:
 
     def _reset_state(self, rows: int | None) -> None:
         n = len(self.plants)
-        self.record = Record(n, self.keep, rows or 64)
+        self.record = Record(n, self.keep, rows or 64, requested_width(self.controller))
         self.live = np.ones(n, dtype=bool)  #: cabins still flying
         self.n_live = n  #: how many
         self._stop: list[str | None] = [None] * n
@@ -461,6 +471,8 @@ class Stepper:
         c["control"][s, i] = cmd.control[j]
         c["condition"][s, i] = cmd.condition[j]
         c["slack"][s, i] = (tension <= 0.0) | cmd.slack[j]
+        infeasible = np.asarray(cmd.infeasible)  # a scalar False from controllers without bounds
+        c["infeasible"][s, i] = bool(infeasible[j] if infeasible.ndim else infeasible)
         c["bars"][s, i] = r.bars
         self.record.rows[s] += 1
 
@@ -480,6 +492,7 @@ class Stepper:
             view("condition"),
             self.bar_diameter,
             self._flags[s],
+            infeasible=view("infeasible"),
         )
         self._faults[s] += new
         self._scanned[s] = end
