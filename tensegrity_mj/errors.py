@@ -10,12 +10,13 @@ Two families, because a caller handles them differently:
 * :class:`SimulationError` (a ``RuntimeError``, not a ``ValueError``): a run that started on
   valid input cannot continue — an engine diverged, the state is no longer finite, an
   integrator failed. The closed loop records such an error as a fault and stops that cabin.
+  The analytic model's is ``analytic.errors.IntegrationError``, a ``RuntimeError`` too.
 
 The CLI prints any of :data:`REPORTED_ERRORS` as ``error: <message>`` on stderr and exits with
 code 2.
 """
 
-from analytic.errors import AnalyticError
+from analytic.errors import AnalyticError, IntegrationError
 
 
 class TensegrityError(ValueError):
@@ -51,7 +52,7 @@ class SimulationError(RuntimeError):
 
 
 #: every error raised on purpose, bad input or a run that cannot go on (the CLI's one-line errors)
-REPORTED_ERRORS = (*INPUT_ERRORS, SimulationError)
+REPORTED_ERRORS = (*INPUT_ERRORS, SimulationError, IntegrationError)
 
 
 class NetworkError(TensegrityError):

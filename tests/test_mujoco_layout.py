@@ -1,4 +1,4 @@
-"""The binary layout of MuJoCo that the compiled loop (tensegrity_mj/loop/kernels.py) assumes.
+"""The binary layout of MuJoCo that the compiled loop (tensegrity_mj/compiled/kernels.py) assumes.
 
 The kernels call libmujoco's C functions through raw addresses with signatures of their own
 making, and read mjModel/mjData arrays through raw pointers with shapes and element types of

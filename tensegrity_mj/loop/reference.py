@@ -81,7 +81,8 @@ class DesiredTrack:
 def steps_to_fly(track: DesiredTrack, domains, dt: float, t_end: float) -> tuple[int, np.ndarray, list]:
     """(n, per-cabin steps before the desired motion leaves D, the fault that ends each there or None)."""
     n = min(len(track.t), int(round(t_end / dt)) + 1)
-    n_run, ends = np.full(len(domains), n), []
+    n_run = np.full(len(domains), n)
+    ends: list[Fault | None] = []
     for s, domain in enumerate(domains):
         viol = first_violations(domain, track.of_cabin(s, slice(0, n))[0])
         hit = np.nonzero(viol >= 0)[0]

@@ -308,8 +308,8 @@ class Stepper:
         t = float(desired.t)
         q, qd, qdd = (self._rows(x) for x in (desired.q, desired.qd, desired.qdd))
         if not inside and ((q < self._lower) | (q > self._upper)).any():
-            for s in np.nonzero(self.live)[0]:
-                end = desired_outside(self.domains[s], t, q[s])
+            for s in range(len(self.plants)):
+                end = desired_outside(self.domains[s], t, q[s]) if self.live[s] else None
                 if end is not None:
                     self._finish(s, None, end)
         self.advance()
@@ -376,7 +376,8 @@ class Stepper:
     def faults(self, s: int = 0) -> list[Fault]:
         """Cabin s's faults so far: the monitors' on every row, then the one that ended the run."""
         self._scan(s)
-        return self._faults[s] + ([self._end[s]] if self._end[s] is not None else [])
+        end = self._end[s]
+        return self._faults[s] + ([end] if end is not None else [])
 
     def stop_reason(self, s: int = 0) -> str | None:
         """Why cabin s's run ended (None while it flies, or when it was not stopped)."""
@@ -430,6 +431,9 @@ class Stepper:
                     j: int) -> None:
         c, i = self.record.columns, self.record.slot(s)
         rest, rates = cmd.rest_lengths[j], cmd.spring_rates[j]
+        # a stacked command has every field (_stacked_commands fills what a controller left out)
+        assert cmd.slack is not None and cmd.requested_tensions is not None and cmd.control is not None
+        condition = np.asarray(cmd.condition)
         c["t"][s, i] = t
         c["q"][s, i], c["qd"][s, i], c["qdd"][s, i] = r.q, r.qd, self._qdd[s]
         c["q_des"][s, i], c["qd_des"][s, i], c["qdd_des"][s, i] = q_des, qd_des, qdd_des
@@ -437,7 +441,7 @@ class Stepper:
         tension = c["tensions"][s, i] = tensions_at_rates(r.lengths, rest, rates)
         c["requested_tensions"][s, i] = cmd.requested_tensions[j]
         c["control"][s, i] = cmd.control[j]
-        c["condition"][s, i] = cmd.condition[j]
+        c["condition"][s, i] = condition[j]
         c["slack"][s, i] = (tension <= 0.0) | cmd.slack[j]
         c["bars"][s, i] = r.bars
         self.record.rows[s] += 1

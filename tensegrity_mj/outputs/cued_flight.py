@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import json
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -45,16 +45,11 @@ def save(run: CuedFlight, npz_path, summary_path=None, command=None) -> dict:
     }
     if run.cue.solve_times is not None:
         extra["solve_times"] = run.cue.solve_times
+    arrays: dict[str, Any] = {**run.result.arrays(), "active": np.array(run.result.active), "q_g": run.q_g,
+                              **extra, "summary_json": np.array(json.dumps(record))}
     with atomic_path(npz_path) as tmp:
         with open(tmp, "wb") as fh:
-            np.savez_compressed(
-                fh,
-                **run.result.arrays(),
-                active=np.array(run.result.active),
-                q_g=run.q_g,
-                **extra,
-                summary_json=np.array(json.dumps(record)),
-            )
+            np.savez_compressed(fh, **arrays)
     if summary_path is not None:
         write_text_atomic(summary_path, json.dumps(record, indent=2) + "\n")
     return record
@@ -129,7 +124,8 @@ def table_markdown(rows: list[dict]) -> str:
 
 
 def targets_markdown(rows: list[dict]) -> str:
-    """The issue's targets, checked on the rows."""
+    """The cued flights' targets (every flight completed, no slack, inside D; MPC against classical),
+    checked on the rows."""
     out = []
     ok = [r for r in rows if r["cueing"] in ("classical", "mpc")]
     bad = [
