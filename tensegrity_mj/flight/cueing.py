@@ -320,17 +320,27 @@ def _tilt(target, rate_max: float, omega: float, dt: float):
 
     r* is held over each period and the first-order rate lag solved exactly, so |β̇| < r_max at every sample.
     """
-    tau = 0.5 / omega
-    k = 0.25 / tau
-    e = math.exp(-dt / tau)
+    loop = _tilt_loop(rate_max, omega, dt)
     beta = rate = 0.0
     out = np.empty((len(target), 3))
     for i, tgt in enumerate(target):
-        r_cmd = rate_max * math.tanh(k * (tgt - beta) / rate_max)
-        out[i] = beta, rate, (r_cmd - rate) / tau
-        beta += r_cmd * dt + (rate - r_cmd) * tau * (1.0 - e)
-        rate = r_cmd + (rate - r_cmd) * e
+        out[i], beta, rate = _tilt_step(beta, rate, tgt, *loop)
     return out
+
+
+def _tilt_loop(rate_max: float, omega: float, dt: float) -> tuple:
+    """The constants of :func:`_tilt`'s loop: (r_max, τ, k, e^(−dt/τ), dt)."""
+    tau = 0.5 / omega
+    return rate_max, tau, 0.25 / tau, math.exp(-dt / tau), dt
+
+
+def _tilt_step(beta: float, rate: float, target: float, rate_max, tau, k, e, dt):
+    """One sample of :func:`_tilt`: ((β, β̇, β̈) now, β and β̇ one sample later)."""
+    r_cmd = rate_max * math.tanh(k * (target - beta) / rate_max)
+    now = (beta, rate, (r_cmd - rate) / tau)
+    beta += r_cmd * dt + (rate - r_cmd) * tau * (1.0 - e)
+    rate = r_cmd + (rate - r_cmd) * e
+    return now, beta, rate
 
 
 def cue_classical(motion, workspace: Workspace, params: ClassicalParams | None = None,
@@ -340,31 +350,98 @@ def cue_classical(motion, workspace: Workspace, params: ClassicalParams | None =
     model = model or VestibularModel()
     des = classical_design(params, workspace, model)
     g, dt = workspace.gravity, motion.dt
-    stim = motion.stimulus(g)
-    df = stim[:, :3] - np.array([0.0, 0.0, g])
-    lim_f = des["input_limit"] / np.array(params.scale)  # L, reduced where the acceleration bound asks
-    u = des["input_limit"] * np.tanh(df / lim_f)
+    u, w, targets = classical_inputs(motion.stimulus(g), des, params, g)
     n = len(motion.t)
     c, cd, cdd = np.zeros((n, 6)), np.zeros((n, 6)), np.zeros((n, 6))
     for i in range(3):
         out = _run_filter(*translation_filter(des["omega_n"][i], params.damping, params.break_ratio, dt), u[:, i])
         c[:, i], cd[:, i], cdd[:, i] = out.T
-    lim_w = np.array(params.rotation_limit)
-    w = np.array(params.rotation_scale) * lim_w * np.tanh(stim[:, 3:] / lim_w)
     for i in range(3):
         out = _run_filter(*rotation_filter(des["omega_r"][i], dt), w[:, i])
         c[:, 3 + i], cd[:, 3 + i], cdd[:, 3 + i] = out.T
-    # tilt: roll from the leftward force, pitch (nose down positive) from the forward force
-    for axis, comp, sign in ((3, 1, 1.0), (4, 0, -1.0)):
-        tmax = des["tilt_max"][axis - 3]
-        target = sign * np.arcsin(np.clip(u[:, comp] / g, -1.0, 1.0))
-        target = tmax * np.tanh(target / tmax)
-        tilt = _tilt(target, des["tilt_rate_max"][axis - 3], params.tilt_frequency, dt)
+    for j, axis in enumerate(TILT_AXES):
+        tilt = _tilt(targets[..., j], des["tilt_rate_max"][j], params.tilt_frequency, dt)
         c[:, axis] += tilt[:, 0]
         cd[:, axis] += tilt[:, 1]
         cdd[:, axis] += tilt[:, 2]
     info = {k: np.asarray(v).tolist() if isinstance(v, np.ndarray) else v for k, v in des.items()}
     return CueingResult("classical", _delayed(motion.t, c, cd, cdd, dt), info=info)
+
+
+#: the tilt-coordinated axes (roll, pitch), the specific-force component each answers and its sign:
+#: roll from the leftward force, pitch (nose down positive) from the forward force
+TILT_AXES = (3, 4)
+_TILT_FORCE, _TILT_SIGN = [1, 0], np.array([1.0, -1.0])
+
+
+def classical_inputs(stimulus, design: dict, params: ClassicalParams, gravity: float):
+    """What the washout filters take from stimulus rows (…, 6) = (f, ω): the scaled, smoothly limited
+    specific-force deviation ũ = K L tanh(Δf/L) (…, 3), angular velocity ω̃ = K_ω L_ω tanh(ω/L_ω) (…, 3),
+    and the softly limited tilt targets (roll, pitch) (…, 2) (see :class:`ClassicalParams`)."""
+    stim = np.asarray(stimulus, dtype=float)
+    df = stim[..., :3] - np.array([0.0, 0.0, gravity])
+    lim_f = design["input_limit"] / np.array(params.scale)  # L, reduced where the acceleration bound asks
+    u = design["input_limit"] * np.tanh(df / lim_f)
+    lim_w = np.array(params.rotation_limit)
+    w = np.array(params.rotation_scale) * lim_w * np.tanh(stim[..., 3:] / lim_w)
+    tmax = design["tilt_max"]
+    target = _TILT_SIGN * np.arcsin(np.clip(u[..., _TILT_FORCE] / gravity, -1.0, 1.0))
+    return u, w, tmax * np.tanh(target / tmax)
+
+
+class ClassicalWashout:
+    """Classical washout one stimulus sample at a time: :func:`cue_classical`'s filters, stepped.
+
+    Causal and streaming: :meth:`update` takes the stimulus row (f, ω) (6,) held over the sample
+    period ``dt`` from now and returns the cabin state (c, ċ, c̈) (6,) each at the sample's instant:
+    the filters' outputs C x + D u, which :func:`cue_classical` computes for the same sample (and
+    then places on the knot one period later, for its interpolation). The same design, filters,
+    input limits and tilt loop (:func:`classical_design`, :func:`translation_filter`,
+    :func:`rotation_filter`, :func:`classical_inputs`, ``_tilt_step``); the six filters are
+    stacked into one block-diagonal system, x_{k+1} = [A B][x; u], y_k = [C D][x; u], so a sample
+    costs two small products instead of twelve (the same sums; only their rounding order may
+    differ from the per-axis recursion).
+    """
+
+    def __init__(self, workspace: Workspace, dt: float, params: ClassicalParams | None = None,
+                 model: VestibularModel | None = None):
+        self.params = params or ClassicalParams()
+        self.gravity, self.dt = workspace.gravity, float(dt)
+        self.design = des = classical_design(self.params, workspace, model or VestibularModel())
+        p = self.params
+        filters = ([translation_filter(des["omega_n"][i], p.damping, p.break_ratio, self.dt) for i in range(3)]
+                   + [rotation_filter(des["omega_r"][i], self.dt) for i in range(3)])
+        n = sum(f[0].shape[0] for f in filters)
+        self._next, self._out = np.zeros((n, n + 6)), np.zeros((18, n + 6))
+        i = 0
+        for axis, (ad, bd, cd, dd) in enumerate(filters):
+            k = ad.shape[0]
+            self._next[i:i + k, i:i + k], self._next[i:i + k, n + axis] = ad, bd[:, 0]
+            self._out[3 * axis:3 * axis + 3, i:i + k], self._out[3 * axis:3 * axis + 3, n + axis] = cd, dd[:, 0]
+            i += k
+        self._tilt_loops = [_tilt_loop(des["tilt_rate_max"][j], p.tilt_frequency, self.dt) for j in range(2)]
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to rest at q_g (every filter state zero)."""
+        self._x = np.zeros(self._next.shape[0])
+        self._tilt_state = [(0.0, 0.0), (0.0, 0.0)]
+
+    def update(self, stimulus) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(c, ċ, c̈) (6,) each, now, for the stimulus row (f, ω) (6,) held from now on."""
+        u, w, targets = classical_inputs(stimulus, self.design, self.params, self.gravity)
+        v = np.concatenate([self._x, u, w])
+        out = (self._out @ v).reshape(6, 3)  # (axis, [position, rate, acceleration])
+        self._x = self._next @ v
+        for j, axis in enumerate(TILT_AXES):
+            now, beta, rate = _tilt_step(*self._tilt_state[j], float(targets[j]), *self._tilt_loops[j])
+            self._tilt_state[j] = (beta, rate)
+            out[axis] += now
+        return out[:, 0], out[:, 1], out[:, 2]
+
+    def info(self) -> dict:
+        """The design (break frequencies, limits), JSON-ready."""
+        return {k: np.asarray(v).tolist() if isinstance(v, np.ndarray) else v for k, v in self.design.items()}
 
 
 # ----------------------------------------------------------------------------------- dispatch

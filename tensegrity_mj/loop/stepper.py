@@ -26,8 +26,10 @@ cabin still flying:
    the rest lengths held over [t_k, t_k+1), the tensions at t_k, the controller's T^a, u and
    cond(A^a), slack flags, bar end points);
 4. **monitor**: :func:`~.monitors.detect_faults` on the new rows — at once with
-   ``on_fault='stop'`` (a fault ends the run) or with a bounded record, otherwise when the
-   faults or the result are asked for (the same function on the same rows, so the same faults).
+   ``on_fault='stop'`` (a fault ends the run), otherwise when the faults, the latest row or the
+   result are asked for, or, with a bounded record, before the ring would overwrite a row not
+   yet monitored (the same function on the same rows, so the same faults; a live caller asks
+   for the faults when it has the time, and the rows are then monitored in one vectorized call).
 
 The advance of step 2 is left to the next step so that a run ends where its last row was
 recorded, with the last command written and not flown (what the compiled fast path leaves
@@ -280,10 +282,12 @@ class Stepper:
                 self.plants[s].set_tendons(cmd.rest_lengths[j], cmd.spring_rates[j])
                 self._held[s] = (cmd.rest_lengths[j], cmd.spring_rates[j])
             self._record_row(s, readings[j], des, cmd, j)
-            if self.on_fault == "stop" or self.keep is not None:
+            if self.on_fault == "stop":
                 new = self._scan(s)
-                if new and self.on_fault == "stop":
+                if new:
                     self._finish(s, f"stopped on fault: {new[0].kind} at t = {t:.4g} s ({new[0].detail})")
+            elif self.keep is not None and self.record.rows[s] - self._scanned[s] >= self.keep:
+                self._scan(s)  # the ring is about to overwrite the oldest row not yet monitored
             if not commanded:  # ends the run, whatever else this row showed
                 fault, reason = singular_active_set(t)
                 self._finish(s, reason, fault)
