@@ -67,6 +67,8 @@ def load_run(path) -> tuple[dict, dict]:
 
 #: what a ``fly`` run file adds (tensegrity_mj.loop.flight.save): the perceived-motion signals on the aircraft's grid
 FLY_ARRAYS = ("aircraft_stimulus", "simulator_stimulus", "aircraft_perceived", "simulator_perceived")
+#: the experiments whose run files carry them: ``fly``, and ``serve`` (a live stream, tensegrity_mj.live.server)
+FLIGHT_EXPERIMENTS = ("fly", "serve")
 
 
 @dataclasses.dataclass
@@ -82,12 +84,16 @@ class RecordedRun:
 
     @property
     def is_fly(self) -> bool:
-        return self.summary.get("experiment") == "fly"
+        """A flight (``fly``, or a served live stream): it has the aircraft's and the simulator's stimuli."""
+        return self.summary.get("experiment") in FLIGHT_EXPERIMENTS
 
     @property
     def title(self) -> str:
-        """"c172p turn, mpc cueing" for a flight, the scenario's name for a simulate run."""
+        """"c172p turn, mpc cueing" for a flight, "live stream, classical cueing" for a served one, the
+        scenario's name for a simulate run."""
         s = self.summary
+        if s.get("experiment") == "serve":
+            return f"live stream, {s['cueing']} cueing"
         return f"{s['aircraft']} {s['manoeuvre']}, {s['cueing']} cueing" if self.is_fly else str(s["experiment"])
 
 
@@ -113,7 +119,7 @@ def load_recorded(path) -> RecordedRun:
     n = len(data["t"])
     for key in ("requested_tensions", "control"):  # older files lack them; nothing replayed reads them
         data.setdefault(key, np.full((n, 6), np.nan))
-    if summary.get("experiment") == "fly":
+    if summary.get("experiment") in FLIGHT_EXPERIMENTS:
         k = len(data.get("sample_t", ()))
         bad = [a for a in FLY_ARRAYS if a not in data or data[a].shape != (k, 6)]
         if "sample_t" not in data or bad:

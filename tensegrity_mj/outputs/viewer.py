@@ -126,7 +126,6 @@ class _Replay(_Show):
         from ..model.mjcf import generate
         from .inputs import load_recorded
 
-        self.mujoco = mujoco
         run = load_recorded(path)
         data = run.arrays
         self.model = generate(run.design).scene_spec().compile()  # the scene, derived with MjSpec
@@ -148,16 +147,9 @@ class _Replay(_Show):
         return int(np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, len(self.t) - 1))
 
     def advance(self, t: float) -> None:
-        from ..model.mjcf import qpos_from_q
-
         i = self.index(t)
         self.shown = float(self.t[i])
-        self.data.qpos[:] = qpos_from_q(self.q[i])
-        self._spring[:, 1] = self.rest[i]
-        self.model.tendon_lengthspring[:] = self._spring  # whole-array write (see the MuJoCo plant)
-        self.model.tendon_stiffness[:] = self.k / self.rest[i]
-        self.data.time = float(self.t[i])
-        self.mujoco.mj_forward(self.model, self.data)
+        pose_scene(self.model, self.data, self.q[i], self.rest[i], self.k, self.shown, self._spring)
 
     def cues(self) -> str:
         """A fly run's specific force at the head at the time shown (aircraft vs simulator), else nothing."""
@@ -167,6 +159,23 @@ class _Replay(_Show):
         k = int(np.clip(np.searchsorted(t, self.shown, side="right") - 1, 0, len(t) - 1))
         return "\n" + "\n".join(f"f_{a} aircraft {air[k, j]:+6.2f}  simulator {sim[k, j]:+6.2f} m/s2"
                                  for j, a in enumerate("xyz"))
+
+
+def pose_scene(model, data, q, rest_lengths, stiffness: float, t: float, spring=None) -> None:
+    """The scene's cabin at pose q (6,) with the rest lengths (12,) and spring rates k/l_r in force,
+    so a taut tendon is drawn straight and a slack one sagging; ``spring``: a copy of the model's
+    ``tendon_lengthspring`` to write through (one is made when None)."""
+    import mujoco
+
+    from ..model.mjcf import qpos_from_q
+
+    spring = model.tendon_lengthspring.copy() if spring is None else spring
+    data.qpos[:] = qpos_from_q(q)
+    spring[:, 1] = rest_lengths
+    model.tendon_lengthspring[:] = spring  # whole-array write (see the MuJoCo plant)
+    model.tendon_stiffness[:] = stiffness / np.asarray(rest_lengths)
+    data.time = float(t)
+    mujoco.mj_forward(model, data)
 
 
 class _Live(_Show):

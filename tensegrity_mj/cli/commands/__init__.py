@@ -10,4 +10,4 @@ that into a one-line message and exit code 2.
 """
 
 COMMAND_MODULES: tuple[str, ...] = ("validate", "render", "export", "reproduce", "robustness", "sweep", "inspect",
-                                   "view", "fly", "reference_data", "score")
+                                   "view", "fly", "reference_data", "score", "serve")
