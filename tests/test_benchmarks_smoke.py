@@ -12,14 +12,15 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def test_benchmark_script_quick_prints_one_json_object():
     out = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "run.py"), "--quick"], capture_output=True,
-                         text=True, check=True, timeout=300)
+                         text=True, check=True, timeout=900)
     res = json.loads(out.stdout)
     for key in ("raw_step_us", "closed_loop_step_us", "closed_loop_vs_bare_ratio", "batch_steps_per_s", "bare_batch_steps_per_s",
                 "batch_vs_bare_ratio", "batch_threads", "scaling", "analytic_realtime_factor",
                 "analytic_closed_loop_realtime_factor", "analytic_closed_loop_realtime_factor_reference_loop",
                 "analytic_closed_loop_realtime_factor_dop853", "analytic_reference_s_per_sim_s", "bounds_grid_s",
                 "bounds_naive_extrapolated_s", "analytic_rhs_per_s", "wall_ratio_mujoco_over_analytic",
-                "active_set_s", "continuation_s", "warp_device", "warp_batch_steps_per_s", "warp_n", "flight_realtime"):
+                "active_set_s", "continuation_s", "warp_device", "warp_batch_steps_per_s", "warp_n", "flight_realtime",
+                "serve", "serve_soak"):
         assert key in res
     import mujoco
 

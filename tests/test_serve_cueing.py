@@ -129,3 +129,41 @@ def test_session_record_is_a_window_with_totals_over_everything(platform):
     assert set(perceived) == {"specific_force_x", "specific_force_y", "specific_force_z", "angular_velocity_x",
                               "angular_velocity_y", "angular_velocity_z"}
     assert max(m["rmse"] for m in perceived.values()) < 1e-5
+
+
+def test_mpc_feed_flies_the_plan_of_fly_s_mpc(platform):
+    # the feed's updates against cue_mpc on the same 1 ms grid. The feed plans update j from τ_j − L (the
+    # lead L, half the period), predicting the aircraft's vestibular state to τ_j with the stimulus then held;
+    # with a stimulus that only changes at τ_j − L it is held exactly, so both give OSQP the same problem (to
+    # the rounding of e^(AL) against (e^(A dt))^L, ~1e-15) from the same warm start: without a wall-clock
+    # limit (iteration counts alone decide) the same plan, to ~1e-9 of its scale (OSQP's iterations amplify
+    # the ~1e-15 differences by its conditioning, far below its own 1e-3 tolerance). Between updates the
+    # feed flies the constant-jerk cubic, which fly's quintic interpolation of the knots reproduces.
+    from tensegrity_mj.flight.cueing_mpc import MPCParams, cue_mpc
+    from tensegrity_mj.live.cueing_feed import MPCFeed
+
+    ws, dt = platform.workspace, 0.001
+    params = MPCParams(solve_budget=0.0)
+    feed = MPCFeed(ws, dt, params, time_limit=0.0)
+    m, lead = feed.steps_per_update, feed.lead
+    assert (m, lead, feed.budget_s) == (40, 20, 0.02)
+    n = 30 * m
+    rng = np.random.default_rng(4)
+    stim = np.tile([0.0, 0.0, G, 0.0, 0.0, 0.0], (n, 1))
+    for j in range(1, n // m + 1):  # a new value from τ_j − L on
+        stim[j * m - lead:] = [*rng.normal(0, 1.0, 2), G + rng.normal(0, 1.0), *rng.normal(0, 0.1, 3)]
+    batch = cue_mpc(_motion(stim, dt), ws, params)
+    feed.start()
+    try:
+        desired = [feed.step(k, stim[k], lambda: None)[0] for k in range(n)]
+    finally:
+        feed.close()
+    t, c, cd, cdd = cu.sample_knots(batch.knots, dt, (n - 1) * dt)
+    q, qd, qdd = ws.to_paper(c, cd, cdd)
+    for name, ref in (("q", q), ("qd", qd), ("qdd", qdd)):
+        got = np.array([getattr(d, name) for d in desired])
+        scale = np.abs(ref - (ws.q_g if name == "q" else 0)).max()
+        assert scale > 0
+        np.testing.assert_allclose(got, ref, rtol=0, atol=1e-9 * scale, err_msg=name)
+    info = feed.info()
+    assert info["updates"] == n // m and info["fallbacks"] == 0 and info["updates_late"] >= 0

@@ -78,10 +78,11 @@ class ServeOptions:
             raise TensegrityError(f"a live stream is cued with {' or '.join(CUEINGS)}, got {self.cueing!r}")
         if self.backend not in BACKENDS:
             raise TensegrityError(f"serve flies on {' or '.join(BACKENDS)}, got {self.backend!r}")
-        for name, value, low in (("--duration", self.duration, 0.0), ("--record-seconds", self.record_seconds, 1.0)):
+        for name, value, least in (("--duration", self.duration, 0.0), ("--record-seconds", self.record_seconds, 1.0)):
             if value is not None and not (isinstance(value, (int, float)) and not isinstance(value, bool)
-                                          and math.isfinite(value) and value > low):
-                raise TensegrityError(f"{name} must be a finite number of seconds above {low:g}, got {value!r}")
+                                          and math.isfinite(value) and value > 0 and value >= least):
+                raise TensegrityError(f"{name} must be a positive, finite number of seconds"
+                                      + (f" (at least {least:g})" if least else "") + f", got {value!r}")
         active = self.active if isinstance(self.active, tuple) else parse_active(self.active)
         return dataclasses.replace(self, active=active)
 
