@@ -253,3 +253,24 @@ def test_mpc_cueing_on_a_short_stream_stops_at_its_duration(tmp_path):
     assert s["record"]["rows_recorded"] == 1000 == len(a["t"])
     np.testing.assert_allclose(a["t"], 0.001 * np.arange(1501, 2501), rtol=0, atol=1e-12)
     assert np.all(np.isfinite(a["q_des"])) and np.abs(a["q_des"] - a["q_des"][0]).max() > 0
+
+
+def test_the_api_serves_the_analytic_plant_at_rest_until_its_duration(tmp_path):
+    # no stream: the cabin waits at neutral; 0.2 s of plant time, then it stops on its own
+    from tensegrity_mj.live.server import ServeOptions, serve
+
+    lines = []
+    s = serve(ServeOptions(listen="127.0.0.1:0", backend="analytic", duration=0.2), tmp_path / "a.npz",
+              tmp_path / "a.json", ready=lines.append)
+    assert len(lines) == 1 and lines[0].startswith("listening on udp://127.0.0.1:")
+    assert s == json.loads((tmp_path / "a.json").read_text())
+    assert s["backend"] == "analytic" and s["ended_by"] == "duration" and s["completed"]
+    assert s["steps"] == 201 and s["duration_flown"] == pytest.approx(0.2, abs=1e-12)
+    assert s["packets_received"] == 0 and s["latency_ms"]["count"] == 0 and s["stream_gap_count"] == 0
+    a = load_recorded(tmp_path / "a.npz").arrays
+    np.testing.assert_array_equal(a["stimulus"], np.tile(NEUTRAL, (201, 1)))
+    assert np.all(a["stimulus_weight"] == 0.0) and np.all(np.isnan(a["packet_age"]))
+    q_g = a["q_g"]
+    np.testing.assert_array_equal(a["q_des"], np.tile(q_g, (201, 1)))  # the washout of nothing is nothing
+    # at rest in its own equilibrium and commanded to stay there: only round-off moves it
+    assert np.abs(a["q"] - q_g).max() < 1e-9 and np.all(a["command_sequence"] == -1)

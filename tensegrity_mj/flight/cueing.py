@@ -350,7 +350,7 @@ def cue_classical(motion, workspace: Workspace, params: ClassicalParams | None =
     model = model or VestibularModel()
     des = classical_design(params, workspace, model)
     g, dt = workspace.gravity, motion.dt
-    u, w, targets = classical_inputs(motion.stimulus(g), des, params, g)
+    u, w, targets = classical_inputs(motion.stimulus(g), input_limits(des, params, g))
     n = len(motion.t)
     c, cd, cdd = np.zeros((n, 6)), np.zeros((n, 6)), np.zeros((n, 6))
     for i in range(3):
@@ -374,17 +374,23 @@ TILT_AXES = (3, 4)
 _TILT_FORCE, _TILT_SIGN = [1, 0], np.array([1.0, -1.0])
 
 
-def classical_inputs(stimulus, design: dict, params: ClassicalParams, gravity: float):
+def input_limits(design: dict, params: ClassicalParams, gravity: float) -> tuple:
+    """The constants of :func:`classical_inputs`: (trim force, K L, L, K_ω L_ω, L_ω, tilt limits, g)."""
+    lim_w = np.array(params.rotation_limit)
+    return (np.array([0.0, 0.0, gravity]), design["input_limit"],
+            design["input_limit"] / np.array(params.scale),  # L, reduced where the acceleration bound asks
+            np.array(params.rotation_scale) * lim_w, lim_w, design["tilt_max"], gravity)
+
+
+def classical_inputs(stimulus, limits: tuple):
     """What the washout filters take from stimulus rows (…, 6) = (f, ω): the scaled, smoothly limited
     specific-force deviation ũ = K L tanh(Δf/L) (…, 3), angular velocity ω̃ = K_ω L_ω tanh(ω/L_ω) (…, 3),
-    and the softly limited tilt targets (roll, pitch) (…, 2) (see :class:`ClassicalParams`)."""
+    and the softly limited tilt targets (roll, pitch) (…, 2) (see :class:`ClassicalParams`);
+    ``limits`` from :func:`input_limits`."""
+    trim, kl, lim_f, klw, lim_w, tmax, gravity = limits
     stim = np.asarray(stimulus, dtype=float)
-    df = stim[..., :3] - np.array([0.0, 0.0, gravity])
-    lim_f = design["input_limit"] / np.array(params.scale)  # L, reduced where the acceleration bound asks
-    u = design["input_limit"] * np.tanh(df / lim_f)
-    lim_w = np.array(params.rotation_limit)
-    w = np.array(params.rotation_scale) * lim_w * np.tanh(stim[..., 3:] / lim_w)
-    tmax = design["tilt_max"]
+    u = kl * np.tanh((stim[..., :3] - trim) / lim_f)
+    w = klw * np.tanh(stim[..., 3:] / lim_w)
     target = _TILT_SIGN * np.arcsin(np.clip(u[..., _TILT_FORCE] / gravity, -1.0, 1.0))
     return u, w, tmax * np.tanh(target / tmax)
 
@@ -420,6 +426,7 @@ class ClassicalWashout:
             self._out[3 * axis:3 * axis + 3, i:i + k], self._out[3 * axis:3 * axis + 3, n + axis] = cd, dd[:, 0]
             i += k
         self._tilt_loops = [_tilt_loop(des["tilt_rate_max"][j], p.tilt_frequency, self.dt) for j in range(2)]
+        self._limits = input_limits(des, p, self.gravity)
         self.reset()
 
     def reset(self) -> None:
@@ -429,7 +436,7 @@ class ClassicalWashout:
 
     def update(self, stimulus) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(c, ċ, c̈) (6,) each, now, for the stimulus row (f, ω) (6,) held from now on."""
-        u, w, targets = classical_inputs(stimulus, self.design, self.params, self.gravity)
+        u, w, targets = classical_inputs(stimulus, self._limits)
         v = np.concatenate([self._x, u, w])
         out = (self._out @ v).reshape(6, 3)  # (axis, [position, rate, acceleration])
         self._x = self._next @ v

@@ -1,8 +1,8 @@
-"""The motion base as a live device: the network and protocol layer of a server.
+"""The motion base as a live device: a server, and its network and protocol layer.
 
 A running flight simulator (FlightGear, or JSBSim on its own) streams FlightGear's FGNetFDM
-packets over UDP; the motion base answers each with tendon commands. This package holds the
-pieces a server loop is made of, none of which steps a plant:
+packets over UDP; the motion base answers each with tendon commands. The network and protocol
+pieces, none of which steps a plant:
 
 * :mod:`.net_fdm`: the FGNetFDM v24 packet (parse with validation, pack);
 * :mod:`.receiver`: a non-blocking UDP receiver with exact counters and stream-gap detection;
@@ -14,6 +14,12 @@ pieces a server loop is made of, none of which steps a plant:
 * :mod:`.reference_client` (JSBSim streaming to a port) and :mod:`.injector` (malformed packets
   mixed into a stream): for tests and benchmarks.
 
-A server loop: drain the receiver → hold the latest stimulus → cueing → plant step → command out
-(``docs/live.md``, "For the server loop").
+The server made of them (``tensegrity-mj serve``, ``docs/live.md``), which steps the plant:
+
+* :mod:`.server`: the event loop, one control step per plant step paced to the wall clock:
+  drain the receiver → hold the latest stimulus → cueing → plant step → command out;
+* :mod:`.cueing_feed`: ``fly``'s cueing one control step at a time (classical washout; the MPC in
+  a worker process);
+* :mod:`.record`: a served session's run in bounded memory;
+* :mod:`.view`: the served cabin live in MuJoCo's viewer.
 """

@@ -44,9 +44,15 @@ SOLVER_SHARE = 0.75  #: OSQP's time limit as a fraction of the lead (the rest: t
 WORKER_TIMEOUT_S = 30.0  #: a plan not back this long after it was due: the worker is taken as dead
 
 
-def _desired(workspace: cu.Workspace, t: float, c, cd, cdd) -> DesiredState:
-    q, qd, qdd = workspace.to_paper(np.asarray(c), np.asarray(cd), np.asarray(cdd))
-    return DesiredState(t, q, qd, qdd)
+class _ToPaper:
+    """:meth:`Workspace.to_paper <tensegrity_mj.flight.cueing.Workspace.to_paper>` with its map made
+    once: the same products (q_g + c Mᵀ, ċ Mᵀ, c̈ Mᵀ), so the same numbers, at every step."""
+
+    def __init__(self, workspace: cu.Workspace):
+        self.q_g, self.mt = workspace.q_g, workspace.paper_map().T
+
+    def __call__(self, t: float, c, cd, cdd) -> DesiredState:
+        return DesiredState(t, self.q_g + c @ self.mt, cd @ self.mt, cdd @ self.mt)
 
 
 class ClassicalFeed:
@@ -57,13 +63,14 @@ class ClassicalFeed:
     def __init__(self, workspace: cu.Workspace, dt: float, params: cu.ClassicalParams | None = None):
         self.workspace, self.dt = workspace, float(dt)
         self.washout = cu.ClassicalWashout(workspace, dt, params)
+        self._desired = _ToPaper(workspace)
 
     def step(self, k: int, stimulus, take_fresh) -> tuple[DesiredState, list[int]]:
         """The desired state at t_k for the stimulus held from t_k on; ``take_fresh()`` gives the
         arrival of the held packet if no command has used it yet."""
         c, cd, cdd = self.washout.update(stimulus)
         fresh = take_fresh()
-        return _desired(self.workspace, k * self.dt, c, cd, cdd), ([] if fresh is None else [fresh])
+        return self._desired(k * self.dt, c, cd, cdd), ([] if fresh is None else [fresh])
 
     def info(self) -> dict:
         return {"algorithm": "classical", "step_s": self.dt, **self.washout.info()}
@@ -114,6 +121,7 @@ class MPCFeed:
 
         require_osqp()
         self.workspace, self.dt = workspace, float(dt)
+        self._desired = _ToPaper(workspace)
         self.params = params or MPCParams()
         self.model = model or VestibularModel()
         self.steps_per_update = max(1, int(round(self.params.period / self.dt)))
@@ -188,7 +196,7 @@ class MPCFeed:
         if self._first_use is not None and k == self._first_use[0]:
             used, self._first_use = [a for a in self._first_use[1:] if a is not None], None
         p = self._plat
-        desired = _desired(self.workspace, k * self.dt, p[0::3], p[1::3], p[2::3])
+        desired = self._desired(k * self.dt, p[0::3], p[1::3], p[2::3])
         self._plat = self._a_dt @ p + self._b_dt @ self._jerk
         self._x_air = self._vest_a @ self._x_air + self._vest_b @ (np.asarray(stimulus, dtype=float) - self._trim)
         return desired, used

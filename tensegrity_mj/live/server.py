@@ -50,7 +50,7 @@ GAP_TIMEOUT_S = 0.5  #: no valid packet for this long is a stream gap
 FADE_S = 1.0  #: the stimulus fades to neutral (and back) over this long
 RESYNC_S = 0.25  #: behind the wall clock by more than this: the clock is re-based
 DEFAULT_WINDOW_S = 60.0  #: the run file holds the latest this many seconds at the full rate
-FLUSH_MIN, FLUSH_MAX = 16, 512  #: steps pending before the record is brought up to date (in spare time / at once)
+FLUSH_MIN, FLUSH_MAX = 64, 512  #: steps pending before the record is brought up to date (in spare time / at once)
 FLUSH_SLACK_S = 4e-4  #: spare time before the next step needed for a flush
 
 
@@ -226,9 +226,12 @@ class Session:
         self.n_steps = None if options.duration is None else int(round(options.duration / self.dt))
 
     def start(self) -> None:
-        """Start what must run before the ready line (the MPC's worker and its first plan)."""
+        """What must run before the ready line: the MPC's worker and its first plan; then what already
+        arrived is drained (counted, not timed: it came before the server said it was ready)."""
         if hasattr(self.feed, "start"):
             self.feed.start()
+        self.hold.update(self.rx.drain())
+        self.hold.take_fresh()
 
     def close(self) -> dict | None:
         """Stop the MPC's worker and close the viewer (once); what the viewer showed."""
@@ -246,8 +249,6 @@ class Session:
 
     def run(self) -> str:
         """The loop, until a signal, the duration or the closed loop ends it; how it ended."""
-        self.hold.update(self.rx.drain())  # what came before the ready line is counted, not timed
-        self.hold.take_fresh()
         self.start_ns = self.pacer.start()
         previous = None
         k = 0
