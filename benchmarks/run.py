@@ -344,13 +344,18 @@ def flight_realtime(duration=60.0, flights=(("c172p", "turbulence"), ("A320", "t
 
 
 def _serve_child(args, timeout=300.0):
-    """``tensegrity-mj serve ARGS`` in a child process: (process, port) once it prints its ready line."""
+    """``tensegrity-mj serve ARGS`` in a child process: (process, port) once it is ready."""
     import queue
     import subprocess
     import threading
 
-    proc = subprocess.Popen([sys.executable, "-m", "tensegrity_mj", "serve", *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, cwd=Path(__file__).resolve().parents[1])
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "tensegrity_mj", "serve", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=Path(__file__).resolve().parents[1],
+    )
     lines: queue.Queue = queue.Queue()
     threading.Thread(target=lambda: [lines.put(x) for x in proc.stdout], daemon=True).start()
     try:
@@ -368,10 +373,13 @@ def _rss_mb(pid: int) -> float:
         return next(int(x.split()[1]) for x in fh if x.startswith("VmRSS:")) / 1024
 
 
-def _served(cueing: str, duration: float, rate_hz: float, rss_every: float | None = None, folder=None):
-    """One served session: JSBSim (c172p in turbulence, paced to the wall clock) streaming FGNetFDM at
-    ``rate_hz`` to ``serve`` on 127.0.0.1 for ``duration`` s, then SIGINT; its summary, the machine's load
-    average before and after, and the server's RSS (MB) every ``rss_every`` s."""
+def _served(
+    cueing: str, duration: float, rate_hz: float, rss_every: float | None = None, folder=None
+):
+    """One served session: JSBSim (c172p in turbulence, paced to the wall clock) streaming
+    FGNetFDM at ``rate_hz`` to ``serve`` on 127.0.0.1 for ``duration`` s, then SIGINT; its
+    summary, the machine's load average before and after, the server's RSS (MB) every
+    ``rss_every`` s."""
     import signal
     import tempfile
     import threading
@@ -380,8 +388,18 @@ def _served(cueing: str, duration: float, rate_hz: float, rss_every: float | Non
 
     with tempfile.TemporaryDirectory(prefix="bench-serve-", dir=folder) as tmp:
         summary = Path(tmp) / "s.json"
-        proc, port = _serve_child(["--listen", "127.0.0.1:0", "--cueing", cueing, "-o", str(Path(tmp) / "r.npz"),
-                                   "--summary-json", str(summary)])
+        proc, port = _serve_child(
+            [
+                "--listen",
+                "127.0.0.1:0",
+                "--cueing",
+                cueing,
+                "-o",
+                str(Path(tmp) / "r.npz"),
+                "--summary-json",
+                str(summary),
+            ]
+        )
         rss, stop = [], threading.Event()
 
         def sample():
@@ -395,8 +413,14 @@ def _served(cueing: str, duration: float, rate_hz: float, rss_every: float | Non
         if sampler:
             sampler.start()
         try:
-            stream_jsbsim(port, aircraft="c172p", manoeuvre="turbulence", duration=duration, rate_hz=rate_hz,
-                          realtime=True)
+            stream_jsbsim(
+                port,
+                aircraft="c172p",
+                manoeuvre="turbulence",
+                duration=duration,
+                rate_hz=rate_hz,
+                realtime=True,
+            )
         finally:
             stop.set()
             rss.append((duration, _rss_mb(proc.pid)))
@@ -407,8 +431,9 @@ def _served(cueing: str, duration: float, rate_hz: float, rss_every: float | Non
 
 
 def serve_latency(duration=60.0, rate_hz=60.0, cueings=("classical", "mpc")):
-    """``serve`` at 60 Hz input and 1 kHz physics: latency (packet arrival → first command using it) p50 / p99 /
-    max, late steps (commands out after their 1 ms period ended), per cueing, on 127.0.0.1; the targets beside."""
+    """``serve`` at 60 Hz input and 1 kHz physics: latency (packet arrival → first command using
+    it) p50 / p99 / max, late steps (commands out after their 1 ms period ended), per cueing, on
+    127.0.0.1; the targets beside."""
     try:
         import jsbsim  # noqa: F401
         import osqp  # noqa: F401
@@ -419,22 +444,44 @@ def serve_latency(duration=60.0, rate_hz=60.0, cueings=("classical", "mpc")):
     for cueing in cueings:
         s, load, _ = _served(cueing, duration, rate_hz)
         info = s["cueing_info"]
-        out[cueing] = {"latency_ms": s["latency_ms"], "late_steps": s["late_steps"], "steps": s["steps"],
-                       "late_step_fraction": s["late_step_fraction"], "command_delay_ms": s["command_delay_ms"],
-                       "clock_resyncs": s["clock_resyncs"], "packets_accepted": s["packets_accepted"],
-                       "duration_flown": s["duration_flown"], "stream_s": duration, "input_hz": rate_hz, **load,
-                       "p99_target_ms": targets[cueing],
-                       "p99_met": s["latency_ms"]["p99"] is not None and s["latency_ms"]["p99"] <= targets[cueing],
-                       "late_target_met": s["late_step_fraction"] is not None and s["late_step_fraction"] <= 1e-3}
+        out[cueing] = {
+            "latency_ms": s["latency_ms"],
+            "late_steps": s["late_steps"],
+            "steps": s["steps"],
+            "late_step_fraction": s["late_step_fraction"],
+            "command_delay_ms": s["command_delay_ms"],
+            "clock_resyncs": s["clock_resyncs"],
+            "packets_accepted": s["packets_accepted"],
+            "duration_flown": s["duration_flown"],
+            "stream_s": duration,
+            "input_hz": rate_hz,
+            **load,
+            "p99_target_ms": targets[cueing],
+            "p99_met": s["latency_ms"]["p99"] is not None
+            and s["latency_ms"]["p99"] <= targets[cueing],
+            "late_target_met": s["late_step_fraction"] is not None
+            and s["late_step_fraction"] <= 1e-3,
+        }
         if cueing == "mpc":
-            out[cueing]["mpc"] = {k: info[k] for k in ("updates", "fallbacks", "updates_late", "solve_time_p99_s",
-                                                       "solve_time_max_s", "budget_s", "osqp_time_limit_s")}
+            out[cueing]["mpc"] = {
+                k: info[k]
+                for k in (
+                    "updates",
+                    "fallbacks",
+                    "updates_late",
+                    "solve_time_p99_s",
+                    "solve_time_max_s",
+                    "budget_s",
+                    "osqp_time_limit_s",
+                )
+            }
     return {"serve": out}
 
 
 def serve_soak(duration=600.0, rate_hz=120.0, rss_every=10.0):
-    """``serve`` (classical) for ``duration`` s at 120 Hz input: the server's RSS over time (growth after the
-    first minute, when every buffer is held: the record's window is taken up front), latency percentiles."""
+    """``serve`` (classical) for ``duration`` s at 120 Hz input: the server's RSS over time
+    (growth after the first minute, when every buffer is held: the record's window is taken up
+    front), latency percentiles."""
     try:
         import jsbsim  # noqa: F401
     except ImportError:
@@ -443,13 +490,24 @@ def serve_soak(duration=600.0, rate_hz=120.0, rss_every=10.0):
     t, mb = np.array(rss).T
     late = t >= min(60.0, duration / 2)
     slope = float(np.polyfit(t[late], mb[late], 1)[0] * 60.0) if late.sum() >= 2 else None
-    return {"serve_soak": {"stream_s": duration, "input_hz": rate_hz, "rss_mb_start": float(mb[0]),
-                           "rss_mb_end": float(mb[-1]), "rss_mb_max": float(mb.max()),
-                           "rss_growth_mb_after_first_minute": float(mb[-1] - mb[late][0]),
-                           "rss_slope_mb_per_min": slope, "latency_ms": s["latency_ms"],
-                           "late_steps": s["late_steps"], "steps": s["steps"],
-                           "late_step_fraction": s["late_step_fraction"], "packets_accepted": s["packets_accepted"],
-                           "clock_resyncs": s["clock_resyncs"], **load}}
+    return {
+        "serve_soak": {
+            "stream_s": duration,
+            "input_hz": rate_hz,
+            "rss_mb_start": float(mb[0]),
+            "rss_mb_end": float(mb[-1]),
+            "rss_mb_max": float(mb.max()),
+            "rss_growth_mb_after_first_minute": float(mb[-1] - mb[late][0]),
+            "rss_slope_mb_per_min": slope,
+            "latency_ms": s["latency_ms"],
+            "late_steps": s["late_steps"],
+            "steps": s["steps"],
+            "late_step_fraction": s["late_step_fraction"],
+            "packets_accepted": s["packets_accepted"],
+            "clock_resyncs": s["clock_resyncs"],
+            **load,
+        }
+    }
 
 
 def main(argv=None) -> int:
@@ -457,7 +515,7 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="tiny sizes (smoke test)")
     ap.add_argument("--out", default="out/bench", help="folder for the bench's figures (default out/bench)")
     ap.add_argument("--only", choices=("serve",), default=None,
-                    help="run one section only: serve (the live server's latency, late steps and soak)")
+                    help="one section only: serve (the live server's latency, late steps, soak)")
     args = ap.parse_args(argv)
     q = args.quick
     if args.only == "serve":

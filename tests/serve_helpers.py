@@ -1,4 +1,4 @@
-"""Running `tensegrity-mj serve` in a child process for the tests: start, read the ready line, stop."""
+"""`tensegrity-mj serve` in a child process for the tests: start, read the ready line, stop."""
 
 from __future__ import annotations
 
@@ -21,9 +21,14 @@ class Server:
 
     def __init__(self, *args, env=None):
         self.args = ["serve", *map(str, args)]
-        self.proc = subprocess.Popen([sys.executable, "-m", "tensegrity_mj", *self.args], cwd=REPO,
-                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                     env=env if env is not None else dict(os.environ))
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "tensegrity_mj", *self.args],
+            cwd=REPO,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=env if env is not None else dict(os.environ),
+        )
         self.lines: queue.Queue = queue.Queue()
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()
@@ -49,7 +54,9 @@ class Server:
             if line.startswith("listening on udp://"):
                 return int(line.strip().rsplit(":", 1)[1])
         self.kill()
-        raise AssertionError(f"no ready line from {self.args}: stdout {self.stdout!r}, stderr {self.stderr!r}")
+        raise AssertionError(
+            f"no ready line from {self.args}: stdout {self.stdout!r}, stderr {self.stderr!r}"
+        )
 
     def stop(self, sig=signal.SIGINT, timeout: float = STOP_TIMEOUT_S) -> int:
         """Send ``sig`` (None: none, wait for the end) and wait; the exit status."""
@@ -59,7 +66,9 @@ class Server:
 
     def wait(self, timeout: float = STOP_TIMEOUT_S) -> int:
         try:
-            self.stderr = self.proc.stderr.read() if self.proc.wait(timeout=timeout) is not None else ""
+            self.stderr = (
+                self.proc.stderr.read() if self.proc.wait(timeout=timeout) is not None else ""
+            )
         except subprocess.TimeoutExpired:
             self.kill()
             raise
@@ -88,7 +97,7 @@ def free_port() -> int:
 
 
 def collect_commands(receiver, stop: threading.Event, out: list) -> threading.Thread:
-    """A thread that reads every command datagram into ``out`` until ``stop`` is set and the stream is quiet."""
+    """A thread reading every command datagram into ``out`` until ``stop`` is set, then quiet."""
 
     def run():
         while True:

@@ -19,8 +19,8 @@ def test_benchmark_script_quick_prints_one_json_object():
                 "analytic_closed_loop_realtime_factor", "analytic_closed_loop_realtime_factor_reference_loop",
                 "analytic_closed_loop_realtime_factor_dop853", "analytic_reference_s_per_sim_s", "bounds_grid_s",
                 "bounds_naive_extrapolated_s", "analytic_rhs_per_s", "wall_ratio_mujoco_over_analytic",
-                "active_set_s", "continuation_s", "warp_device", "warp_batch_steps_per_s", "warp_n", "flight_realtime",
-                "serve", "serve_soak"):
+                "active_set_s", "continuation_s", "warp_device", "warp_batch_steps_per_s", "warp_n",
+                "flight_realtime", "serve", "serve_soak"):
         assert key in res
     import mujoco
 

@@ -1,4 +1,4 @@
-"""The server's pieces without sockets: the streaming cueing (shared with fly's), the gap fade, the record."""
+"""The server's pieces without sockets: the streaming cueing (fly's), the gap fade, the record."""
 
 import math
 
@@ -24,15 +24,29 @@ def platform():
 
 
 def _motion(stimulus: np.ndarray, dt: float) -> AircraftMotion:
-    """An AircraftMotion whose stimulus (f − f(0) + g e3, ω) is ``stimulus`` (N, 6) (f(0) = g e3)."""
+    """An AircraftMotion whose stimulus (f − f(0) + g e3, ω) is ``stimulus`` (N, 6), f(0) = g e3."""
     n = len(stimulus)
     z = np.zeros((n, 3))
-    return AircraftMotion("test", "test", dt, dt * np.arange(n), stimulus[:, :3].copy(), stimulus[:, 3:].copy(),
-                          z, z, z, z, z, z, {}, {})
+    return AircraftMotion(
+        "test",
+        "test",
+        dt,
+        dt * np.arange(n),
+        stimulus[:, :3].copy(),
+        stimulus[:, 3:].copy(),
+        z,
+        z,
+        z,
+        z,
+        z,
+        z,
+        {},
+        {},
+    )
 
 
 def _stimulus(n: int, dt: float) -> np.ndarray:
-    """A manoeuvre-like stimulus: steps and sines on every channel, from the trim (0, 0, g, 0, 0, 0)."""
+    """A manoeuvre-like stimulus: steps and sines on every channel, from the trim (f = g e3)."""
     t = dt * np.arange(n)
     on = (t >= 0.5).astype(float)
     s = np.zeros((n, 6))
@@ -44,11 +58,12 @@ def _stimulus(n: int, dt: float) -> np.ndarray:
 
 
 def test_classical_washout_streams_the_batch_filters(platform):
-    # one stimulus row at a time, the classical washout returns exactly the samples cue_classical computes
-    # (which it then places one period later, as knot k + 1). The stream sums the six filters' products in one
-    # block-diagonal product (a different rounding order): per sample ≤ 30 terms, so ≤ 30 ε of the state's
-    # scale, carried by the stable recursion with gain ≤ 1/(1 − e^(−ω_b H)) ≈ 510 for the slowest pole
-    # ω_b ≥ 0.2468 rad/s: ≤ 1.6e4 ε ≈ 3.4e-12 of each output's scale
+    # one stimulus row at a time, the classical washout returns exactly the samples cue_classical
+    # computes (which it then places one period later, as knot k + 1). The stream sums the six
+    # filters' products in one block-diagonal product (a different rounding order): per sample ≤ 30
+    # terms, so ≤ 30 ε of the state's scale, carried by the stable recursion with gain ≤ 1/(1 −
+    # e^(−ω_b H)) ≈ 510 for the slowest pole ω_b ≥ 0.2468 rad/s: ≤ 1.6e4 ε ≈ 3.4e-12 of each
+    # output's scale
     ws = platform.workspace
     stim = _stimulus(int(20.0 / H), H)
     batch = cu.cue_classical(_motion(stim, H), ws)
@@ -84,8 +99,14 @@ def test_gap_fade_is_a_half_cosine_without_steps():
     up = np.array([fade.update(True) for _ in range(n + 5)])
     down = np.array([fade.update(False) for _ in range(n + 5)])
     p = np.minimum(1.0, dt / FADE_S * np.arange(1, n + 6))
-    np.testing.assert_allclose(up, 0.5 * (1 - np.cos(math.pi * p)), rtol=0, atol=1e-12)  # p summed n times
-    assert up[n - 1] == pytest.approx(1.0, abs=1e-12) and np.all(up[n:] == 1.0) and np.all(down[n:] == 0.0)
+    np.testing.assert_allclose(
+        up, 0.5 * (1 - np.cos(math.pi * p)), rtol=0, atol=1e-12
+    )  # p summed n times
+    assert (
+        up[n - 1] == pytest.approx(1.0, abs=1e-12)
+        and np.all(up[n:] == 1.0)
+        and np.all(down[n:] == 0.0)
+    )
     # |dw/dp| = (π/2) sin πp ≤ π/2: no step, and the slope starts and ends at 0 (C¹ at both ends)
     steps = np.abs(np.diff(np.concatenate([[0.0], up, down])))
     assert steps.max() <= math.pi / 2 * dt / FADE_S * (1 + 1e-9)
@@ -103,8 +124,8 @@ def test_ring_keeps_the_latest_rows_in_order():
 
 
 def test_session_record_is_a_window_with_totals_over_everything(platform):
-    # 300 steps at rest with a window of 100: the run file's arrays are the last 100 rows, the totals
-    # (steps, duration, least tension, workspace use) and the faults cover all 300
+    # 300 steps at rest with a window of 100: the run file's arrays are the last 100 rows, the
+    # totals (steps, duration, least tension, workspace use) and the faults cover all 300
     from tensegrity_mj.control import DesiredState
 
     z = np.zeros(6)
@@ -120,25 +141,38 @@ def test_session_record_is_a_window_with_totals_over_everything(platform):
     assert totals["steps"] == 300 and totals["rows_recorded"] == 100 and len(a["t"]) == 100
     np.testing.assert_allclose(a["t"], dt * np.arange(200, 300), rtol=0, atol=1e-12)
     assert totals["duration_flown"] == pytest.approx(299 * dt, abs=1e-12)
-    assert totals["min_tension"] == pytest.approx(np.nanmin(a["tensions"]), rel=1e-3)  # at rest: all alike
+    assert totals["min_tension"] == pytest.approx(
+        np.nanmin(a["tensions"]), rel=1e-3
+    )  # at rest: all alike
     np.testing.assert_array_equal(a["sample_t"], a["t"][a["t"] * 1000 % 8 < 0.5])  # every 8th row
-    assert len(a["sample_t"]) == len(a["simulator_stimulus"]) == 13  # ceil(100 / 8) + 1 slots, 13 in it
+    assert (
+        len(a["sample_t"]) == len(a["simulator_stimulus"]) == 13
+    )  # ceil(100 / 8) + 1 slots, 13 in it
     # at rest in its equilibrium the pilot feels 1 g up and nothing else: both perceive the same
-    np.testing.assert_allclose(a["simulator_stimulus"], np.tile([0, 0, G, 0, 0, 0], (13, 1)), atol=1e-6)
+    np.testing.assert_allclose(
+        a["simulator_stimulus"], np.tile([0, 0, G, 0, 0, 0], (13, 1)), atol=1e-6
+    )
     perceived = rec.perceived()
-    assert set(perceived) == {"specific_force_x", "specific_force_y", "specific_force_z", "angular_velocity_x",
-                              "angular_velocity_y", "angular_velocity_z"}
+    assert set(perceived) == {
+        "specific_force_x",
+        "specific_force_y",
+        "specific_force_z",
+        "angular_velocity_x",
+        "angular_velocity_y",
+        "angular_velocity_z",
+    }
     assert max(m["rmse"] for m in perceived.values()) < 1e-5
 
 
 def test_mpc_feed_flies_the_plan_of_fly_s_mpc(platform):
-    # the feed's updates against cue_mpc on the same 1 ms grid. The feed plans update j from τ_j − L (the
-    # lead L, half the period), predicting the aircraft's vestibular state to τ_j with the stimulus then held;
-    # with a stimulus that only changes at τ_j − L it is held exactly, so both give OSQP the same problem (to
-    # the rounding of e^(AL) against (e^(A dt))^L, ~1e-15) from the same warm start: without a wall-clock
-    # limit (iteration counts alone decide) the same plan, to ~1e-9 of its scale (OSQP's iterations amplify
-    # the ~1e-15 differences by its conditioning, far below its own 1e-3 tolerance). Between updates the
-    # feed flies the constant-jerk cubic, which fly's quintic interpolation of the knots reproduces.
+    # the feed's updates against cue_mpc on the same 1 ms grid. The feed plans update j from τ_j − L
+    # (the lead L, half the period), predicting the aircraft's vestibular state to τ_j with the
+    # stimulus then held; with a stimulus that only changes at τ_j − L it is held exactly, so both
+    # give OSQP the same problem (to the rounding of e^(AL) against (e^(A dt))^L, ~1e-15) from the
+    # same warm start: without a wall-clock limit (iteration counts alone decide) the same plan, to
+    # ~1e-9 of its scale (OSQP's iterations amplify the ~1e-15 differences by its conditioning, far
+    # below its own 1e-3 tolerance). Between updates the feed flies the constant-jerk cubic, which
+    # fly's quintic interpolation of the knots reproduces.
     from tensegrity_mj.flight.cueing_mpc import MPCParams, cue_mpc
     from tensegrity_mj.live.cueing_feed import MPCFeed
 
@@ -151,7 +185,11 @@ def test_mpc_feed_flies_the_plan_of_fly_s_mpc(platform):
     rng = np.random.default_rng(4)
     stim = np.tile([0.0, 0.0, G, 0.0, 0.0, 0.0], (n, 1))
     for j in range(1, n // m + 1):  # a new value from τ_j − L on
-        stim[j * m - lead:] = [*rng.normal(0, 1.0, 2), G + rng.normal(0, 1.0), *rng.normal(0, 0.1, 3)]
+        stim[j * m - lead :] = [
+            *rng.normal(0, 1.0, 2),
+            G + rng.normal(0, 1.0),
+            *rng.normal(0, 0.1, 3),
+        ]
     batch = cue_mpc(_motion(stim, dt), ws, params)
     feed.start()
     try:

@@ -19,8 +19,8 @@ from tests.test_viewer import _cli, display  # noqa: E402, F401  (the Xvfb fixtu
 
 @pytest.fixture(scope="module")
 def served_with_view(display, tmp_path_factory):  # noqa: F811
-    """A served session shown live in the viewer, 3 s of JSBSim's stream then SIGINT: (run file, summary).
-    (Bounded by the wall clock, not by --duration: software GL under Xvfb competes for the cores.)"""
+    """A served session shown live in the viewer, 3 s of JSBSim's stream then SIGINT: (run file,
+    summary). Bounded by the wall clock, not by --duration: software GL competes for the cores."""
     folder = tmp_path_factory.mktemp("served")
     run, js = folder / "live.npz", folder / "live.json"
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
@@ -46,7 +46,11 @@ def test_view_replays_a_served_run(served_with_view, display, tmp_path):  # noqa
     res = _cli(["view", str(run), "--close-after", "3", "--no-ui", "--json"], display)
     assert res.returncode == 0, res.stderr
     info = json.loads(res.stdout)
-    assert info["kind"] == "run" and info["title"] == "live stream, classical cueing replay" and info["frames"] > 0
+    assert (
+        info["kind"] == "run"
+        and info["title"] == "live stream, classical cueing replay"
+        and info["frames"] > 0
+    )
     # replayed at real speed for 3 s of wall time: to its end, or 3 s into it
     assert info["shown_s"] == pytest.approx(min(s["duration_flown"], 3.0), abs=0.1)
 
@@ -55,10 +59,19 @@ def test_view_replays_a_served_run(served_with_view, display, tmp_path):  # noqa
 def test_render_replays_a_served_run(served_with_view, gl, tmp_path):  # noqa: F811
     run, s = served_with_view
     out = tmp_path / "live.mp4"
-    assert main(["render", str(run), "-o", str(out), "--fps", "4", "--width", "160", "--height", "120"]) == 0
+    assert (
+        main(
+            ["render", str(run), "-o", str(out), "--fps", "4", "--width", "160", "--height", "120"]
+        )
+        == 0
+    )
     frames = decoded(out)
     # t = 0, 0.25, … to the end: the whole run (a frame every 0.25 s)
-    assert len(frames) == math.floor(s["duration_flown"] * 4 + 1e-9) + 1 and frames[0].shape == (120, 160, 3)
+    assert len(frames) == math.floor(s["duration_flown"] * 4 + 1e-9) + 1 and frames[0].shape == (
+        120,
+        160,
+        3,
+    )
     assert np.isfinite(np.asarray(frames, float)).all()
 
 

@@ -375,18 +375,26 @@ _TILT_FORCE, _TILT_SIGN = [1, 0], np.array([1.0, -1.0])
 
 
 def input_limits(design: dict, params: ClassicalParams, gravity: float) -> tuple:
-    """The constants of :func:`classical_inputs`: (trim force, K L, L, K_ω L_ω, L_ω, tilt limits, g)."""
+    """The constants of :func:`classical_inputs`: (trim force, K L, L, K_ω L_ω, L_ω, tilt limits,
+    g)."""
     lim_w = np.array(params.rotation_limit)
-    return (np.array([0.0, 0.0, gravity]), design["input_limit"],
-            design["input_limit"] / np.array(params.scale),  # L, reduced where the acceleration bound asks
-            np.array(params.rotation_scale) * lim_w, lim_w, design["tilt_max"], gravity)
+    return (
+        np.array([0.0, 0.0, gravity]),
+        design["input_limit"],
+        design["input_limit"]
+        / np.array(params.scale),  # L, reduced where the acceleration bound asks
+        np.array(params.rotation_scale) * lim_w,
+        lim_w,
+        design["tilt_max"],
+        gravity,
+    )
 
 
 def classical_inputs(stimulus, limits: tuple):
-    """What the washout filters take from stimulus rows (…, 6) = (f, ω): the scaled, smoothly limited
-    specific-force deviation ũ = K L tanh(Δf/L) (…, 3), angular velocity ω̃ = K_ω L_ω tanh(ω/L_ω) (…, 3),
-    and the softly limited tilt targets (roll, pitch) (…, 2) (see :class:`ClassicalParams`);
-    ``limits`` from :func:`input_limits`."""
+    """What the washout filters take from stimulus rows (…, 6) = (f, ω): the scaled, smoothly
+    limited specific-force deviation ũ = K L tanh(Δf/L) (…, 3), angular velocity
+    ω̃ = K_ω L_ω tanh(ω/L_ω) (…, 3), and the softly limited tilt targets (roll, pitch) (…, 2)
+    (see :class:`ClassicalParams`); ``limits`` from :func:`input_limits`."""
     trim, kl, lim_f, klw, lim_w, tmax, gravity = limits
     stim = np.asarray(stimulus, dtype=float)
     u = kl * np.tanh((stim[..., :3] - trim) / lim_f)
@@ -409,23 +417,35 @@ class ClassicalWashout:
     differ from the per-axis recursion).
     """
 
-    def __init__(self, workspace: Workspace, dt: float, params: ClassicalParams | None = None,
-                 model: VestibularModel | None = None):
+    def __init__(
+        self,
+        workspace: Workspace,
+        dt: float,
+        params: ClassicalParams | None = None,
+        model: VestibularModel | None = None,
+    ):
         self.params = params or ClassicalParams()
         self.gravity, self.dt = workspace.gravity, float(dt)
         self.design = des = classical_design(self.params, workspace, model or VestibularModel())
         p = self.params
-        filters = ([translation_filter(des["omega_n"][i], p.damping, p.break_ratio, self.dt) for i in range(3)]
-                   + [rotation_filter(des["omega_r"][i], self.dt) for i in range(3)])
+        filters = [
+            translation_filter(des["omega_n"][i], p.damping, p.break_ratio, self.dt)
+            for i in range(3)
+        ] + [rotation_filter(des["omega_r"][i], self.dt) for i in range(3)]
         n = sum(f[0].shape[0] for f in filters)
         self._next, self._out = np.zeros((n, n + 6)), np.zeros((18, n + 6))
         i = 0
         for axis, (ad, bd, cd, dd) in enumerate(filters):
             k = ad.shape[0]
-            self._next[i:i + k, i:i + k], self._next[i:i + k, n + axis] = ad, bd[:, 0]
-            self._out[3 * axis:3 * axis + 3, i:i + k], self._out[3 * axis:3 * axis + 3, n + axis] = cd, dd[:, 0]
+            self._next[i : i + k, i : i + k], self._next[i : i + k, n + axis] = ad, bd[:, 0]
+            (
+                self._out[3 * axis : 3 * axis + 3, i : i + k],
+                self._out[3 * axis : 3 * axis + 3, n + axis],
+            ) = cd, dd[:, 0]
             i += k
-        self._tilt_loops = [_tilt_loop(des["tilt_rate_max"][j], p.tilt_frequency, self.dt) for j in range(2)]
+        self._tilt_loops = [
+            _tilt_loop(des["tilt_rate_max"][j], p.tilt_frequency, self.dt) for j in range(2)
+        ]
         self._limits = input_limits(des, p, self.gravity)
         self.reset()
 
@@ -441,14 +461,19 @@ class ClassicalWashout:
         out = (self._out @ v).reshape(6, 3)  # (axis, [position, rate, acceleration])
         self._x = self._next @ v
         for j, axis in enumerate(TILT_AXES):
-            now, beta, rate = _tilt_step(*self._tilt_state[j], float(targets[j]), *self._tilt_loops[j])
+            now, beta, rate = _tilt_step(
+                *self._tilt_state[j], float(targets[j]), *self._tilt_loops[j]
+            )
             self._tilt_state[j] = (beta, rate)
             out[axis] += now
         return out[:, 0], out[:, 1], out[:, 2]
 
     def info(self) -> dict:
         """The design (break frequencies, limits), JSON-ready."""
-        return {k: np.asarray(v).tolist() if isinstance(v, np.ndarray) else v for k, v in self.design.items()}
+        return {
+            k: np.asarray(v).tolist() if isinstance(v, np.ndarray) else v
+            for k, v in self.design.items()
+        }
 
 
 # ----------------------------------------------------------------------------------- dispatch

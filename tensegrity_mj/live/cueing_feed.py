@@ -1,4 +1,4 @@
-"""The cueing of a live stream, one control step at a time: the stimulus held now → the desired state.
+"""The cueing of a live stream, one control step at a time: the held stimulus → the desired state.
 
 A server calls :meth:`~ClassicalFeed.step` once per control step k (plant time t_k = k·dt) with
 the stimulus row held then ((f, ω), :meth:`~tensegrity_mj.live.stimulus.StimulusHold.vector`)
@@ -39,8 +39,12 @@ from ..flight import cueing as cu
 from ..flight.vestibular import VestibularModel
 from .latency import LatencyHistogram
 
-BUDGET_FRACTION = 0.5  #: the MPC's lead (its wall-clock budget per update), as a fraction of its period
-SOLVER_SHARE = 0.75  #: OSQP's time limit as a fraction of the lead (the rest: the update's own work, IPC)
+BUDGET_FRACTION = (
+    0.5  #: the MPC's lead (its wall-clock budget per update), as a fraction of its period
+)
+SOLVER_SHARE = (
+    0.75  #: OSQP's time limit as a fraction of the lead (the rest: the update's own work, IPC)
+)
 WORKER_TIMEOUT_S = 30.0  #: a plan not back this long after it was due: the worker is taken as dead
 
 
@@ -60,7 +64,9 @@ class ClassicalFeed:
 
     name = "classical"
 
-    def __init__(self, workspace: cu.Workspace, dt: float, params: cu.ClassicalParams | None = None):
+    def __init__(
+        self, workspace: cu.Workspace, dt: float, params: cu.ClassicalParams | None = None
+    ):
         self.workspace, self.dt = workspace, float(dt)
         self.washout = cu.ClassicalWashout(workspace, dt, params)
         self._desired = _ToPaper(workspace)
@@ -82,7 +88,9 @@ class ClassicalFeed:
 # ------------------------------------------------------------------------------------------- MPC
 def _plan_worker(conn, workspace, params, model, period: float, time_limit: float) -> None:
     """The worker process: one :class:`MPCCueing`, an update per request, until the pipe closes."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the server decides when to stop (it closes the pipe)
+    signal.signal(
+        signal.SIGINT, signal.SIG_IGN
+    )  # the server decides when to stop (it closes the pipe)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     from ..flight.cueing_mpc import MPCCueing
 
@@ -101,7 +109,17 @@ def _plan_worker(conn, workspace, params, model, period: float, time_limit: floa
         start = time.perf_counter()
         jerk, (ok, info) = mpc.step(z, x_air, u_air)
         z_next = mpc.a0 @ z + mpc.b0 @ jerk
-        conn.send((j, jerk, z_next, bool(ok), str(info.status), int(info.iter), time.perf_counter() - start))
+        conn.send(
+            (
+                j,
+                jerk,
+                z_next,
+                bool(ok),
+                str(info.status),
+                int(info.iter),
+                time.perf_counter() - start,
+            )
+        )
 
 
 class MPCFeed:
@@ -115,8 +133,15 @@ class MPCFeed:
 
     name = "mpc"
 
-    def __init__(self, workspace: cu.Workspace, dt: float, params=None, model: VestibularModel | None = None,
-                 budget: float | None = None, time_limit: float | None = None):
+    def __init__(
+        self,
+        workspace: cu.Workspace,
+        dt: float,
+        params=None,
+        model: VestibularModel | None = None,
+        budget: float | None = None,
+        time_limit: float | None = None,
+    ):
         from ..flight.cueing_mpc import NPLAT, MPCParams, continuous_model, require_osqp
 
         require_osqp()
@@ -129,16 +154,22 @@ class MPCFeed:
         lead = BUDGET_FRACTION * self.period if budget is None else float(budget)
         self.lead = min(self.steps_per_update, max(1, int(round(lead / self.dt))))  # steps
         self.budget_s = self.lead * self.dt
-        self.time_limit_s = SOLVER_SHARE * self.budget_s if time_limit is None else float(time_limit)
+        self.time_limit_s = (
+            SOLVER_SHARE * self.budget_s if time_limit is None else float(time_limit)
+        )
         a, b, _ = continuous_model(workspace, self.model)
-        self._a_dt, self._b_dt = _zoh(a[:NPLAT, :NPLAT], b[:NPLAT], self.dt)  # the platform: triple integrators
+        self._a_dt, self._b_dt = _zoh(
+            a[:NPLAT, :NPLAT], b[:NPLAT], self.dt
+        )  # the platform: triple integrators
         g = workspace.gravity
         self._trim = np.array([0.0, 0.0, g, 0.0, 0.0, 0.0])
         vest = self.model.discrete(self.dt)
         self._vest_a, self._vest_b = vest.a, vest.b
         ahead = self.model.discrete(self.lead * self.dt)
         self._ahead_a, self._ahead_b = ahead.a, ahead.b
-        self._x_air = np.zeros(vest.a.shape[0])  #: the aircraft's vestibular state now (trim: at rest)
+        self._x_air = np.zeros(
+            vest.a.shape[0]
+        )  #: the aircraft's vestibular state now (trim: at rest)
         self.solve_times = LatencyHistogram()
         self.round_trips = LatencyHistogram()
         self.status: dict[str, int] = {}
@@ -154,9 +185,12 @@ class MPCFeed:
         """Start the worker and plan update 0 (from rest, the trim's stimulus) before the stream."""
         ctx = multiprocessing.get_context("spawn")
         self._conn, child = ctx.Pipe()
-        self._proc = ctx.Process(target=_plan_worker, name="tensegrity-mj-mpc", daemon=True,
-                                 args=(child, self.workspace, self.params, self.model, self.period,
-                                       self.time_limit_s))
+        self._proc = ctx.Process(
+            target=_plan_worker,
+            name="tensegrity-mj-mpc",
+            daemon=True,
+            args=(child, self.workspace, self.params, self.model, self.period, self.time_limit_s),
+        )
         self._proc.start()
         child.close()
         kind, nz = self._receive(120.0)  # the worker imports and sets its QP up (a few s)
@@ -184,7 +218,7 @@ class MPCFeed:
 
     # -- the loop ----------------------------------------------------------------------------
     def step(self, k: int, stimulus, take_fresh) -> tuple[DesiredState, list[int]]:
-        """The desired state at t_k (the plan flown), dispatching and collecting updates on schedule."""
+        """The desired state at t_k (the plan flown); updates dispatched and collected on time."""
         m = self.steps_per_update
         used = []
         if k and k % m == 0:  # τ_j: the plan of update j is flown from now on
@@ -198,7 +232,9 @@ class MPCFeed:
         p = self._plat
         desired = self._desired(k * self.dt, p[0::3], p[1::3], p[2::3])
         self._plat = self._a_dt @ p + self._b_dt @ self._jerk
-        self._x_air = self._vest_a @ self._x_air + self._vest_b @ (np.asarray(stimulus, dtype=float) - self._trim)
+        self._x_air = self._vest_a @ self._x_air + self._vest_b @ (
+            np.asarray(stimulus, dtype=float) - self._trim
+        )
         return desired, used
 
     def _dispatch(self, j: int, arrival, aircraft) -> None:
@@ -232,8 +268,10 @@ class MPCFeed:
     def _receive(self, timeout: float):
         if not self._conn.poll(timeout):
             alive = self._proc is not None and self._proc.is_alive()
-            raise TensegrityError(f"the MPC worker {'did not answer within' if alive else 'exited; waited'} "
-                                  f"{timeout:g} s")
+            raise TensegrityError(
+                f"the MPC worker {'did not answer within' if alive else 'exited; waited'} "
+                f"{timeout:g} s"
+            )
         try:
             return self._conn.recv()
         except (EOFError, OSError):
@@ -244,23 +282,34 @@ class MPCFeed:
         st = self.solve_times
         p = self.params
         horizon = self.period * (p.fine_steps + p.coarse_steps * p.coarse_factor)
-        return {"algorithm": "mpc", "period": self.period, "horizon_s": horizon, "updates": self.updates,
-                "budget_s": self.budget_s, "lead_steps": self.lead, "osqp_time_limit_s": self.time_limit_s,
-                "max_iter": self.params.max_iter, "fallbacks": self.fallbacks, "solver_status": dict(self.status),
-                "updates_late": self.late, "wait_max_s": self.wait_max_s,
-                "solve_time_mean_s": self.solve_time_sum / self.updates if self.updates else None,
-                "solve_time_p50_s": st.percentile(50) if st.count else None,
-                "solve_time_p99_s": st.percentile(99) if st.count else None,
-                "solve_time_max_s": st.max if st.count else None,
-                "round_trip_p99_s": self.round_trips.percentile(99) if self.round_trips.count else None,
-                "round_trip_max_s": self.round_trips.max if self.round_trips.count else None,
-                "iterations_mean": self._iterations / self.updates if self.updates else None,
-                "iterations_max": self.iterations_max}
+        return {
+            "algorithm": "mpc",
+            "period": self.period,
+            "horizon_s": horizon,
+            "updates": self.updates,
+            "budget_s": self.budget_s,
+            "lead_steps": self.lead,
+            "osqp_time_limit_s": self.time_limit_s,
+            "max_iter": self.params.max_iter,
+            "fallbacks": self.fallbacks,
+            "solver_status": dict(self.status),
+            "updates_late": self.late,
+            "wait_max_s": self.wait_max_s,
+            "solve_time_mean_s": self.solve_time_sum / self.updates if self.updates else None,
+            "solve_time_p50_s": st.percentile(50) if st.count else None,
+            "solve_time_p99_s": st.percentile(99) if st.count else None,
+            "solve_time_max_s": st.max if st.count else None,
+            "round_trip_p99_s": self.round_trips.percentile(99) if self.round_trips.count else None,
+            "round_trip_max_s": self.round_trips.max if self.round_trips.count else None,
+            "iterations_mean": self._iterations / self.updates if self.updates else None,
+            "iterations_max": self.iterations_max,
+        }
 
 
 def _zoh(a, b, dt):
-    ad, bd, _, _, _ = sig.cont2discrete((a, b, np.zeros((1, a.shape[0])), np.zeros((1, b.shape[1]))), dt,
-                                        method="zoh")
+    ad, bd, _, _, _ = sig.cont2discrete(
+        (a, b, np.zeros((1, a.shape[0])), np.zeros((1, b.shape[1]))), dt, method="zoh"
+    )
     return ad, bd
 
 
@@ -271,4 +320,3 @@ def make_feed(cueing: str, workspace: cu.Workspace, dt: float, params=None):
     if cueing == "mpc":
         return MPCFeed(workspace, dt, params)
     raise TensegrityError(f"a live stream is cued with classical or mpc, got {cueing!r}")
-

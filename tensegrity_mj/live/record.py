@@ -1,7 +1,7 @@
 """A served session's record in bounded memory: the latest rows of the run, totals over all of it.
 
-A motion base may serve for hours at 1 kHz; keeping every row (≈ 1.3 kB with the bar end points
-the monitors need) would grow by ~5 GB an hour. The record is therefore a **window**: the latest
+A motion base may serve for hours at 1 kHz; keeping every row (≈ 1.1 kB with the bar end points
+the monitors need) would grow by ~4 GB an hour. The record is therefore a **window**: the latest
 ``window_rows`` control steps at the full rate, in rings preallocated (and filled) when the session
 starts, so the memory is taken once, up front, and does not grow with the duration:
 
@@ -34,7 +34,11 @@ from ..flight.vestibular import CHANNELS, VestibularModel
 
 #: per control step: name -> (shape of a row, dtype, fill)
 STEP_COLUMNS = {
-    "stimulus": ((6,), float, np.nan),  #: (f, ω) given to the cueing (after the gap fade), pilot frame
+    "stimulus": (
+        (6,),
+        float,
+        np.nan,
+    ),  #: (f, ω) given to the cueing (after the gap fade), pilot frame
     "stimulus_weight": ((), float, np.nan),  #: fade weight: 1 streaming, 0 neutral
     "in_gap": ((), bool, False),  #: the stream was in a gap
     "packet_age": ((), float, np.nan),  #: s since the held packet arrived (NaN before the first)
@@ -45,18 +49,25 @@ STEP_COLUMNS = {
 }
 USE_NAMES = ("psi", "phi", "theta", "X", "Y", "Z")  #: fidelity.workspace_use's coordinates
 #: per aircraft sample (every ``sample_every`` steps)
-SAMPLE_COLUMNS = {"sample_t": ((), float, np.nan), "aircraft_stimulus": ((6,), float, np.nan),
-                  "simulator_stimulus": ((6,), float, np.nan), "aircraft_perceived": ((6,), float, np.nan),
-                  "simulator_perceived": ((6,), float, np.nan)}
+SAMPLE_COLUMNS = {
+    "sample_t": ((), float, np.nan),
+    "aircraft_stimulus": ((6,), float, np.nan),
+    "simulator_stimulus": ((6,), float, np.nan),
+    "aircraft_perceived": ((6,), float, np.nan),
+    "simulator_perceived": ((6,), float, np.nan),
+}
 
 
 class Ring:
-    """Named columns of the latest ``capacity`` rows, preallocated and filled (row r in slot r mod capacity)."""
+    """Named columns of the latest ``capacity`` rows, preallocated and filled (row r in slot
+    r mod capacity)."""
 
     def __init__(self, capacity: int, columns: dict):
         self.capacity = int(capacity)
-        self.columns = {name: np.full((self.capacity, *shape), fill, dtype=dtype)
-                        for name, (shape, dtype, fill) in columns.items()}
+        self.columns = {
+            name: np.full((self.capacity, *shape), fill, dtype=dtype)
+            for name, (shape, dtype, fill) in columns.items()
+        }
         self.rows = 0  #: rows written since the start
 
     def put(self, r: int, values: dict) -> None:
@@ -75,7 +86,7 @@ class Ring:
         a = self.columns[name]
         start = first % self.capacity
         if start + (end - first) <= self.capacity:
-            return a[start:start + end - first]
+            return a[start : start + end - first]
         return a[np.arange(first, end) % self.capacity]
 
     def ordered(self, name: str) -> np.ndarray:
@@ -89,8 +100,15 @@ class SessionRecord:
     ``keep=window_rows``; ``workspace``: the cueing's (q_g, D, the head, g).
     """
 
-    def __init__(self, stepper, workspace, *, window_rows: int, sample_every: int,
-                 model: VestibularModel | None = None):
+    def __init__(
+        self,
+        stepper,
+        workspace,
+        *,
+        window_rows: int,
+        sample_every: int,
+        model: VestibularModel | None = None,
+    ):
         self.stepper, self.workspace = stepper, workspace
         self.window_rows, self.sample_every = int(window_rows), int(sample_every)
         self.dt = stepper.dt
@@ -114,7 +132,7 @@ class SessionRecord:
         self.steps.put(k, values)
 
     def flush(self) -> None:
-        """Monitor the rows recorded since the last flush and take them into the totals and samples."""
+        """Monitor the rows recorded since the last flush; take them into the totals and samples."""
         self.stepper.faults(0)  # runs the monitors on the new rows (it writes their bar distances)
         first, end = self.flushed, self.rows()
         if end == first:
@@ -141,23 +159,34 @@ class SessionRecord:
         self.flushed = end
 
     def _sample(self, rows: np.ndarray, at: np.ndarray, view) -> None:
-        """The aircraft samples among the new rows: stimuli at the head, then what the pilot perceives."""
+        """The aircraft samples among the new rows: stimuli at the head, what the pilot feels."""
         ws = self.workspace
         f, w = fd.head_motion(view("q")[at], view("qd")[at], view("qdd")[at], ws.head, ws.gravity)
         sim = np.hstack([f, w])
-        air = np.array(self.steps.view("stimulus", int(rows[0]), int(rows[-1]) + 1)[::self.sample_every])
-        if self._x_air is None:  # the session's first sample: both at the trim's steady state, as fly
+        air = np.array(
+            self.steps.view("stimulus", int(rows[0]), int(rows[-1]) + 1)[:: self.sample_every]
+        )
+        if (
+            self._x_air is None
+        ):  # the session's first sample: both at the trim's steady state, as fly
             self._x_air = self._x_sim = self._vest.steady_state(air[0])
         air_p, self._x_air = self._simulate(air, self._x_air)
         sim_p, self._x_sim = self._simulate(sim, self._x_sim)
         t = view("t")[at]
         for j, r in enumerate(rows):
-            self.samples.put(int(r) // self.sample_every, {
-                "sample_t": t[j], "aircraft_stimulus": air[j], "simulator_stimulus": sim[j],
-                "aircraft_perceived": air_p[j], "simulator_perceived": sim_p[j]})
+            self.samples.put(
+                int(r) // self.sample_every,
+                {
+                    "sample_t": t[j],
+                    "aircraft_stimulus": air[j],
+                    "simulator_stimulus": sim[j],
+                    "aircraft_perceived": air_p[j],
+                    "simulator_perceived": sim_p[j],
+                },
+            )
 
     def _simulate(self, u, x0):
-        """The vestibular model over one chunk from state x0: (perceived, the state after the chunk)."""
+        """The vestibular model over one chunk from state x0: (perceived, the state after it)."""
         y, states = self._vest.simulate(u, x0=x0)
         return y, self._vest.a @ states[-1] + self._vest.b @ u[-1]
 
@@ -176,7 +205,10 @@ class SessionRecord:
         if not len(air):
             return {}
         thr = self.model.thresholds
-        return {name: fd.channel_metrics(sim[:, i], air[:, i], self.h, thr[i]) for i, name in enumerate(CHANNELS)}
+        return {
+            name: fd.channel_metrics(sim[:, i], air[:, i], self.h, thr[i])
+            for i, name in enumerate(CHANNELS)
+        }
 
     def arrays(self) -> dict:
         """The window's arrays for the run file (the closed loop's, the server's, the samples')."""
@@ -196,9 +228,16 @@ class SessionRecord:
         use = {n: float(u) for n, u in zip(USE_NAMES, self.use_max)}
         use["max"] = max(use.values())
         kept_first, kept_end = self.stepper.record.kept(0)
-        return {"duration_flown": 0.0 if self.t_first is None else self.t_last - self.t_first,
-                "min_tension": None if math.isinf(self.min_tension) else self.min_tension,
-                "min_bar_distance": None if math.isinf(self.min_bar_distance) else self.min_bar_distance,
-                "workspace_use": use, "steps": kept_end, "rows_recorded": kept_end - kept_first,
-                "record_window_s": self.window_rows * self.dt,
-                "samples_recorded": len(self.window_samples()["sample_t"]), "sample_period": self.h}
+        return {
+            "duration_flown": 0.0 if self.t_first is None else self.t_last - self.t_first,
+            "min_tension": None if math.isinf(self.min_tension) else self.min_tension,
+            "min_bar_distance": None
+            if math.isinf(self.min_bar_distance)
+            else self.min_bar_distance,
+            "workspace_use": use,
+            "steps": kept_end,
+            "rows_recorded": kept_end - kept_first,
+            "record_window_s": self.window_rows * self.dt,
+            "samples_recorded": len(self.window_samples()["sample_t"]),
+            "sample_period": self.h,
+        }

@@ -1,4 +1,4 @@
-"""The motion base as a live device: a flight simulator streams FGNetFDM, the cabin is cued and flown.
+"""The motion base as a live device: a simulator streams FGNetFDM, the cabin is cued and flown.
 
 :func:`serve` (``tensegrity-mj serve``) binds the FGNetFDM receiver, sets the platform up as
 ``fly`` does (the plant at rest in its equilibrium, the paper's controller designed on it, the
@@ -50,7 +50,10 @@ GAP_TIMEOUT_S = 0.5  #: no valid packet for this long is a stream gap
 FADE_S = 1.0  #: the stimulus fades to neutral (and back) over this long
 RESYNC_S = 0.25  #: behind the wall clock by more than this: the clock is re-based
 DEFAULT_WINDOW_S = 60.0  #: the run file holds the latest this many seconds at the full rate
-FLUSH_MIN, FLUSH_MAX = 64, 512  #: steps pending before the record is brought up to date (in spare time / at once)
+FLUSH_MIN, FLUSH_MAX = (
+    64,
+    512,
+)  #: steps pending before the record is brought up to date (in spare time / at once)
 FLUSH_SLACK_S = 4e-4  #: spare time before the next step needed for a flush
 
 
@@ -69,27 +72,42 @@ class ServeOptions:
     record_seconds: float = DEFAULT_WINDOW_S
 
     def checked(self) -> ServeOptions:
-        """The options validated (one-line :class:`TensegrityError` otherwise), ``active`` as a tuple."""
+        """The options validated (else a one-line :class:`TensegrityError`), ``active`` a tuple."""
         from ..loop.experiments import parse_active
 
         if self.protocol not in PROTOCOLS:
-            raise TensegrityError(f"unknown protocol {self.protocol!r}: choose {', '.join(PROTOCOLS)}")
+            raise TensegrityError(
+                f"unknown protocol {self.protocol!r}: choose {', '.join(PROTOCOLS)}"
+            )
         if self.cueing not in CUEINGS:
-            raise TensegrityError(f"a live stream is cued with {' or '.join(CUEINGS)}, got {self.cueing!r}")
+            raise TensegrityError(
+                f"a live stream is cued with {' or '.join(CUEINGS)}, got {self.cueing!r}"
+            )
         if self.backend not in BACKENDS:
             raise TensegrityError(f"serve flies on {' or '.join(BACKENDS)}, got {self.backend!r}")
-        for name, value, least in (("--duration", self.duration, 0.0), ("--record-seconds", self.record_seconds, 1.0)):
-            if value is not None and not (isinstance(value, (int, float)) and not isinstance(value, bool)
-                                          and math.isfinite(value) and value > 0 and value >= least):
-                raise TensegrityError(f"{name} must be a positive, finite number of seconds"
-                                      + (f" (at least {least:g})" if least else "") + f", got {value!r}")
+        for name, value, least in (
+            ("--duration", self.duration, 0.0),
+            ("--record-seconds", self.record_seconds, 1.0),
+        ):
+            if value is not None and not (
+                isinstance(value, (int, float))
+                and not isinstance(value, bool)
+                and math.isfinite(value)
+                and value > 0
+                and value >= least
+            ):
+                raise TensegrityError(
+                    f"{name} must be a positive, finite number of seconds"
+                    + (f" (at least {least:g})" if least else "")
+                    + f", got {value!r}"
+                )
         active = self.active if isinstance(self.active, tuple) else parse_active(self.active)
         return dataclasses.replace(self, active=active)
 
 
 class GapFade:
-    """The weight w of the held stimulus against neutral: it moves toward 1 while the stream flows and
-    toward 0 in a gap along half a cosine, w = (1 − cos πp)/2 with p moving by dt/``seconds`` per step;
+    """The weight w of the held stimulus against neutral: toward 1 while the stream flows, toward 0
+    in a gap, along half a cosine, w = (1 − cos πp)/2 with p moving by dt/``seconds`` per step;
     dw/dt is continuous at both ends, so the cueing's input ramps instead of stepping."""
 
     def __init__(self, seconds: float, dt: float):
@@ -138,7 +156,8 @@ class Pacer:
 
 @contextlib.contextmanager
 def stop_on_signals(flag: dict):
-    """SIGINT and SIGTERM set ``flag['signal']`` (their name) instead of interrupting; restored after.
+    """SIGINT and SIGTERM set ``flag['signal']`` (their name) instead of interrupting; restored
+    after.
     Only the main thread can take signals: elsewhere nothing is installed."""
     if threading.current_thread() is not threading.main_thread():
         yield
@@ -158,7 +177,7 @@ def stop_on_signals(flag: dict):
 # ------------------------------------------------------------------------------------------- set-up
 @dataclasses.dataclass
 class Platform:
-    """The cabin as ``fly`` sets it up: plant at rest in its equilibrium, controller, D, workspace."""
+    """The cabin as ``fly`` sets it up: plant at rest in its equilibrium, controller, D, cueing."""
 
     design: object
     backend: str
@@ -181,7 +200,9 @@ def build_platform(design, backend: str, active: tuple) -> Platform:
     tracker = design_tracker(plant, design, active, ControllerParams.paper())
     q_g = equilibrium_reading(plant).q.copy()
     domain = Domain.paper(q_g, design.base_side)
-    ws = workspace(plant, tracker, design, q_g, domain)  # leaves the plant at rest in its equilibrium
+    ws = workspace(
+        plant, tracker, design, q_g, domain
+    )  # leaves the plant at rest in its equilibrium
     return Platform(design, backend, active, plant, tracker, q_g, domain, ws)
 
 
@@ -189,29 +210,55 @@ def make_stepper(platform: Platform, keep: int):
     from ..loop.stepper import Stepper
 
     d = platform.design
-    stepper = Stepper([platform.plant], platform.tracker, [platform.domain], bar_diameter=2 * d.bar_radius,
-                      keep=keep, passive_rest_lengths=d.prestress.rest_lengths, stiffness=np.full(12, d.stiffness))
+    stepper = Stepper(
+        [platform.plant],
+        platform.tracker,
+        [platform.domain],
+        bar_diameter=2 * d.bar_radius,
+        keep=keep,
+        passive_rest_lengths=d.prestress.rest_lengths,
+        stiffness=np.full(12, d.stiffness),
+    )
     stepper.reset()
     return stepper
 
 
-# ------------------------------------------------------------------------------------------- serving
+# -------------------------------------------------------------------------------------------
+# serving
 class Session:
-    """One served session: the pieces the loop uses and what it counts (see the module docstring)."""
+    """One served session: the pieces the loop uses and what it counts (module docstring)."""
 
-    def __init__(self, options: ServeOptions, platform: Platform, receiver, *, sender=None, view=None,
-                 stop: threading.Event | None = None):
+    def __init__(
+        self,
+        options: ServeOptions,
+        platform: Platform,
+        receiver,
+        *,
+        sender=None,
+        view=None,
+        stop: threading.Event | None = None,
+    ):
         from ..loop.flight import control_period
         from .cueing_feed import make_feed
         from .record import SessionRecord
         from .stimulus import StimulusHold
 
-        self.options, self.platform, self.rx, self.sender, self.view = options, platform, receiver, sender, view
+        self.options, self.platform, self.rx, self.sender, self.view = (
+            options,
+            platform,
+            receiver,
+            sender,
+            view,
+        )
         self.dt = float(platform.plant.dt)
         window = int(round(options.record_seconds / self.dt))
         self.stepper = make_stepper(platform, window)
-        self.record = SessionRecord(self.stepper, platform.workspace, window_rows=window,
-                                    sample_every=int(round(control_period(self.dt) / self.dt)))
+        self.record = SessionRecord(
+            self.stepper,
+            platform.workspace,
+            window_rows=window,
+            sample_every=int(round(control_period(self.dt) / self.dt)),
+        )
         self.hold = StimulusHold(gravity=platform.design.gravity)
         self.feed = make_feed(options.cueing, platform.workspace, self.dt)
         self.fade = GapFade(FADE_S, self.dt)
@@ -226,7 +273,7 @@ class Session:
         self.n_steps = None if options.duration is None else int(round(options.duration / self.dt))
 
     def start(self) -> None:
-        """What must run before the ready line: the MPC's worker and its first plan; then what already
+        """What must run before the ready line: the MPC's worker and its first plan; then what
         arrived is drained (counted, not timed: it came before the server said it was ready)."""
         if hasattr(self.feed, "start"):
             self.feed.start()
@@ -254,7 +301,9 @@ class Session:
         k = 0
         try:
             while True:
-                why = self.stopping() or ("duration" if self.n_steps is not None and k > self.n_steps else None)
+                why = self.stopping() or (
+                    "duration" if self.n_steps is not None and k > self.n_steps else None
+                )
                 if why:
                     return why
                 row, previous = self._step(k, previous)
@@ -289,28 +338,46 @@ class Session:
             self.latency.add(max(0, out - arrival) / 1e9)
         self.pacer.finished(due, out)
         latest = self.hold.latest
-        self.record.put_step(rows, {
-            "stimulus": stimulus, "stimulus_weight": weight, "in_gap": gap,
-            "packet_age": np.nan if latest is None else (now - latest.arrival_ns) / 1e9,
-            "rest_length_rates": rates, "command_delay": (out - due) / 1e9,
-            **({} if sent is None else {"command_sequence": sent.sequence, "command_send_time": sent.send_time})})
+        self.record.put_step(
+            rows,
+            {
+                "stimulus": stimulus,
+                "stimulus_weight": weight,
+                "in_gap": gap,
+                "packet_age": np.nan if latest is None else (now - latest.arrival_ns) / 1e9,
+                "rest_length_rates": rates,
+                "command_delay": (out - due) / 1e9,
+                **(
+                    {}
+                    if sent is None
+                    else {"command_sequence": sent.sequence, "command_send_time": sent.send_time}
+                ),
+            },
+        )
         return rows, rest.copy()
 
     def _spare_time(self, k: int, row: int) -> None:
         """Bring the record up to date and draw the viewer when the next step leaves time for it."""
         pending = self.record.rows() - self.record.flushed
-        if pending >= FLUSH_MAX or (pending >= FLUSH_MIN and self.pacer.slack(k + 1) > FLUSH_SLACK_S):
+        if pending >= FLUSH_MAX or (
+            pending >= FLUSH_MIN and self.pacer.slack(k + 1) > FLUSH_SLACK_S
+        ):
             self.record.flush()
         if self.view is not None and self.view.due(self.pacer.slack(k + 1)):
             rec = self.stepper.record
             q = rec.view("q", 0, row, row + 1)[0]
             rest = rec.view("rest_lengths", 0, row, row + 1)[0]
-            self.view.show(k * self.dt, q, rest, f"\npackets {self.rx.packets_accepted}"
-                           + ("  (stream gap)" if self.rx.gap.poll(time.monotonic_ns()) else ""))
+            self.view.show(
+                k * self.dt,
+                q,
+                rest,
+                f"\npackets {self.rx.packets_accepted}"
+                + ("  (stream gap)" if self.rx.gap.poll(time.monotonic_ns()) else ""),
+            )
 
     # -- the end ---------------------------------------------------------------------------------
     def summary(self, view_info: dict | None) -> dict:
-        """The run's summary: ``fly``'s keys, the stream's counters, latency, late steps (module docs)."""
+        """The run's summary: ``fly``'s keys, the stream's counters, latency, late steps."""
         from ..loop.flight import HEAD
 
         st, rec, p = self.stepper, self.record, self.platform
@@ -319,23 +386,38 @@ class Session:
         stop_reason = st.stop_reason(0)
         flown = totals["duration_flown"]
         requested = self.options.duration
-        completed = stop_reason is None and (requested is None or flown >= requested - 0.5 * self.dt)
+        completed = stop_reason is None and (
+            requested is None or flown >= requested - 0.5 * self.dt
+        )
         rx = self.rx.stats()
         start_s = self.start_ns / 1e9
-        for g in rx["stream_gaps"]:  # the receiver's monotonic seconds, and seconds since the session began
+        for g in rx[
+            "stream_gaps"
+        ]:  # the receiver's monotonic seconds, and seconds since the session began
             g["session_start_s"] = g["start"] - start_s
             g["session_end_s"] = None if g["end"] is None else g["end"] - start_s
         steps = totals["steps"]
         info = self.feed.info()
         return {
-            "experiment": "serve", "protocol": self.options.protocol, "listen": self.rx.url,
-            "cueing": self.options.cueing, "backend": p.backend, "active_tendons": list(p.active),
-            "duration": requested, "dt": self.dt, "steps": steps, "ended_by": self.ended_by,
+            "experiment": "serve",
+            "protocol": self.options.protocol,
+            "listen": self.rx.url,
+            "cueing": self.options.cueing,
+            "backend": p.backend,
+            "active_tendons": list(p.active),
+            "duration": requested,
+            "dt": self.dt,
+            "steps": steps,
+            "ended_by": self.ended_by,
             # fly's summary keys
-            "duration_flown": flown, "completed": completed, "stopped_reason": stop_reason,
+            "duration_flown": flown,
+            "completed": completed,
+            "stopped_reason": stop_reason,
             "slack_events": [f.as_dict() for f in faults if f.kind == "slack"],
-            "min_tension": totals["min_tension"], "min_bar_distance": totals["min_bar_distance"],
-            "workspace_use": totals["workspace_use"], "perceived": rec.perceived(),
+            "min_tension": totals["min_tension"],
+            "min_bar_distance": totals["min_bar_distance"],
+            "workspace_use": totals["workspace_use"],
+            "perceived": rec.perceived(),
             "solve_time_max_s": info.get("solve_time_max_s"),
             "inside_domain": not any(f.kind == "state_left_domain" for f in faults),
             "bars_touch": any(f.kind == "bars_touch" for f in faults),
@@ -343,17 +425,28 @@ class Session:
             # the stream
             **rx,
             "latency_ms": self.latency.summary_ms(),
-            "late_steps": self.pacer.late, "late_step_fraction": self.pacer.late / steps if steps else None,
-            "command_delay_ms": self.pacer.delay.summary_ms(), "clock_resyncs": self.pacer.resyncs,
-            "command_out": None if self.sender is None else {
-                "url": self.sender.url, "sent": self.sender.sent, "send_errors": self.sender.send_errors},
+            "late_steps": self.pacer.late,
+            "late_step_fraction": self.pacer.late / steps if steps else None,
+            "command_delay_ms": self.pacer.delay.summary_ms(),
+            "clock_resyncs": self.pacer.resyncs,
+            "command_out": None
+            if self.sender is None
+            else {
+                "url": self.sender.url,
+                "sent": self.sender.sent,
+                "send_errors": self.sender.send_errors,
+            },
             "view": view_info,
-            "record": {k: totals[k] for k in ("rows_recorded", "record_window_s", "samples_recorded",
-                                              "sample_period")},
+            "record": {
+                k: totals[k]
+                for k in ("rows_recorded", "record_window_s", "samples_recorded", "sample_period")
+            },
             "perceived_over": "the recorded window (the whole session when it fits)",
-            "cueing_info": info, "head": list(HEAD),
+            "cueing_info": info,
+            "head": list(HEAD),
             "q_g": {"psi_deg": math.degrees(p.q_g[0]), "z": float(p.q_g[5])},
-            "design": p.design.as_dict(), "design_hash": p.design.digest(),
+            "design": p.design.as_dict(),
+            "design_hash": p.design.digest(),
         }
 
 
@@ -365,14 +458,27 @@ def write_run(session: Session, summary: dict, output, summary_path=None) -> Non
     arrays = session.record.arrays()
     with atomic_path(output) as tmp:
         with open(tmp, "wb") as fh:
-            np.savez_compressed(fh, **arrays, active=np.array(session.platform.active), q_g=session.platform.q_g,
-                                summary_json=np.array(json.dumps(summary)))
+            np.savez_compressed(
+                fh,
+                **arrays,
+                active=np.array(session.platform.active),
+                q_g=session.platform.q_g,
+                summary_json=np.array(json.dumps(summary)),
+            )
     if summary_path is not None:
         write_text_atomic(summary_path, json.dumps(summary, indent=2) + "\n")
 
 
-def serve(options: ServeOptions, output, summary_path=None, *, design=None, ready=None, command=None,
-          stop: threading.Event | None = None) -> dict:
+def serve(
+    options: ServeOptions,
+    output,
+    summary_path=None,
+    *,
+    design=None,
+    ready=None,
+    command=None,
+    stop: threading.Event | None = None,
+) -> dict:
     """Serve a live FGNetFDM stream until stopped (module docstring); returns the summary written.
 
     ``output``: the run file (.npz) or its :class:`~tensegrity_mj.io.Reservation`; ``ready(line)``

@@ -33,9 +33,19 @@ class LiveView:
         self.stiffness, self.title = design.stiffness, title
         self._spring = self.model.tendon_lengthspring.copy()
         self._font = (mujoco.mjtFontScale.mjFONTSCALE_150, mujoco.mjtGridPos.mjGRID_BOTTOMLEFT)
-        pose_scene(self.model, self.data, q_g, design.prestress.rest_lengths, self.stiffness, 0.0, self._spring)
+        pose_scene(
+            self.model,
+            self.data,
+            q_g,
+            design.prestress.rest_lengths,
+            self.stiffness,
+            0.0,
+            self._spring,
+        )
         before = set(threading.enumerate())
-        self.handle = mujoco.viewer.launch_passive(self.model, self.data, show_left_ui=False, show_right_ui=False)
+        self.handle = mujoco.viewer.launch_passive(
+            self.model, self.data, show_left_ui=False, show_right_ui=False
+        )
         self._threads = [th for th in threading.enumerate() if th not in before]
         self.camera = _set_camera(self.handle, self)
         self.frames = 0
@@ -43,10 +53,14 @@ class LiveView:
         self._last = time.perf_counter()
 
     def due(self, slack_s: float) -> bool:
-        """Whether to draw a frame now: a frame period has passed and the loop has ``slack_s`` to spare
+        """Whether to draw a frame now: a frame period has passed and the loop has ``slack_s``
         (or a frame is long overdue)."""
         waited = time.perf_counter() - self._last
-        return not self.closed_by_user and waited >= FRAME_S and (slack_s > 0.004 or waited >= FORCE_AFTER_S)
+        return (
+            not self.closed_by_user
+            and waited >= FRAME_S
+            and (slack_s > 0.004 or waited >= FORCE_AFTER_S)
+        )
 
     def show(self, t: float, q, rest_lengths, text: str = "") -> None:
         """Draw the cabin at pose q with the rest lengths in force, at plant time t."""

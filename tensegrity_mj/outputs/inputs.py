@@ -67,7 +67,7 @@ def load_run(path) -> tuple[dict, dict]:
 
 #: what a ``fly`` run file adds (tensegrity_mj.loop.flight.save): the perceived-motion signals on the aircraft's grid
 FLY_ARRAYS = ("aircraft_stimulus", "simulator_stimulus", "aircraft_perceived", "simulator_perceived")
-#: the experiments whose run files carry them: ``fly``, and ``serve`` (a live stream, tensegrity_mj.live.server)
+#: the experiments whose run files carry them: ``fly``, and ``serve`` (a live stream, live.server)
 FLIGHT_EXPERIMENTS = ("fly", "serve")
 
 
@@ -84,13 +84,13 @@ class RecordedRun:
 
     @property
     def is_fly(self) -> bool:
-        """A flight (``fly``, or a served live stream): it has the aircraft's and the simulator's stimuli."""
+        """A flight (``fly``, or a served live stream): with the aircraft's and simulator's cues."""
         return self.summary.get("experiment") in FLIGHT_EXPERIMENTS
 
     @property
     def title(self) -> str:
-        """"c172p turn, mpc cueing" for a flight, "live stream, classical cueing" for a served one, the
-        scenario's name for a simulate run."""
+        """"c172p turn, mpc cueing" for a flight, "live stream, classical cueing" for a served
+        one, the scenario's name for a simulate run."""
         s = self.summary
         if s.get("experiment") == "serve":
             return f"live stream, {s['cueing']} cueing"
