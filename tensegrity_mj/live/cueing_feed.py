@@ -85,7 +85,7 @@ class ClassicalFeed:
         pass
 
 
-# ------------------------------------------------------------------------------------------- MPC
+# ---------------------------------------------------------------------------------------- MPC
 def _plan_worker(conn, workspace, params, model, period: float, time_limit: float) -> None:
     """The worker process: one :class:`MPCCueing`, an update per request, until the pipe closes."""
     signal.signal(

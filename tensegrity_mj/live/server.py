@@ -174,7 +174,7 @@ def stop_on_signals(flag: dict):
             signal.signal(s, h)
 
 
-# ------------------------------------------------------------------------------------------- set-up
+# ------------------------------------------------------------------------------------- set-up
 @dataclasses.dataclass
 class Platform:
     """The cabin as ``fly`` sets it up: plant at rest in its equilibrium, controller, D, cueing."""
@@ -223,8 +223,7 @@ def make_stepper(platform: Platform, keep: int):
     return stepper
 
 
-# -------------------------------------------------------------------------------------------
-# serving
+# ------------------------------------------------------------------------------------ serving
 class Session:
     """One served session: the pieces the loop uses and what it counts (module docstring)."""
 
