@@ -38,7 +38,8 @@ LAYERS = (
     ("tensegrity_mj.studies", "tensegrity_mj.stewart", "tensegrity_mj.workspace"),
     ("validation", "tensegrity_mj.live"),
     ("tensegrity_mj.outputs",),
-    ("tensegrity_mj.cli", "tensegrity_mj.gym", "tensegrity_mj.__main__"),
+    ("tensegrity_mj.cli", "tensegrity_mj.gym", "tensegrity_mj.__main__", "tensegrity_mj.live.server",
+     "tensegrity_mj.live.view"),
 )
 
 
