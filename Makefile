@@ -56,8 +56,10 @@ models: venv
 bench: venv
 	$(BIN)/python benchmarks/run.py
 
+# ruff's checks and its formatter (line length 100, pyproject.toml [tool.ruff])
 lint: venv
 	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
 
 # mypy on the three packages, configured in pyproject.toml ([tool.mypy])
 typecheck: venv

@@ -67,14 +67,19 @@ def main(argv: list[str]) -> int:
             problems.append(f"{name} {installed} is installed but not pinned")
         elif pins[name] != installed:
             problems.append(f"{name} is {installed} here but {path} pins {pins[name]}")
-    problems += [f"{name}=={pins[name]} is pinned but nothing installed needs it"
-                 for name in sorted(set(pins) - needed)]
+    problems += [
+        f"{name}=={pins[name]} is pinned but nothing installed needs it"
+        for name in sorted(set(pins) - needed)
+    ]
     for p in problems:
         print(f"check_pins: {p}", file=sys.stderr)
     if problems:
-        print(f"check_pins: the environment differs from {path}: reinstall with `make venv` "
-              "(a fresh .venv: `make clean venv`), or, for a deliberate upgrade, `make lock`, "
-              "regenerate the models and re-run the validation", file=sys.stderr)
+        print(
+            f"check_pins: the environment differs from {path}: reinstall with `make venv` "
+            "(a fresh .venv: `make clean venv`), or, for a deliberate upgrade, `make lock`, "
+            "regenerate the models and re-run the validation",
+            file=sys.stderr,
+        )
         return 1
     return 0
 

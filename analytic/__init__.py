@@ -14,9 +14,11 @@ Main entry points::
         .coriolis(q, qd) .qdd(q, qd, rest_lengths=None, stiffness=None, extra_force=None)
         .energy(q, qd) .stiffness_matrix(q)
     simulate(design, variant, q0, qdot0, t_span, rest_lengths=None, ...)
-    equilibrium(design, mass=None, variant='rigid')  continuation(design, mass_max, variant, n_steps)
+    equilibrium(design, mass=None, variant='rigid')
+    continuation(design, mass_max, variant, n_steps)
     statics_report(design, mass=None, variant='rigid')
-    segment_distance_sq(...)  bar_distances(kin, q)  min_bar_distance(kin, q)  clearance_map(alpha, delta)
+    segment_distance_sq(...)  bar_distances(kin, q)  min_bar_distance(kin, q)
+    clearance_map(alpha, delta)
     active_tendon_selection(A)  stiffness_analysis(model, q)  k0_closed_form(design)
 """
 
@@ -27,12 +29,36 @@ import importlib
 _EXPORTS = {
     "dynamics": ("AnalyticModel", "omega_matrix"),
     "integrate": ("Trajectory", "simulate"),
-    "kinematics": ("BAR_LABELS", "BARS", "DIAGONALS", "NODE_NAMES", "SADDLES", "TENDON_LABELS", "TENDONS",
-                   "VARIANTS", "Kinematics", "rotation"),
-    "statics": ("BAR_PAIRS", "ActiveSetResult", "ContinuationResult", "Equilibrium", "StiffnessResult",
-                "active_tendon_selection", "bar_distances", "clearance_map", "continuation", "equilibrium",
-                "k0_closed_form", "min_bar_distance", "overlap_h0", "segment_distance_sq",
-                "statics_report", "stiffness_analysis"),
+    "kinematics": (
+        "BAR_LABELS",
+        "BARS",
+        "DIAGONALS",
+        "NODE_NAMES",
+        "SADDLES",
+        "TENDON_LABELS",
+        "TENDONS",
+        "VARIANTS",
+        "Kinematics",
+        "rotation",
+    ),
+    "statics": (
+        "BAR_PAIRS",
+        "ActiveSetResult",
+        "ContinuationResult",
+        "Equilibrium",
+        "StiffnessResult",
+        "active_tendon_selection",
+        "bar_distances",
+        "clearance_map",
+        "continuation",
+        "equilibrium",
+        "k0_closed_form",
+        "min_bar_distance",
+        "overlap_h0",
+        "segment_distance_sq",
+        "statics_report",
+        "stiffness_analysis",
+    ),
 }
 _HOME = {name: module for module, names in _EXPORTS.items() for name in names}
 __all__ = [name for names in _EXPORTS.values() for name in names]

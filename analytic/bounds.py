@@ -42,16 +42,33 @@ class BoundsGrid:
     masses: np.ndarray
 
     @classmethod
-    def paper(cls, q_g, base_side: float, masses=(90.0, 190.0), mass_step: float = 2.0) -> BoundsGrid:
+    def paper(
+        cls, q_g, base_side: float, masses=(90.0, 190.0), mass_step: float = 2.0
+    ) -> BoundsGrid:
         ang = np.arange(-6, 7) * ANGLE_STEP  # −30°..30° in 5° steps
         pos = np.arange(-2, 3) * base_side / 6  # −b/3..b/3 in b/6 steps
         n_mass = int(round((masses[1] - masses[0]) / mass_step)) + 1
-        return cls(q_g[0] + ang, ang, ang, pos, pos, q_g[5] + pos, np.linspace(masses[0], masses[1], n_mass))
+        return cls(
+            q_g[0] + ang,
+            ang,
+            ang,
+            pos,
+            pos,
+            q_g[5] + pos,
+            np.linspace(masses[0], masses[1], n_mass),
+        )
 
     @property
     def n_points(self) -> int:
-        return (len(self.psi) * len(self.phi) * len(self.theta) * len(self.x) * len(self.y) * len(self.z)
-                * len(self.masses))
+        return (
+            len(self.psi)
+            * len(self.phi)
+            * len(self.theta)
+            * len(self.x)
+            * len(self.y)
+            * len(self.z)
+            * len(self.masses)
+        )
 
     def poses(self) -> np.ndarray:
         """All grid poses (N, 6)."""
@@ -70,9 +87,18 @@ class Bounds:
     argmax_beta3: tuple  #: (q, μ) where β3 is attained
 
     def as_dict(self) -> dict:
-        return {"beta0": self.beta0, "beta1": self.beta1, "beta2": self.beta2, "beta3": self.beta3,
-                "n_points": self.n_points, "seconds": self.seconds,
-                "argmax_beta3": {"q": list(map(float, self.argmax_beta3[0])), "mass": float(self.argmax_beta3[1])}}
+        return {
+            "beta0": self.beta0,
+            "beta1": self.beta1,
+            "beta2": self.beta2,
+            "beta3": self.beta3,
+            "n_points": self.n_points,
+            "seconds": self.seconds,
+            "argmax_beta3": {
+                "q": list(map(float, self.argmax_beta3[0])),
+                "mass": float(self.argmax_beta3[1]),
+            },
+        }
 
 
 def christoffel_stack(model: AnalyticModel, q) -> np.ndarray:
@@ -96,9 +122,17 @@ def _passive_force(model: AnalyticModel, poses, passive_idx) -> np.ndarray:
     return np.einsum("...mn,...n->...m", a[..., passive_idx], t)
 
 
-def controller_bounds(design, q_g, active=(1, 2, 3, 4, 5, 6), *, variant: str = "rigid", grid: BoundsGrid | None = None,
-                      chunk: int = 20000) -> Bounds:
-    """β0..β3 over the paper's grid of D × Δ (or ``grid``) around the nominal equilibrium ``q_g``."""
+def controller_bounds(
+    design,
+    q_g,
+    active=(1, 2, 3, 4, 5, 6),
+    *,
+    variant: str = "rigid",
+    grid: BoundsGrid | None = None,
+    chunk: int = 20000,
+) -> Bounds:
+    """β0..β3 over the paper's grid of D × Δ (or ``grid``) around the nominal equilibrium
+    ``q_g``."""
     start = time.perf_counter()
     model = AnalyticModel(design, variant)
     grid = grid or BoundsGrid.paper(q_g, design.base_side)
@@ -119,7 +153,7 @@ def controller_bounds(design, q_g, active=(1, 2, 3, 4, 5, 6), *, variant: str = 
     poses = grid.poses()
     best, arg = -1.0, None
     for lo in range(0, len(poses), chunk):
-        p = poses[lo:lo + chunk]
+        p = poses[lo : lo + chunk]
         v = u0 + _passive_force(model, p, passive)
         for mu in (grid.masses.min(), grid.masses.max()):
             w = v.copy()
@@ -143,8 +177,11 @@ def _mass_only_bound(u0, grid: BoundsGrid, gravity: float, q_g) -> tuple[float, 
     return best, (np.array(q_g, dtype=float), mu)
 
 
-def naive_point_values(design, q_g, active, q, mass, *, variant: str = "rigid") -> tuple[float, float, float, float]:
-    """(λ_min M, λ_max M, σ_max C̃, ‖F‖) at one grid point, evaluated directly (no structure used)."""
+def naive_point_values(
+    design, q_g, active, q, mass, *, variant: str = "rigid"
+) -> tuple[float, float, float, float]:
+    """(λ_min M, λ_max M, σ_max C̃, ‖F‖) at one grid point, evaluated directly (no structure
+    used)."""
     model = AnalyticModel(design, variant)
     m = model.mass_matrix(q, mass=mass)
     eig = np.linalg.eigvalsh(m)

@@ -42,7 +42,18 @@ AVAILABLE = numba is not None  #: whether the compiled functions below exist
 # offset o (36), base node b (36), then J1 J2 J3, M_t, g; then the bars (kinematics.BARS order):
 # the base bars' end points (3 bars × 2 ends × 3), the cabin bars' body points s and offsets o
 # (3 × 2 × 3 each).
-_S, _O, _B, _J, _M, _G, _BASE_BARS, _BAR_S, _BAR_O, _N = 0, 36, 72, 108, 111, 112, 113, 131, 149, 167
+_S, _O, _B, _J, _M, _G, _BASE_BARS, _BAR_S, _BAR_O, _N = (
+    0,
+    36,
+    72,
+    108,
+    111,
+    112,
+    113,
+    131,
+    149,
+    167,
+)
 
 
 def pack(design, variant: str = "rigid") -> np.ndarray:
@@ -55,7 +66,9 @@ def pack(design, variant: str = "rigid") -> np.ndarray:
     out[_B:_J] = base[_BASE_IDX].ravel()
     out[_J:_M] = design.inertia
     out[_M], out[_G] = design.mass, design.gravity
-    ends = np.array([[_NODE[a], _NODE[b]] for a, b in BARS])  # node index of each bar's bottom and top
+    ends = np.array(
+        [[_NODE[a], _NODE[b]] for a, b in BARS]
+    )  # node index of each bar's bottom and top
     out[_BASE_BARS:_BAR_S] = base[ends[:3]].ravel()
     out[_BAR_S:_BAR_O] = s[ends[3:] - 6].ravel()  # cabin nodes are 6..11 in NODE_NAMES
     out[_BAR_O:_N] = o[ends[3:] - 6].ravel()
@@ -165,7 +178,8 @@ def _rk4_steps(y, dt, n_steps, rest, rate, consts):
 
 
 def _kinematics(q, consts, lengths, jac, bars):
-    """Tendon lengths (12), A = ∂l/∂q (6×12) and the bar end points (6 bars × (bottom, top) × 3) in e.
+    """Tendon lengths (12), A = ∂l/∂q (6×12) and the bar end points (6 bars × (bottom, top) × 3)
+    in e.
 
     Rotation rows A[:3, n] = Ωᵀ (s_n × Rᵀ u_n) (δx = R(δθ_b × s), δθ_b = Ω δq_rot),
     translation rows A[3:, n] = u_n. Bars in :data:`analytic.kinematics.BARS` order: the

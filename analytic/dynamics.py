@@ -28,15 +28,28 @@ def omega_matrix(q) -> np.ndarray:
     q = np.asarray(q)
     cp, sp, ct, st = np.cos(q[..., 1]), np.sin(q[..., 1]), np.cos(q[..., 2]), np.sin(q[..., 2])
     z, o = np.zeros_like(cp), np.ones_like(cp)
-    return np.stack([np.stack([-cp * st, ct, z], -1), np.stack([sp, z, o], -1), np.stack([cp * ct, st, z], -1)], -2)
+    return np.stack(
+        [np.stack([-cp * st, ct, z], -1), np.stack([sp, z, o], -1), np.stack([cp * ct, st, z], -1)],
+        -2,
+    )
 
 
 def _omega_derivatives(q):
     """∂Ω/∂q_k for k = ψ, φ, θ: (..., 3, 3, 3); ∂Ω/∂ψ = 0."""
     cp, sp, ct, st = np.cos(q[..., 1]), np.sin(q[..., 1]), np.cos(q[..., 2]), np.sin(q[..., 2])
     z = np.zeros_like(cp)
-    d_phi = np.stack([np.stack([sp * st, z, z], -1), np.stack([cp, z, z], -1), np.stack([-sp * ct, z, z], -1)], -2)
-    d_th = np.stack([np.stack([-cp * ct, -st, z], -1), np.stack([z, z, z], -1), np.stack([-cp * st, ct, z], -1)], -2)
+    d_phi = np.stack(
+        [np.stack([sp * st, z, z], -1), np.stack([cp, z, z], -1), np.stack([-sp * ct, z, z], -1)],
+        -2,
+    )
+    d_th = np.stack(
+        [
+            np.stack([-cp * ct, -st, z], -1),
+            np.stack([z, z, z], -1),
+            np.stack([-cp * st, ct, z], -1),
+        ],
+        -2,
+    )
     return np.stack([np.zeros_like(d_phi), d_phi, d_th], -3)
 
 
@@ -58,8 +71,9 @@ class AnalyticModel:
         self.design = design
         self.variant = check_variant(variant)
         self.kin = Kinematics(design, variant)
-        self.rest_lengths = self._check_rest(rest_lengths if rest_lengths is not None
-                                             else design.prestress.rest_lengths)
+        self.rest_lengths = self._check_rest(
+            rest_lengths if rest_lengths is not None else design.prestress.rest_lengths
+        )
         self.stiffness = np.full(12, float(design.stiffness))
         self.J = np.diag(np.asarray(design.inertia, dtype=float))
         self.mass = float(design.mass)
@@ -83,7 +97,9 @@ class AnalyticModel:
             return self.stiffness
         k = np.asarray(stiffness, dtype=float)
         if k.shape not in ((), (12,)) or not np.all(np.isfinite(k)) or np.any(k < 0):
-            raise AnalyticError(f"stiffness must be a non-negative scalar or shape (12,), got shape {k.shape}")
+            raise AnalyticError(
+                f"stiffness must be a non-negative scalar or shape (12,), got shape {k.shape}"
+            )
         return np.broadcast_to(k, (12,))
 
     # -------------------------------------------------------------------- kinematics
@@ -99,7 +115,8 @@ class AnalyticModel:
         return self.kin.jacobian(q)
 
     def tensions(self, q, rest_lengths=None, stiffness=None, signed: bool = False):
-        """T_n = (k_n/l_rn)(l_n − l_rn), clipped at 0 (pull-only) unless ``signed``. (..., 12), N."""
+        """T_n = (k_n/l_rn)(l_n − l_rn), clipped at 0 (pull-only) unless ``signed``. (...,
+        12), N."""
         lr, k = self._rest(rest_lengths), self._k(stiffness)
         t = k / lr * (self.tendon_lengths(q) - lr)
         return t if signed else np.maximum(t, 0.0)
@@ -129,7 +146,8 @@ class AnalyticModel:
         return M
 
     def mass_matrix_derivatives(self, q):
-        """∂M/∂q_k (..., 6, 6, 6) with the derivative index k first: dM[..., k, i, j] = ∂M_ij/∂q_k."""
+        """∂M/∂q_k (..., 6, 6, 6) with the derivative index k first: dM[..., k, i, j]
+        = ∂M_ij/∂q_k."""
         q = check_q(q)
         W = omega_matrix(q)
         dW = _omega_derivatives(q)
@@ -153,8 +171,9 @@ class AnalyticModel:
         q = check_q(q)
         qd = check_q(qd, "qd")
         dM = self.mass_matrix_derivatives(q)
-        return (np.einsum("...mij,...j,...m->...i", dM, qd, qd)
-                - 0.5 * np.einsum("...ijm,...j,...m->...i", dM, qd, qd))
+        return np.einsum("...mij,...j,...m->...i", dM, qd, qd) - 0.5 * np.einsum(
+            "...ijm,...j,...m->...i", dM, qd, qd
+        )
 
     # -------------------------------------------------------------------- dynamics
     def qdd(self, q, qd, rest_lengths=None, stiffness=None, extra_force=None, mass=None):
@@ -162,12 +181,17 @@ class AnalyticModel:
         q = check_q(q)
         qd = check_q(qd, "qd")
         M = self.mass_matrix(q, mass=mass)
-        rhs = -(self.coriolis_vector(q, qd) + self.generalized_tendon_force(q, rest_lengths, stiffness)
-                + self.gravity_force(mass))
+        rhs = -(
+            self.coriolis_vector(q, qd)
+            + self.generalized_tendon_force(q, rest_lengths, stiffness)
+            + self.gravity_force(mass)
+        )
         if extra_force is not None:
             f = np.asarray(extra_force, dtype=float)
             if f.shape[-1:] != (6,) or not np.all(np.isfinite(f)):
-                raise AnalyticError(f"extra_force must be finite with shape (..., 6), got {f.shape}")
+                raise AnalyticError(
+                    f"extra_force must be finite with shape (..., 6), got {f.shape}"
+                )
             rhs = rhs + f
         return np.linalg.solve(M, rhs[..., None])[..., 0]
 

@@ -34,10 +34,23 @@ class Trajectory:
     sol: object = None  #: dense output (callable t -> y) when requested
 
 
-def simulate(design, variant: str = "rigid", q0=None, qdot0=None, t_span=(0.0, 1.0), rest_lengths=None,
-             t_eval=None, rtol: float = 1e-12, atol: float = 1e-12, box=None, stop_on_slack: bool = True,
-             extra_force=None, dense_output: bool = False, max_step: float = np.inf,
-             use_compiled: bool | None = None) -> Trajectory:
+def simulate(
+    design,
+    variant: str = "rigid",
+    q0=None,
+    qdot0=None,
+    t_span=(0.0, 1.0),
+    rest_lengths=None,
+    t_eval=None,
+    rtol: float = 1e-12,
+    atol: float = 1e-12,
+    box=None,
+    stop_on_slack: bool = True,
+    extra_force=None,
+    dense_output: bool = False,
+    max_step: float = np.inf,
+    use_compiled: bool | None = None,
+) -> Trajectory:
     """Integrate M q̈ + C q̇ + A T + Ĝ = Q_extra from (q0, q̇0).
 
     Parameters
@@ -58,8 +71,18 @@ def simulate(design, variant: str = "rigid", q0=None, qdot0=None, t_span=(0.0, 1
     events = _slack_events(lengths, model.rest_lengths, q0) if stop_on_slack else []
     if box is not None:
         events.append(_box_event(box, q0))
-    sol = solve_ivp(rhs, t_span, np.concatenate([q0, qd0]), method="DOP853", rtol=rtol, atol=atol,
-                    t_eval=t_eval, events=events or None, dense_output=dense_output, max_step=max_step)
+    sol = solve_ivp(
+        rhs,
+        t_span,
+        np.concatenate([q0, qd0]),
+        method="DOP853",
+        rtol=rtol,
+        atol=atol,
+        t_eval=t_eval,
+        events=events or None,
+        dense_output=dense_output,
+        max_step=max_step,
+    )
     if sol.status == -1:
         raise IntegrationError(f"integration failed: {sol.message}")
     status, t_ev, slack_n = "done", None, None
@@ -68,8 +91,16 @@ def simulate(design, variant: str = "rigid", q0=None, qdot0=None, t_span=(0.0, 1
         t_ev = float(sol.t_events[i][0])
         status, slack_n = ("slack", i + 1) if stop_on_slack and i < 12 else ("domain", None)
     y = sol.y.T
-    return Trajectory(t=sol.t, q=y[:, :6], qd=y[:, 6:], status=status, event_time=t_ev, slack_tendon=slack_n,
-                      nfev=sol.nfev, sol=sol.sol if dense_output else None)
+    return Trajectory(
+        t=sol.t,
+        q=y[:, :6],
+        qd=y[:, 6:],
+        status=status,
+        event_time=t_ev,
+        slack_tendon=slack_n,
+        nfev=sol.nfev,
+        sol=sol.sol if dense_output else None,
+    )
 
 
 def _initial(design, q0, qdot0, t_span):
@@ -94,12 +125,15 @@ def _extra_force(extra_force):
 
 
 def _right_hand_side(model, design, variant, fext, use_compiled):
-    """(rhs(t, y), tendon_lengths(q)): compiled when numba is there, no extra force acts and it is not refused."""
+    """(rhs(t, y), tendon_lengths(q)): compiled when numba is there, no extra force acts and it is
+    not refused."""
     lr = model.rest_lengths
     if compiled.AVAILABLE and fext is None and (use_compiled is None or use_compiled):
         consts, rate = compiled.pack(design, variant), model.stiffness / lr
         compiled_rhs = lambda t, y: compiled.rhs(y, lr, rate, consts, np.empty(12))  # noqa: E731
-        return compiled_rhs, lambda q: compiled.lengths(np.ascontiguousarray(q), consts, np.empty(12))
+        return compiled_rhs, lambda q: compiled.lengths(
+            np.ascontiguousarray(q), consts, np.empty(12)
+        )
 
     def rhs(t, y):
         q, qd = y[:6], y[6:]
@@ -110,11 +144,13 @@ def _right_hand_side(model, design, variant, fext, use_compiled):
 
 
 def _slack_events(lengths, lr, q0) -> list:
-    """Terminal events: tendon n's length crossing its rest length downwards (the pull-only law's kink)."""
+    """Terminal events: tendon n's length crossing its rest length downwards (the pull-only law's
+    kink)."""
     if np.any(lengths(q0) <= lr):
         raise AnalyticError("a tendon is slack at q0; pass stop_on_slack=False to integrate anyway")
     events = []
     for n in range(12):
+
         def ev(t, y, n=n):
             return float(lengths(y[:6])[n] - lr[n])
 

@@ -13,9 +13,10 @@ Geometry (docs/conventions.md; reproduces Appendix A):
 * cabin frame s: ``B_i2 = ρ(cos φ_i, sin φ_i, 0)`` in s.
 * ``variant='rigid'`` (a rigid cabin, what MuJoCo simulates):
   ``A_i2 = B_i2 + l(sinδ cos β_i, sinδ sin β_i, −cosδ)`` in s, so it rotates with the cabin.
-* ``variant='paper'`` (Appendix A exactly): ``A_i2 = p + R B_i2 + l(sinδ cos γ_i, sinδ sin γ_i, −cosδ)``
-  with the offset expressed in e, ``γ_i = φ_i + 90° + α``, whatever the rotation.
-  At ψ = 300°, φ = θ = 0 the two variants coincide (β_i − 60° = γ_i).
+* ``variant='paper'`` (Appendix A exactly):
+  ``A_i2 = p + R B_i2 + l(sinδ cos γ_i, sinδ sin γ_i, −cosδ)`` with the offset expressed in e,
+  ``γ_i = φ_i + 90° + α``, whatever the rotation. At ψ = 300°, φ = θ = 0 the two variants coincide
+  (β_i − 60° = γ_i).
 
 Tendons (paper numbering, index n−1 here): 1 A12B21, 2 A12B11, 3 A22B21, 4 A22B31,
 5 A32B11, 6 A32B31 (saddles); 7 A11A32, 8 A21A12, 9 A31A22, 10 B11B12, 11 B21B22,
@@ -43,17 +44,46 @@ _NODE = {name: i for i, name in enumerate(NODE_NAMES)}
 
 #: Tendons 1..12 as (cabin node, base node), paper numbering (Appendix A).
 TENDONS = (
-    ("A12", "B21"), ("A12", "B11"), ("A22", "B21"), ("A22", "B31"), ("A32", "B11"), ("A32", "B31"),
-    ("A32", "A11"), ("A12", "A21"), ("A22", "A31"), ("B12", "B11"), ("B22", "B21"), ("B32", "B31"),
+    ("A12", "B21"),
+    ("A12", "B11"),
+    ("A22", "B21"),
+    ("A22", "B31"),
+    ("A32", "B11"),
+    ("A32", "B31"),
+    ("A32", "A11"),
+    ("A12", "A21"),
+    ("A22", "A31"),
+    ("B12", "B11"),
+    ("B22", "B21"),
+    ("B32", "B31"),
 )
 #: Human-readable labels in the paper's order of the two end points.
-TENDON_LABELS = ("A12B21", "A12B11", "A22B21", "A22B31", "A32B11", "A32B31",
-                 "A11A32", "A21A12", "A31A22", "B11B12", "B21B22", "B31B32")
+TENDON_LABELS = (
+    "A12B21",
+    "A12B11",
+    "A22B21",
+    "A22B31",
+    "A32B11",
+    "A32B31",
+    "A11A32",
+    "A21A12",
+    "A31A22",
+    "B11B12",
+    "B21B22",
+    "B31B32",
+)
 SADDLES = tuple(range(6))  #: 0-based indices of tendons 1–6
 DIAGONALS = tuple(range(6, 12))  #: 0-based indices of tendons 7–12
 
 #: Bars as (bottom node, top node): base A_i1B_i1 then cabin A_i2B_i2.
-BARS = (("A11", "B11"), ("A21", "B21"), ("A31", "B31"), ("A12", "B12"), ("A22", "B22"), ("A32", "B32"))
+BARS = (
+    ("A11", "B11"),
+    ("A21", "B21"),
+    ("A31", "B31"),
+    ("A12", "B12"),
+    ("A22", "B22"),
+    ("A32", "B32"),
+)
 BAR_LABELS = tuple(a + b for a, b in BARS)
 
 _PHI = np.radians([210.0, 90.0, 330.0])
@@ -74,7 +104,9 @@ def check_q(q, name: str = "q") -> np.ndarray:
     if arr.dtype.kind not in "fiuc":
         raise AnalyticError(f"{name} must be numeric, got dtype {arr.dtype}")
     if arr.ndim == 0 or arr.shape[-1] != 6:
-        raise AnalyticError(f"{name} must have shape (..., 6) = [psi, phi, theta, X, Y, Z], got {arr.shape}")
+        raise AnalyticError(
+            f"{name} must have shape (..., 6) = [psi, phi, theta, X, Y, Z], got {arr.shape}"
+        )
     if not np.all(np.isfinite(arr)):
         raise AnalyticError(f"{name} must be finite, got non-finite entries")
     return arr if arr.dtype.kind in "fc" else arr.astype(float)
@@ -87,7 +119,9 @@ def base_nodes(design) -> np.ndarray:
     l, a, d = design.bar_length, design.alpha, design.delta
     A = rho * np.stack([np.cos(_PHI), np.sin(_PHI), np.zeros(3)], axis=1)
     beta = _PHI + math.radians(150.0) + a
-    B = A + l * np.stack([math.sin(d) * np.cos(beta), math.sin(d) * np.sin(beta), np.full(3, math.cos(d))], axis=1)
+    B = A + l * np.stack(
+        [math.sin(d) * np.cos(beta), math.sin(d) * np.sin(beta), np.full(3, math.cos(d))], axis=1
+    )
     return np.concatenate([A, B], axis=0)
 
 
@@ -104,11 +138,17 @@ def cabin_body_points(design, variant: str) -> tuple[np.ndarray, np.ndarray]:
     o = np.zeros((6, 3))
     if variant == "rigid":
         beta = _PHI + math.radians(150.0) + a
-        off = l * np.stack([math.sin(d) * np.cos(beta), math.sin(d) * np.sin(beta), np.full(3, -math.cos(d))], axis=1)
+        off = l * np.stack(
+            [math.sin(d) * np.cos(beta), math.sin(d) * np.sin(beta), np.full(3, -math.cos(d))],
+            axis=1,
+        )
         s = np.concatenate([Bs + off, Bs], axis=0)
     else:
         gamma = _PHI + math.radians(90.0) + a
-        o[:3] = l * np.stack([math.sin(d) * np.cos(gamma), math.sin(d) * np.sin(gamma), np.full(3, -math.cos(d))], axis=1)
+        o[:3] = l * np.stack(
+            [math.sin(d) * np.cos(gamma), math.sin(d) * np.sin(gamma), np.full(3, -math.cos(d))],
+            axis=1,
+        )
         s = np.concatenate([Bs, Bs], axis=0)
     return s, o
 
@@ -246,7 +286,8 @@ class Kinematics:
         return self.lengths_and_jacobian(q)[1]
 
     def lengths_and_jacobian(self, q):
-        """(l (..., 12), A (..., 6, 12)). Rotation rows: u_n·(∂R/∂q_k s_n); translation rows: u_n."""
+        """(l (..., 12), A (..., 6, 12)). Rotation rows: u_n·(∂R/∂q_k s_n); translation rows:
+        u_n."""
         q = check_q(q)
         R, dR = rotation(q, order=1)
         r = q[..., None, 3:] + np.einsum("...ij,nj->...ni", R, self._ts) + self._to - self._tb

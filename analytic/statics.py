@@ -129,8 +129,9 @@ def k0_closed_form(design) -> np.ndarray:
     ps = design.prestress
     l, b, a, d = design.bar_length, design.base_side, design.alpha, design.delta
     ts, td = ps.saddle_tension / ps.saddle_length, ps.diagonal_tension / ps.diagonal_length
-    k11 = 2 * b**2 * (ts + td) + 2 * math.sqrt(3) * l * b * math.sin(d) * (ts * math.sin(a + math.pi / 3)
-                                                                           + td * math.sin(a))
+    k11 = 2 * b**2 * (ts + td) + 2 * math.sqrt(3) * l * b * math.sin(d) * (
+        ts * math.sin(a + math.pi / 3) + td * math.sin(a)
+    )
     k44 = 12 * (ts + td)
     return np.array([k11, k11 / 2, k11 / 2, k44, k44, k44])
 
@@ -206,20 +207,35 @@ class ContinuationResult:
         return self.q[:, 5]
 
     def as_dict(self) -> dict:
-        return {"variant": self.variant, "mass": self.mass.tolist(), "psi_deg": self.psi_deg.tolist(),
-                "z": self.z.tolist(), "q": self.q.tolist(), "tensions": self.tensions.tolist(),
-                "min_bar_distance": self.min_bar_distance.tolist(), "stop_reason": self.stop_reason,
-                "stop_mass": self.stop_mass, "slack_tendon": self.slack_tendon}
+        return {
+            "variant": self.variant,
+            "mass": self.mass.tolist(),
+            "psi_deg": self.psi_deg.tolist(),
+            "z": self.z.tolist(),
+            "q": self.q.tolist(),
+            "tensions": self.tensions.tolist(),
+            "min_bar_distance": self.min_bar_distance.tolist(),
+            "stop_reason": self.stop_reason,
+            "stop_mass": self.stop_mass,
+            "slack_tendon": self.slack_tendon,
+        }
 
 
-def continuation(design, mass_max=None, variant: str = "rigid", n_steps: int = 50, rest_lengths=None,
-                 min_distance=None, max_step: float | None = None) -> ContinuationResult:
+def continuation(
+    design,
+    mass_max=None,
+    variant: str = "rigid",
+    n_steps: int = 50,
+    rest_lengths=None,
+    min_distance=None,
+    max_step: float | None = None,
+) -> ContinuationResult:
     """Follow the feasible equilibrium branch from M_t = 0 up to ``mass_max`` (kg).
 
     ``mass_max=None`` continues until a tendon goes slack or bars touch (steps of
-    ``max_step``, default 10 kg, up to ``MASS_CAP`` = 10⁴ kg). ``min_distance`` defaults to the bar diameter
-    ``2 design.bar_radius``. The last point is the exact end of the branch (slack / clearance
-    mass located by Brent's method to 1e-9 kg) when it ends early.
+    ``max_step``, default 10 kg, up to ``MASS_CAP`` = 10⁴ kg). ``min_distance`` defaults to the bar
+    diameter ``2 design.bar_radius``. The last point is the exact end of the branch (slack /
+    clearance mass located by Brent's method to 1e-9 kg) when it ends early.
     """
     model = AnalyticModel(design, variant, rest_lengths)
     lr = model.rest_lengths
@@ -281,10 +297,19 @@ def continuation(design, mass_max=None, variant: str = "rigid", n_steps: int = 5
             break
         q, m_prev = q_new, m
         record(m, q, res)
-    mass, qs, ts, ds, rs = (np.array(x) for x in zip(*rows))
-    return ContinuationResult(variant=variant, mass=mass, q=qs, tensions=ts, min_bar_distance=ds,
-                              residual=rs, stop_reason=stop, stop_mass=stop_mass, slack_tendon=slack_n,
-                              closest_pair=pair)
+    mass, qs, ts, ds, rs = (np.array(x) for x in zip(*rows, strict=False))
+    return ContinuationResult(
+        variant=variant,
+        mass=mass,
+        q=qs,
+        tensions=ts,
+        min_bar_distance=ds,
+        residual=rs,
+        stop_reason=stop,
+        stop_mass=stop_mass,
+        slack_tendon=slack_n,
+        closest_pair=pair,
+    )
 
 
 @dataclasses.dataclass
@@ -307,8 +332,14 @@ class Equilibrium:
         return float(self.q[5])
 
 
-def equilibrium(design, mass=None, variant: str = "rigid", rest_lengths=None, max_step: float = 5.0,
-                min_distance=None) -> Equilibrium:
+def equilibrium(
+    design,
+    mass=None,
+    variant: str = "rigid",
+    rest_lengths=None,
+    max_step: float = 5.0,
+    min_distance=None,
+) -> Equilibrium:
     """Feasible equilibrium q_g for cabin mass ``mass`` (default ``design.mass``) by continuation.
 
     Raises :class:`~analytic.errors.InfeasibleError` when the branch from M_t = 0 ends
@@ -317,19 +348,39 @@ def equilibrium(design, mass=None, variant: str = "rigid", rest_lengths=None, ma
     m = float(design.mass if mass is None else mass)
     if not (math.isfinite(m) and m >= 0):
         raise AnalyticError(f"mass must be finite and >= 0 (kg), got {mass!r}")
-    br = continuation(design, m, variant, n_steps=1, rest_lengths=rest_lengths, max_step=max_step,
-                      min_distance=min_distance)
+    br = continuation(
+        design,
+        m,
+        variant,
+        n_steps=1,
+        rest_lengths=rest_lengths,
+        max_step=max_step,
+        min_distance=min_distance,
+    )
     if br.stop_reason != "mass":
-        what = {"slack": f"tendon {br.slack_tendon} goes slack", "bars": "bars come within "
-                f"{2 * design.bar_radius if min_distance is None else min_distance:.3g} m",
-                "newton": "Newton's method fails"}[br.stop_reason]
-        raise InfeasibleError(f"mass {m:.6g} kg cannot be carried ({variant} variant): {what} at "
-                              f"M_t = {br.stop_mass:.6g} kg")
+        what = {
+            "slack": f"tendon {br.slack_tendon} goes slack",
+            "bars": "bars come within "
+            f"{2 * design.bar_radius if min_distance is None else min_distance:.3g} m",
+            "newton": "Newton's method fails",
+        }[br.stop_reason]
+        raise InfeasibleError(
+            f"mass {m:.6g} kg cannot be carried ({variant} variant): {what} at "
+            f"M_t = {br.stop_mass:.6g} kg"
+        )
     model = AnalyticModel(design, variant, rest_lengths)
     q = br.q[-1]
     d, pair = min_bar_distance(model.kin, q)
-    return Equilibrium(variant=variant, mass=m, q=q, tensions=br.tensions[-1], residual=float(br.residual[-1]),
-                       min_bar_distance=d, closest_pair=pair, branch=br)
+    return Equilibrium(
+        variant=variant,
+        mass=m,
+        q=q,
+        tensions=br.tensions[-1],
+        residual=float(br.residual[-1]),
+        min_bar_distance=d,
+        closest_pair=pair,
+        branch=br,
+    )
 
 
 # =========================================================================== active tendons

@@ -24,9 +24,9 @@ def _median(f, repeats):
 
 
 def raw_and_closed_loop(steps=3000, repeats=7):
-    """(bare mj_step µs, closed-loop µs per step) on one core, interleaved: the elevator onset on the
-    MuJoCo plant (record mode, monitors and results included; the paper's 3 s, of which the ~2.2 s
-    before the desired motion leaves D are flown) against plain mj_step of the same model."""
+    """(bare mj_step µs, closed-loop µs per step) on one core, interleaved: the elevator onset on
+    the MuJoCo plant (record mode, monitors and results included; the paper's 3 s, of which the
+    ~2.2 s before the desired motion leaves D are flown) against plain mj_step of the same model."""
     import mujoco
 
     from tensegrity_mj.model.design import Design
@@ -47,7 +47,9 @@ def raw_and_closed_loop(steps=3000, repeats=7):
         e = ex.run_experiment("elevator", duration=steps * 1e-3)
         return e.wall_s / (len(e.result.t) - 1) * 1e6
 
-    ex.run_experiment("elevator", duration=0.01)  # warm-up: loads (or compiles) the kernels outside the timing
+    ex.run_experiment(
+        "elevator", duration=0.01
+    )  # warm-up: loads (or compiles) the kernels outside the timing
     raws, loops = [], []
     for _ in range(repeats):
         raws.append(raw())
@@ -82,7 +84,8 @@ def _bare_batch(n, steps, nthread):
 
 
 def batch_throughput(ns=(64, 256), duration=0.5, repeats=3):
-    """Closed-loop cabin-steps/s against bare Batch mj_step of the same model, every core, interleaved.
+    """Closed-loop cabin-steps/s against bare Batch mj_step of the same model, every core,
+    interleaved.
 
     The closed loop records its histories and runs its monitors (what robustness runs do);
     ``..._lean`` keeps only the last row (record=False), ``..._one_thread`` uses one core.
@@ -90,8 +93,15 @@ def batch_throughput(ns=(64, 256), duration=0.5, repeats=3):
     cores = os.cpu_count() or 1
     _closed_batch(2, 0.01, 0)  # warm-up: kernels, thread pool
     steps = int(round(duration / 1e-3))
-    out = {k: {} for k in ("batch_steps_per_s", "bare_batch_steps_per_s", "batch_steps_per_s_lean",
-                           "batch_steps_per_s_one_thread")}
+    out = {
+        k: {}
+        for k in (
+            "batch_steps_per_s",
+            "bare_batch_steps_per_s",
+            "batch_steps_per_s_lean",
+            "batch_steps_per_s_one_thread",
+        )
+    }
     for n in ns:
         runs = {k: [] for k in out}
         for _ in range(repeats):
@@ -101,23 +111,29 @@ def batch_throughput(ns=(64, 256), duration=0.5, repeats=3):
             runs["batch_steps_per_s_one_thread"].append(_closed_batch(n, duration, 1, record=True))
         for k in out:
             out[k][str(n)] = statistics.median(runs[k])
-    ratio = {k: out["batch_steps_per_s"][k] / out["bare_batch_steps_per_s"][k] for k in out["batch_steps_per_s"]}
+    ratio = {
+        k: out["batch_steps_per_s"][k] / out["bare_batch_steps_per_s"][k]
+        for k in out["batch_steps_per_s"]
+    }
     return {"batch_threads": cores, **out, "batch_vs_bare_ratio": ratio}
 
 
 def scaling(ns=(1, 4, 16, 64, 256, 1024, 4096), cabin_steps=2e5, plot=None, repeats=3):
-    """Closed-loop cabin-steps/s against the number of cabins N (every core, histories recorded), the median of
-    ``repeats``, and where adding cabins stops paying: the least N within 5 % of the best throughput.
+    """Closed-loop cabin-steps/s against the number of cabins N (every core, histories recorded),
+    the median of ``repeats``, and where adding cabins stops paying: the least N within 5 % of the
+    best throughput.
 
-    Each run flies at most 1.5 s (robust-nominal's desired motion stays inside D that long, so every requested
-    step is flown) and about ``cabin_steps`` cabin-steps; fewer cabins fly more runs."""
+    Each run flies at most 1.5 s (robust-nominal's desired motion stays inside D that long, so every
+    requested step is flown) and about ``cabin_steps`` cabin-steps; fewer cabins fly more runs."""
     _closed_batch(2, 0.01, 0)
     out = {}
     for n in ns:
         duration = min(1.5, max(0.02, round(cabin_steps / n) * 1e-3))
         runs = max(1, int(round(cabin_steps / (n * duration / 1e-3))))
         out[str(n)] = statistics.median(
-            statistics.mean(_closed_batch(n, duration, 0, record=True) for _ in range(runs)) for _ in range(repeats))
+            statistics.mean(_closed_batch(n, duration, 0, record=True) for _ in range(runs))
+            for _ in range(repeats)
+        )
     best = max(out.values())
     saturation = min(int(k) for k, v in out.items() if v >= 0.95 * best)
     if plot:
@@ -129,19 +145,27 @@ def scaling(ns=(1, 4, 16, 64, 256, 1024, 4096), cabin_steps=2e5, plot=None, repe
         ax.axvline(saturation, color="k", ls=":", lw=0.8)
         ax.set_xlabel("cabins N")
         ax.set_ylabel("closed-loop cabin-steps per second")
-        ax.set_title(f"Batched closed loop on {os.cpu_count()} CPU cores (saturates at N = {saturation})", fontsize=9)
+        ax.set_title(
+            f"Batched closed loop on {os.cpu_count()} CPU cores (saturates at N = {saturation})",
+            fontsize=9,
+        )
         ax.grid(True, which="both", alpha=0.3)
         fig.tight_layout()
         Path(plot).parent.mkdir(parents=True, exist_ok=True)
         fig.savefig(plot, dpi=110)
-    return {"scaling": out, "scaling_saturates_at_n": saturation, "scaling_plot": str(plot) if plot else None}
+    return {
+        "scaling": out,
+        "scaling_saturates_at_n": saturation,
+        "scaling_plot": str(plot) if plot else None,
+    }
 
 
 def warp_batch_throughput(n=None, steps=None, device=None):
-    """Closed-loop cabin-steps/s of the MuJoCo Warp batch (record=False) on ``device`` (Warp's preferred one:
-    a GPU if there is one), and which device gave the figure. N = 4096 cabins and 1000 steps on a GPU (the
-    goal there: >= 1e6 steps/s), 64 and 100 on Warp's CPU device (one thread: ~0.2 ms + ~25 us per cabin a step). A warm-up run
-    compiles or loads the kernels first; the figure times the steps and the final copy, not the set-up."""
+    """Closed-loop cabin-steps/s of the MuJoCo Warp batch (record=False) on ``device`` (Warp's
+    preferred one: a GPU if there is one), and which device gave the figure. N = 4096 cabins and
+    1000 steps on a GPU (the goal there: >= 1e6 steps/s), 64 and 100 on Warp's CPU device (one
+    thread: ~0.2 ms + ~25 us per cabin a step). A warm-up run compiles or loads the kernels first;
+    the figure times the steps and the final copy, not the set-up."""
     from tensegrity_mj.compiled import warp_batch as wb
     from tensegrity_mj.errors import TensegrityError
     from tensegrity_mj.model.design import Design
@@ -150,15 +174,27 @@ def warp_batch_throughput(n=None, steps=None, device=None):
     try:
         where = wb.device_name(device)
     except TensegrityError as exc:
-        return {"warp_device": None, "warp_batch_steps_per_s": None, "warp_n": n, "warp_error": str(exc)}
+        return {
+            "warp_device": None,
+            "warp_batch_steps_per_s": None,
+            "warp_n": n,
+            "warp_error": str(exc),
+        }
     gpu = where.startswith("cuda")
     n = n or (4096 if gpu else 64)
     steps = steps or (1000 if gpu else 100)
     d = Design.paper()
     run_batch([d] * 2, d, duration=0.002, backend="mujoco-warp", device=where, record=False)
-    b = run_batch([d] * n, d, duration=steps * 1e-3, backend="mujoco-warp", device=where, record=False)
-    return {"warp_device": b.device, "warp_batch_steps_per_s": b.steps / b.wall_s, "warp_n": n, "warp_steps": steps,
-            "warp_precision": b.precision}
+    b = run_batch(
+        [d] * n, d, duration=steps * 1e-3, backend="mujoco-warp", device=where, record=False
+    )
+    return {
+        "warp_device": b.device,
+        "warp_batch_steps_per_s": b.steps / b.wall_s,
+        "warp_n": n,
+        "warp_steps": steps,
+        "warp_precision": b.precision,
+    }
 
 
 def bounds(sample=50, repeats=1, seed=0):
@@ -181,20 +217,29 @@ def bounds(sample=50, repeats=1, seed=0):
     pick = rng.choice(len(poses), size=sample, replace=False)
     masses = rng.choice(grid.masses, size=sample)
     t = time.perf_counter()
-    vals = [naive_point_values(d, q_g, (1, 2, 3, 4, 5, 6), poses[i], mu) for i, mu in zip(pick, masses)]
+    vals = [
+        naive_point_values(d, q_g, (1, 2, 3, 4, 5, 6), poses[i], mu)
+        for i, mu in zip(pick, masses, strict=False)
+    ]
     per_point = (time.perf_counter() - t) / sample
     # identical maxima: the naive evaluation at the argmax of beta3 and at the grid's extremes
     q_arg, mu_arg = b.argmax_beta3
     naive_at_arg = naive_point_values(d, q_g, (1, 2, 3, 4, 5, 6), q_arg, mu_arg)[3]
-    return {"bounds_grid_s": fast_s, "bounds_naive_extrapolated_s": per_point * b.n_points,
-            "bounds_ratio": per_point * b.n_points / fast_s, "bounds_n_points": b.n_points,
-            "bounds_beta3": b.beta3, "bounds_naive_beta3_at_argmax": naive_at_arg,
-            "bounds_beta3_rel_diff": abs(naive_at_arg - b.beta3) / b.beta3,
-            "bounds_sample_max_below_beta3": bool(max(v[3] for v in vals) <= b.beta3 * (1 + 1e-12))}
+    return {
+        "bounds_grid_s": fast_s,
+        "bounds_naive_extrapolated_s": per_point * b.n_points,
+        "bounds_ratio": per_point * b.n_points / fast_s,
+        "bounds_n_points": b.n_points,
+        "bounds_beta3": b.beta3,
+        "bounds_naive_beta3_at_argmax": naive_at_arg,
+        "bounds_beta3_rel_diff": abs(naive_at_arg - b.beta3) / b.beta3,
+        "bounds_sample_max_below_beta3": bool(max(v[3] for v in vals) <= b.beta3 * (1 + 1e-12)),
+    }
 
 
 def analytic_rhs(n=2000, repeats=3):
-    """The numpy analytic model's right-hand side q̈ = M⁻¹(u − C q̇ − F), evaluations per second at one state."""
+    """The numpy analytic model's right-hand side q̈ = M⁻¹(u − C q̇ − F), evaluations per second at
+    one state."""
     from analytic.dynamics import AnalyticModel
     from tensegrity_mj.model.design import Design
 
@@ -212,8 +257,8 @@ def analytic_rhs(n=2000, repeats=3):
 
 
 def _analytic_closed_loop(integrator: str, fast: bool, duration: float):
-    """A function timing the elevator onset on the analytic plant (``integrator``), on the compiled fast
-    path or the reference loop; it returns simulated seconds per wall-clock second."""
+    """A function timing the elevator onset on the analytic plant (``integrator``), on the compiled
+    fast path or the reference loop; it returns simulated seconds per wall-clock second."""
     from tensegrity_mj.compiled.closed_loop import run_closed_loop
     from tensegrity_mj.control import TrackingController
     from tensegrity_mj.studies import experiments as ex
@@ -225,18 +270,26 @@ def _analytic_closed_loop(integrator: str, fast: bool, duration: float):
     def one():
         s.plant.reset(q0, qd0)
         t = time.perf_counter()
-        r = run_closed_loop(s.plant, controller, s.desired, s.domain, bar_diameter=2 * s.nominal.bar_radius,
-                            t_end=duration, fast=fast)
+        r = run_closed_loop(
+            s.plant,
+            controller,
+            s.desired,
+            s.domain,
+            bar_diameter=2 * s.nominal.bar_radius,
+            t_end=duration,
+            fast=fast,
+        )
         return (len(r.t) - 1) * s.plant.dt / (time.perf_counter() - t)
 
     return one
 
 
 def analytic_speed(repeats=3, duration=2.0):
-    """The analytic plant's real-time factor (compiled RK4, read every 1 ms step, as the loop reads it), the
-    closed loop on it — the compiled fast path, and beside it the reference loop (per-step Python around the
-    plant) on the same plant, and the reference loop on the DOP853 plant (the tight-tolerance reference) — and
-    the validation reference's cost (DOP853 at 1e-13 over a free response), each the median of ``repeats``."""
+    """The analytic plant's real-time factor (compiled RK4, read every 1 ms step, as the loop reads
+    it), the closed loop on it — the compiled fast path, and beside it the reference loop (per-step
+    Python around the plant) on the same plant, and the reference loop on the DOP853 plant (the
+    tight-tolerance reference) — and the validation reference's cost (DOP853 at 1e-13 over a free
+    response), each the median of ``repeats``."""
     from analytic.statics import equilibrium
     from tensegrity_mj.model.design import Design
     from tensegrity_mj.plants.analytic_plant import realtime_factor
@@ -244,8 +297,11 @@ def analytic_speed(repeats=3, duration=2.0):
 
     d = Design.paper()
     plant = [realtime_factor(d, duration=duration) for _ in range(repeats)]
-    loops = {"fast": _analytic_closed_loop("rk4", True, duration), "reference": _analytic_closed_loop("rk4", False, duration),
-             "dop853": _analytic_closed_loop("dop853", False, duration)}
+    loops = {
+        "fast": _analytic_closed_loop("rk4", True, duration),
+        "reference": _analytic_closed_loop("rk4", False, duration),
+        "dop853": _analytic_closed_loop("dop853", False, duration),
+    }
     loops["fast"]()  # warm-up: loads (or compiles) the kernels outside the timing
     rtf = {k: [] for k in loops}
     for _ in range(repeats):  # interleaved
@@ -261,15 +317,18 @@ def analytic_speed(repeats=3, duration=2.0):
         return (time.perf_counter() - t) / duration
 
     step_us = {k: 1e-3 / v * 1e6 for k, v in rtf.items()}  # 1 ms steps
-    return {"analytic_realtime_factor": statistics.median(p["analytic_realtime_factor"] for p in plant),
-            "analytic_plant_integrator": plant[0]["integrator"], "analytic_plant_compiled": plant[0]["compiled"],
-            "analytic_closed_loop_realtime_factor": rtf["fast"],
-            "analytic_closed_loop_realtime_factor_reference_loop": rtf["reference"],
-            "analytic_closed_loop_fast_vs_reference_ratio": rtf["fast"] / rtf["reference"],
-            "analytic_closed_loop_step_us": step_us["fast"],
-            "analytic_closed_loop_reference_loop_step_us": step_us["reference"],
-            "analytic_closed_loop_realtime_factor_dop853": rtf["dop853"],
-            "analytic_reference_s_per_sim_s": _median(ref, repeats)}
+    return {
+        "analytic_realtime_factor": statistics.median(p["analytic_realtime_factor"] for p in plant),
+        "analytic_plant_integrator": plant[0]["integrator"],
+        "analytic_plant_compiled": plant[0]["compiled"],
+        "analytic_closed_loop_realtime_factor": rtf["fast"],
+        "analytic_closed_loop_realtime_factor_reference_loop": rtf["reference"],
+        "analytic_closed_loop_fast_vs_reference_ratio": rtf["fast"] / rtf["reference"],
+        "analytic_closed_loop_step_us": step_us["fast"],
+        "analytic_closed_loop_reference_loop_step_us": step_us["reference"],
+        "analytic_closed_loop_realtime_factor_dop853": rtf["dop853"],
+        "analytic_reference_s_per_sim_s": _median(ref, repeats),
+    }
 
 
 def statics(repeats=3):
@@ -313,18 +372,22 @@ def workspace_speed(n=20000, repeats=3, workers=(1, 2)):
     for label, active in (("all", ws.ALL_TENDONS), ("six", ws.PAPER_SIX)):
         chk = ws.PoseChecker(d, ws.WorkspaceSettings(active=active))
         for named in (True, False):
+
             def run(chk=chk, named=named):
                 t = time.perf_counter()
                 chk.classify(poses, name=named)
                 return time.perf_counter() - t
+
             out[f"{label}{'_named' if named else ''}"] = n / _median(run, repeats)
     by_workers = {}
     for w in workers:
         ex = ws.Executor("local", workers=w, chunk=max(1, n // (2 * w)))
+
         def run_pool(ex=ex):
             t = time.perf_counter()
             ex.classify(d, ws.WorkspaceSettings(), poses, name=False)
             return time.perf_counter() - t
+
         by_workers[str(w)] = n / _median(run_pool, repeats)
 
     def ranges():
@@ -341,9 +404,12 @@ def workspace_speed(n=20000, repeats=3, workers=(1, 2)):
             distribute(A, A @ tg + 1.0, 50.0, 1e4, tg, closest=True)
         return (time.perf_counter() - t) / k * 1e6
 
-    return {"workspace_poses_per_s": out, "workspace_poses_per_s_by_workers": by_workers,
-            "workspace_ranges_s": _median(ranges, repeats),
-            "tension_distribution_call_us": _median(one_call, repeats)}
+    return {
+        "workspace_poses_per_s": out,
+        "workspace_poses_per_s_by_workers": by_workers,
+        "workspace_ranges_s": _median(ranges, repeats),
+        "tension_distribution_call_us": _median(one_call, repeats),
+    }
 
 
 def sweep_scaling(workers=(1, 2), grid="40:80:4", delta="40:70:3"):
@@ -369,7 +435,8 @@ for ac, man in json.loads(sys.argv[1]):
     i = run.cue.info
     out[f"{ac}/{man}"] = {"wall_per_sim_s": wall / run.duration,
                           **{k[:-2] + "_per_sim_s": v / run.duration for k, v in run.wall.items()},
-                          "update_mean_ms": 1e3 * i["solve_time_mean_s"], "update_p99_ms": 1e3 * i["solve_time_p99_s"],
+                          "update_mean_ms": 1e3 * i["solve_time_mean_s"],
+                          "update_p99_ms": 1e3 * i["solve_time_p99_s"],
                           "update_max_ms": 1e3 * i["solve_time_max_s"], "updates": i["updates"],
                           "fallbacks": i["fallbacks"], "solver_status": i["solver_status"]}
 print(json.dumps(out))
@@ -377,9 +444,10 @@ print(json.dumps(out))
 
 
 def flight_realtime(duration=60.0, flights=(("c172p", "turbulence"), ("A320", "turbulence"))):
-    """Whole flights with MPC cueing (aircraft, cueing, closed loop, metrics) by the wall clock, single-threaded:
-    a child process with numba's, OpenMP's and BLAS's pools capped at one thread. Wall seconds per simulated
-    second (below 1: faster than real time), per stage, and the MPC's update-time distribution."""
+    """Whole flights with MPC cueing (aircraft, cueing, closed loop, metrics) by the wall clock,
+    single-threaded: a child process with numba's, OpenMP's and BLAS's pools capped at one thread.
+    Wall seconds per simulated second (below 1: faster than real time), per stage, and the MPC's
+    update-time distribution."""
     import subprocess
 
     try:
@@ -387,11 +455,25 @@ def flight_realtime(duration=60.0, flights=(("c172p", "turbulence"), ("A320", "t
         import osqp  # noqa: F401
     except ImportError:
         return {"flight_realtime": "needs the flight extra"}
-    env = dict(os.environ, NUMBA_NUM_THREADS="1", OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1")
-    res = subprocess.run([sys.executable, "-c", FLIGHT_CHILD, json.dumps(flights), str(duration)], env=env,
-                         capture_output=True, text=True, check=True)
+    env = dict(
+        os.environ,
+        NUMBA_NUM_THREADS="1",
+        OMP_NUM_THREADS="1",
+        OPENBLAS_NUM_THREADS="1",
+        MKL_NUM_THREADS="1",
+    )
+    res = subprocess.run(
+        [sys.executable, "-c", FLIGHT_CHILD, json.dumps(flights), str(duration)],
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     per = json.loads(res.stdout)
-    return {"flight_realtime": per, "flight_mpc_wall_per_sim_s_max": max(v["wall_per_sim_s"] for v in per.values())}
+    return {
+        "flight_realtime": per,
+        "flight_mpc_wall_per_sim_s_max": max(v["wall_per_sim_s"] for v in per.values()),
+    }
 
 
 def _serve_child(args, timeout=300.0):
@@ -564,9 +646,15 @@ def serve_soak(duration=600.0, rate_hz=120.0, rss_every=10.0):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="tiny sizes (smoke test)")
-    ap.add_argument("--out", default="out/bench", help="folder for the bench's figures (default out/bench)")
-    ap.add_argument("--only", choices=("serve",), default=None,
-                    help="one section only: serve (the live server's latency, late steps, soak)")
+    ap.add_argument(
+        "--out", default="out/bench", help="folder for the bench's figures (default out/bench)"
+    )
+    ap.add_argument(
+        "--only",
+        choices=("serve",),
+        default=None,
+        help="one section only: serve (the live server's latency, late steps, soak)",
+    )
     args = ap.parse_args(argv)
     q = args.quick
     if args.only == "serve":
@@ -576,38 +664,80 @@ def main(argv=None) -> int:
         print(json.dumps(res, indent=1))
         return 0
     from tensegrity_mj.compiled import kernels
-
     from tensegrity_mj.provenance import package_versions
 
-    res = {"cpus": os.cpu_count(), "numba_kernels": kernels.enabled(),
-           "versions": package_versions(["tensegrity-mj", "mujoco", "numpy", "scipy", "numba", "mujoco-warp",
-                                         "warp-lang", "jsbsim", "osqp"])}
+    res = {
+        "cpus": os.cpu_count(),
+        "numba_kernels": kernels.enabled(),
+        "versions": package_versions(
+            [
+                "tensegrity-mj",
+                "mujoco",
+                "numpy",
+                "scipy",
+                "numba",
+                "mujoco-warp",
+                "warp-lang",
+                "jsbsim",
+                "osqp",
+            ]
+        ),
+    }
     if not kernels.enabled():
-        print(json.dumps({"error": "the benchmarks time the compiled fast path: pip install 'tensegrity-mj[perf]'"}))
+        print(
+            json.dumps(
+                {
+                    "error": (
+                        "the benchmarks time the compiled fast "
+                        "path: pip install 'tensegrity-mj[perf]'"
+                    )
+                }
+            )
+        )
         return 2
     raw, loop = raw_and_closed_loop(steps=50 if q else 3000, repeats=1 if q else 7)
     res.update(raw_step_us=raw, closed_loop_step_us=loop, closed_loop_vs_bare_ratio=loop / raw)
-    res.update(batch_throughput(ns=(2, 4) if q else (64, 256), duration=0.02 if q else 0.5, repeats=1 if q else 3))
-    res.update(scaling(ns=(1, 4) if q else (1, 4, 16, 64, 256, 1024, 4096), cabin_steps=200 if q else 1e5,
-                       repeats=1 if q else 3,
-                       plot=None if q else Path(args.out) / "scaling.png"))
+    res.update(
+        batch_throughput(
+            ns=(2, 4) if q else (64, 256), duration=0.02 if q else 0.5, repeats=1 if q else 3
+        )
+    )
+    res.update(
+        scaling(
+            ns=(1, 4) if q else (1, 4, 16, 64, 256, 1024, 4096),
+            cabin_steps=200 if q else 1e5,
+            repeats=1 if q else 3,
+            plot=None if q else Path(args.out) / "scaling.png",
+        )
+    )
     res.update(warp_batch_throughput(n=2 if q else None, steps=5 if q else None))
     res.update(bounds(sample=3 if q else 50))
     res.update(analytic_rhs(n=20 if q else 2000, repeats=1 if q else 3))
     res.update(analytic_speed(repeats=1 if q else 3, duration=0.05 if q else 2.0))
-    # the MuJoCo closed loop's step against the DOP853 analytic plant's on the reference loop (both measured above)
-    res["wall_ratio_mujoco_over_analytic"] = res["closed_loop_step_us"] / (1e6 * 1e-3 / res[
-        "analytic_closed_loop_realtime_factor_dop853"])
+    # the MuJoCo closed loop's step against the DOP853 analytic plant's on the reference loop (both
+    # measured above)
+    res["wall_ratio_mujoco_over_analytic"] = res["closed_loop_step_us"] / (
+        1e6 * 1e-3 / res["analytic_closed_loop_realtime_factor_dop853"]
+    )
     res.update(statics(repeats=1 if q else 3))
-    res.update(flight_realtime(duration=1.0 if q else 60.0, flights=(("c172p", "turn"),) if q else
-                               (("c172p", "turbulence"), ("A320", "turbulence"))))
-    res.update(workspace_speed(n=200 if q else 20000, repeats=1 if q else 3,
-                               workers=(1,) if q else (1, 2)))
+    res.update(
+        flight_realtime(
+            duration=1.0 if q else 60.0,
+            flights=(("c172p", "turn"),)
+            if q
+            else (("c172p", "turbulence"), ("A320", "turbulence")),
+        )
+    )
+    res.update(
+        workspace_speed(n=200 if q else 20000, repeats=1 if q else 3, workers=(1,) if q else (1, 2))
+    )
     res.update(serve_latency(duration=3.0 if q else 60.0))
     res.update(serve_soak(duration=4.0 if q else 600.0))
-    res["sweep_designs_per_s_by_workers"] = sweep_scaling(workers=(1,) if q else (1, 2),
-                                                          grid="60:60:1" if q else "40:80:4",
-                                                          delta="60:60:1" if q else "40:70:3")
+    res["sweep_designs_per_s_by_workers"] = sweep_scaling(
+        workers=(1,) if q else (1, 2),
+        grid="60:60:1" if q else "40:80:4",
+        delta="60:60:1" if q else "40:70:3",
+    )
     print(json.dumps(res, indent=1))
     return 0
 

@@ -1,4 +1,5 @@
-"""tensegrity-mj: the tensegrity flight simulator in MuJoCo, with an independent analytic cross-check.
+"""tensegrity-mj: the tensegrity flight simulator in MuJoCo, with an independent analytic
+cross-check.
 
 Subpackages by stage of the data flow (no import from a later stage to an earlier one):
 :mod:`.model` (the Design, prestress, geometry, coordinates, MJCF generator, scene, meshes),

@@ -52,8 +52,14 @@ class AllTendonController:
 
     active = ALL_TENDONS
 
-    def __init__(self, params: ControllerParams, u0, reference_tensions, stiffness,
-                 limits: TensionLimits | None = None):
+    def __init__(
+        self,
+        params: ControllerParams,
+        u0,
+        reference_tensions,
+        stiffness,
+        limits: TensionLimits | None = None,
+    ):
         self.law = RobustLaw(params)
         self.params = params
         self.limits = limits or TensionLimits()
@@ -64,8 +70,9 @@ class AllTendonController:
             raise ControllerError("stiffness must be positive and finite (N)")
 
     @classmethod
-    def designed(cls, setup: ControllerSetup,
-                 limits: TensionLimits | None = None) -> AllTendonController:
+    def designed(
+        cls, setup: ControllerSetup, limits: TensionLimits | None = None
+    ) -> AllTendonController:
         """The controller designed on the nominal plant at rest at its equilibrium (``setup``)."""
         eq = setup.equilibrium
         k = np.full(12, float(setup.design.stiffness))
@@ -85,11 +92,24 @@ class AllTendonController:
 
     def __call__(self, reading, desired: DesiredState) -> TendonCommand:
         r = reading
-        c = self.commands(r.q[None], r.qd[None], r.lengths[None], r.jacobian[None],
-                          desired.q[None], desired.qd[None], desired.qdd[None])
-        return TendonCommand(c.rest_lengths[0], c.spring_rates[0], c.slack[0],
-                             c.requested_tensions[0], c.control[0], float(c.condition[0]),
-                             bool(c.infeasible[0]))
+        c = self.commands(
+            r.q[None],
+            r.qd[None],
+            r.lengths[None],
+            r.jacobian[None],
+            desired.q[None],
+            desired.qd[None],
+            desired.qdd[None],
+        )
+        return TendonCommand(
+            c.rest_lengths[0],
+            c.spring_rates[0],
+            c.slack[0],
+            c.requested_tensions[0],
+            c.control[0],
+            float(c.condition[0]),
+            bool(c.infeasible[0]),
+        )
 
 
 def _vector(name: str, value, size: int) -> np.ndarray:

@@ -23,11 +23,14 @@ from .errors import TensegrityError
 RECORD_BYTES_PER_STEP = 604  #: RunResult's histories per plant step
 DESIRED_BYTES_PER_STEP = 8 * (1 + 3 * 6)  #: t, q^d, q̇^d, q̈^d
 WORKING_FACTOR = 2.0  #: the loop's buffers and the summaries' temporaries, on top of what is kept
-FLIGHT_BYTES_PER_SAMPLE = 600  #: per aircraft sample: its motion, stimuli, perceived signals, MPC reference
+FLIGHT_BYTES_PER_SAMPLE = (
+    600  #: per aircraft sample: its motion, stimuli, perceived signals, MPC reference
+)
 
 
 def bytes_per_step() -> float:
-    """Estimated peak bytes per plant step of a closed-loop run (histories, desired motion, working copies)."""
+    """Estimated peak bytes per plant step of a closed-loop run (histories, desired motion, working
+    copies)."""
     return WORKING_FACTOR * (RECORD_BYTES_PER_STEP + DESIRED_BYTES_PER_STEP)
 
 
@@ -43,8 +46,13 @@ def _meminfo_available() -> int | None:
 
 def _cgroup_room() -> int | None:
     """What the cgroup (v2, else v1) still allows this process's group, or None without a limit."""
-    for limit, used in (("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory.current"),
-                        ("/sys/fs/cgroup/memory/memory.limit_in_bytes", "/sys/fs/cgroup/memory/memory.usage_in_bytes")):
+    for limit, used in (
+        ("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory.current"),
+        (
+            "/sys/fs/cgroup/memory/memory.limit_in_bytes",
+            "/sys/fs/cgroup/memory/memory.usage_in_bytes",
+        ),
+    ):
         try:
             text = Path(limit).read_text().strip()
             if text == "max" or int(text) >= 1 << 60:
@@ -56,7 +64,8 @@ def _cgroup_room() -> int | None:
 
 
 def available_memory() -> int | None:
-    """Bytes a new run may use here: the least of MemAvailable, the cgroup's room and RLIMIT_AS (None: unknown)."""
+    """Bytes a new run may use here: the least of MemAvailable, the cgroup's room and RLIMIT_AS
+    (None: unknown)."""
     candidates = [_meminfo_available(), _cgroup_room()]
     try:
         import resource
@@ -78,18 +87,28 @@ def _gb(n: float) -> str:
     return f"{n / 1e9:.3g} GB"
 
 
-def require_fits(what: str, seconds: float, bytes_per_second: float, way_out: str, *,
-                 available: int | None = None) -> None:
-    """Raise a one-line :class:`TensegrityError` if ``seconds`` of ``what`` at ``bytes_per_second`` would not fit.
+def require_fits(
+    what: str,
+    seconds: float,
+    bytes_per_second: float,
+    way_out: str,
+    *,
+    available: int | None = None,
+) -> None:
+    """Raise a one-line :class:`TensegrityError` if ``seconds`` of ``what`` at ``bytes_per_second``
+    would not fit.
 
-    ``way_out`` completes the sentence "... at most N s fits: ``way_out``" (e.g. "fly a shorter --duration").
-    ``available`` defaults to :func:`available_memory`; unknown memory is not refused.
+    ``way_out`` completes the sentence "... at most N s fits: ``way_out``" (e.g. "fly a
+    shorter --duration"). ``available`` defaults to :func:`available_memory`; unknown memory is not
+    refused.
     """
     room = available_memory() if available is None else available
     need = seconds * bytes_per_second
     if room is None or need <= room:
         return
     fits = math.floor(room / bytes_per_second)
-    raise TensegrityError(f"{what} of {seconds:.3g} s would need about {_gb(need)} ({bytes_per_second / 1e6:.3g} MB "
-                          f"per simulated second) and {_gb(room)} are available: at most about {fits:.3g} s fits; "
-                          f"{way_out}")
+    raise TensegrityError(
+        f"{what} of {seconds:.3g} s would need about {_gb(need)} ({bytes_per_second / 1e6:.3g} MB "
+        f"per simulated second) and {_gb(room)} are available: at most about {fits:.3g} s fits; "
+        f"{way_out}"
+    )

@@ -58,7 +58,9 @@ def nonnegative(name: str, value, unit: str | None = None, *, error=TensegrityEr
 
 def whole(name: str, value, minimum: int | None = None, *, error=TensegrityError) -> int:
     """An int (not a bool, not a float) >= ``minimum``."""
-    if isinstance(value, bool) or not hasattr(value, "__index__"):  # int and numpy integers have __index__
+    if isinstance(value, bool) or not hasattr(
+        value, "__index__"
+    ):  # int and numpy integers have __index__
         raise error(f"{name} must be an integer, got {value!r}")
     v = int(value)
     if minimum is not None and v < minimum:
@@ -67,7 +69,8 @@ def whole(name: str, value, minimum: int | None = None, *, error=TensegrityError
 
 
 def cli_number(unit: str):
-    """An argparse ``type`` for a finite number in ``unit``: 'expected a (finite) number (unit), got ...'."""
+    """An argparse ``type`` for a finite number in ``unit``: 'expected a (finite) number (unit), got
+    ...'."""
     import argparse
 
     def parse(text: str) -> float:

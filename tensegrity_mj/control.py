@@ -42,7 +42,9 @@ def _as_matrix(name: str, value) -> np.ndarray:
     elif a.shape == (6,):
         a = np.diag(a)
     if a.shape != (6, 6) or not np.all(np.isfinite(a)):
-        raise ControllerError(f"{name} must be a finite scalar, 6-vector or 6x6 matrix, got shape {a.shape}")
+        raise ControllerError(
+            f"{name} must be a finite scalar, 6-vector or 6x6 matrix, got shape {a.shape}"
+        )
     if not np.allclose(a, a.T, rtol=0, atol=1e-12 * np.abs(a).max()):
         raise ControllerError(f"{name} must be symmetric")
     return a
@@ -70,24 +72,40 @@ class ControllerParams:
         return cls()
 
     @classmethod
-    def design_for(cls, beta, *, gamma: float = 25.0, r: float = 0.2, margin: float = 1e-4) -> ControllerParams:
+    def design_for(
+        cls, beta, *, gamma: float = 25.0, r: float = 0.2, margin: float = 1e-4
+    ) -> ControllerParams:
         """The least gains that satisfy eq 42 for bounds ``beta`` (with a relative ``margin``)."""
         b0, b1 = float(beta[0]), float(beta[1])
         q = gamma * b1 * (1 + margin)
         eps = (gamma * r) ** 2 * q * b0 / b1 * (1 - margin)
-        return cls(gamma=gamma, r=r, beta=tuple(float(b) for b in beta), epsilon=eps, Lambda=gamma * (1 + margin), Q=q)
+        return cls(
+            gamma=gamma,
+            r=r,
+            beta=tuple(float(b) for b in beta),
+            epsilon=eps,
+            Lambda=gamma * (1 + margin),
+            Q=q,
+        )
 
     def __post_init__(self) -> None:
         for name in ("gamma", "r", "epsilon"):
-            object.__setattr__(self, name, positive(name, getattr(self, name), error=ControllerError))
+            object.__setattr__(
+                self, name, positive(name, getattr(self, name), error=ControllerError)
+            )
         try:
             beta = tuple(positive("beta", b, error=ControllerError) for b in self.beta)
         except (ControllerError, TypeError):
             beta = ()
         if len(beta) != 4:
-            raise ControllerError(f"beta must be four positive finite bounds (beta0..beta3), got {self.beta!r}")
+            raise ControllerError(
+                f"beta must be four positive finite bounds (beta0..beta3), got {self.beta!r}"
+            )
         if beta[0] > beta[1]:
-            raise ControllerError(f"beta0 <= beta1 is required (eq 40: beta0 I <= M <= beta1 I), got {beta[0]} > {beta[1]}")
+            raise ControllerError(
+                "beta0 <= beta1 is required (eq 40: beta0 I "
+                f"<= M <= beta1 I), got {beta[0]} > {beta[1]}"
+            )
         object.__setattr__(self, "beta", beta)
         q, lam = self.Q_matrix, self.Lambda_matrix
         b0, b1 = beta[0], beta[1]
@@ -96,14 +114,20 @@ class ControllerParams:
         # eq 42
         if not q_min > self.gamma * b1:
             raise ControllerError(
-                f"Q must satisfy Q > gamma*beta1*I (eq 42): lambda_min(Q) = {q_min:.6g} <= {self.gamma * b1:.6g}")
+                "Q must satisfy Q > gamma*beta1*I (eq 42): "
+                f"lambda_min(Q) = {q_min:.6g} <= {self.gamma * b1:.6g}"
+            )
         eps_max = (self.gamma * self.r) ** 2 * q_min * b0 / b1
         if self.epsilon > eps_max:
             raise ControllerError(
-                f"epsilon must satisfy 0 < epsilon <= (gamma r)^2 lambda_min(Q) beta0/beta1 = {eps_max:.6g} (eq 42), "
-                f"got {self.epsilon:.6g}")
+                "epsilon must satisfy 0 < epsilon <= (gamma r)^2 lambda_min(Q) "
+                f"beta0/beta1 = {eps_max:.6g} (eq 42), got {self.epsilon:.6g}"
+            )
         if not lam_min > self.gamma:
-            raise ControllerError(f"Lambda must satisfy Lambda > gamma*I (eq 42): lambda_min = {lam_min:.6g} <= {self.gamma:g}")
+            raise ControllerError(
+                "Lambda must satisfy Lambda > gamma*I (eq 42): "
+                f"lambda_min = {lam_min:.6g} <= {self.gamma:g}"
+            )
 
     @property
     def Q_matrix(self) -> np.ndarray:
@@ -130,7 +154,9 @@ class ControllerParams:
 
     def guarantee(self, t, q_err0: float, q_err_dot0: float) -> np.ndarray:
         """Right-hand side of eq 39: (c1‖q̃0‖ + c2‖q̃̇0‖) e^{−γ t} + r."""
-        return (self.c1 * q_err0 + self.c2 * q_err_dot0) * np.exp(-self.gamma * np.asarray(t)) + self.r
+        return (self.c1 * q_err0 + self.c2 * q_err_dot0) * np.exp(
+            -self.gamma * np.asarray(t)
+        ) + self.r
 
 
 class RobustLaw:
@@ -158,7 +184,10 @@ class RobustLaw:
         nu_dot = qdd_des - (lam @ qd_err[..., None])[..., 0]
         eta = qd_err + lq
         rho = self.beta1 * _norm(nu_dot) + self.beta2 * _norm(qd) * _norm(nu) + self.beta3
-        return -(gain @ eta[..., None])[..., 0] - (rho * rho / (rho * _norm(eta) + self.epsilon))[..., None] * eta
+        return (
+            -(gain @ eta[..., None])[..., 0]
+            - (rho * rho / (rho * _norm(eta) + self.epsilon))[..., None] * eta
+        )
 
 
 class RobustTracker(RobustLaw):
@@ -178,7 +207,9 @@ class RobustTracker(RobustLaw):
     def __init__(self, params: ControllerParams, active, u0, stiffness):
         active = tuple(int(a) for a in active)
         if len(active) != 6 or len(set(active)) != 6 or not all(1 <= a <= 12 for a in active):
-            raise ControllerError(f"the active set must be six distinct tendon numbers in 1..12, got {list(active)}")
+            raise ControllerError(
+                f"the active set must be six distinct tendon numbers in 1..12, got {list(active)}"
+            )
         u0 = np.asarray(u0, dtype=float)
         if u0.shape != (6,) or not np.all(np.isfinite(u0)):
             raise ControllerError(f"u0 must be 6 finite numbers, got {u0!r}")
@@ -188,7 +219,9 @@ class RobustTracker(RobustLaw):
         self.u0 = u0
         self.k = np.broadcast_to(np.asarray(stiffness, dtype=float), (6,)).copy()
 
-    def active_tensions(self, u, a_active, *, singular: str = "raise") -> tuple[np.ndarray, np.ndarray]:
+    def active_tensions(
+        self, u, a_active, *, singular: str = "raise"
+    ) -> tuple[np.ndarray, np.ndarray]:
         """T^a = A^a(q)⁻¹ (u0 − u) (eq 37) and the 1-norm condition number ‖A^a‖₁‖A^a⁻¹‖₁.
 
         ``a_active`` (..., 6, 6) holds the active columns of A(q). One inverse serves both the
@@ -202,14 +235,17 @@ class RobustTracker(RobustLaw):
         if bad.any():
             if singular != "nan":
                 rows = np.nonzero(np.atleast_1d(bad))[0].tolist()
-                raise ControllerError(f"the active set {list(self.active)} is singular (A^a has no inverse)"
-                                      + (f" for cabins {rows}" if a_active.ndim > 2 else ""))
+                raise ControllerError(
+                    f"the active set {list(self.active)} is singular (A^a has no inverse)"
+                    + (f" for cabins {rows}" if a_active.ndim > 2 else "")
+                )
             inv = np.where(bad[..., None, None], np.nan, inv)
         cond = np.abs(a_active).sum(axis=-2).max(axis=-1) * np.abs(inv).sum(axis=-2).max(axis=-1)
         return (inv @ (self.u0 - u)[..., None])[..., 0], cond
 
     def rest_lengths(self, tensions, lengths) -> tuple[np.ndarray, np.ndarray]:
-        """Eq 38: l_r = k l/(k + T), T clamped at 0 (l_r = l); returns (rest lengths, slack mask)."""
+        """Eq 38: l_r = k l/(k + T), T clamped at 0 (l_r = l); returns (rest lengths, slack
+        mask)."""
         slack = tensions <= 0.0
         t = np.where(slack, 0.0, tensions)
         return rest_lengths_for(t, lengths, self.k), slack
@@ -231,7 +267,9 @@ def _inverses(a) -> np.ndarray:
 
 def _norm(v) -> np.ndarray:
     """‖v‖ over the last axis as sqrt(Σ v²), row by row the same for any number of rows."""
-    return np.sqrt(np.vecdot(v, v)) if hasattr(np, "vecdot") else np.sqrt(np.einsum("...i,...i", v, v))
+    return (
+        np.sqrt(np.vecdot(v, v)) if hasattr(np, "vecdot") else np.sqrt(np.einsum("...i,...i", v, v))
+    )
 
 
 # ---------------------------------------------------------------------------------------- protocol
@@ -247,7 +285,8 @@ class DesiredState:
 
 @dataclasses.dataclass
 class TendonCommand:
-    """What a controller returns each step: all 12 rest lengths and spring rates, plus what it knows.
+    """What a controller returns each step: all 12 rest lengths and spring rates, plus what it
+    knows.
 
     ``slack`` marks tendons the controller asked to go slack (it could not pull them); the
     loop records them as slack faults. ``infeasible`` says that no tensions within the
@@ -266,21 +305,28 @@ class TendonCommand:
 
 
 def command_problem(values: np.ndarray) -> str | None:
-    """What is wrong with a command vector that must hold 12 positive finite numbers (rest lengths, spring
-    rates), in words naming the tendons; None when nothing is."""
+    """What is wrong with a command vector that must hold 12 positive finite numbers (rest lengths,
+    spring rates), in words naming the tendons; None when nothing is."""
     if values.shape != (12,):
         return f"shape {values.shape}"
     bad = []
-    for label, mask in (("NaN", np.isnan(values)), ("infinite", np.isinf(values)), ("zero or negative", values <= 0)):
+    for label, mask in (
+        ("NaN", np.isnan(values)),
+        ("infinite", np.isinf(values)),
+        ("zero or negative", values <= 0),
+    ):
         if mask.any():
             tendons = np.nonzero(mask)[0] + 1
-            shown = ", ".join(f"t{k} = {values[k - 1]:.4g}" for k in tendons[:4]) + (", ..." if len(tendons) > 4 else "")
+            shown = ", ".join(f"t{k} = {values[k - 1]:.4g}" for k in tendons[:4]) + (
+                ", ..." if len(tendons) > 4 else ""
+            )
             bad.append(f"{label} at {len(tendons)} tendon(s) ({shown})")
     return "; ".join(bad) or None
 
 
 def controller_name(controller) -> str:
-    """How an error names a controller: its function's or its class's qualified name, with its module."""
+    """How an error names a controller: its function's or its class's qualified name, with its
+    module."""
     name = getattr(controller, "__qualname__", None) or type(controller).__qualname__
     module = getattr(controller, "__module__", None) or type(controller).__module__
     return f"{module}.{name}" if module and module != "__main__" else name
@@ -325,14 +371,16 @@ class TrackingController:
         self.active = tracker.active
         self.passive_rest_lengths = np.array(passive_rest_lengths, dtype=float)
         self.stiffness = np.broadcast_to(np.asarray(stiffness, dtype=float), (12,)).copy()
-        if self.passive_rest_lengths.shape != (12,) or not (np.isfinite(self.passive_rest_lengths).all()
-                                                             and (self.passive_rest_lengths > 0).all()):
+        if self.passive_rest_lengths.shape != (12,) or not (
+            np.isfinite(self.passive_rest_lengths).all() and (self.passive_rest_lengths > 0).all()
+        ):
             raise ControllerError("passive_rest_lengths must be 12 positive finite lengths (m)")
         if not (np.isfinite(self.stiffness).all() and (self.stiffness > 0).all()):
             raise ControllerError("stiffness must be positive and finite (N)")
 
     def commands(self, q, qd, lengths, jacobian, q_des, qd_des, qdd_des) -> TendonCommand:
-        """Tendon commands for stacks of readings (rows are cabins): fields (N, 12), (N, 6), (N,)."""
+        """Tendon commands for stacks of readings (rows are cabins): fields (N, 12), (N, 6),
+        (N,)."""
         trk = self.tracker
         act = trk.active_index
         u = trk.control(q, qd, q_des, qd_des, qdd_des)
@@ -346,7 +394,20 @@ class TrackingController:
         return TendonCommand(rest, spring_rates(self.stiffness, rest), slack, t_req, u, cond)
 
     def __call__(self, reading, desired: DesiredState) -> TendonCommand:
-        c = self.commands(reading.q[None], reading.qd[None], reading.lengths[None], reading.jacobian[None],
-                          desired.q[None], desired.qd[None], desired.qdd[None])
-        return TendonCommand(c.rest_lengths[0], c.spring_rates[0], c.slack[0], c.requested_tensions[0], c.control[0],
-                             float(c.condition[0]))
+        c = self.commands(
+            reading.q[None],
+            reading.qd[None],
+            reading.lengths[None],
+            reading.jacobian[None],
+            desired.q[None],
+            desired.qd[None],
+            desired.qdd[None],
+        )
+        return TendonCommand(
+            c.rest_lengths[0],
+            c.spring_rates[0],
+            c.slack[0],
+            c.requested_tensions[0],
+            c.control[0],
+            float(c.condition[0]),
+        )

@@ -23,7 +23,8 @@ class TensegrityError(ValueError):
     """Base of the errors for bad input or an infeasible request."""
 
 
-#: what a caller catches for bad input or an infeasible request, this package's or the analytic model's
+#: what a caller catches for bad input or an infeasible request, this package's or the analytic
+#: model's
 INPUT_ERRORS = (TensegrityError, AnalyticError)
 
 
@@ -40,7 +41,8 @@ class DesignError(TensegrityError):
 
 
 class InfeasibleError(TensegrityError):
-    """The requested configuration does not exist: a tendon goes slack, bars touch, no convergence."""
+    """The requested configuration does not exist: a tendon goes slack, bars touch, no
+    convergence."""
 
 
 class ControllerError(TensegrityError):

@@ -69,43 +69,72 @@ try:
     import gymnasium
     from gymnasium import spaces
 except ImportError:  # pragma: no cover - the extra is missing
-    raise TensegrityError("the Gymnasium environment needs gymnasium: pip install 'tensegrity-mj[gym]'") from None
+    raise TensegrityError(
+        "the Gymnasium environment needs gymnasium: pip install 'tensegrity-mj[gym]'"
+    ) from None
 
 ENV_ID = "TensegrityFlight-v0"
 ACTION_TYPES = ("rest_lengths", "rates")
 RATE_RANGE_S = 0.1  #: the whole rest-length range may be swept in this time (action_type="rates")
-MIN_REST_FRACTION = 0.25  #: lower rest-length bound as a fraction of the tendon's shortest length in D
+MIN_REST_FRACTION = (
+    0.25  #: lower rest-length bound as a fraction of the tendon's shortest length in D
+)
 DEFAULT_WEIGHTS = {"tracking": 1.0, "slack": 0.1, "bars": 1.0, "domain": 10.0}
 
 
 def tendon_length_range(design, domain) -> tuple[np.ndarray, np.ndarray]:
-    """(shortest, longest) length of each of the 12 tendons over the 64 corners and the centre of D, m."""
+    """(shortest, longest) length of each of the 12 tendons over the 64 corners and the centre of
+    D, m."""
     from .model.geometry import tendon_lengths
 
-    corners = [np.where(np.array(c), domain.upper, domain.lower) for c in itertools.product((0, 1), repeat=6)]
-    lengths = np.array([tendon_lengths(design, q) for q in [*corners, 0.5 * (domain.lower + domain.upper)]])
+    corners = [
+        np.where(np.array(c), domain.upper, domain.lower)
+        for c in itertools.product((0, 1), repeat=6)
+    ]
+    lengths = np.array(
+        [tendon_lengths(design, q) for q in [*corners, 0.5 * (domain.lower + domain.upper)]]
+    )
     return lengths.min(axis=0), lengths.max(axis=0)
 
 
 class TensegrityFlightEnv(gymnasium.Env):
-    """Fly ``scenario`` on the MuJoCo plant of ``design`` by setting the active rest lengths (module docstring)."""
+    """Fly ``scenario`` on the MuJoCo plant of ``design`` by setting the active rest lengths (module
+    docstring)."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
 
-    def __init__(self, design=None, scenario: str = "elevator", *, duration: float | None = None, active=None,
-                 action_type: str = "rest_lengths", reward_weights: dict | None = None, render_mode: str | None = None,
-                 width: int = 480, height: int = 360):
+    def __init__(
+        self,
+        design=None,
+        scenario: str = "elevator",
+        *,
+        duration: float | None = None,
+        active=None,
+        action_type: str = "rest_lengths",
+        reward_weights: dict | None = None,
+        render_mode: str | None = None,
+        width: int = 480,
+        height: int = 360,
+    ):
         from .studies.experiments import DEFAULT_DURATION, prepare_run
 
         if action_type not in ACTION_TYPES:
-            raise TensegrityError(f"action_type must be one of {', '.join(ACTION_TYPES)}, got {action_type!r}")
+            raise TensegrityError(
+                f"action_type must be one of {', '.join(ACTION_TYPES)}, got {action_type!r}"
+            )
         if render_mode not in (None, "rgb_array"):
             raise TensegrityError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         weights = {**DEFAULT_WEIGHTS, **(reward_weights or {})}
-        if set(weights) != set(DEFAULT_WEIGHTS) or not all(math.isfinite(w) and w >= 0 for w in weights.values()):
-            raise TensegrityError(f"reward_weights takes non-negative finite {', '.join(DEFAULT_WEIGHTS)}, "
-                                  f"got {reward_weights!r}")
-        self.setup = s = prepare_run(scenario, design=design, duration=duration or DEFAULT_DURATION, active=active)
+        if set(weights) != set(DEFAULT_WEIGHTS) or not all(
+            math.isfinite(w) and w >= 0 for w in weights.values()
+        ):
+            raise TensegrityError(
+                f"reward_weights takes non-negative finite {', '.join(DEFAULT_WEIGHTS)}, "
+                f"got {reward_weights!r}"
+            )
+        self.setup = s = prepare_run(
+            scenario, design=design, duration=duration or DEFAULT_DURATION, active=active
+        )
         self.plant, self.design = s.plant, s.design
         self.action_type, self.weights, self.render_mode = action_type, weights, render_mode
         self.active_index = np.array(s.active) - 1
@@ -128,7 +157,9 @@ class TensegrityFlightEnv(gymnasium.Env):
         self.rest = s.passive_rest_lengths.copy()
         self.reading = None
         #: the closed loop the env flies; its record holds the episode (``stepper.result()``)
-        self.stepper = Stepper([self.plant], self._held_action, [s.domain], bar_diameter=self.bar_diameter)
+        self.stepper = Stepper(
+            [self.plant], self._held_action, [s.domain], bar_diameter=self.bar_diameter
+        )
 
     # -- helpers -------------------------------------------------------------------------
     def desired_state(self, i: int | None = None):
@@ -149,13 +180,18 @@ class TensegrityFlightEnv(gymnasium.Env):
 
         r = self.reading
         dist = min_cross_bar_distance(r.bars) if distance is None else distance
-        return {"t": float(self.setup.desired[0][self.i]),
-                "tracking_error": float(np.linalg.norm(r.q - self.setup.desired[1][self.i])),
-                "slack": np.zeros(12, dtype=bool) if slack is None else slack, "min_bar_distance": dist, "fault": fault}
+        return {
+            "t": float(self.setup.desired[0][self.i]),
+            "tracking_error": float(np.linalg.norm(r.q - self.setup.desired[1][self.i])),
+            "slack": np.zeros(12, dtype=bool) if slack is None else slack,
+            "min_bar_distance": dist,
+            "fault": fault,
+        }
 
     # -- Gymnasium API ---------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        """At rest in the plant's equilibrium with the prestress rest lengths, step 0 (deterministic)."""
+        """At rest in the plant's equilibrium with the prestress rest lengths, step 0
+        (deterministic)."""
         super().reset(seed=seed)
         self.plant.reset_equilibrium()
         self.rest = self.setup.passive_rest_lengths.copy()
@@ -174,33 +210,62 @@ class TensegrityFlightEnv(gymnasium.Env):
         if self.action_type == "rest_lengths":
             active = np.clip(a, self.rest_low, self.rest_high)
         else:
-            active = np.clip(self.rest[self.active_index] + a * self.plant.dt, self.rest_low, self.rest_high)
+            active = np.clip(
+                self.rest[self.active_index] + a * self.plant.dt, self.rest_low, self.rest_high
+            )
         rest = self.setup.passive_rest_lengths.copy()
         rest[self.active_index] = active
         self.rest = rest
         self.stepper.step(self.desired_state())
-        if not self.stepper.advance()[0]:  # diverged: the last good observation, and the episode ends
-            return self._observation(), -self.weights["domain"], True, False, self._info(self.stepper.stop_reason())
+        if not self.stepper.advance()[
+            0
+        ]:  # diverged: the last good observation, and the episode ends
+            return (
+                self._observation(),
+                -self.weights["domain"],
+                True,
+                False,
+                self._info(self.stepper.stop_reason()),
+            )
         self.i += 1
         self.reading = r = self.stepper.reading()
         seen = self.stepper.inspect()
         kinds = {f.kind for f in seen.faults}
         err = float(np.linalg.norm(r.q - self.setup.desired[1][self.i]))
         outside = "state_left_domain" in kinds
-        near = float(np.clip((self.near_distance - seen.min_bar_distance) / (self.near_distance - self.bar_diameter),
-                             0.0, 1.0))
+        near = float(
+            np.clip(
+                (self.near_distance - seen.min_bar_distance)
+                / (self.near_distance - self.bar_diameter),
+                0.0,
+                1.0,
+            )
+        )
         w = self.weights
-        reward = -(w["tracking"] * err + w["slack"] * seen.slack.sum() / 12 + w["bars"] * near + w["domain"] * outside)
+        reward = -(
+            w["tracking"] * err
+            + w["slack"] * seen.slack.sum() / 12
+            + w["bars"] * near
+            + w["domain"] * outside
+        )
         fault = "state left D" if outside else "bars touch" if "bars_touch" in kinds else None
         terminated = fault is not None
         truncated = False
         if not terminated:
             if self.i >= self.n_steps - 1:
                 truncated, fault = True, "end of the scenario"
-            elif desired_outside(self.setup.domain, self._info()["t"], self.setup.desired[1][self.i]) is not None:
+            elif (
+                desired_outside(self.setup.domain, self._info()["t"], self.setup.desired[1][self.i])
+                is not None
+            ):
                 truncated, fault = True, "desired motion left D"
-        return self._observation(), float(reward), terminated, truncated, self._info(fault, seen.slack,
-                                                                                     seen.min_bar_distance)
+        return (
+            self._observation(),
+            float(reward),
+            terminated,
+            truncated,
+            self._info(fault, seen.slack, seen.min_bar_distance),
+        )
 
     def render(self):
         if self.render_mode != "rgb_array":
@@ -220,9 +285,16 @@ class TensegrityFlightEnv(gymnasium.Env):
             model = render_model(gen)
             self._render_data = mujoco.MjData(model)
             self._renderer = FrameRenderer(model, *self._size)
-            lookat, dist = _auto_camera(model, self._render_data, [self.setup.q_g], model.vis.global_.fovy,
-                                        self._size[0] / self._size[1])
-            self._renderer.set_camera("auto", lookat, 1.3 * dist, azimuth=side_azimuth(self.setup.q_g[0]))
+            lookat, dist = _auto_camera(
+                model,
+                self._render_data,
+                [self.setup.q_g],
+                model.vis.global_.fovy,
+                self._size[0] / self._size[1],
+            )
+            self._renderer.set_camera(
+                "auto", lookat, 1.3 * dist, azimuth=side_azimuth(self.setup.q_g[0])
+            )
             self._spring = model.tendon_lengthspring.copy()
         model, data = self._renderer.model, self._render_data
         q = self.reading.q if self.reading is not None else self.setup.q_g
@@ -231,7 +303,9 @@ class TensegrityFlightEnv(gymnasium.Env):
         q_d = self.setup.desired[1][self.i]
         data.mocap_pos[ghost], data.mocap_quat[ghost] = q_d[3:6], euler312_to_quat(*q_d[:3])
         self._spring[:, 1] = self.rest
-        model.tendon_lengthspring[:] = self._spring  # the rest lengths in force, so taut tendons are drawn straight
+        model.tendon_lengthspring[:] = (
+            self._spring
+        )  # the rest lengths in force, so taut tendons are drawn straight
         model.tendon_stiffness[:] = spring_rates(self.k, self.rest)
         mujoco.mj_forward(model, data)
         return self._renderer.render(data).copy()

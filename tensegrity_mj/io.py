@@ -1,4 +1,5 @@
-"""Output files: atomic (complete or absent, never half-written) and refused early when they cannot be written.
+"""Output files: atomic (complete or absent, never half-written) and refused early when they cannot
+be written.
 
 Whether a folder takes a new file is found out by trying (``os.access`` answers yes to root
 for a read-only or virtual folder such as ``/proc``), and any :class:`OSError` of a writer
@@ -32,7 +33,8 @@ def _refused(path, exc: OSError, doing: str = "write") -> TensegrityError:
 
 
 def _prepare(path: str | os.PathLike) -> tuple[Path, list[Path]]:
-    """``path`` as a Path, with its parent folders created (returned, deepest first); refuses a directory."""
+    """``path`` as a Path, with its parent folders created (returned, deepest first); refuses a
+    directory."""
     p = Path(path)
     if p.is_dir():
         raise TensegrityError(f"output path {str(p)!r} is a directory, expected a file name")
@@ -40,7 +42,9 @@ def _prepare(path: str | os.PathLike) -> tuple[Path, list[Path]]:
     try:
         p.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise TensegrityError(f"cannot create the folder for output {str(p)!r}: {exc.strerror}") from None
+        raise TensegrityError(
+            f"cannot create the folder for output {str(p)!r}: {exc.strerror}"
+        ) from None
     return p, missing
 
 
@@ -48,7 +52,8 @@ _TEMP_ATTEMPTS = 100  #: random names tried before giving up (a clash is a 1-in-
 
 
 def _temp_beside(p: Path) -> Path:
-    """A new empty file ``.NAME.XXXXXXXX.tmpSUFFIX`` beside ``p``, created as ``open()`` creates one.
+    """A new empty file ``.NAME.XXXXXXXX.tmpSUFFIX`` beside ``p``, created as ``open()`` creates
+    one.
 
     ``os.open(O_CREAT | O_EXCL, 0o666)``: the system applies the process umask (and a folder's
     default ACL) itself, so the file gets the permissions ``open()`` would give it, and the umask
@@ -63,11 +68,14 @@ def _temp_beside(p: Path) -> Path:
         except FileExistsError:
             continue
         except OSError as exc:
-            raise TensegrityError(f"cannot write output {str(p)!r}: its folder does not take a new file "
-                                  f"({exc.strerror or type(exc).__name__})") from None
+            raise TensegrityError(
+                f"cannot write output {str(p)!r}: its folder does not take a new file "
+                f"({exc.strerror or type(exc).__name__})"
+            ) from None
         return tmp
-    raise TensegrityError(f"cannot write output {str(p)!r}: {_TEMP_ATTEMPTS} temporary names beside it "
-                          "are all taken")
+    raise TensegrityError(
+        f"cannot write output {str(p)!r}: {_TEMP_ATTEMPTS} temporary names beside it are all taken"
+    )
 
 
 class Reservation:
@@ -105,7 +113,8 @@ class Reservation:
         return self.destination
 
     def discard(self) -> None:
-        """Delete the temporary file, and the folders made for it if they are empty, unless committed."""
+        """Delete the temporary file, and the folders made for it if they are empty, unless
+        committed."""
         if not self.committed:
             with contextlib.suppress(FileNotFoundError):
                 os.unlink(self.temp)
@@ -126,7 +135,8 @@ class Reservation:
 
 
 def reserve_output(path: str | os.PathLike) -> Reservation:
-    """Create the temporary file of output ``path`` now (a one-line error if the folder refuses it)."""
+    """Create the temporary file of output ``path`` now (a one-line error if the folder refuses
+    it)."""
     return Reservation(path)
 
 
@@ -185,14 +195,16 @@ def save_figure(fig, path, *, design=None, dpi: int = 120, command=None):
 
 
 class Terminated(KeyboardInterrupt):
-    """SIGTERM, raised wherever the process is when it arrives (see :func:`sigterm_as_interrupt`)."""
+    """SIGTERM, raised wherever the process is when it arrives (see
+    :func:`sigterm_as_interrupt`)."""
 
 
 @contextlib.contextmanager
 def sigterm_as_interrupt():
-    """While inside, SIGTERM raises :class:`Terminated` (a KeyboardInterrupt) instead of ending the process at once,
-    so ``with`` blocks unwind and temporary files are removed as for Ctrl-C; the previous handler is restored on
-    leaving. Outside the main thread (where Python cannot take signals) it does nothing."""
+    """While inside, SIGTERM raises :class:`Terminated` (a KeyboardInterrupt) instead of ending the
+    process at once, so ``with`` blocks unwind and temporary files are removed as for Ctrl-C; the
+    previous handler is restored on leaving. Outside the main thread (where Python cannot take
+    signals) it does nothing."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return

@@ -20,7 +20,8 @@ API_COMMAND = "tensegrity_mj Python API"
 
 
 def command_text(command: str | Sequence[str] | None) -> str:
-    """The command as one line: a string as is, a sequence shell-quoted, None as :data:`API_COMMAND`."""
+    """The command as one line: a string as is, a sequence shell-quoted, None as
+    :data:`API_COMMAND`."""
     if command is None:
         return API_COMMAND
     if isinstance(command, str):
@@ -53,8 +54,11 @@ def provenance(design=None, command: str | Sequence[str] | None = None) -> dict:
 
     from . import __version__
 
-    out = {"tensegrity_mj_version": __version__, "mujoco_version": mujoco.__version__,
-           "command": command_text(command)}
+    out = {
+        "tensegrity_mj_version": __version__,
+        "mujoco_version": mujoco.__version__,
+        "command": command_text(command),
+    }
     if design is not None:
         out["design"] = design.as_dict()
         out["design_hash"] = design.digest()
@@ -70,4 +74,7 @@ def one_line(design=None) -> str:
 
 def png_metadata(design=None, command: str | Sequence[str] | None = None) -> dict:
     """PNG text chunks for matplotlib's savefig(metadata=...)."""
-    return {"Software": one_line(), "Description": json.dumps(provenance(design, command), sort_keys=True)}
+    return {
+        "Software": one_line(),
+        "Description": json.dumps(provenance(design, command), sort_keys=True),
+    }

@@ -56,8 +56,12 @@ from .errors import TensegrityError
 
 OPTIMAL, INFEASIBLE, SINGULAR, ITERATION_LIMIT = 1, 2, 3, 4
 _RUNNING = 0
-STATUS_NAMES = {OPTIMAL: "optimal", INFEASIBLE: "infeasible", SINGULAR: "singular",
-                ITERATION_LIMIT: "iteration_limit"}
+STATUS_NAMES = {
+    OPTIMAL: "optimal",
+    INFEASIBLE: "infeasible",
+    SINGULAR: "singular",
+    ITERATION_LIMIT: "iteration_limit",
+}
 #: cond₂(A) above which A(q) counts as singular: λ_min(AAᵀ) ≤ 1e-16 λ_max is below what a
 #: double resolves in the Gram matrix (ε λ_max), so (AAᵀ)⁻¹ carries no digits
 SINGULAR_COND = 1e8
@@ -104,8 +108,9 @@ class Distribution:
         return self.status == OPTIMAL
 
 
-def distribute(A, f, t_min, t_max, reference=None, *, closest: bool = False,
-               max_iter: int | None = None) -> Distribution:
+def distribute(
+    A, f, t_min, t_max, reference=None, *, closest: bool = False, max_iter: int | None = None
+) -> Distribution:
     """Solve (QP) for every row: the tensions nearest ``reference`` delivering ``f`` within bounds.
 
     Parameters
@@ -128,8 +133,11 @@ def distribute(A, f, t_min, t_max, reference=None, *, closest: bool = False,
     hi = np.broadcast_to(np.asarray(t_max, dtype=float), lead + (n,)).reshape(-1, n)
     if np.any(lo > hi) or np.isnan(lo).any() or np.isnan(hi).any():
         raise TensegrityError("tension bounds must satisfy t_min <= t_max")
-    c = _default_reference(lo, hi) if reference is None else np.broadcast_to(
-        np.asarray(reference, dtype=float), lead + (n,)).reshape(-1, n)
+    c = (
+        _default_reference(lo, hi)
+        if reference is None
+        else np.broadcast_to(np.asarray(reference, dtype=float), lead + (n,)).reshape(-1, n)
+    )
     if not (np.isfinite(A).all() and np.isfinite(f).all() and np.isfinite(c).all()):
         raise TensegrityError("A, f and the reference tensions must be finite")
     max_iter = 20 * n if max_iter is None else int(max_iter)
@@ -137,13 +145,19 @@ def distribute(A, f, t_min, t_max, reference=None, *, closest: bool = False,
     bad = status != OPTIMAL
     if bad.any():
         if closest:
-            T[bad] = closest_within_bounds(A[bad], f[bad], lo[bad], hi[bad], c[bad],
-                                           max_iter=max_iter)
+            T[bad] = closest_within_bounds(
+                A[bad], f[bad], lo[bad], hi[bad], c[bad], max_iter=max_iter
+            )
         else:
             T[bad] = np.nan
     residual = np.einsum("kmn,kn->km", A, T) - f
-    return Distribution(T.reshape(lead + (n,)), status.reshape(lead), iters.reshape(lead),
-                        residual.reshape(lead + (m,)), cond.reshape(lead))
+    return Distribution(
+        T.reshape(lead + (n,)),
+        status.reshape(lead),
+        iters.reshape(lead),
+        residual.reshape(lead + (m,)),
+        cond.reshape(lead),
+    )
 
 
 def _default_reference(lo, hi) -> np.ndarray:
@@ -152,8 +166,9 @@ def _default_reference(lo, hi) -> np.ndarray:
     return np.where(np.isfinite(mid), mid, one_side)
 
 
-def closest_within_bounds(A, f, lo, hi, c, *, weight: float = CLOSEST_WEIGHT,
-                          max_iter: int = 400) -> np.ndarray:
+def closest_within_bounds(
+    A, f, lo, hi, c, *, weight: float = CLOSEST_WEIGHT, max_iter: int = 400
+) -> np.ndarray:
     """argmin ½‖T − c‖² + ½ W‖A T − f‖² over lo ≤ T ≤ hi, rows (k, m, n): always feasible.
 
     Augmented variables x = (T, y), y = √W (f − A T) free: A T + y/√W = f keeps (QP)'s form.
@@ -161,8 +176,14 @@ def closest_within_bounds(A, f, lo, hi, c, *, weight: float = CLOSEST_WEIGHT,
     k, m, n = A.shape
     aug = np.concatenate([A, np.broadcast_to(np.eye(m) / np.sqrt(weight), (k, m, m))], axis=2)
     free = np.full((k, m), np.inf)
-    x = solve_rows(aug, f, np.concatenate([lo, -free], 1), np.concatenate([hi, free], 1),
-                         np.concatenate([c, np.zeros((k, m))], 1), max_iter)[0]
+    x = solve_rows(
+        aug,
+        f,
+        np.concatenate([lo, -free], 1),
+        np.concatenate([hi, free], 1),
+        np.concatenate([c, np.zeros((k, m))], 1),
+        max_iter,
+    )[0]
     return x[:, :n]
 
 
@@ -218,8 +239,18 @@ class _State:
         bounds = np.abs(np.concatenate([lo, hi], 1))
         scale = np.max(np.where(bounds < np.inf, bounds, 0.0), axis=1)
         tol = BOUND_TOL * (1.0 + np.maximum(scale, np.abs(c).max(axis=1)))
-        return cls(T, status, np.zeros((k, n), np.int8), np.zeros((k, n)), np.full(k, -1),
-                   np.zeros(k), np.zeros(k), np.zeros(k, np.int64), tol, cond)
+        return cls(
+            T,
+            status,
+            np.zeros((k, n), np.int8),
+            np.zeros((k, n)),
+            np.full(k, -1),
+            np.zeros(k),
+            np.zeros(k),
+            np.zeros(k, np.int64),
+            tol,
+            cond,
+        )
 
     def pick_violated(self, lo, hi) -> None:
         """Rows with no bound being added take their most violated free bound, or are optimal."""
@@ -306,6 +337,10 @@ def _solve(gram, rhs, ok) -> np.ndarray:
     try:
         out[idx] = np.linalg.solve(gram[idx], rhs[idx][..., None])[..., 0]
     except np.linalg.LinAlgError:
-        out[idx] = np.stack([np.linalg.lstsq(g, b, rcond=None)[0]
-                             for g, b in zip(gram[idx], rhs[idx])])
+        out[idx] = np.stack(
+            [
+                np.linalg.lstsq(g, b, rcond=None)[0]
+                for g, b in zip(gram[idx], rhs[idx], strict=False)
+            ]
+        )
     return out

@@ -47,8 +47,15 @@ from .tension_distribution import SINGULAR, distribute
 
 FEASIBLE, FLOOR, CEILING, FLOOR_AND_CEILING, CLEARANCE, NO_EQUILIBRIUM, TENSION = range(7)
 #: the binding constraints' names by code; TENSION: a tension bound, not yet told which
-BINDING_NAMES = ("feasible", "tension floor", "tension ceiling", "tension floor and ceiling",
-                 "bar clearance", "no equilibrium", "tension bounds")
+BINDING_NAMES = (
+    "feasible",
+    "tension floor",
+    "tension ceiling",
+    "tension floor and ceiling",
+    "bar clearance",
+    "no equilibrium",
+    "tension bounds",
+)
 AXES = ("psi", "phi", "theta", "X", "Y", "Z")
 ANGLE_STEP = math.radians(0.05)  #: scan grid of the angles, rad
 LENGTH_STEP = 1e-3  #: scan grid of the positions, m
@@ -78,8 +85,10 @@ class WorkspaceSettings:
         active = tuple(sorted(int(a) for a in self.active))
         distinct = len(set(active)) == len(active) and all(1 <= a <= 12 for a in active)
         if len(active) < 6 or not distinct:
-            raise TensegrityError("the active tendons must be six or more distinct numbers in "
-                                  f"1..12, got {list(self.active)}")
+            raise TensegrityError(
+                "the active tendons must be six or more distinct numbers in "
+                f"1..12, got {list(self.active)}"
+            )
         object.__setattr__(self, "active", active)
         lo = nonnegative("--t-min", self.t_min, "N")
         hi = positive("--t-max", self.t_max, "N")
@@ -95,9 +104,14 @@ class WorkspaceSettings:
         return dataclasses.replace(self, active=tuple(active))
 
     def as_dict(self) -> dict:
-        return {"active": list(self.active), "t_min": self.t_min, "t_max": self.t_max,
-                "clearance": self.clearance, "accel": self.accel,
-                "ang_accel_deg": math.degrees(self.ang_accel)}
+        return {
+            "active": list(self.active),
+            "t_min": self.t_min,
+            "t_max": self.t_max,
+            "clearance": self.clearance,
+            "accel": self.accel,
+            "ang_accel_deg": math.degrees(self.ang_accel),
+        }
 
 
 def acceleration_corners(settings: WorkspaceSettings) -> np.ndarray:
@@ -142,8 +156,12 @@ class PoseChecker:
 
         bottom, top = self.kin.bar_endpoints(poses)  # (N, 6, 3) each
         i, j = _BAR_PAIRS[:, 0], _BAR_PAIRS[:, 1]
-        d = segment_distances(bottom[:, i].reshape(-1, 3), top[:, i].reshape(-1, 3),
-                              bottom[:, j].reshape(-1, 3), top[:, j].reshape(-1, 3))
+        d = segment_distances(
+            bottom[:, i].reshape(-1, 3),
+            top[:, i].reshape(-1, 3),
+            bottom[:, j].reshape(-1, 3),
+            top[:, j].reshape(-1, 3),
+        )
         return d.reshape(len(poses), len(_BAR_PAIRS)).min(axis=1)
 
     def classify(self, poses, *, name: bool = True) -> np.ndarray:
@@ -155,7 +173,7 @@ class PoseChecker:
         poses = np.atleast_2d(np.asarray(poses, dtype=float))
         out = np.empty(len(poses), dtype=np.int8)
         for lo in range(0, len(poses), CHUNK):
-            out[lo:lo + CHUNK] = self._classify_chunk(poses[lo:lo + CHUNK], name)
+            out[lo : lo + CHUNK] = self._classify_chunk(poses[lo : lo + CHUNK], name)
         return out
 
     def _classify_chunk(self, poses, name: bool) -> np.ndarray:
@@ -195,8 +213,11 @@ def tension_codes(A, f, t_min, t_max, *, name: bool = True) -> np.ndarray:
     elif bad.any():
         floor_alone = ~distribute(A[bad], f[bad], t_min, np.inf).feasible
         ceiling_alone = ~distribute(A[bad], f[bad], -np.inf, t_max).feasible
-        code[bad] = np.where(floor_alone & ~ceiling_alone, FLOOR,
-                             np.where(ceiling_alone & ~floor_alone, CEILING, FLOOR_AND_CEILING))
+        code[bad] = np.where(
+            floor_alone & ~ceiling_alone,
+            FLOOR,
+            np.where(ceiling_alone & ~floor_alone, CEILING, FLOOR_AND_CEILING),
+        )
     return code
 
 
@@ -223,17 +244,21 @@ class Executor:
     scheduler: str | None = None
     chunk: int = 20000  #: poses per task
 
-    def classify(self, design, settings: WorkspaceSettings, poses, *,
-                 name: bool = True) -> np.ndarray:
+    def classify(
+        self, design, settings: WorkspaceSettings, poses, *, name: bool = True
+    ) -> np.ndarray:
         from .studies.sweep import map_ordered
 
         poses = np.atleast_2d(np.asarray(poses, dtype=float))
-        tasks = [_Task(design, settings, poses[lo:lo + self.chunk], name)
-                 for lo in range(0, len(poses), self.chunk)]
+        tasks = [
+            _Task(design, settings, poses[lo : lo + self.chunk], name)
+            for lo in range(0, len(poses), self.chunk)
+        ]
         if len(tasks) == 1 and self.name == "local":
             return _classify_task(tasks[0])
-        parts = map_ordered(_classify_task, tasks, self.name, workers=self.workers,
-                            scheduler=self.scheduler)
+        parts = map_ordered(
+            _classify_task, tasks, self.name, workers=self.workers, scheduler=self.scheduler
+        )
         return np.concatenate(parts) if parts else np.zeros(0, np.int8)
 
 
@@ -249,8 +274,12 @@ class AxisRange:
 
     def as_dict(self, axis: int) -> dict:
         scale = math.degrees(1.0) if axis < 3 else 1.0
-        return {"lower": self.lower * scale, "upper": self.upper * scale,
-                "lower_limit": self.lower_limit, "upper_limit": self.upper_limit}
+        return {
+            "lower": self.lower * scale,
+            "upper": self.upper * scale,
+            "lower_limit": self.lower_limit,
+            "upper_limit": self.upper_limit,
+        }
 
 
 def scan_limits(design) -> np.ndarray:
@@ -258,8 +287,9 @@ def scan_limits(design) -> np.ndarray:
     return np.array([*ANGLE_LIMITS, *(2.0 * design.bar_length,) * 3])
 
 
-def axis_ranges(design, settings: WorkspaceSettings, q_g, executor: Executor | None = None,
-                block: int = 128) -> list[AxisRange]:
+def axis_ranges(
+    design, settings: WorkspaceSettings, q_g, executor: Executor | None = None, block: int = 128
+) -> list[AxisRange]:
     """The first-exit range along each of ψ, φ, θ, X, Y, Z from ``q_g``.
 
     Every direction scans its grid outward in blocks, ``block`` steps first and twice as many
@@ -270,8 +300,9 @@ def axis_ranges(design, settings: WorkspaceSettings, q_g, executor: Executor | N
     checker = PoseChecker(design, settings)
     code0 = int(checker.classify(np.asarray(q_g)[None])[0])
     if code0 != FEASIBLE:
-        raise InfeasibleError("the equilibrium q_g is not feasible with these settings "
-                              f"({BINDING_NAMES[code0]})")
+        raise InfeasibleError(
+            f"the equilibrium q_g is not feasible with these settings ({BINDING_NAMES[code0]})"
+        )
     steps = np.array([ANGLE_STEP] * 3 + [LENGTH_STEP] * 3)
     limits = scan_limits(design)
     n_max = np.floor(limits / steps).astype(int)
@@ -290,8 +321,8 @@ def axis_ranges(design, settings: WorkspaceSettings, q_g, executor: Executor | N
             owner.append(j)
         codes = executor.classify(design, settings, np.concatenate(poses), name=False)
         at = 0
-        for d, j in zip(todo, owner):
-            c = codes[at:at + len(j)]
+        for d, j in zip(todo, owner, strict=False):
+            c = codes[at : at + len(j)]
             at += len(j)
             bad = np.nonzero(c != FEASIBLE)[0]
             if bad.size:
@@ -301,8 +332,9 @@ def axis_ranges(design, settings: WorkspaceSettings, q_g, executor: Executor | N
     return _refined(checker, q_g, dirs, exit_step, steps, limits)
 
 
-def _refined(checker: PoseChecker, q_g, dirs, exit_step, steps, limits,
-             iterations: int = 10) -> list[AxisRange]:
+def _refined(
+    checker: PoseChecker, q_g, dirs, exit_step, steps, limits, iterations: int = 10
+) -> list[AxisRange]:
     """Bisect each direction's bracket [last feasible, first infeasible] to step/2^10."""
     live = [d for d in dirs if exit_step[d] is not None]
     lo = {d: (exit_step[d][0] - 1) * steps[d[0]] for d in live}  # feasible
@@ -323,7 +355,7 @@ def _refined(checker: PoseChecker, q_g, dirs, exit_step, steps, limits,
         poses = np.tile(q_g, (len(live), 1))
         for i, d in enumerate(live):
             poses[i, d[0]] += d[1] * hi[d]
-        code = dict(zip(live, (int(c) for c in checker.classify(poses))))
+        code = dict(zip(live, (int(c) for c in checker.classify(poses)), strict=False))
     out = []
     for k in range(6):
         ends = []
@@ -369,8 +401,9 @@ def slice_specs(design, q_g) -> list[tuple]:
     return specs
 
 
-def compute_slice(design, settings, name, axis_a, axis_b, through, half_a, half_b, n: int,
-                  executor: Executor) -> Slice:
+def compute_slice(
+    design, settings, name, axis_a, axis_b, through, half_a, half_b, n: int, executor: Executor
+) -> Slice:
     va, vb = np.linspace(-half_a, half_a, n), np.linspace(-half_b, half_b, n)
     grid_b, grid_a = np.meshgrid(vb, va, indexing="ij")
     poses = np.tile(through, (grid_a.size, 1))
@@ -390,8 +423,9 @@ class Volume:
     touches_box: bool  #: the connected set reaches the grid's edge (then a lower bound)
 
 
-def reachable_volume(design, settings, q_g, ranges: list[AxisRange], executor: Executor,
-                     cell: float = 0.05) -> Volume:
+def reachable_volume(
+    design, settings, q_g, ranges: list[AxisRange], executor: Executor, cell: float = 0.05
+) -> Volume:
     """Volume of the poses at q_g's orientation connected to q_g through feasible grid cells.
 
     A flood fill from q_g's cell over face neighbours: each round checks, in one call, the
@@ -430,7 +464,7 @@ def reachable_volume(design, settings, q_g, ranges: list[AxisRange], executor: E
     mine = state == 1
     touches = bool(mine[[0, -1]].any() or mine[:, [0, -1]].any() or mine[:, :, [0, -1]].any())
     cells = int(mine.sum())
-    return Volume(cells * cell ** 3, cell, cells, tuple(float(h) for h in n * cell), touches)
+    return Volume(cells * cell**3, cell, cells, tuple(float(h) for h in n * cell), touches)
 
 
 # ----------------------------------------------------------------------------------- report
@@ -443,8 +477,12 @@ class SchemeResult:
     volume: Volume | None
 
     def as_dict(self) -> dict:
-        out = {"active": list(self.settings.active),
-               "ranges": {a: r.as_dict(k) for k, (a, r) in enumerate(zip(AXES, self.ranges))}}
+        out = {
+            "active": list(self.settings.active),
+            "ranges": {
+                a: r.as_dict(k) for k, (a, r) in enumerate(zip(AXES, self.ranges, strict=False))
+            },
+        }
         if self.volume is not None:
             out["volume_m3"] = self.volume.volume_m3
             out["volume"] = dataclasses.asdict(self.volume)
@@ -472,27 +510,43 @@ class WorkspaceReport:
         return {
             "ranges": self.chosen.as_dict()["ranges"],
             "volume_m3": None if self.chosen.volume is None else self.chosen.volume.volume_m3,
-            "settings": {**self.chosen.settings.as_dict(),
-                         "angle_step_deg": math.degrees(ANGLE_STEP), "length_step_m": LENGTH_STEP,
-                         "scan_limits": _scan_dict(self.design), "variant": "rigid",
-                         "executor": self.executor},
-            "q_g": {"psi_deg": math.degrees(q[0]), "phi_deg": math.degrees(q[1]),
-                    "theta_deg": math.degrees(q[2]), "X": float(q[3]), "Y": float(q[4]),
-                    "Z": float(q[5])},
-            "volume": (None if self.chosen.volume is None
-                       else dataclasses.asdict(self.chosen.volume)),
+            "settings": {
+                **self.chosen.settings.as_dict(),
+                "angle_step_deg": math.degrees(ANGLE_STEP),
+                "length_step_m": LENGTH_STEP,
+                "scan_limits": _scan_dict(self.design),
+                "variant": "rigid",
+                "executor": self.executor,
+            },
+            "q_g": {
+                "psi_deg": math.degrees(q[0]),
+                "phi_deg": math.degrees(q[1]),
+                "theta_deg": math.degrees(q[2]),
+                "X": float(q[3]),
+                "Y": float(q[4]),
+                "Z": float(q[5]),
+            },
+            "volume": (
+                None if self.chosen.volume is None else dataclasses.asdict(self.chosen.volume)
+            ),
             "compared": self.compared.as_dict(),
-            "domain_D": {a: (math.degrees(h) if k < 3 else float(h))
-                         for k, (a, h) in enumerate(zip(AXES, self.domain_half_widths))},
+            "domain_D": {
+                a: (math.degrees(h) if k < 3 else float(h))
+                for k, (a, h) in enumerate(zip(AXES, self.domain_half_widths, strict=False))
+            },
             "poses_checked": self.poses_checked,
-            "design": self.design.as_dict(), "design_hash": self.design.digest(),
+            "design": self.design.as_dict(),
+            "design_hash": self.design.digest(),
             "provenance": provenance(self.design, command),
         }
 
 
 def _scan_dict(design) -> dict:
     lim = scan_limits(design)
-    return {a: (math.degrees(v) if k < 3 else float(v)) for k, (a, v) in enumerate(zip(AXES, lim))}
+    return {
+        a: (math.degrees(v) if k < 3 else float(v))
+        for k, (a, v) in enumerate(zip(AXES, lim, strict=False))
+    }
 
 
 def compared_active(active) -> tuple:
@@ -506,14 +560,22 @@ def slice_half_widths(design, results: list[SchemeResult]) -> np.ndarray:
     from .loop.monitors import ANGLE_HALF_WIDTH
 
     domain = np.array([ANGLE_HALF_WIDTH] * 3 + [design.base_side / 3] * 3)
-    reach = np.array([max(max(-res.ranges[k].lower, res.ranges[k].upper) for res in results)
-                      for k in range(6)])
+    reach = np.array(
+        [max(max(-res.ranges[k].lower, res.ranges[k].upper) for res in results) for k in range(6)]
+    )
     return np.minimum(np.maximum(domain, 1.2 * reach), scan_limits(design))
 
 
-def measure(design, settings: WorkspaceSettings, executor: Executor | None = None, *,
-            slices: bool = True, slice_points: int | None = None,
-            volume_cell: float | None = VOLUME_CELL, q_g=None) -> WorkspaceReport:
+def measure(
+    design,
+    settings: WorkspaceSettings,
+    executor: Executor | None = None,
+    *,
+    slices: bool = True,
+    slice_points: int | None = None,
+    volume_cell: float | None = VOLUME_CELL,
+    q_g=None,
+) -> WorkspaceReport:
     """Ranges and reachable volume of ``settings.active`` and of the scheme compared with it; the
     slices (:data:`SLICE_POINTS` a side unless given). ``volume_cell=None`` skips the volume."""
     import time
@@ -527,19 +589,51 @@ def measure(design, settings: WorkspaceSettings, executor: Executor | None = Non
     slice_points = slice_points or SLICE_POINTS
     q_g = equilibrium(design).q if q_g is None else np.asarray(q_g, dtype=float)
     counted = _PoseCount(executor)
-    results = [_scheme(design, settings, q_g, counted, volume_cell, required=True),
-               _scheme(design, settings.with_active(compared_active(settings.active)), q_g, counted,
-                       volume_cell, required=False)]
+    results = [
+        _scheme(design, settings, q_g, counted, volume_cell, required=True),
+        _scheme(
+            design,
+            settings.with_active(compared_active(settings.active)),
+            q_g,
+            counted,
+            volume_cell,
+            required=False,
+        ),
+    ]
     pictured = []
     if slices:
         half = slice_half_widths(design, results)
         six_first = results if tuple(settings.active) == PAPER_SIX else results[::-1]
         for name, a, b, through in slice_specs(design, q_g):
-            pictured.append(tuple(compute_slice(design, r.settings, name, a, b, through, half[a],
-                                                half[b], slice_points, counted) for r in six_first))
+            pictured.append(
+                tuple(
+                    compute_slice(
+                        design,
+                        r.settings,
+                        name,
+                        a,
+                        b,
+                        through,
+                        half[a],
+                        half[b],
+                        slice_points,
+                        counted,
+                    )
+                    for r in six_first
+                )
+            )
     domain = np.array([ANGLE_HALF_WIDTH] * 3 + [design.base_side / 3] * 3)
-    return WorkspaceReport(design, q_g, results[0], results[1], pictured, domain, counted.poses,
-                           time.perf_counter() - start, executor.name)
+    return WorkspaceReport(
+        design,
+        q_g,
+        results[0],
+        results[1],
+        pictured,
+        domain,
+        counted.poses,
+        time.perf_counter() - start,
+        executor.name,
+    )
 
 
 def _scheme(design, settings, q_g, executor, volume_cell, *, required: bool) -> SchemeResult:
@@ -557,8 +651,9 @@ def _scheme(design, settings, q_g, executor, volume_cell, *, required: bool) -> 
         return SchemeResult(settings, empty, none)
     if volume_cell is None:
         return SchemeResult(settings, ranges, None)
-    return SchemeResult(settings, ranges,
-                        reachable_volume(design, settings, q_g, ranges, executor, volume_cell))
+    return SchemeResult(
+        settings, ranges, reachable_volume(design, settings, q_g, ranges, executor, volume_cell)
+    )
 
 
 class _PoseCount:

@@ -11,7 +11,9 @@ from tensegrity_mj.errors import DesignError
 from tensegrity_mj.model.design import Design
 
 os.environ.setdefault("MUJOCO_GL", "egl")
-settings.register_profile("ci", deadline=None, suppress_health_check=[HealthCheck.too_slow], derandomize=True)
+settings.register_profile(
+    "ci", deadline=None, suppress_health_check=[HealthCheck.too_slow], derandomize=True
+)
 settings.load_profile("ci")
 
 
@@ -31,9 +33,18 @@ def designs(draw, *, alpha_upper_range: bool = True, load_fraction=(0.01, 0.4)):
     j = draw(st.floats(0.5, 3.0)) * mass
     inertia = (j * draw(st.floats(0.7, 1.0)), j * draw(st.floats(0.7, 1.0)), j)
     try:
-        d = Design.from_degrees(alpha, delta, bar_length=bar_length, base_side=base_side,
-                                stiffness=draw(st.floats(1000.0, 50000.0)), pretension=pretension,
-                                mass=mass, inertia=inertia, gravity=gravity, bar_radius=0.01 * bar_length)
+        d = Design.from_degrees(
+            alpha,
+            delta,
+            bar_length=bar_length,
+            base_side=base_side,
+            stiffness=draw(st.floats(1000.0, 50000.0)),
+            pretension=pretension,
+            mass=mass,
+            inertia=inertia,
+            gravity=gravity,
+            bar_radius=0.01 * bar_length,
+        )
     except DesignError:
         assume(False)
     return d
@@ -57,8 +68,8 @@ def deg(x):
 
 @pytest.fixture(scope="session")
 def fly_run_file(tmp_path_factory):
-    """A short flight's run file (tensegrity-mj fly's format): c172p in turbulence, 2 s, MPC cueing (the cabin
-    moves from the start), for the tests that read fly runs back (render, view)."""
+    """A short flight's run file (tensegrity-mj fly's format): c172p in turbulence, 2 s, MPC cueing
+    (the cabin moves from the start), for the tests that read fly runs back (render, view)."""
     pytest.importorskip("jsbsim")
     pytest.importorskip("osqp")
     from tensegrity_mj.outputs.cued_flight import save

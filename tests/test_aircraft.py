@@ -24,9 +24,9 @@ W = AC.mass * AC.gravity
 CONDITIONS = [(3000.0, 86.4), (100.0, 74.8)]
 DE_PAPER = math.radians(-1.34)
 T_PAPER = 1479.0
-DE_ROUND = math.radians(0.005)   # half a unit in the last printed digit of -1.34 deg
-T_ROUND = 0.5                    # ... of 1479 N
-V_ROUND = 0.05                   # ... of 86.4 and 74.8 m/s
+DE_ROUND = math.radians(0.005)  # half a unit in the last printed digit of -1.34 deg
+T_ROUND = 0.5  # ... of 1479 N
+V_ROUND = 0.05  # ... of 86.4 and 74.8 m/s
 
 
 @pytest.fixture(scope="module")
@@ -51,8 +51,8 @@ def test_trim_matches_paper(z, v):
     # the solver converges to 1e-13 in the scaled residuals; the returned balance in N
     # and N m is at the level of float rounding of forces of order m g = 13734 N
     assert np.max(np.abs(tr.residual)) < 1e-9 * W
-    assert abs(math.degrees(tr.delta_e) - math.degrees(DE_PAPER)) <= 0.005   # printed -1.34 deg
-    assert abs(tr.thrust - T_PAPER) <= T_ROUND                               # printed 1479 N
+    assert abs(math.degrees(tr.delta_e) - math.degrees(DE_PAPER)) <= 0.005  # printed -1.34 deg
+    assert abs(tr.thrust - T_PAPER) <= T_ROUND  # printed 1479 N
     # "alpha_a0 = 0": the speed is printed to 0.05 m/s, which moves the lift by up to
     # 2 m g V_ROUND / v; the alpha that absorbs that lift is bounded by dL/dalpha = qbar S 6.2083
     alpha_tol = 2 * W * V_ROUND / v / (_qbar_s(z, v) * 6.2083)
@@ -70,7 +70,8 @@ def test_balance_at_printed_values(z, v):
     qs = _qbar_s(z, v)
     # along the velocity: thrust rounding plus drag change from the speed rounding (D ~ v^2)
     assert abs(res[0]) <= T_ROUND + 2 * T_PAPER * V_ROUND / v
-    # normal: lift change from the speed rounding plus from the elevator rounding (C_l^de = 0.40165 de)
+    # normal: lift change from the speed rounding plus from the elevator rounding (C_l^de = 0.40165
+    # de)
     assert abs(res[1]) <= 2 * W * V_ROUND / v + qs * 0.40165 * DE_ROUND
     # moment: elevator rounding, C_M^de = -3 de (alpha = 0)
     assert abs(res[2]) <= qs * AC.chord * 3.0 * DE_ROUND
@@ -81,23 +82,31 @@ def test_balance_at_printed_values(z, v):
 def test_trim_with_flap_and_coefficients():
     tr = AC.trim(100.0, 74.8, delta_f=math.radians(5.0))
     assert np.max(np.abs(tr.residual)) < 1e-9 * W
-    assert tr.alpha < AC.trim(100.0, 74.8).alpha   # flaps add lift: less alpha needed
+    assert tr.alpha < AC.trim(100.0, 74.8).alpha  # flaps add lift: less alpha needed
     cl, cd, cm = aero_coefficients(0.0, 0.0, 0.0)
     assert (cl, cm) == (pytest.approx(0.3492), pytest.approx(-0.07))
     assert cd == pytest.approx(0.01 * (4.2084 + 0.3492 * (-5.049 + 8.8544 * 0.3492)))
 
 
 def test_no_trim_when_too_slow():
-    with pytest.raises(InfeasibleError, match=r"no level-flight trim at altitude=3000 m, speed=20 m/s: speed must"):
+    with pytest.raises(
+        InfeasibleError, match=r"no level-flight trim at altitude=3000 m, speed=20 m/s: speed must"
+    ):
         AC.trim(3000.0, 20.0)
     assert 0.3 < ALPHA_STALL < 0.5
 
 
-@pytest.mark.parametrize("kwargs,match", [
-    (dict(altitude=3000.0, speed=-5.0), r"speed must be positive and finite \(m/s\), got -5.0"),
-    (dict(altitude=-1.0, speed=80.0), r"altitude must lie in \[0, 44300\) m \(eq 47\), got -1.0"),
-    (dict(altitude=44300.0, speed=80.0), r"altitude must lie in \[0, 44300\) m"),
-])
+@pytest.mark.parametrize(
+    "kwargs,match",
+    [
+        (dict(altitude=3000.0, speed=-5.0), r"speed must be positive and finite \(m/s\), got -5.0"),
+        (
+            dict(altitude=-1.0, speed=80.0),
+            r"altitude must lie in \[0, 44300\) m \(eq 47\), got -1.0",
+        ),
+        (dict(altitude=44300.0, speed=80.0), r"altitude must lie in \[0, 44300\) m"),
+    ],
+)
 def test_trim_bad_inputs(kwargs, match):
     with pytest.raises(TensegrityError, match=match):
         AC.trim(**kwargs)
@@ -112,10 +121,16 @@ def test_bad_parameters_and_commands():
         Command("flap", 0.01, 0.5, -0.2)
     with pytest.raises(TensegrityError, match=r"t0 must be >= 0 s, got -1"):
         Command("flap", 0.01, -1, 0.2)
-    with pytest.raises(TensegrityError, match=r"kind must be one of \('elevator', 'flap', 'throttle'\), got 'rudder'"):
+    with pytest.raises(
+        TensegrityError,
+        match=r"kind must be one of \('elevator', 'flap', 'throttle'\), got 'rudder'",
+    ):
         Command("rudder", 0.01)
-    with pytest.raises(TensegrityError, match=r"scenario must be one of \('elevator', 'flap', 'throttle', "
-                                              r"'robustness'\), got 'loop'"):
+    with pytest.raises(
+        TensegrityError,
+        match=r"scenario must be one of \('elevator', 'flap', 'throttle', "
+        r"'robustness'\), got 'loop'",
+    ):
         scenario("loop")
 
 
@@ -166,7 +181,7 @@ def test_qddot_from_rhs_matches_central_difference(elevator):
     tol = 2 * h * h / 6 * q4 + 10 * interp + 1e-12
     err = np.abs(qdd - fd).max(axis=0)
     assert np.all(err <= tol), (err, tol)
-    assert np.abs(qdd[:, 5]).max() > 1.0   # the test is not vacuous: Zdd reaches several m/s^2
+    assert np.abs(qdd[:, 5]).max() > 1.0  # the test is not vacuous: Zdd reaches several m/s^2
 
 
 def test_vectorized_evaluation_and_shapes(elevator):
@@ -178,7 +193,7 @@ def test_vectorized_evaluation_and_shapes(elevator):
             np.testing.assert_allclose(elevator.qddot(t[i, j]), qdd[i, j], rtol=1e-13, atol=1e-15)
             np.testing.assert_allclose(elevator.q(t[i, j]), q[i, j], rtol=1e-13, atol=1e-15)
     assert elevator.q(1.0).shape == (6,)
-    np.testing.assert_array_equal(q[..., [0, 1, 4]], 0.0)   # psi_a = phi_a = Y_a = 0
+    np.testing.assert_array_equal(q[..., [0, 1, 4]], 0.0)  # psi_a = phi_a = Y_a = 0
     with pytest.raises(TensegrityError, match=r"t must lie in \[0, 10\] s"):
         elevator.q(10.5)
 
@@ -192,7 +207,8 @@ def test_two_piece_integration_matches_tighter_single_solve(elevator):
 
 
 def test_physical_responses():
-    """Elevator +2 deg (trailing edge down) pitches nose-down and descends; flaps climb; throttle speeds up."""
+    """Elevator +2 deg (trailing edge down) pitches nose-down and descends; flaps climb; throttle
+    speeds up."""
     t = np.array([0.7, 1.5])
     el = run_scenario("elevator", t_end=2.0)
     assert np.all(el.qddot(t)[:, 2] < 0) and el.q(2.0)[2] < el.trim.alpha

@@ -20,12 +20,13 @@ from analytic.dynamics import AnalyticModel
 from analytic.statics import equilibrium
 from tensegrity_mj.all_tendon_control import ALL_TENDONS, AllTendonController
 from tensegrity_mj.cli import main
-from tensegrity_mj.control import ControllerParams, DesiredState
 from tensegrity_mj.compiled.closed_loop import Domain, run_closed_loop
-from tensegrity_mj.studies.experiments import prepare_run as prepare_flight, run_experiment
+from tensegrity_mj.control import ControllerParams, DesiredState
 from tensegrity_mj.loop.monitors import detect_faults
 from tensegrity_mj.model.design import Design
 from tensegrity_mj.plants.base import PlantReadings
+from tensegrity_mj.studies.experiments import prepare_run as prepare_flight
+from tensegrity_mj.studies.experiments import run_experiment
 from tensegrity_mj.tension_distribution import TensionLimits
 
 
@@ -112,12 +113,24 @@ class FixedPosePlant:
 
 def _fly_fixed(on_fault: str, at: int = 10, n: int = 30):
     plant = FixedPosePlant(at)
-    ctrl = AllTendonController(ControllerParams.paper(), plant.jac @ plant.tensions, plant.tensions,
-                               5000.0, TensionLimits(50.0, 10000.0))
+    ctrl = AllTendonController(
+        ControllerParams.paper(),
+        plant.jac @ plant.tensions,
+        plant.tensions,
+        5000.0,
+        TensionLimits(50.0, 10000.0),
+    )
     t = np.arange(n) * plant.dt
     desired = (t, np.tile(plant.q, (n, 1)), np.zeros((n, 6)), np.zeros((n, 6)))
-    return run_closed_loop(plant, ctrl, desired, Domain.paper(plant.q, 3.33), bar_diameter=0.1,
-                           t_end=t[-1], on_fault=on_fault)
+    return run_closed_loop(
+        plant,
+        ctrl,
+        desired,
+        Domain.paper(plant.q, 3.33),
+        bar_diameter=0.1,
+        t_end=t[-1],
+        on_fault=on_fault,
+    )
 
 
 def test_no_tensions_within_bounds_is_a_recorded_fault_and_the_bounds_hold():
@@ -139,20 +152,43 @@ def test_no_tensions_within_bounds_stops_a_run_with_on_fault_stop():
 def test_the_monitor_reports_infeasibility_when_it_starts():
     n = 6
     infeasible = np.array([False, True, True, False, True, True])
-    faults, last = detect_faults(np.arange(n) * 0.1, np.zeros((n, 12), bool), np.ones(n),
-                                 np.full(n, -1), np.ones(n), 0.1, infeasible=infeasible)
+    faults, last = detect_faults(
+        np.arange(n) * 0.1,
+        np.zeros((n, 12), bool),
+        np.ones(n),
+        np.full(n, -1),
+        np.ones(n),
+        0.1,
+        infeasible=infeasible,
+    )
     starts = [(f.kind, round(f.time, 6)) for f in faults]
     assert starts == [("tension_infeasible", 0.1), ("tension_infeasible", 0.4)]
     assert last.tension_infeasible
-    more, _ = detect_faults([0.6], np.zeros((1, 12), bool), [1.0], [-1], [1.0], 0.1, last,
-                            infeasible=[True])
+    more, _ = detect_faults(
+        [0.6], np.zeros((1, 12), bool), [1.0], [-1], [1.0], 0.1, last, infeasible=[True]
+    )
     assert more == []  # still infeasible: not a new fault
 
 
 def test_cli_simulate_and_bounds_with_active_all(tmp_path, capsys):
     out, summary = tmp_path / "run.npz", tmp_path / "run.json"
-    assert main(["simulate", "elevator", "--active", "all", "--duration", "0.2", "-o", str(out),
-                 "--summary-json", str(summary)]) == 0
+    assert (
+        main(
+            [
+                "simulate",
+                "elevator",
+                "--active",
+                "all",
+                "--duration",
+                "0.2",
+                "-o",
+                str(out),
+                "--summary-json",
+                str(summary),
+            ]
+        )
+        == 0
+    )
     assert "guarantee holds" in capsys.readouterr().out
     s = json.loads(summary.read_text())
     assert s["active_tendons"] == list(range(1, 13))

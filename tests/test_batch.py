@@ -40,15 +40,23 @@ def path(request, monkeypatch):
 def test_batch_of_one_equals_the_single_simulation_loop(factor, path):
     d = Design.paper()
     single = ex.run_experiment({1.0: "robust-nominal", 1.5: "robust-plus"}[factor], duration=0.3)
-    run = run_batch([ex.perturbed(d, factor)], d, scenario="robust-nominal", duration=0.3, nthread=1)
+    run = run_batch(
+        [ex.perturbed(d, factor)], d, scenario="robust-nominal", duration=0.3, nthread=1
+    )
     _same(single.result.arrays(), run.results[0].arrays())
-    assert [f.as_dict() for f in single.result.faults] == [f.as_dict() for f in run.results[0].faults]
+    assert [f.as_dict() for f in single.result.faults] == [
+        f.as_dict() for f in run.results[0].faults
+    ]
 
 
 @pytest.mark.slow
 def test_each_simulation_of_a_batch_equals_its_own_run(path):
     d = Design.paper()
-    cabins = [ex.perturbed(d, 0.5), d, dataclasses.replace(d, mass=170.0, inertia=(250.0, 450.0, 600.0))]
+    cabins = [
+        ex.perturbed(d, 0.5),
+        d,
+        dataclasses.replace(d, mass=170.0, inertia=(250.0, 450.0, 600.0)),
+    ]
     run = run_batch(cabins, d, scenario="robust-nominal", duration=0.2, nthread=2)
     alone = run_batch([cabins[2]], d, scenario="robust-nominal", duration=0.2, nthread=1)
     _same(run.results[2].arrays(), alone.results[0].arrays())
@@ -64,7 +72,7 @@ def test_thread_count_does_not_change_the_results():
     cabins = [ex.perturbed(d, f) for f in (0.6, 0.8, 1.0, 1.2, 1.4)]
     one = run_batch(cabins, d, duration=0.1, nthread=1)
     every = run_batch(cabins, d, duration=0.1, nthread=0)
-    for a, b in zip(one.results, every.results):
+    for a, b in zip(one.results, every.results, strict=False):
         _same(a.arrays(), b.arrays())
 
 

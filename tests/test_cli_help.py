@@ -13,7 +13,9 @@ from tensegrity_mj.cli.parsing import EXAMPLES_HEADING, HelpFormatter, has_defau
 
 
 def run_cli(*args):
-    return subprocess.run([sys.executable, "-m", "tensegrity_mj", *args], capture_output=True, text=True, timeout=600)
+    return subprocess.run(
+        [sys.executable, "-m", "tensegrity_mj", *args], capture_output=True, text=True, timeout=600
+    )
 
 
 def subparsers():
@@ -28,7 +30,10 @@ def test_version():
     from tensegrity_mj import __version__
 
     r = run_cli("--version")
-    assert r.returncode == 0 and r.stdout == f"tensegrity-mj {__version__} (MuJoCo {mujoco.__version__})\n"
+    assert (
+        r.returncode == 0
+        and r.stdout == f"tensegrity-mj {__version__} (MuJoCo {mujoco.__version__})\n"
+    )
 
 
 @pytest.mark.slow
@@ -46,7 +51,9 @@ def test_every_help_shows_its_defaults_and_runnable_examples(name):
     text = p.format_help()
     assert f"\n{EXAMPLES_HEADING}\n" in text, name
     examples = [line.strip() for line in p.epilog.splitlines()[1:]]
-    assert examples and all((e + " ").startswith(f"tensegrity-mj {name} ") for e in examples), examples
+    assert examples and all((e + " ").startswith(f"tensegrity-mj {name} ") for e in examples), (
+        examples
+    )
     for e in examples:  # each example parses (runs up to the command itself)
         args = build_parser().parse_args(shlex.split(e)[1:])
         assert args.command == name and callable(args.func)
@@ -68,10 +75,13 @@ def test_trim_help_names_the_papers_flight_conditions():
 
 @pytest.mark.slow
 def test_a_run_that_stopped_early_says_so_first(tmp_path, capsys):
-    # the elevator's desired motion leaves D at t = 2.04 s (docs/sign_conventions.md): 2.5 s is cut short
+    # the elevator's desired motion leaves D at t = 2.04 s (docs/sign_conventions.md): 2.5 s is cut
+    # short
     assert main(["simulate", "elevator", "--duration", "2.5", "-o", str(tmp_path / "e.npz")]) == 0
     line = capsys.readouterr().out.strip().splitlines()[-1]
-    assert line.startswith("elevator on mujoco/rigid: STOPPED EARLY (desired motion left the design domain D")
+    assert line.startswith(
+        "elevator on mujoco/rigid: STOPPED EARLY (desired motion left the design domain D"
+    )
     assert line.index("STOPPED EARLY") < line.index("guarantee")
     assert main(["simulate", "elevator", "--duration", "0.2", "-o", str(tmp_path / "f.npz")]) == 0
     assert "STOPPED" not in capsys.readouterr().out

@@ -23,19 +23,44 @@ from hypothesis import strategies as st
 from tensegrity_mj.cli import build_parser, main
 
 HOSTILE = ["nan", "inf", "-inf", "-1", "0", "abc", "", "1e308", "-0.0", "1,2"]
-SENSIBLE = {"--alpha": ["60", "45", "240", "20"], "--delta": ["60", "30", "95"], "--bar-length": ["5", "4"],
-            "--base-side": ["3.33", "3"], "--stiffness": ["5000", "8000"], "--pretension": ["2000", "2500", "300"],
-            "--mass": ["140", "100", "5000"], "--gravity": ["9.81", "0"], "--bar-radius": ["0.05", "0.7"],
-            "--inertia": ["300 400 500", "100 100 500"], "--altitude": ["3000", "100", "50000"],
-            "--speed": ["86.4", "74.8", "10"], "--flap": ["0", "5"], "--active": ["1,2,3,4,5,6", "1,2,3", "1,1,2,3,4,5",
-                                                                                  "7,8,9,10,11,12", "all"]}
+SENSIBLE = {
+    "--alpha": ["60", "45", "240", "20"],
+    "--delta": ["60", "30", "95"],
+    "--bar-length": ["5", "4"],
+    "--base-side": ["3.33", "3"],
+    "--stiffness": ["5000", "8000"],
+    "--pretension": ["2000", "2500", "300"],
+    "--mass": ["140", "100", "5000"],
+    "--gravity": ["9.81", "0"],
+    "--bar-radius": ["0.05", "0.7"],
+    "--inertia": ["300 400 500", "100 100 500"],
+    "--altitude": ["3000", "100", "50000"],
+    "--speed": ["86.4", "74.8", "10"],
+    "--flap": ["0", "5"],
+    "--active": ["1,2,3,4,5,6", "1,2,3", "1,1,2,3,4,5", "7,8,9,10,11,12", "all"],
+}
 #: options whose value sets the cost of a run: short values only (plus hostile ones)
-CHEAP = {"--duration": ["0.05", "0.1"], "--mass-max": ["50", "150"], "--steps": ["2", "5"], "--samples": ["1", "2"],
-         "--width": ["64", "32"], "--height": ["48", "32"], "--fps": ["10", "5"], "--workers": ["1"]}
+CHEAP = {
+    "--duration": ["0.05", "0.1"],
+    "--mass-max": ["50", "150"],
+    "--steps": ["2", "5"],
+    "--samples": ["1", "2"],
+    "--width": ["64", "32"],
+    "--height": ["48", "32"],
+    "--fps": ["10", "5"],
+    "--workers": ["1"],
+}
 #: the output suffix each subcommand wants (clean draws use it)
-OUTPUT_SUFFIX = {"generate": ".xml", "simulate": ".npz", "continuation": ".png", "robustness-figure": ".png",
-                 "render": ".mp4", "export": ".stl"}
-#: subcommands whose shortest valid run still takes too long for a property test: hostile values only
+OUTPUT_SUFFIX = {
+    "generate": ".xml",
+    "simulate": ".npz",
+    "continuation": ".png",
+    "robustness-figure": ".png",
+    "render": ".mp4",
+    "export": ".stl",
+}
+#: subcommands whose shortest valid run still takes too long for a property test: hostile values
+#: only
 SLOW = {"reproduce", "validate", "sweep", "reference-data", "workspace"}
 
 
@@ -56,7 +81,9 @@ def token_strategy(option: str, slow: bool, clean: bool):
 @st.composite
 def argv_for(draw, name: str, sub: argparse.ArgumentParser, folder: str):
     slow = name in SLOW
-    clean = draw(st.booleans())  # half the draws avoid hostile values, to reach the success paths too
+    clean = draw(
+        st.booleans()
+    )  # half the draws avoid hostile values, to reach the success paths too
     argv = [name]
     for action in sub._actions:
         if isinstance(action, argparse._HelpAction):
@@ -66,15 +93,38 @@ def argv_for(draw, name: str, sub: argparse.ArgumentParser, folder: str):
             if action.choices:
                 choices = list(action.choices) + ([] if clean else ["junk"])
             else:  # a file argument: missing files of several kinds, or junk
-                choices = [os.path.join(folder, n) for n in ("run.npz", "model.xml", "x.bin")] + ["", "junk"]
+                choices = [os.path.join(folder, n) for n in ("run.npz", "model.xml", "x.bin")] + [
+                    "",
+                    "junk",
+                ]
             argv.append(draw(st.sampled_from(choices)))
             continue
         if opt in ("-o", "--output", "--summary-json", "--plot"):
             if action.required or draw(st.booleans()):
-                suffix = draw(st.sampled_from([".xml", ".npz", ".png", ".json", ".mp4", ".gif", ".stl", ".glb", "", ".txt"]))
+                suffix = draw(
+                    st.sampled_from(
+                        [
+                            ".xml",
+                            ".npz",
+                            ".png",
+                            ".json",
+                            ".mp4",
+                            ".gif",
+                            ".stl",
+                            ".glb",
+                            "",
+                            ".txt",
+                        ]
+                    )
+                )
                 if clean and name in OUTPUT_SUFFIX and opt in ("-o", "--output"):
                     suffix = OUTPUT_SUFFIX[name]
-                argv += [opt, os.path.join(folder, "out" + suffix) if opt != "--plot" else os.path.join(folder, "plots")]
+                argv += [
+                    opt,
+                    os.path.join(folder, "out" + suffix)
+                    if opt != "--plot"
+                    else os.path.join(folder, "plots"),
+                ]
             continue
         if slow and not action.required and draw(st.integers(0, 2)):
             continue
@@ -85,11 +135,18 @@ def argv_for(draw, name: str, sub: argparse.ArgumentParser, folder: str):
         elif action.choices:
             argv += [opt, draw(st.sampled_from(list(action.choices) + ([] if clean else ["junk"])))]
         elif action.nargs == 3:
-            argv += [opt, *draw(st.sampled_from(["300 400 500", "100 100 500", "1 nan 2", "a b c"])).split()]
+            argv += [
+                opt,
+                *draw(st.sampled_from(["300 400 500", "100 100 500", "1 nan 2", "a b c"])).split(),
+            ]
         else:
             argv += [opt, draw(token_strategy(opt, slow, clean))]
     if slow:  # make sure at least one value is hostile so the command refuses before working
-        argv += ["--alpha", "20"] if any("--alpha" in a.option_strings for a in sub._actions) else ["--bad-flag"]
+        argv += (
+            ["--alpha", "20"]
+            if any("--alpha" in a.option_strings for a in sub._actions)
+            else ["--bad-flag"]
+        )
     return argv
 
 

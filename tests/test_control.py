@@ -15,15 +15,18 @@ def test_paper_parameters_satisfy_eq42_and_give_eq43_constants():
     assert p.c1 == pytest.approx(1 + 26 * p.c2)
 
 
-@pytest.mark.parametrize("kwargs,msg", [
-    (dict(Q=17500.0), r"Q must satisfy Q > gamma\*beta1\*I \(eq 42\)"),
-    (dict(epsilon=56254.0), r"epsilon must satisfy 0 < epsilon <= \(gamma r\)\^2"),
-    (dict(Lambda=25.0), r"Lambda must satisfy Lambda > gamma\*I"),
-    (dict(gamma=-1.0), "gamma must be positive"),
-    (dict(beta=(800.0, 700.0, 500.0, 4e4)), "beta0 <= beta1"),
-    (dict(beta=(90.0, 700.0, 500.0)), "four positive finite bounds"),
-    (dict(Q=np.ones((3, 3))), "Q must be a finite scalar, 6-vector or 6x6 matrix"),
-])
+@pytest.mark.parametrize(
+    "kwargs,msg",
+    [
+        (dict(Q=17500.0), r"Q must satisfy Q > gamma\*beta1\*I \(eq 42\)"),
+        (dict(epsilon=56254.0), r"epsilon must satisfy 0 < epsilon <= \(gamma r\)\^2"),
+        (dict(Lambda=25.0), r"Lambda must satisfy Lambda > gamma\*I"),
+        (dict(gamma=-1.0), "gamma must be positive"),
+        (dict(beta=(800.0, 700.0, 500.0, 4e4)), "beta0 <= beta1"),
+        (dict(beta=(90.0, 700.0, 500.0)), "four positive finite bounds"),
+        (dict(Q=np.ones((3, 3))), "Q must be a finite scalar, 6-vector or 6x6 matrix"),
+    ],
+)
 def test_eq42_violations_are_refused(kwargs, msg):
     with pytest.raises(ControllerError, match=msg):
         ControllerParams(**kwargs)
@@ -61,14 +64,17 @@ def test_rest_lengths_invert_the_spring_law_and_clamp():
     np.testing.assert_allclose(rest[slack], lengths[slack])
 
 
-@pytest.mark.parametrize("active", [(1, 2, 3, 4, 5), (1, 1, 2, 3, 4, 5), (0, 1, 2, 3, 4, 5), (1, 2, 3, 4, 5, 13)])
+@pytest.mark.parametrize(
+    "active", [(1, 2, 3, 4, 5), (1, 1, 2, 3, 4, 5), (0, 1, 2, 3, 4, 5), (1, 2, 3, 4, 5, 13)]
+)
 def test_bad_active_sets(active):
     with pytest.raises(ControllerError, match="six distinct tendon numbers"):
         RobustTracker(ControllerParams.paper(), active, np.zeros(6), 5000.0)
 
 
 def test_one_singular_cabin_leaves_the_others_their_tensions():
-    """numpy's inv refuses a whole stack if one matrix is singular: each cabin still gets its own row."""
+    """numpy's inv refuses a whole stack if one matrix is singular: each cabin still gets its own
+    row."""
     trk = RobustTracker(ControllerParams.paper(), (1, 2, 3, 4, 5, 6), np.full(6, 100.0), 5000.0)
     rng = np.random.default_rng(0)
     a = rng.normal(size=(3, 6, 6)) + 3 * np.eye(6)

@@ -1,4 +1,5 @@
-"""Bring your own controller: the documented example (docs/examples/linear_feedback.py) through the API and the CLI."""
+"""Bring your own controller: the documented example (docs/examples/linear_feedback.py) through the
+API and the CLI."""
 
 import importlib.util
 from pathlib import Path
@@ -37,15 +38,30 @@ def test_linear_feedback_example_flies_through_the_api():
     # its rest lengths are what the loop wrote: passive tendons untouched, spring rates k/l_r
     rest0 = fb.design.prestress.rest_lengths
     passive = [i for i in range(12) if i + 1 not in fb.active]
-    np.testing.assert_array_equal(fb.result.rest_lengths[:, passive], np.broadcast_to(rest0[passive], (len(fb.result.t), 6)))
+    np.testing.assert_array_equal(
+        fb.result.rest_lengths[:, passive], np.broadcast_to(rest0[passive], (len(fb.result.t), 6))
+    )
     assert np.isnan(fb.result.requested_tensions).all()  # this controller reports no tensions
 
 
 @pytest.mark.slow
 def test_linear_feedback_example_flies_through_the_cli(tmp_path, capsys):
     out = tmp_path / "run.npz"
-    assert main(["simulate", "elevator", "--duration", "0.5", "-o", str(out),
-                 "--controller", f"{EXAMPLE}:make_controller"]) == 0
+    assert (
+        main(
+            [
+                "simulate",
+                "elevator",
+                "--duration",
+                "0.5",
+                "-o",
+                str(out),
+                "--controller",
+                f"{EXAMPLE}:make_controller",
+            ]
+        )
+        == 0
+    )
     from tensegrity_mj.outputs.inputs import load_run
 
     data, _ = load_run(out)
@@ -54,17 +70,23 @@ def test_linear_feedback_example_flies_through_the_cli(tmp_path, capsys):
     assert "elevator on mujoco/rigid: 501 steps" in capsys.readouterr().out
 
 
-@pytest.mark.parametrize("spec,expected", [
-    ("nosuchmodule:make", "cannot import 'nosuchmodule' (ModuleNotFoundError"),
-    ("math:pi", "'math:pi' is not callable"),
-    ("math:nosuch", "'math' has no 'nosuch'"),
-    ("math", "must be module:function or file.py:function"),
-    ("missing.py:make", "no file 'missing.py'"),
-    ("json:dumps", "json:dumps raised TypeError"),
-])
+@pytest.mark.parametrize(
+    "spec,expected",
+    [
+        ("nosuchmodule:make", "cannot import 'nosuchmodule' (ModuleNotFoundError"),
+        ("math:pi", "'math:pi' is not callable"),
+        ("math:nosuch", "'math' has no 'nosuch'"),
+        ("math", "must be module:function or file.py:function"),
+        ("missing.py:make", "no file 'missing.py'"),
+        ("json:dumps", "json:dumps raised TypeError"),
+    ],
+)
 def test_bad_controller_is_one_line(spec, expected, tmp_path, capsys):
     out = tmp_path / "run.npz"
-    assert main(["simulate", "elevator", "--duration", "0.01", "-o", str(out), "--controller", spec]) == 2
+    assert (
+        main(["simulate", "elevator", "--duration", "0.01", "-o", str(out), "--controller", spec])
+        == 2
+    )
     err = capsys.readouterr().err
     assert expected in err and err.strip().count("\n") == 0, err
     assert not out.exists()

@@ -138,7 +138,7 @@ def test_every_map_takes_stacks_and_equals_itself_element_by_element():
             omega_matrix(a[i, j, 1], a[i, j, 2]),
             omega_rate_matrix(a[i, j, 1], a[i, j, 2], *rates[i, j]),
         )
-        for s, o in zip(stacked, one):
+        for s, o in zip(stacked, one, strict=False):
             assert np.array_equal(s[i, j], o)
     # scalars broadcast against stacks
     assert euler312_to_matrix(0.3, phi, 0.1).shape == (3, 4, 3, 3)

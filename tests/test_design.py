@@ -18,7 +18,9 @@ EPS = np.finfo(float).eps
 
 def test_paper_defaults():
     d = Design.paper()
-    assert math.degrees(d.alpha) == pytest.approx(60.0) and math.degrees(d.delta) == pytest.approx(60.0)
+    assert math.degrees(d.alpha) == pytest.approx(60.0) and math.degrees(d.delta) == pytest.approx(
+        60.0
+    )
     assert (d.bar_length, d.base_side, d.stiffness, d.pretension) == (5.0, 3.33, 5000.0, 2000.0)
     assert (d.mass, d.inertia, d.gravity) == (140.0, (300.0, 400.0, 500.0), 9.81)
 
@@ -46,8 +48,11 @@ def test_prestress_closed_forms_match_geometry(d):
     # eq 25 inverts T = (k/l_r)(l − l_r); the difference l − l_r = l T/(k + T) loses a factor
     # (k + T)/T of relative precision to cancellation
     cancellation = 1 + d.stiffness / ps.tensions.min()
-    np.testing.assert_allclose(d.stiffness / ps.rest_lengths * (ps.lengths - ps.rest_lengths), ps.tensions,
-                               rtol=10 * EPS * cancellation)
+    np.testing.assert_allclose(
+        d.stiffness / ps.rest_lengths * (ps.lengths - ps.rest_lengths),
+        ps.tensions,
+        rtol=10 * EPS * cancellation,
+    )
     assert np.linalg.norm(ps.tensions) == pytest.approx(d.pretension, rel=100 * EPS)
     assert 0 < ps.h0 < d.bar_length * math.cos(d.delta)
 
@@ -73,11 +78,22 @@ def test_alpha_without_prestressable_configuration(alpha):
 
 
 def test_alpha_is_taken_modulo_360():
-    assert Design.from_degrees(420.0, 60.0).prestress.h0 == pytest.approx(Design.paper().prestress.h0)
+    assert Design.from_degrees(420.0, 60.0).prestress.h0 == pytest.approx(
+        Design.paper().prestress.h0
+    )
 
 
-@pytest.mark.parametrize("field,unit", [("bar_length", "m"), ("base_side", "m"), ("stiffness", "N"),
-                                        ("pretension", "dimensionless"), ("mass", "kg"), ("bar_radius", "m")])
+@pytest.mark.parametrize(
+    "field,unit",
+    [
+        ("bar_length", "m"),
+        ("base_side", "m"),
+        ("stiffness", "N"),
+        ("pretension", "dimensionless"),
+        ("mass", "kg"),
+        ("bar_radius", "m"),
+    ],
+)
 @pytest.mark.parametrize("value", [0.0, -1.0, float("nan"), float("inf")])
 def test_positive_finite_fields(field, unit, value):
     with pytest.raises(DesignError, match=rf"{field} must be positive and finite \({unit}\)"):
@@ -89,8 +105,15 @@ def test_non_numeric_field():
         Design(bar_length="five")
 
 
-@pytest.mark.parametrize("inertia,msg", [((300, 400), "three numbers"), ((300, -1, 500), "inertia J2 must be positive"),
-                                         ((100, 100, 500), "J1 \\+ J2 >= J3"), ((300, 400, float("nan")), "J3")])
+@pytest.mark.parametrize(
+    "inertia,msg",
+    [
+        ((300, 400), "three numbers"),
+        ((300, -1, 500), "inertia J2 must be positive"),
+        ((100, 100, 500), "J1 \\+ J2 >= J3"),
+        ((300, 400, float("nan")), "J3"),
+    ],
+)
 def test_inertia_rules(inertia, msg):
     with pytest.raises(DesignError, match=msg):
         Design(inertia=inertia)
@@ -107,5 +130,7 @@ def test_touching_bars_are_refused_with_names_and_distance():
     # bars of radius 0.7 m (diameter 1.4 m) must therefore touch.
     pair, dist = geometry.closest_bar_pair_at(Design.paper(), "prestress")
     assert dist == pytest.approx(1.2, abs=0.05)
-    with pytest.raises(DesignError, match=rf"bars {pair[0]} and {pair[1]} touch .* axis distance {dist:.4g} m"):
+    with pytest.raises(
+        DesignError, match=rf"bars {pair[0]} and {pair[1]} touch .* axis distance {dist:.4g} m"
+    ):
         Design(bar_radius=0.7)

@@ -1,4 +1,5 @@
-"""Every engine behind the Plant protocol: state round trip, Jacobian, dead band, dynamics, energy, equilibrium.
+"""Every engine behind the Plant protocol: state round trip, Jacobian, dead band, dynamics, energy,
+equilibrium.
 
 Each engine runs on the paper's design and on one other. Tolerances follow from the engine's
 floating-point type: unit roundoff u = 2⁻⁵³ (float64) or 2⁻²⁴ (MuJoCo Warp's and Newton's float32).
@@ -19,9 +20,18 @@ from validation import thresholds as th
 from validation.engines import KIND_BY_NAME
 from validation.error_model import Linearisation, predict_free_response
 
-DESIGNS = {"paper": Design.paper(),
-           "compact": Design.from_degrees(50.0, 45.0, bar_length=4.0, base_side=3.0, mass=80.0,
-                                          inertia=(100.0, 120.0, 150.0), pretension=1500.0)}
+DESIGNS = {
+    "paper": Design.paper(),
+    "compact": Design.from_degrees(
+        50.0,
+        45.0,
+        bar_length=4.0,
+        base_side=3.0,
+        mass=80.0,
+        inertia=(100.0, 120.0, 150.0),
+        pretension=1500.0,
+    ),
+}
 NAMES = ("mujoco", "mujoco-warp", "drake", "pybullet", "dart", "newton", "analytic")
 DQ = np.array([0.03, 0.02, -0.025, 0.03, -0.02, 0.04])
 QD = np.array([0.05, -0.04, 0.03, -0.05, 0.04, 0.06])
@@ -35,7 +45,9 @@ def _engine_case(name: str, design: str):
     """Every engine on the paper's design; the second design and MuJoCo Warp (its kernels compile
     and run on Warp's CPU device here: seconds per case) only in the full suite."""
     slow = design != "paper" or name == "mujoco-warp"
-    return pytest.param((name, design), marks=pytest.mark.slow if slow else (), id=f"{name}-{design}")
+    return pytest.param(
+        (name, design), marks=pytest.mark.slow if slow else (), id=f"{name}-{design}"
+    )
 
 
 @pytest.fixture(scope="module", params=[_engine_case(n, d) for n in NAMES for d in DESIGNS])
@@ -51,7 +63,10 @@ def engine(request):
 def test_plant_speaks_the_protocol(engine):
     plant, d, _, _ = engine
     assert isinstance(plant, Plant)
-    assert plant.precision in ("float64", "float32") and plant.integrator == ENGINES[plant.name].integrators[0]
+    assert (
+        plant.precision in ("float64", "float32")
+        and plant.integrator == ENGINES[plant.name].integrators[0]
+    )
     assert plant.dt > 0 and plant.design is d
 
 
@@ -76,7 +91,9 @@ def test_reset_restores_the_prestress_tendons(engine, request):
     plant, d, lin, _ = engine
     plant.reset(lin.q_g, np.zeros(6))
     before = plant.energy()
-    plant.set_tendons(d.prestress.rest_lengths * 0.99, d.stiffness / (d.prestress.rest_lengths * 0.99))
+    plant.set_tendons(
+        d.prestress.rest_lengths * 0.99, d.stiffness / (d.prestress.rest_lengths * 0.99)
+    )
     plant.reset(lin.q_g, np.zeros(6))
     assert plant.energy() == pytest.approx(before, rel=1e-9)
 
@@ -111,12 +128,18 @@ def test_dynamics_at_speed_match_the_analytic_model(engine):
     # the velocity conventions (world vs body angular velocity) all enter
     plant, d, lin, u = engine
     q = lin.q_g + DQ
-    plant.set_tendons(d.prestress.rest_lengths, d.stiffness / d.prestress.rest_lengths)  # before reset: MuJoCo's
-    plant.reset(q, QD)  # reset keeps them and evaluates q̈ there (its acceleration() reads that forward pass)
+    plant.set_tendons(
+        d.prestress.rest_lengths, d.stiffness / d.prestress.rest_lengths
+    )  # before reset: MuJoCo's
+    plant.reset(
+        q, QD
+    )  # reset keeps them and evaluates q̈ there (its acceleration() reads that forward pass)
     expected = AnalyticModel(d, "rigid").qdd(q, QD)
-    # q̈ sums forces of ~1e3 N over masses ~1e2 kg and inertias ~3e2 kg m²: rounding ~1e3 u relative to
-    # |q̈|, and the MJCF's 12 digits (5e-12) on the MuJoCo engines
-    assert np.abs(plant.acceleration() - expected).max() <= max(1e4 * u, 1e-9) * np.abs(expected).max()
+    # q̈ sums forces of ~1e3 N over masses ~1e2 kg and inertias ~3e2 kg m²: rounding ~1e3 u relative
+    # to |q̈|, and the MJCF's 12 digits (5e-12) on the MuJoCo engines
+    assert (
+        np.abs(plant.acceleration() - expected).max() <= max(1e4 * u, 1e-9) * np.abs(expected).max()
+    )
 
 
 def test_pull_only_dead_band(engine):
@@ -143,19 +166,24 @@ def test_pull_only_dead_band(engine):
     a, b, c = one_step(rest, rates), one_step(rest, removed), one_step(taut, d.stiffness / taut)
     # identical forces, so identical steps up to rounding of the state (16 u S, as the round trip)
     assert np.abs(a.q - b.q).max() <= 16 * u * 5.3 and np.abs(a.qd - b.qd).max() <= 16 * u * 5.3
-    # taut, the three tendons pull with ~(k/l_r)·0.01 m ≈ 1e2 N: q̇ moves by ~F dt / M ≳ 1e-4 in one step
+    # taut, the three tendons pull with ~(k/l_r)·0.01 m ≈ 1e2 N: q̇ moves by ~F dt / M ≳ 1e-4 in one
+    # step
     assert np.abs(c.qd - a.qd).max() > 1e-5
 
 
 def test_energy_conserved_within_the_integrators_bound(engine):
     plant, d, lin, u = engine
-    dt = plant.dt if plant.precision == "float64" else 1e-2  # float32: where truncation stands above rounding
+    dt = (
+        plant.dt if plant.precision == "float64" else 1e-2
+    )  # float32: where truncation stands above rounding
     if dt != plant.dt:
         plant = make_plant(plant.name, d, dt=dt)
     duration = 0.2 if plant.precision == "float64" else 0.4
     q0 = lin.q_g + DQ
     plant.reset(q0, QD)
-    plant.set_tendons(d.prestress.rest_lengths, d.stiffness / d.prestress.rest_lengths)  # as the validation harness
+    plant.set_tendons(
+        d.prestress.rest_lengths, d.stiffness / d.prestress.rest_lengths
+    )  # as the validation harness
     e = [plant.energy()]
     for _ in range(int(round(duration / dt))):
         plant.step()
@@ -169,7 +197,9 @@ def test_energy_conserved_within_the_integrators_bound(engine):
         pred = predict_free_response(lin, kind, dt, DQ, QD, duration, dt)
         bound = th.energy(pred.energy_abs / abs(e[0]), plant.precision, steps)
     else:  # error-controlled (Drake's runge_kutta3, the analytic DOP853)
-        bound = th.energy_adaptive(getattr(plant, "accuracy", None) or plant.rtol, plant.precision, steps)
+        bound = th.energy_adaptive(
+            getattr(plant, "accuracy", None) or plant.rtol, plant.precision, steps
+        )
     assert drift <= bound
 
 
@@ -178,7 +208,9 @@ def test_equilibrium_is_the_engines_own_and_agrees_with_the_analytic_one(engine)
     plant.reset_equilibrium()
     r = plant.read()
     assert plant.time == 0.0 and np.all(r.qd == 0.0)
-    residual = float(np.linalg.norm(AnalyticModel(d, "rigid").mass_matrix(r.q) @ plant.acceleration()))
+    residual = float(
+        np.linalg.norm(AnalyticModel(d, "rigid").mass_matrix(r.q) @ plant.acceleration())
+    )
     k = np.linalg.eigvalsh(lin.stiffness)
     assert np.abs(r.q - lin.q_g).max() <= th.equilibrium(residual, lin.residual, float(k[0]))
     force = float(AnalyticModel(d, "rigid").tensions(lin.q_g).sum() + d.mass * d.gravity)
@@ -188,8 +220,11 @@ def test_equilibrium_is_the_engines_own_and_agrees_with_the_analytic_one(engine)
 
 def test_missing_engine_package_is_a_one_line_error(monkeypatch, capsys):
     monkeypatch.setitem(sys.modules, "pybullet", None)  # import pybullet now raises ImportError
-    with pytest.raises(TensegrityError, match=r"^the pybullet engine needs the Python package 'pybullet': "
-                                              r"pip install 'tensegrity-mj\[engines\]'$"):
+    with pytest.raises(
+        TensegrityError,
+        match=r"^the pybullet engine needs the Python package 'pybullet': "
+        r"pip install 'tensegrity-mj\[engines\]'$",
+    ):
         make_plant("pybullet", Design.paper())
     from tensegrity_mj.cli import main
 
@@ -210,4 +245,6 @@ def test_analytic_plant_runs_well_above_real_time():
     from tensegrity_mj.plants.analytic_plant import realtime_factor
 
     out = realtime_factor(duration=0.05)
-    assert out["steps"] == 50 and out["analytic_realtime_factor"] > 0 and math.isfinite(out["wall_s"])
+    assert (
+        out["steps"] == 50 and out["analytic_realtime_factor"] > 0 and math.isfinite(out["wall_s"])
+    )

@@ -31,8 +31,16 @@ from validation.engines import KIND_BY_NAME
 from validation.error_model import Linearisation, predict_free_response
 from validation.harness import errors, free_response, observed_order, reference
 
-UNSEEN = Design.from_degrees(55.0, 55.0, bar_length=4.6, base_side=3.1, stiffness=6000.0,
-                             mass=120.0, inertia=(220.0, 260.0, 330.0), pretension=2400.0)
+UNSEEN = Design.from_degrees(
+    55.0,
+    55.0,
+    bar_length=4.6,
+    base_side=3.1,
+    stiffness=6000.0,
+    mass=120.0,
+    inertia=(220.0, 260.0, 330.0),
+    pretension=2400.0,
+)
 DURATION = 1.0  #: s of free response
 SAMPLE = 0.04  #: s, a multiple of every step below
 #: steps per engine: float64 DART at the control period and twice it; float32 Newton where its

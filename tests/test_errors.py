@@ -5,7 +5,6 @@ import numpy as np
 import pytest
 
 from analytic.errors import AnalyticError, IntegrationError
-
 from tensegrity_mj import errors
 from tensegrity_mj.cli import main
 from tensegrity_mj.model.design import Design
@@ -17,11 +16,16 @@ def test_bad_input_is_a_value_error_and_a_run_failure_is_not():
         assert issubclass(cls, errors.TensegrityError) and issubclass(cls, ValueError)
     assert issubclass(errors.SimulationError, RuntimeError)
     assert not issubclass(errors.SimulationError, (ValueError, errors.TensegrityError))
-    # the analytic model's two families mirror these: bad input a ValueError, a failed integration not
+    # the analytic model's two families mirror these: bad input a ValueError, a failed integration
+    # not
     assert issubclass(AnalyticError, ValueError) and issubclass(IntegrationError, RuntimeError)
     assert not issubclass(IntegrationError, ValueError)
-    assert errors.REPORTED_ERRORS == (errors.TensegrityError, AnalyticError, errors.SimulationError,
-                                      IntegrationError)
+    assert errors.REPORTED_ERRORS == (
+        errors.TensegrityError,
+        AnalyticError,
+        errors.SimulationError,
+        IntegrationError,
+    )
 
 
 def test_a_diverging_engine_raises_a_simulation_error():

@@ -1,4 +1,5 @@
-"""Meshes (trimesh): assets, the structure export round trips, the cabin's mass properties, bar clearance."""
+"""Meshes (trimesh): assets, the structure export round trips, the cabin's mass properties, bar
+clearance."""
 
 import math
 import os
@@ -36,7 +37,9 @@ def test_assets_are_closed_and_the_committed_files_match(paper_model):
 def test_generated_model_loads_from_any_folder(tmp_path, monkeypatch):
     out = tmp_path / "a" / "model.xml"
     assert main(["generate", "-o", str(out), "--scene"]) == 0
-    assert sorted(p.name for p in (out.parent / "model_assets").iterdir()) == sorted(f"{n}.stl" for n in assets.MESH_NAMES)
+    assert sorted(p.name for p in (out.parent / "model_assets").iterdir()) == sorted(
+        f"{n}.stl" for n in assets.MESH_NAMES
+    )
     elsewhere = tmp_path / "b"
     elsewhere.mkdir()
     monkeypatch.chdir(elsewhere)
@@ -52,19 +55,27 @@ def test_cabin_mass_properties():
     mp = assets.cabin_mass_properties(d)
     assert mp.mass == d.mass and mp.density * mp.volume == pytest.approx(d.mass)
     # symmetric about the s1–s3 plane: no y offset, no xy/yz products
-    assert abs(mp.centre_of_mass[1]) < 1e-4 and abs(mp.inertia_com[0, 1]) < 1e-3 and abs(mp.inertia_com[1, 2]) < 1e-3
+    assert (
+        abs(mp.centre_of_mass[1]) < 1e-4
+        and abs(mp.inertia_com[0, 1]) < 1e-3
+        and abs(mp.inertia_com[1, 2]) < 1e-3
+    )
     assert 0 < mp.centre_of_mass[2] < d.bar_length  # above the deck's bottom face (origin of s)
     assert np.all(np.linalg.eigvalsh(mp.inertia_com) > 0)
     # parallel axis: I_O = I_G + m(|c|²1 − c cᵀ)
     c = mp.centre_of_mass
-    np.testing.assert_allclose(mp.inertia_origin, mp.inertia_com + d.mass * (c @ c * np.eye(3) - np.outer(c, c)))
-    # the solid's inertia ordering matches the design's (roll < pitch < yaw), its size does not (see docs)
+    np.testing.assert_allclose(
+        mp.inertia_origin, mp.inertia_com + d.mass * (c @ c * np.eye(3) - np.outer(c, c))
+    )
+    # the solid's inertia ordering matches the design's (roll < pitch < yaw), its size does not (see
+    # docs)
     assert np.all(np.diff(np.diag(mp.inertia_com)) > 0)
     assert "| design J (eq 51) | 300.0 | 400.0 | 500.0 |" in mp.table()
 
 
 def expected_bounds(d, q):
-    """Bounds of the structure from the nodes (± bar radius) and the plate and cabin meshes, independently."""
+    """Bounds of the structure from the nodes (± bar radius) and the plate and cabin meshes,
+    independently."""
     nodes = np.array(list(geometry.world_nodes(d, q).values()))
     pts = [nodes - d.bar_radius, nodes + d.bar_radius]
     m = assets.meshes(d)
@@ -100,7 +111,9 @@ def test_export_glb_keeps_named_coloured_parts(tmp_path):
     export.export_structure(out, pose="equilibrium")
     scene = trimesh.load(out)
     names = set(scene.geometry)
-    assert {f"t{i}" for i in range(1, 13)} | {f"bar_{b}" for b in geometry.BAR_NAMES} | set(assets.MESH_NAMES) == names
+    assert {f"t{i}" for i in range(1, 13)} | {f"bar_{b}" for b in geometry.BAR_NAMES} | set(
+        assets.MESH_NAMES
+    ) == names
     assert all(g.is_watertight for g in scene.geometry.values())
     # equilibrium under gravity: the cabin sits lower than at q0
     assert export.pose_q(Design.paper(), "equilibrium")[5] < Design.paper().prestress.z0
@@ -112,21 +125,29 @@ def test_bar_clearance_at_q0_matches_the_mesh_distance():
     mesh = export.bar_clearance(d)
     axis = geometry.bar_distances(d, d.prestress.q0)
     assert set(mesh) == set(axis)
-    tol = export.mesh_tolerance(d)  # faceted capsules lie inside the true ones by ≤ r(1 − cos(π/n)) each
+    tol = export.mesh_tolerance(
+        d
+    )  # faceted capsules lie inside the true ones by ≤ r(1 − cos(π/n)) each
     fcl_eps = 1e-6  # GJK termination tolerance
     for pair, dist in axis.items():
         surface = dist - 2 * d.bar_radius
         assert surface - fcl_eps <= mesh[pair] <= surface + tol + fcl_eps, pair
-    # the clearance (closest pair; several tie by the 3-fold symmetry) agrees to the faceting tolerance
-    assert min(mesh.values()) == pytest.approx(min(axis.values()) - 2 * d.bar_radius, abs=tol + fcl_eps)
+    # the clearance (closest pair; several tie by the 3-fold symmetry) agrees to the faceting
+    # tolerance
+    assert min(mesh.values()) == pytest.approx(
+        min(axis.values()) - 2 * d.bar_radius, abs=tol + fcl_eps
+    )
     assert min(axis.values()) == pytest.approx(1.1963, abs=5e-5)  # docs/errata.md: clearance at q0
 
 
-@pytest.mark.parametrize("args,message", [
-    (["-o", "{d}/s.ply"], "must end in .glb, .stl or .obj"),
-    (["-o", "{d}/s.stl", "--pose", "upside-down"], "invalid choice: 'upside-down'"),
-    (["-o", "{d}/file.txt/s.stl"], "cannot create the folder for output"),
-])
+@pytest.mark.parametrize(
+    "args,message",
+    [
+        (["-o", "{d}/s.ply"], "must end in .glb, .stl or .obj"),
+        (["-o", "{d}/s.stl", "--pose", "upside-down"], "invalid choice: 'upside-down'"),
+        (["-o", "{d}/file.txt/s.stl"], "cannot create the folder for output"),
+    ],
+)
 def test_export_bad_input_one_line_no_file(tmp_path, capsys, args, message):
     (tmp_path / "file.txt").write_text("x")
     rc = None

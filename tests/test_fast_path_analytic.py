@@ -1,4 +1,5 @@
-"""The compiled fast path's analytic back-end (kernels.fly_analytic) against the plain reference loop.
+"""The compiled fast path's analytic back-end (kernels.fly_analytic) against the plain reference
+loop.
 
 Both paths fly the same AnalyticPlant with integrator "rk4": the reference through
 ``Plant.read``/``set_tendons``/``step``/``acceleration`` and the numpy controller, the fast path
@@ -33,7 +34,9 @@ EPS = np.finfo(float).eps
 STATE_TOL, DOWNSTREAM_TOL = 1e4 * EPS, 1e6 * EPS  #: × the quantity's scale (module docstring)
 STATE = ("q", "qd", "q_des")
 GRAVITY = Design.paper().gravity
-needs_numba = pytest.mark.skipif(not kernels.enabled(), reason="numba not installed (or TENSEGRITY_MJ_NO_NUMBA set)")
+needs_numba = pytest.mark.skipif(
+    not kernels.enabled(), reason="numba not installed (or TENSEGRITY_MJ_NO_NUMBA set)"
+)
 
 
 def _controller(plant, d):
@@ -42,7 +45,8 @@ def _controller(plant, d):
 
 
 def _close(fast: dict, ref: dict) -> None:
-    """Every array of two RunResults (or readings) within the module's bounds; NaNs in the same places."""
+    """Every array of two RunResults (or readings) within the module's bounds; NaNs in the same
+    places."""
     assert fast.keys() == ref.keys()
     for k in fast:
         x, y = np.asarray(fast[k]), np.asarray(ref[k])
@@ -54,7 +58,9 @@ def _close(fast: dict, ref: dict) -> None:
         if not np.isfinite(y).any():
             continue
         scale = np.nanmax(np.abs(y))
-        if k.endswith("qdd"):  # M⁻¹ times tensions that cancel gravity at rest: its terms are of size g
+        if k.endswith(
+            "qdd"
+        ):  # M⁻¹ times tensions that cancel gravity at rest: its terms are of size g
             scale = max(scale, GRAVITY)
         tol = (STATE_TOL if k.split(".")[-1] in STATE else DOWNSTREAM_TOL) * scale
         assert np.nanmax(np.abs(x - y)) <= tol, (k, np.nanmax(np.abs(x - y)), tol)
@@ -63,7 +69,8 @@ def _close(fast: dict, ref: dict) -> None:
 @pytest.mark.slow
 @needs_numba
 def test_analytic_row_equals_the_plant_reading_and_the_controller_on_random_states():
-    """kernels.analytic_row (the analytic reading + the shared command row) against read() and TrackingController."""
+    """kernels.analytic_row (the analytic reading + the shared command row) against read() and
+    TrackingController."""
     d = Design.paper()
     plant = AnalyticPlant(d, integrator="rk4")
     ctrl = _controller(plant, d)
@@ -81,21 +88,36 @@ def test_analytic_row_equals_the_plant_reading_and_the_controller_on_random_stat
         assert kernels.analytic_row(plant.native().y, consts, des, fp, ip, st, hist, wk, jac, bars)
         cmd = ctrl(r, type("D", (), {"q": des[:6], "qd": des[6:12], "qdd": des[12:]})())
         # the reading is the plant's own, copied
-        assert np.array_equal(hist[kernels.Q:kernels.Q + 6], r.q) and np.array_equal(hist[kernels.QD:kernels.QD + 6], r.qd)
-        assert np.array_equal(hist[kernels.LEN:kernels.LEN + 12], r.lengths)
-        assert np.array_equal(wk[kernels.WK_BARS:kernels.WK_BARS + 36].reshape(6, 2, 3), r.bars)
-        # the controller in another operation order: 6-term sums (u: Q ≈ 1.75e4 times η, so 1e3 ε of |u|),
-        # T^a and the rest lengths with cond(A^a) on top (tests/test_fast_path.py, same bounds)
+        assert np.array_equal(hist[kernels.Q : kernels.Q + 6], r.q) and np.array_equal(
+            hist[kernels.QD : kernels.QD + 6], r.qd
+        )
+        assert np.array_equal(hist[kernels.LEN : kernels.LEN + 12], r.lengths)
+        assert np.array_equal(wk[kernels.WK_BARS : kernels.WK_BARS + 36].reshape(6, 2, 3), r.bars)
+        # the controller in another operation order: 6-term sums (u: Q ≈ 1.75e4 times η, so 1e3 ε
+        # of |u|), T^a and the rest lengths with cond(A^a) on top (tests/test_fast_path.py, same
+        # bounds)
         u, t_req = cmd.control, cmd.requested_tensions
-        np.testing.assert_allclose(hist[kernels.U:kernels.U + 6], u, rtol=0, atol=1e3 * EPS * np.abs(u).max())
-        np.testing.assert_allclose(hist[kernels.REQ:kernels.REQ + 6], t_req, rtol=0,
-                                   atol=1e3 * cmd.condition * EPS * np.abs(t_req).max())
+        np.testing.assert_allclose(
+            hist[kernels.U : kernels.U + 6], u, rtol=0, atol=1e3 * EPS * np.abs(u).max()
+        )
+        np.testing.assert_allclose(
+            hist[kernels.REQ : kernels.REQ + 6],
+            t_req,
+            rtol=0,
+            atol=1e3 * cmd.condition * EPS * np.abs(t_req).max(),
+        )
         assert hist[kernels.COND] == pytest.approx(cmd.condition, rel=1e3 * EPS * cmd.condition)
-        np.testing.assert_array_equal(hist[kernels.SLACK:kernels.SLACK + 6] > 0.5, cmd.slack[ctrl.tracker.active_index])
+        np.testing.assert_array_equal(
+            hist[kernels.SLACK : kernels.SLACK + 6] > 0.5, cmd.slack[ctrl.tracker.active_index]
+        )
         np.testing.assert_allclose(st[:12], cmd.rest_lengths, rtol=1e3 * cmd.condition * EPS)
-        np.testing.assert_allclose(hist[kernels.REST:kernels.REST + 12], cmd.rest_lengths, rtol=1e3 * cmd.condition * EPS)
+        np.testing.assert_allclose(
+            hist[kernels.REST : kernels.REST + 12], cmd.rest_lengths, rtol=1e3 * cmd.condition * EPS
+        )
         # the least cross-bar distance: sums of ~10 products of coordinates ~5 m, then a square root
-        assert hist[kernels.DIST] == pytest.approx(min_cross_bar_distances(r.bars), abs=1e2 * EPS * 10)
+        assert hist[kernels.DIST] == pytest.approx(
+            min_cross_bar_distances(r.bars), abs=1e2 * EPS * 10
+        )
 
 
 def _experiment(name, duration, enabled, monkeypatch):
@@ -104,7 +126,9 @@ def _experiment(name, duration, enabled, monkeypatch):
     ctrl = TrackingController(s.tracker, s.passive_rest_lengths, s.stiffness)
     assert fast_path.applies([s.plant], ctrl) == enabled
     steps0 = s.plant.time
-    result = run_closed_loop(s.plant, ctrl, s.desired, s.domain, bar_diameter=2 * s.nominal.bar_radius, t_end=duration)
+    result = run_closed_loop(
+        s.plant, ctrl, s.desired, s.domain, bar_diameter=2 * s.nominal.bar_radius, t_end=duration
+    )
     return result, s.plant, steps0
 
 
@@ -120,8 +144,9 @@ def test_analytic_fast_path_run_equals_the_reference_loop(name, duration, monkey
     assert fast.stop_reason == ref.stop_reason
     if name == "elevator":
         assert any(f.kind == "slack" for f in ref.faults) and ref.stop_reason
-    # the plant is left where the reference leaves it: at the last row's state (not stepped after it),
-    # with the last row's command held and the time of the steps taken; the rows are pinned together above
+    # the plant is left where the reference leaves it: at the last row's state (not stepped after
+    # it), with the last row's command held and the time of the steps taken; the rows are pinned
+    # together above
     assert fast_plant.time == ref_plant.time == t0 + (len(ref.t) - 1) * ref_plant.dt
     for plant, run in ((fast_plant, fast), (ref_plant, ref)):
         reading = plant.read()
@@ -143,12 +168,25 @@ def test_analytic_divergence_on_the_fast_path_is_reported_as_on_the_reference(mo
         q_g = plant.read().q
         plant.reset(q_g, [0, 0, 0, 0, 0, 1e100])
         n = 5
-        desired = (np.arange(n) * plant.dt, np.tile(q_g, (n, 1)), np.zeros((n, 6)), np.zeros((n, 6)))
-        r = run_closed_loop(plant, ctrl, desired, Domain.paper(q_g, d.base_side), bar_diameter=2 * d.bar_radius,
-                            t_end=(n - 1) * plant.dt)
+        desired = (
+            np.arange(n) * plant.dt,
+            np.tile(q_g, (n, 1)),
+            np.zeros((n, 6)),
+            np.zeros((n, 6)),
+        )
+        r = run_closed_loop(
+            plant,
+            ctrl,
+            desired,
+            Domain.paper(q_g, d.base_side),
+            bar_diameter=2 * d.bar_radius,
+            t_end=(n - 1) * plant.dt,
+        )
         out.append((r, plant))
     (fast, fast_plant), (ref, ref_plant) = out
-    assert ref.faults[-1].kind == "divergence" and "non-finite" in ref.stop_reason and len(ref.t) == 1
+    assert (
+        ref.faults[-1].kind == "divergence" and "non-finite" in ref.stop_reason and len(ref.t) == 1
+    )
     assert [f.as_dict() for f in fast.faults] == [f.as_dict() for f in ref.faults]
     assert fast.stop_reason == ref.stop_reason and len(fast.t) == len(ref.t)
     _close(fast.arrays(), ref.arrays())
@@ -161,15 +199,24 @@ def test_analytic_divergence_on_the_fast_path_is_reported_as_on_the_reference(mo
 @pytest.mark.slow
 @needs_numba
 def test_analytic_cabins_fly_in_one_call_each_as_alone():
-    """Two cabins (nominal, +50 % mass) in one compiled call: each bit for bit its own run, on any thread count."""
-    s = [ex.prepare_run(n, backend="analytic", integrator="rk4", duration=0.3) for n in ("robust-nominal",
-                                                                                             "robust-plus")]
+    """Two cabins (nominal, +50 % mass) in one compiled call: each bit for bit its own run, on any
+    thread count."""
+    s = [
+        ex.prepare_run(n, backend="analytic", integrator="rk4", duration=0.3)
+        for n in ("robust-nominal", "robust-plus")
+    ]
     ctrl = TrackingController(s[0].tracker, s[0].passive_rest_lengths, s[0].stiffness)
     y0 = [(x.plant.q, x.plant.qd) for x in s]
     kw = dict(bar_diameter=2 * s[0].nominal.bar_radius, t_end=0.3)
-    desired = (s[0].desired[0], np.stack([x.desired[1] for x in s]), np.stack([x.desired[2] for x in s]),
-               np.stack([x.desired[3] for x in s]))
-    together = run_cabins([x.plant for x in s], ctrl, desired, [x.domain for x in s], threads=2, **kw)
+    desired = (
+        s[0].desired[0],
+        np.stack([x.desired[1] for x in s]),
+        np.stack([x.desired[2] for x in s]),
+        np.stack([x.desired[3] for x in s]),
+    )
+    together = run_cabins(
+        [x.plant for x in s], ctrl, desired, [x.domain for x in s], threads=2, **kw
+    )
     for i, x in enumerate(s):
         x.plant.reset(*y0[i])
         alone = run_closed_loop(x.plant, ctrl, x.desired, x.domain, **kw)
@@ -180,15 +227,32 @@ def test_analytic_cabins_fly_in_one_call_each_as_alone():
 @pytest.mark.slow
 def test_the_dop853_and_uncompiled_analytic_plants_stay_on_the_reference():
     d = Design.paper()
-    plants = {"dop853": AnalyticPlant(d), "numpy rk4": AnalyticPlant(d, integrator="rk4", use_compiled=False)}
+    plants = {
+        "dop853": AnalyticPlant(d),
+        "numpy rk4": AnalyticPlant(d, integrator="rk4", use_compiled=False),
+    }
     ctrl = _controller(plants["dop853"], d)
     for label, plant in plants.items():
         assert not fast_path.applies([plant], ctrl), label
         q_g = plant.read().q
-        desired = (np.arange(3) * plant.dt, np.tile(q_g, (3, 1)), np.zeros((3, 6)), np.zeros((3, 6)))
+        desired = (
+            np.arange(3) * plant.dt,
+            np.tile(q_g, (3, 1)),
+            np.zeros((3, 6)),
+            np.zeros((3, 6)),
+        )
         with pytest.raises(TensegrityError, match="fast path"):
-            run_closed_loop(plant, ctrl, desired, Domain.paper(q_g, d.base_side), bar_diameter=2 * d.bar_radius,
-                            t_end=2 * plant.dt, fast=True)
+            run_closed_loop(
+                plant,
+                ctrl,
+                desired,
+                Domain.paper(q_g, d.base_side),
+                bar_diameter=2 * d.bar_radius,
+                t_end=2 * plant.dt,
+                fast=True,
+            )
     rk4 = AnalyticPlant(d, integrator="rk4")
     assert not fast_path.applies([rk4, rk4], ctrl)  # one plant flown twice
-    assert not fast_path.applies([rk4, AnalyticPlant(d, integrator="rk4", dt=5e-4)], ctrl)  # one grid for all
+    assert not fast_path.applies(
+        [rk4, AnalyticPlant(d, integrator="rk4", dt=5e-4)], ctrl
+    )  # one grid for all

@@ -1,4 +1,5 @@
-"""Physical faults during a run: each is detected the step it happens and recorded with time and cause."""
+"""Physical faults during a run: each is detected the step it happens and recorded with time and
+cause."""
 
 import math
 import os
@@ -66,12 +67,27 @@ def fly(fault, at=10, on_fault="record", n=40):
     tracker = RobustTracker(ControllerParams.paper(), (1, 2, 3, 4, 5, 6), u0, 5000.0)
     t = np.arange(n) * plant.dt
     desired = (t, np.tile(Q_G, (n, 1)), np.zeros((n, 6)), np.zeros((n, 6)))
-    return run_closed_loop(plant, tracker, desired, Domain.paper(Q_G, 3.33), passive_rest_lengths=np.full(12, 2.8),
-                           stiffness=5000.0, bar_diameter=0.1, t_end=t[-1], on_fault=on_fault)
+    return run_closed_loop(
+        plant,
+        tracker,
+        desired,
+        Domain.paper(Q_G, 3.33),
+        passive_rest_lengths=np.full(12, 2.8),
+        stiffness=5000.0,
+        bar_diameter=0.1,
+        t_end=t[-1],
+        on_fault=on_fault,
+    )
 
 
-@pytest.mark.parametrize("fault,kind", [("bars", "bars_touch"), ("leave_domain", "state_left_domain"),
-                                        ("singular", "singular_active_set")])
+@pytest.mark.parametrize(
+    "fault,kind",
+    [
+        ("bars", "bars_touch"),
+        ("leave_domain", "state_left_domain"),
+        ("singular", "singular_active_set"),
+    ],
+)
 def test_each_fault_is_recorded_at_the_step_it_happens_and_the_run_goes_on(fault, kind):
     r = fly(fault, at=10)
     hits = [f for f in r.faults if f.kind == kind]
@@ -109,7 +125,8 @@ def test_bars_closer_than_their_diameter_are_recorded_on_mujoco():
 
 @pytest.mark.slow
 def test_singular_active_set_at_equilibrium_is_refused():
-    # tendons 7, 8, 9 with 10, 11, 12 (all diagonals): check the set is refused if singular, else flies
+    # tendons 7, 8, 9 with 10, 11, 12 (all diagonals): check the set is refused if singular, else
+    # flies
     try:
         run_experiment("elevator", active=(1, 2, 3, 7, 8, 9), duration=0.01)
     except ControllerError as exc:
@@ -120,7 +137,12 @@ def test_singular_active_set_at_equilibrium_is_refused():
 def test_identical_inputs_give_bit_identical_outputs(tmp_path):
     for name in ("a", "b"):
         exp = run_experiment("throttle", duration=0.3)
-        save(exp, tmp_path / "run.npz", tmp_path / "run.json", command=["tensegrity-mj", "simulate", "throttle"])
+        save(
+            exp,
+            tmp_path / "run.npz",
+            tmp_path / "run.json",
+            command=["tensegrity-mj", "simulate", "throttle"],
+        )
         (tmp_path / "run.npz").rename(tmp_path / f"{name}.npz")
         (tmp_path / "run.json").rename(tmp_path / f"{name}.json")
     assert (tmp_path / "a.npz").read_bytes() == (tmp_path / "b.npz").read_bytes()
@@ -128,19 +150,42 @@ def test_identical_inputs_give_bit_identical_outputs(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("signum, code, says", [(signal.SIGINT, 130, "interrupted"),
-                                                (signal.SIGTERM, 143, "terminated (SIGTERM)")])
+@pytest.mark.parametrize(
+    "signum, code, says",
+    [(signal.SIGINT, 130, "interrupted"), (signal.SIGTERM, 143, "terminated (SIGTERM)")],
+)
 def test_ctrl_c_and_sigterm_leave_no_partial_output_and_say_so(tmp_path, signum, code, says):
-    # Ctrl-C, or SIGTERM (a job scheduler's stop, `kill`), once the run has reserved its output (the hidden
-    # temporary file beside it exists) and is flying: the command unwinds, removes the temporary file, says so in
-    # one line and exits 128 + the signal's number. The analytic plant's numpy path (no numba kernels) flies 3 s
-    # in ~8 s here, so the run is still going 0.5 s after the reservation
+    # Ctrl-C, or SIGTERM (a job scheduler's stop, `kill`), once the run has reserved its output (the
+    # hidden temporary file beside it exists) and is flying: the command unwinds, removes the
+    # temporary file, says so in one line and exits 128 + the signal's number. The analytic plant's
+    # numpy path (no numba kernels) flies 3 s in ~8 s here, so the run is still going 0.5 s after
+    # the reservation
     out = tmp_path / "run.npz"
     env = dict(os.environ, TENSEGRITY_MJ_NO_NUMBA="1")
-    proc = subprocess.Popen([sys.executable, "-m", "tensegrity_mj", "simulate", "throttle", "--backend", "analytic",
-                             "--duration", "3", "-o", str(out)], stderr=subprocess.PIPE, text=True, env=env)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "tensegrity_mj",
+            "simulate",
+            "throttle",
+            "--backend",
+            "analytic",
+            "--duration",
+            "3",
+            "-o",
+            str(out),
+        ],
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
     deadline = time.monotonic() + 120  # imports, model and trim first: slow on a loaded machine
-    while not list(tmp_path.glob(".run.npz.*")) and time.monotonic() < deadline and proc.poll() is None:
+    while (
+        not list(tmp_path.glob(".run.npz.*"))
+        and time.monotonic() < deadline
+        and proc.poll() is None
+    ):
         time.sleep(0.05)
     assert list(tmp_path.glob(".run.npz.*")), "the run never reserved its output"
     time.sleep(0.5)
@@ -161,13 +206,36 @@ def test_every_output_records_its_provenance(tmp_path):
     from tensegrity_mj import __version__
     from tensegrity_mj.cli import main
 
-    assert main(["simulate", "throttle", "--duration", "0.05", "-o", str(tmp_path / "r.npz"), "--summary-json",
-                 str(tmp_path / "r.json"), "--plot", str(tmp_path / "fig")]) == 0
+    assert (
+        main(
+            [
+                "simulate",
+                "throttle",
+                "--duration",
+                "0.05",
+                "-o",
+                str(tmp_path / "r.npz"),
+                "--summary-json",
+                str(tmp_path / "r.json"),
+                "--plot",
+                str(tmp_path / "fig"),
+            ]
+        )
+        == 0
+    )
     prov = json.loads((tmp_path / "r.json").read_text())["provenance"]
-    assert prov["mujoco_version"] == mujoco.__version__ and prov["tensegrity_mj_version"] == __version__
-    assert prov["design_hash"] == Design.paper().digest() and prov["command"].startswith("tensegrity-mj simulate")
+    assert (
+        prov["mujoco_version"] == mujoco.__version__
+        and prov["tensegrity_mj_version"] == __version__
+    )
+    assert prov["design_hash"] == Design.paper().digest() and prov["command"].startswith(
+        "tensegrity-mj simulate"
+    )
     png = json.loads(Image.open(tmp_path / "fig" / "throttle_forces.png").text["Description"])
     assert png["design_hash"] == prov["design_hash"]
     assert main(["generate", "-o", str(tmp_path / "m.xml")]) == 0
     head = (tmp_path / "m.xml").read_text()[:600]
-    assert f"tensegrity-mj {__version__} with MuJoCo {mujoco.__version__}" in head and Design.paper().digest() in head
+    assert (
+        f"tensegrity-mj {__version__} with MuJoCo {mujoco.__version__}" in head
+        and Design.paper().digest() in head
+    )

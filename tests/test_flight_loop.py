@@ -72,7 +72,8 @@ def test_rest_length_written_each_step_is_eq38(elevator_onset):
     r = exp.result
     k = Design.paper().stiffness
     idx = np.array(exp.active) - 1
-    # T = (k/l_r)(l − l_r) for the recorded rest lengths reproduces the requested tensions where positive
+    # T = (k/l_r)(l − l_r) for the recorded rest lengths reproduces the requested tensions where
+    # positive
     lengths = r.tensions[:, idx] * r.rest_lengths[:, idx] / k + r.rest_lengths[:, idx]
     expected_rest = k * lengths / (k + np.maximum(r.requested_tensions, 0.0))
     np.testing.assert_allclose(r.rest_lengths[:, idx], expected_rest, rtol=1e-12)
@@ -97,7 +98,10 @@ def test_run_pushed_out_of_the_domain_stops_with_the_reason():
 
 def test_domain_is_the_papers_box():
     d = Domain.paper(np.array([math.radians(302.2), 0, 0, 0, 0, 3.46]), 3.33)
-    assert d.violation(np.array([math.radians(302.2 + 29.9), 0.5, -0.5, 1.1, -1.1, 3.46 + 1.1])) is None
+    assert (
+        d.violation(np.array([math.radians(302.2 + 29.9), 0.5, -0.5, 1.1, -1.1, 3.46 + 1.1]))
+        is None
+    )
     assert d.violation(np.array([math.radians(302.2), 0, 0, 0, 1.12, 3.46])) == 4
 
 

@@ -1,9 +1,12 @@
-"""The Gymnasium environment TensegrityFlight-v0: the API contract, and the paper's controller flown through it."""
+"""The Gymnasium environment TensegrityFlight-v0: the API contract, and the paper's controller flown
+through it."""
 
 import numpy as np
 import pytest
 
-gymnasium = pytest.importorskip("gymnasium", reason="the gym extra is not installed (pip install -e '.[gym]')")
+gymnasium = pytest.importorskip(
+    "gymnasium", reason="the gym extra is not installed (pip install -e '.[gym]')"
+)
 
 import tensegrity_mj.gym as tgym  # noqa: E402  (registers the env)
 from tensegrity_mj.errors import TensegrityError  # noqa: E402
@@ -13,7 +16,8 @@ from tensegrity_mj.studies import experiments as ex  # noqa: E402
 
 
 def _fly_paper_controller(env):
-    """The paper's controller as the policy: its rest lengths of the active tendons are the actions."""
+    """The paper's controller as the policy: its rest lengths of the active tendons are the
+    actions."""
     base = env.unwrapped
     controller = base.setup.paper_controller()
     obs, _ = env.reset(seed=0)
@@ -33,10 +37,12 @@ def test_registered_on_import_of_tensegrity_mj_gym_only():
     import subprocess
     import sys
 
-    code = ("import sys, tensegrity_mj, tensegrity_mj.studies.experiments\n"
-            "assert 'gymnasium' not in sys.modules\n"
-            "import gymnasium, tensegrity_mj.gym\n"
-            "assert 'TensegrityFlight-v0' in gymnasium.registry\n")
+    code = (
+        "import sys, tensegrity_mj, tensegrity_mj.studies.experiments\n"
+        "assert 'gymnasium' not in sys.modules\n"
+        "import gymnasium, tensegrity_mj.gym\n"
+        "assert 'TensegrityFlight-v0' in gymnasium.registry\n"
+    )
     assert subprocess.run([sys.executable, "-c", code]).returncode == 0
 
 
@@ -45,7 +51,9 @@ def test_registered_on_import_of_tensegrity_mj_gym_only():
 def test_passes_gymnasiums_env_checker(action_type):
     from gymnasium.utils.env_checker import check_env
 
-    env = gymnasium.make("TensegrityFlight-v0", scenario="throttle", duration=0.05, action_type=action_type)
+    env = gymnasium.make(
+        "TensegrityFlight-v0", scenario="throttle", duration=0.05, action_type=action_type
+    )
     check_env(env.unwrapped, skip_render_check=True)
     assert env.observation_space.shape == (30,) and env.action_space.shape == (6,)
 
@@ -64,9 +72,12 @@ def test_paper_controller_through_the_env_matches_simulate(monkeypatch):
     monkeypatch.setattr(ex, "run_closed_loop", run_closed_loop_reference)
     ref = ex.run_experiment("elevator", design=design, duration=1.0).result
     np.testing.assert_array_equal(qs, ref.q)
-    np.testing.assert_array_equal(rests, ref.rest_lengths[:-1])  # the reference also sets (not flies) the last row
+    np.testing.assert_array_equal(
+        rests, ref.rest_lengths[:-1]
+    )  # the reference also sets (not flies) the last row
     monkeypatch.undo()
-    # and simulate (which may take the compiled path) to its stated round-off, 1e-10 (tests/test_batch.py)
+    # and simulate (which may take the compiled path) to its stated round-off, 1e-10
+    # (tests/test_batch.py)
     fast = ex.run_experiment("elevator", design=design, duration=1.0).result
     np.testing.assert_allclose(qs, fast.q, rtol=0, atol=1e-10)
     # the reward is minus the tracking error here (no slack, bars far, inside D)
@@ -77,10 +88,14 @@ def test_paper_controller_through_the_env_matches_simulate(monkeypatch):
 @pytest.mark.slow
 def test_other_design_and_scenario_as_options():
     design = Design.from_degrees(55, 50, bar_length=4.0)
-    env = gymnasium.make("TensegrityFlight-v0", design=design, scenario="robust-plus", duration=0.02)
+    env = gymnasium.make(
+        "TensegrityFlight-v0", design=design, scenario="robust-plus", duration=0.02
+    )
     obs, _ = env.reset(seed=1)
     assert env.unwrapped.design.mass == pytest.approx(1.5 * design.mass)
-    np.testing.assert_allclose(obs[:6], obs[12:18], atol=1e-12)  # starts on the desired pose, at rest
+    np.testing.assert_allclose(
+        obs[:6], obs[12:18], atol=1e-12
+    )  # starts on the desired pose, at rest
     env.unwrapped.setup.desired[0][0]
     with pytest.raises(TensegrityError, match="unknown scenario"):
         gymnasium.make("TensegrityFlight-v0", scenario="barrel-roll")
@@ -110,8 +125,14 @@ def test_rgb_array_render_draws_the_cabin():
         gl_backend()
     except TensegrityError as exc:
         pytest.skip(str(exc))
-    env = gymnasium.make("TensegrityFlight-v0", scenario="throttle", duration=0.05, render_mode="rgb_array",
-                         width=320, height=240)
+    env = gymnasium.make(
+        "TensegrityFlight-v0",
+        scenario="throttle",
+        duration=0.05,
+        render_mode="rgb_array",
+        width=320,
+        height=240,
+    )
     env.reset(seed=0)
     frame = env.render()
     assert frame.shape == (240, 320, 3) and frame.dtype == np.uint8 and frame.std() > 10

@@ -54,14 +54,20 @@ print(json.dumps({"before": before, "after": state(), "imported": imported, "ski
 
 
 def run_child(code: str, env: dict) -> dict:
-    r = subprocess.run([sys.executable, "-c", code], cwd=REPO, env=env, capture_output=True, text=True, timeout=600)
+    r = subprocess.run(
+        [sys.executable, "-c", code], cwd=REPO, env=env, capture_output=True, text=True, timeout=600
+    )
     assert r.returncode == 0, r.stderr[-3000:]
     return json.loads(r.stdout.strip().splitlines()[-1])
 
 
 def clean_env() -> dict:
     """This process's environment without the GL variables conftest or a user may have set."""
-    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM", "MPLBACKEND")}
+    env = {
+        k: v
+        for k, v in os.environ.items()
+        if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM", "MPLBACKEND")
+    }
     return env
 
 
@@ -73,13 +79,23 @@ def test_importing_every_module_changes_no_process_state(mujoco_gl):
         env["MUJOCO_GL"] = mujoco_gl
     out = run_child(f"PACKAGES = {PACKAGES!r}\n" + _CHILD, env)
     before, after = out["before"], out["after"]
-    assert len(out["imported"]) > 40, out["imported"]  # the walk found the package, not an empty tree
+    assert len(out["imported"]) > 40, out[
+        "imported"
+    ]  # the walk found the package, not an empty tree
     for key in before:
-        assert after[key] == before[key], (key, {k: (before[key].get(k), after[key].get(k)) for k in
-                                                 set(before[key]) | set(after[key])
-                                                 if before[key].get(k) != after[key].get(k)}
-                                           if isinstance(before[key], dict) else (before[key], after[key]))
-    assert before["backend"] is None and not before["pyplot"]  # nothing chose a backend, nothing loaded pyplot
+        assert after[key] == before[key], (
+            key,
+            {
+                k: (before[key].get(k), after[key].get(k))
+                for k in set(before[key]) | set(after[key])
+                if before[key].get(k) != after[key].get(k)
+            }
+            if isinstance(before[key], dict)
+            else (before[key], after[key]),
+        )
+    assert (
+        before["backend"] is None and not before["pyplot"]
+    )  # nothing chose a backend, nothing loaded pyplot
 
 
 @pytest.mark.slow
@@ -115,11 +131,22 @@ print(json.dumps({"changed": {k: (before.get(k), after.get(k)) for k in set(befo
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("module", ["analytic", "analytic.statics", "analytic.bounds", "analytic.dynamics",
-                                    "analytic.integrate", "analytic.kinematics"])
+@pytest.mark.parametrize(
+    "module",
+    [
+        "analytic",
+        "analytic.statics",
+        "analytic.bounds",
+        "analytic.dynamics",
+        "analytic.integrate",
+        "analytic.kinematics",
+    ],
+)
 def test_analytic_loads_no_engine_and_no_mjcf_generator(module):
-    code = (f"import importlib, json, sys\nimportlib.import_module({module!r})\n"
-            "print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] in ('mujoco', 'mujoco_warp', "
-            "'pydrake', 'pybullet', 'warp') or m.startswith('tensegrity_mj.model.mjcf') or "
-            "m.startswith('tensegrity_mj.plants'))))")
+    code = (
+        f"import importlib, json, sys\nimportlib.import_module({module!r})\n"
+        "print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] in ('mujoco', "
+        "'mujoco_warp', 'pydrake', 'pybullet', 'warp') or "
+        "m.startswith('tensegrity_mj.model.mjcf') or m.startswith('tensegrity_mj.plants'))))"
+    )
     assert run_child(code, clean_env()) == []

@@ -31,15 +31,24 @@ LAYERS = (
     ),
     ("tensegrity_mj.model",),
     ("tensegrity_mj.flight",),
-    ("tensegrity_mj.control", "tensegrity_mj.tension_distribution", "tensegrity_mj.all_tendon_control"),
+    (
+        "tensegrity_mj.control",
+        "tensegrity_mj.tension_distribution",
+        "tensegrity_mj.all_tendon_control",
+    ),
     ("tensegrity_mj.plants",),
     ("tensegrity_mj.loop",),
     ("tensegrity_mj.compiled",),
     ("tensegrity_mj.studies", "tensegrity_mj.stewart", "tensegrity_mj.workspace"),
     ("validation", "tensegrity_mj.live"),
     ("tensegrity_mj.outputs",),
-    ("tensegrity_mj.cli", "tensegrity_mj.gym", "tensegrity_mj.__main__", "tensegrity_mj.live.server",
-     "tensegrity_mj.live.view"),
+    (
+        "tensegrity_mj.cli",
+        "tensegrity_mj.gym",
+        "tensegrity_mj.__main__",
+        "tensegrity_mj.live.server",
+        "tensegrity_mj.live.view",
+    ),
 )
 
 

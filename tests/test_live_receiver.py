@@ -200,7 +200,7 @@ def test_command_stream_round_trip():
         got = winch.receive(50, timeout=2.0)
     assert len(got) == 50 and winch.rejected == {} and out.sent == 50 and out.send_errors == 0
     assert [d.sequence for d in got] == list(range(50))
-    for a, b in zip(sent, got):  # float64 on the wire: bit-exact
+    for a, b in zip(sent, got, strict=False):  # float64 on the wire: bit-exact
         assert (a.sequence, a.plant_time, a.send_time) == (b.sequence, b.plant_time, b.send_time)
         for field in ("rest_lengths", "rest_length_rates", "tensions"):
             assert np.array_equal(getattr(a, field), getattr(b, field))

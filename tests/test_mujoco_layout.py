@@ -116,6 +116,7 @@ def test_kernel_constants_name_mujocos_enums_and_functions():
                 "SOLVEM",
             ),
             kernels.MUJOCO_FUNCTIONS,
+            strict=False,
         )
     )
     for key, name in names.items():

@@ -14,8 +14,9 @@ EXTRAS = "test,dask,perf,gym,engines,flight"  # the Makefile's EXTRAS
 
 
 def check(pins: Path, extras: str = EXTRAS) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, str(CHECK), str(pins), extras], capture_output=True, text=True,
-                          timeout=60)
+    return subprocess.run(
+        [sys.executable, str(CHECK), str(pins), extras], capture_output=True, text=True, timeout=60
+    )
 
 
 def test_the_makefile_installs_and_checks_the_extras_named_here():

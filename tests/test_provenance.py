@@ -29,8 +29,16 @@ def test_the_cli_hands_its_command_to_the_writers(tmp_path, capsys):
     from PIL import Image
 
     out = tmp_path / "fig3.png"
-    assert main(["continuation", "--mass-max", "20", "--steps", "3", "--model", "rigid", "-o", str(out)]) == 0
+    assert (
+        main(
+            ["continuation", "--mass-max", "20", "--steps", "3", "--model", "rigid", "-o", str(out)]
+        )
+        == 0
+    )
     capsys.readouterr()
     meta = json.loads(Image.open(out).text["Description"])
-    assert meta["command"] == f"tensegrity-mj continuation --mass-max 20 --steps 3 --model rigid -o {out}"
+    assert (
+        meta["command"]
+        == f"tensegrity-mj continuation --mass-max 20 --steps 3 --model rigid -o {out}"
+    )
     assert meta["design_hash"]

@@ -1,4 +1,5 @@
-"""Readable run data: named columns with units in the CSV and beside every npz array, one table for both."""
+"""Readable run data: named columns with units in the CSV and beside every npz array, one table for
+both."""
 
 import csv
 import json
@@ -7,7 +8,13 @@ import numpy as np
 import pytest
 
 from tensegrity_mj.cli import main
-from tensegrity_mj.outputs.columns import RUN_EXTRAS, SUMMARY_UNITS, csv_header, run_columns, unit_of
+from tensegrity_mj.outputs.columns import (
+    RUN_EXTRAS,
+    SUMMARY_UNITS,
+    csv_header,
+    run_columns,
+    unit_of,
+)
 from tensegrity_mj.outputs.inputs import load_run, load_run_csv
 from tensegrity_mj.outputs.runfile import save_run
 from tensegrity_mj.studies.experiments import run_experiment
@@ -39,7 +46,7 @@ def test_csv_and_npz_column_names_round_trip(saved):
     col = 0
     for key, cols in run_columns(exp.active).items():
         block = np.asarray(data[key], dtype=float).reshape(len(data["t"]), -1)
-        np.testing.assert_array_equal(values[:, col:col + len(cols)], block)
+        np.testing.assert_array_equal(values[:, col : col + len(cols)], block)
         col += len(cols)
     assert values.shape == (len(exp.result.t), col)
 
@@ -63,7 +70,14 @@ def test_summary_numbers_have_units(saved):
             elif isinstance(v, (int, float)) and not isinstance(v, bool) or v is None:
                 yield f"{prefix}{k}"
 
-    skip = ("provenance", "units", "design", "rms_accel_error", "peak_desired_accel", "rms_accel_error_relative")
+    skip = (
+        "provenance",
+        "units",
+        "design",
+        "rms_accel_error",
+        "peak_desired_accel",
+        "rms_accel_error_relative",
+    )
     for key in numeric_keys({k: v for k, v in summary.items() if k not in skip}):
         assert key in SUMMARY_UNITS or key.endswith("_deg") or key == "stop_reason", key
 

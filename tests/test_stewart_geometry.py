@@ -64,7 +64,7 @@ def test_footprint_and_proportions_are_the_moog_class_scaled(base_side):
 
 def test_rotations_are_the_papers_euler_angles(geometry):
     poses = random_poses(geometry, 20)
-    for q, r in zip(poses, geometry.rotations(poses)):
+    for q, r in zip(poses, geometry.rotations(poses), strict=False):
         np.testing.assert_allclose(r, euler312_to_matrix(*q[:3]), atol=8 * EPS)
 
 

@@ -34,7 +34,9 @@ def _problems(n_rows: int, seed: int):
 
 
 def _lp_feasible(A, f, lo, hi) -> bool:
-    res = linprog(np.zeros(A.shape[1]), A_eq=A, b_eq=f, bounds=list(zip(lo, hi)), method="highs")
+    res = linprog(
+        np.zeros(A.shape[1]), A_eq=A, b_eq=f, bounds=list(zip(lo, hi, strict=False)), method="highs"
+    )
     return res.status == 0
 
 
@@ -112,8 +114,13 @@ def test_closest_within_bounds_matches_bounded_least_squares():
     assert bad.size >= 20
     w = np.sqrt(CLOSEST_WEIGHT)
     for i in bad:
-        res = lsq_linear(np.vstack([w * A[i], np.eye(12)]), np.concatenate([w * f[i], c[i]]),
-                         bounds=(LO, HI), method="bvls", tol=1e-12)
+        res = lsq_linear(
+            np.vstack([w * A[i], np.eye(12)]),
+            np.concatenate([w * f[i], c[i]]),
+            bounds=(LO, HI),
+            method="bvls",
+            tol=1e-12,
+        )
         np.testing.assert_allclose(d.tensions[i], res.x, rtol=0, atol=1e-6)
     assert d.tensions[bad].min() >= LO and d.tensions[bad].max() <= HI
 
@@ -157,8 +164,9 @@ def test_singular_map_and_bad_input():
 
 def test_a_stack_solves_each_row_as_alone():
     A, f, c = _problems(30, 7)
-    d = distribute(A.reshape(5, 6, 6, 12), f.reshape(5, 6, 6), LO, HI, c.reshape(5, 6, 12),
-                   closest=True)
+    d = distribute(
+        A.reshape(5, 6, 6, 12), f.reshape(5, 6, 6), LO, HI, c.reshape(5, 6, 12), closest=True
+    )
     assert d.tensions.shape == (5, 6, 12) and d.status.shape == (5, 6)
     for i in (0, 7, 29):
         one = distribute(A[i], f[i], LO, HI, c[i], closest=True)

@@ -17,7 +17,9 @@ from tensegrity_mj.cli import main
 
 
 def run_cli(*args):
-    return subprocess.run([sys.executable, "-m", "tensegrity_mj", *args], capture_output=True, text=True, timeout=600)
+    return subprocess.run(
+        [sys.executable, "-m", "tensegrity_mj", *args], capture_output=True, text=True, timeout=600
+    )
 
 
 def assert_one_line_error(r, command):
@@ -27,12 +29,16 @@ def assert_one_line_error(r, command):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("args", [
-    ["simulate", "elevator", "-o", "/proc/r.npz"],
-    ["generate", "-o", "/proc/m.xml"],
-    ["export", "-o", "/proc/s.glb"],
-    ["generate", "-o", "/sys/m.xml"],
-], ids=lambda a: " ".join(a))
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["simulate", "elevator", "-o", "/proc/r.npz"],
+        ["generate", "-o", "/proc/m.xml"],
+        ["export", "-o", "/proc/s.glb"],
+        ["generate", "-o", "/sys/m.xml"],
+    ],
+    ids=lambda a: " ".join(a),
+)
 def test_unwritable_output_under_proc_or_sys(args):
     assert_one_line_error(run_cli(*args), args[0])
     assert not os.path.exists(args[-1])
@@ -40,7 +46,8 @@ def test_unwritable_output_under_proc_or_sys(args):
 
 @contextlib.contextmanager
 def read_only_folder(path):
-    """``path`` made a folder that refuses new files to this user: chattr +i as root, mode 0555 otherwise."""
+    """``path`` made a folder that refuses new files to this user: chattr +i as root, mode 0555
+    otherwise."""
     path.mkdir()
     if os.geteuid() == 0:
         if subprocess.run(["chattr", "+i", str(path)], capture_output=True).returncode != 0:
@@ -58,12 +65,16 @@ def read_only_folder(path):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("command", [
-    ["simulate", "elevator", "--duration", "0.05", "-o", "{d}/r.npz"],
-    ["generate", "-o", "{d}/m.xml"],
-    ["export", "-o", "{d}/s.glb"],
-    ["render", "elevator", "-o", "{d}/v.mp4"],
-], ids=lambda a: a[0])
+@pytest.mark.parametrize(
+    "command",
+    [
+        ["simulate", "elevator", "--duration", "0.05", "-o", "{d}/r.npz"],
+        ["generate", "-o", "{d}/m.xml"],
+        ["export", "-o", "{d}/s.glb"],
+        ["render", "elevator", "-o", "{d}/v.mp4"],
+    ],
+    ids=lambda a: a[0],
+)
 def test_read_only_folder_as_root(tmp_path, command):
     with read_only_folder(tmp_path / "ro") as ro:
         r = run_cli(*[a.format(d=ro) for a in command])
@@ -71,13 +82,17 @@ def test_read_only_folder_as_root(tmp_path, command):
         assert list(ro.iterdir()) == []
 
 
-@pytest.mark.parametrize("argv", [
-    ["simulate", "elevator", "--duration", "100", "-o", "/proc/r.npz"],
-    ["simulate", "elevator", "-o", "{d}/r.npz", "--summary-json", "/proc/s.json"],
-    ["simulate", "elevator", "-o", "{d}/r.npz", "--plot", "/proc/figures"],
-    ["render", "elevator", "-o", "/proc/v.mp4"],
-    ["render", "elevator", "-o", "{d}/v.mp4", "--gif"],
-], ids=lambda a: " ".join(a)[:50])
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["simulate", "elevator", "--duration", "100", "-o", "/proc/r.npz"],
+        ["simulate", "elevator", "-o", "{d}/r.npz", "--summary-json", "/proc/s.json"],
+        ["simulate", "elevator", "-o", "{d}/r.npz", "--plot", "/proc/figures"],
+        ["render", "elevator", "-o", "/proc/v.mp4"],
+        ["render", "elevator", "-o", "{d}/v.mp4", "--gif"],
+    ],
+    ids=lambda a: " ".join(a)[:50],
+)
 def test_a_long_command_finds_out_before_it_flies(tmp_path, monkeypatch, capsys, argv):
     from tensegrity_mj.studies import experiments
 

@@ -29,8 +29,9 @@ from tensegrity_mj.model.geometry import BARS, tendon_lengths, world_nodes
 DESIGNS = {
     "paper": Design.paper(),
     "a50-d55": Design.from_degrees(50, 55, mass=110, bar_length=4.6, base_side=3.1),
-    "a55-d50-long": Design.from_degrees(55, 50, bar_length=6.0, base_side=4.0, mass=200,
-                                        pretension=3000, stiffness=8000),
+    "a55-d50-long": Design.from_degrees(
+        55, 50, bar_length=6.0, base_side=4.0, mass=200, pretension=3000, stiffness=8000
+    ),
 }
 #: central differences of lengths at h = 1e-6: truncation h² l''' ~ 1e-12, rounding ε l / h ~ 1e-9
 FD_STEP = 1e-6
@@ -48,8 +49,10 @@ def independent_jacobian(design, q) -> np.ndarray:
 def independent_clearance(design, q) -> float:
     nodes = world_nodes(design, q)
     ends = [(nodes[a], nodes[b]) for a, b in BARS]
-    return min(math.sqrt(float(segment_distance_sq(*ends[i], *ends[j])[0]))
-               for i, j in itertools.combinations(range(6), 2))
+    return min(
+        math.sqrt(float(segment_distance_sq(*ends[i], *ends[j])[0]))
+        for i, j in itertools.combinations(range(6), 2)
+    )
 
 
 def required(design, q, corner=None) -> np.ndarray:
@@ -67,9 +70,17 @@ def lp_feasible(design, settings, q, corners=(None,)) -> bool:
     if independent_clearance(design, q) < settings.clearance:
         return False
     A = independent_jacobian(design, q)
-    return all(linprog(np.zeros(12), A_eq=A, b_eq=required(design, q, c),
-                       bounds=[(settings.t_min, settings.t_max)] * 12, method="highs").status == 0
-               for c in corners)
+    return all(
+        linprog(
+            np.zeros(12),
+            A_eq=A,
+            b_eq=required(design, q, c),
+            bounds=[(settings.t_min, settings.t_max)] * 12,
+            method="highs",
+        ).status
+        == 0
+        for c in corners
+    )
 
 
 def direct_six_code(design, settings, q) -> int:
@@ -85,8 +96,12 @@ def direct_six_code(design, settings, q) -> int:
         return ws.CEILING
     t_act = np.linalg.solve(A[:, :6], required(design, q) - A[:, 6:] @ t_pas)
     below, above = (t_act < settings.t_min).any(), (t_act > settings.t_max).any()
-    return {(False, False): ws.FEASIBLE, (True, False): ws.FLOOR, (False, True): ws.CEILING,
-            (True, True): ws.FLOOR_AND_CEILING}[(bool(below), bool(above))]
+    return {
+        (False, False): ws.FEASIBLE,
+        (True, False): ws.FLOOR,
+        (False, True): ws.CEILING,
+        (True, True): ws.FLOOR_AND_CEILING,
+    }[(bool(below), bool(above))]
 
 
 def _random_poses(q_g, n, half, seed):
@@ -194,8 +209,11 @@ def test_papers_ranges_and_what_binds():
     assert deg(six[0].upper) == pytest.approx(6.62, abs=0.01)
     assert twelve[3].lower == pytest.approx(-1.9524, abs=1e-3)
     assert twelve[5].upper == pytest.approx(1.4300, abs=1e-3)
-    ends = [(k, end, lim) for k, r in enumerate(twelve)
-            for end, lim in (("-", r.lower_limit), ("+", r.upper_limit))]
+    ends = [
+        (k, end, lim)
+        for k, r in enumerate(twelve)
+        for end, lim in (("-", r.lower_limit), ("+", r.upper_limit))
+    ]
     tension = {(k, end) for k, end, lim in ends if lim.startswith("tension")}
     assert tension == {(3, "-"), (5, "+")}
     assert all(r.lower_limit == r.upper_limit == "tension floor" for r in six[:5])
@@ -228,8 +246,9 @@ def test_pool_and_dask_executors_give_the_same_codes():
     poses = _random_poses(q_g, 600, [0.5, 0.4, 0.4, 1.5, 1.3, 1.4], seed=11)
     alone = ws.Executor(workers=1).classify(d, settings, poses)
     pool = ws.Executor("local", workers=2, chunk=150).classify(d, settings, poses)
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  host="127.0.0.1", dashboard_address=None) as cluster:
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+    ) as cluster:
         on_dask = ws.Executor("dask", scheduler=cluster.scheduler_address, chunk=150)
         dask = on_dask.classify(d, settings, poses)
     np.testing.assert_array_equal(pool, alone)
@@ -240,9 +259,31 @@ def test_cli_writes_the_report_and_pictures(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(ws, "SLICE_POINTS", 15)  # the same maths at any size: small pictures
     monkeypatch.setattr(ws, "VOLUME_CELL", 0.25)
     out = tmp_path / "ws"
-    assert main(["workspace", "--t-max", "3000", "--alpha", "50", "--delta", "55", "--mass", "110",
-                 "--bar-length", "4.6", "--base-side", "3.1", "--workers", "1", "-o", str(out),
-                 "--json"]) == 0
+    assert (
+        main(
+            [
+                "workspace",
+                "--t-max",
+                "3000",
+                "--alpha",
+                "50",
+                "--delta",
+                "55",
+                "--mass",
+                "110",
+                "--bar-length",
+                "4.6",
+                "--base-side",
+                "3.1",
+                "--workers",
+                "1",
+                "-o",
+                str(out),
+                "--json",
+            ]
+        )
+        == 0
+    )
     data = json.loads(capsys.readouterr().out)
     assert data == json.loads((out / "workspace.json").read_text())
     assert set(data["ranges"]) == set(ws.AXES)
@@ -263,14 +304,17 @@ def test_cli_writes_the_report_and_pictures(tmp_path, capsys, monkeypatch):
         assert (out / name).stat().st_size > 5000
 
 
-@pytest.mark.parametrize("argv,message", [
-    (["--t-min", "500", "--t-max", "400"], "--t-max must exceed --t-min = 500 N"),
-    (["--active", "1,2,3"], "six or more distinct numbers in 1..12"),
-    (["--active", "one"], "--active must be all or comma-separated tendon numbers"),
-    (["--clearance", "-1"], "--clearance must be finite and >= 0 (m)"),
-    # at q_g the tensions are ~600 N: a 300 N ceiling could be met only with tendons pushing
-    (["--t-max", "300"], "q_g is not feasible with these settings (tension floor and ceiling)"),
-])
+@pytest.mark.parametrize(
+    "argv,message",
+    [
+        (["--t-min", "500", "--t-max", "400"], "--t-max must exceed --t-min = 500 N"),
+        (["--active", "1,2,3"], "six or more distinct numbers in 1..12"),
+        (["--active", "one"], "--active must be all or comma-separated tendon numbers"),
+        (["--clearance", "-1"], "--clearance must be finite and >= 0 (m)"),
+        # at q_g the tensions are ~600 N: a 300 N ceiling could be met only with tendons pushing
+        (["--t-max", "300"], "q_g is not feasible with these settings (tension floor and ceiling)"),
+    ],
+)
 def test_bad_input_is_one_line_and_writes_nothing(tmp_path, capsys, argv, message):
     out = tmp_path / "ws"
     assert main(["workspace", *argv, "-o", str(out)]) == 2

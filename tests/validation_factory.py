@@ -1,4 +1,5 @@
-"""A user engine for ``validate --engine-factory tests.validation_factory:analytic_rk4`` (the test of that option)."""
+"""A user engine for ``validate --engine-factory tests.validation_factory:analytic_rk4`` (the test
+of that option)."""
 
 from tensegrity_mj.plants.analytic_plant import AnalyticPlant
 

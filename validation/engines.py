@@ -25,12 +25,19 @@ from tensegrity_mj.errors import TensegrityError
 
 #: Integrator names (any engine's spelling) → the kind of one-step method they are.
 KIND_BY_NAME = {
-    "rk4": "rk4", "runge_kutta4": "rk4", "rk2": "rk2", "runge_kutta2": "rk2", "rk5": "rk5",
-    "euler": "symplectic_euler", "semi_implicit_euler": "symplectic_euler", "semi_explicit_euler": "symplectic_euler",
+    "rk4": "rk4",
+    "runge_kutta4": "rk4",
+    "rk2": "rk2",
+    "runge_kutta2": "rk2",
+    "rk5": "rk5",
+    "euler": "symplectic_euler",
+    "semi_implicit_euler": "symplectic_euler",
+    "semi_explicit_euler": "symplectic_euler",
     "symplectic_euler": "symplectic_euler",
     # Newton's solvers: semi-implicit Euler steps (reduced and maximal coordinates; XPBD's free
     # body is the semi-implicit prediction, no constraint to project)
-    "featherstone": "symplectic_euler", "semi_implicit": "symplectic_euler",
+    "featherstone": "symplectic_euler",
+    "semi_implicit": "symplectic_euler",
     "xpbd": "symplectic_euler",
     # MuJoCo's implicitfast treats velocity-dependent forces implicitly and drops the Coriolis
     # derivatives; with no damping it is the semi-implicit Euler step
@@ -74,8 +81,13 @@ class EngineUnderTest:
     duration: tuple[float, float] = (2.0, 1.0)  #: free-response duration (full, quick), s
     modes_dt: float = 1e-3  #: step of the small-oscillation run (s)
     modes_record: tuple[float, float] = (30.0, 15.0)  #: its length (full, quick), s
-    slack_dts: tuple[tuple[float, ...], tuple[float, ...]] = ((2e-3, 1e-3, 5e-4, 2.5e-4), (2e-3, 1e-3, 5e-4))
-    stored_digits: int | None = None  #: significant digits its equilibrium state is stored with (None: its float type)
+    slack_dts: tuple[tuple[float, ...], tuple[float, ...]] = (
+        (2e-3, 1e-3, 5e-4, 2.5e-4),
+        (2e-3, 1e-3, 5e-4),
+    )
+    stored_digits: int | None = (
+        None  #: significant digits its equilibrium state is stored with (None: its float type)
+    )
     one_step_stride: int = 1  #: closed loop: measure the one-step error every this many periods
 
     @property
@@ -102,38 +114,81 @@ def _known() -> dict[str, EngineUnderTest]:
     from tensegrity_mj.plants.drake_plant import ACCURACY as DRAKE_ACCURACY
 
     return {
-        "mujoco": EngineUnderTest("mujoco", _registered("mujoco"), (
-            Method("rk4", "rk4", *_FOURTH), Method("euler", "symplectic_euler", *_FIRST),
-            Method("implicitfast", "symplectic_euler", *_FIRST)), stored_digits=12),  # the keyframe's 12 digits
+        "mujoco": EngineUnderTest(
+            "mujoco",
+            _registered("mujoco"),
+            (
+                Method("rk4", "rk4", *_FOURTH),
+                Method("euler", "symplectic_euler", *_FIRST),
+                Method("implicitfast", "symplectic_euler", *_FIRST),
+            ),
+            stored_digits=12,
+        ),  # the keyframe's 12 digits
         # float32 and ~5 ms a step on Warp's CPU device: coarse ladders, where the truncation error
         # still stands above the float32 floor, and a 1 s run sampled every 40 ms
-        "mujoco-warp": EngineUnderTest("mujoco-warp", _registered("mujoco-warp"), (
-            Method("rk4", "rk4", (4e-2, 2e-2, 1e-2, 5e-3), (4e-2, 2e-2, 1e-2)),
-            Method("euler", "symplectic_euler", (2e-2, 1e-2, 5e-3), (2e-2, 1e-2))),
-            sample=0.04, duration=(1.0, 1.0), modes_dt=2e-2, modes_record=(15.0, 10.0),
-            slack_dts=((1e-2, 5e-3), (1e-2,)), one_step_stride=25),
-        "drake": EngineUnderTest("drake", _registered("drake"), (
-            Method("runge_kutta3", None, (4e-3, 2e-3, 1e-3), (2e-3, 1e-3), tolerance=DRAKE_ACCURACY),
-            Method("runge_kutta2", "rk2", *_FIRST),
-            Method("runge_kutta5", "rk5", (1e-2, 5e-3, 2.5e-3, 1.25e-3), (1e-2, 5e-3, 2.5e-3)),
-            Method("semi_explicit_euler", "symplectic_euler", *_FIRST))),
-        "pybullet": EngineUnderTest("pybullet", _registered("pybullet"), (
-            Method("semi_implicit_euler", "symplectic_euler", *_FIRST),)),
-        "dart": EngineUnderTest("dart", _registered("dart"), (
-            Method("semi_implicit_euler", "symplectic_euler", *_FIRST),)),
+        "mujoco-warp": EngineUnderTest(
+            "mujoco-warp",
+            _registered("mujoco-warp"),
+            (
+                Method("rk4", "rk4", (4e-2, 2e-2, 1e-2, 5e-3), (4e-2, 2e-2, 1e-2)),
+                Method("euler", "symplectic_euler", (2e-2, 1e-2, 5e-3), (2e-2, 1e-2)),
+            ),
+            sample=0.04,
+            duration=(1.0, 1.0),
+            modes_dt=2e-2,
+            modes_record=(15.0, 10.0),
+            slack_dts=((1e-2, 5e-3), (1e-2,)),
+            one_step_stride=25,
+        ),
+        "drake": EngineUnderTest(
+            "drake",
+            _registered("drake"),
+            (
+                Method(
+                    "runge_kutta3", None, (4e-3, 2e-3, 1e-3), (2e-3, 1e-3), tolerance=DRAKE_ACCURACY
+                ),
+                Method("runge_kutta2", "rk2", *_FIRST),
+                Method("runge_kutta5", "rk5", (1e-2, 5e-3, 2.5e-3, 1.25e-3), (1e-2, 5e-3, 2.5e-3)),
+                Method("semi_explicit_euler", "symplectic_euler", *_FIRST),
+            ),
+        ),
+        "pybullet": EngineUnderTest(
+            "pybullet",
+            _registered("pybullet"),
+            (Method("semi_implicit_euler", "symplectic_euler", *_FIRST),),
+        ),
+        "dart": EngineUnderTest(
+            "dart",
+            _registered("dart"),
+            (Method("semi_implicit_euler", "symplectic_euler", *_FIRST),),
+        ),
         # float32 and ms a step on Warp's CPU device, as MuJoCo Warp: coarse ladders, where the
         # truncation error still stands above the float32 floor, and a 1 s run sampled every 40 ms
-        "newton": EngineUnderTest("newton", _registered("newton"), (
-            Method("featherstone", "symplectic_euler", (2e-2, 1e-2, 5e-3), (2e-2, 1e-2)),
-            Method("semi_implicit", "symplectic_euler", (2e-2, 1e-2, 5e-3), (2e-2, 1e-2)),
-            Method("xpbd", "symplectic_euler", (2e-2, 1e-2, 5e-3), (2e-2, 1e-2))),
-            sample=0.04, duration=(1.0, 1.0), modes_dt=2e-2, modes_record=(15.0, 10.0),
-            slack_dts=((1e-2, 5e-3), (1e-2,)), one_step_stride=25),
-        # rk4 first: the compiled fixed-step path is what the single-integrator cases check against the
-        # reference (DOP853 at 1e-13; the closed loop's reference is the dop853 plant)
-        "analytic": EngineUnderTest("analytic", _registered("analytic"), (
-            Method("rk4", "rk4", *_FOURTH),
-            Method("dop853", None, (4e-3, 2e-3, 1e-3), (2e-3, 1e-3), tolerance=ANALYTIC_RTOL))),
+        "newton": EngineUnderTest(
+            "newton",
+            _registered("newton"),
+            (
+                Method("featherstone", "symplectic_euler", (2e-2, 1e-2, 5e-3), (2e-2, 1e-2)),
+                Method("semi_implicit", "symplectic_euler", (2e-2, 1e-2, 5e-3), (2e-2, 1e-2)),
+                Method("xpbd", "symplectic_euler", (2e-2, 1e-2, 5e-3), (2e-2, 1e-2)),
+            ),
+            sample=0.04,
+            duration=(1.0, 1.0),
+            modes_dt=2e-2,
+            modes_record=(15.0, 10.0),
+            slack_dts=((1e-2, 5e-3), (1e-2,)),
+            one_step_stride=25,
+        ),
+        # rk4 first: the compiled fixed-step path is what the single-integrator cases check against
+        # the reference (DOP853 at 1e-13; the closed loop's reference is the dop853 plant)
+        "analytic": EngineUnderTest(
+            "analytic",
+            _registered("analytic"),
+            (
+                Method("rk4", "rk4", *_FOURTH),
+                Method("dop853", None, (4e-3, 2e-3, 1e-3), (2e-3, 1e-3), tolerance=ANALYTIC_RTOL),
+            ),
+        ),
     }
 
 
@@ -147,7 +202,9 @@ def engine(name: str) -> EngineUnderTest:
 
     known = _known()
     if name not in known:
-        raise TensegrityError(f"unknown engine {name!r} for validate: choose from {', '.join(KNOWN)} or all")
+        raise TensegrityError(
+            f"unknown engine {name!r} for validate: choose from {', '.join(KNOWN)} or all"
+        )
     _check_installed(name)
     return known[name]
 
@@ -160,7 +217,9 @@ def _check_installed(name: str) -> None:
 
 def parse_engines(text: str) -> list[EngineUnderTest]:
     """``--engines`` (comma-separated names, or ``all``) → engines, in the order given."""
-    names = list(KNOWN) if text.strip() == "all" else [n.strip() for n in text.split(",") if n.strip()]
+    names = (
+        list(KNOWN) if text.strip() == "all" else [n.strip() for n in text.split(",") if n.strip()]
+    )
     if not names:
         raise TensegrityError("--engines needs at least one engine name (or all)")
     if len(set(names)) != len(names):
@@ -188,8 +247,10 @@ def from_factory(spec: str) -> EngineUnderTest:
         elif kind is None and integrator is not None:
             kind = KIND_BY_NAME.get(integrator)
         if kind is not None and kind not in ORDER:
-            raise TensegrityError(f"--engine-factory {spec!r}: unknown method kind {kind!r} "
-                                  f"(choose from {', '.join(ORDER)} or adaptive:TOL)")
+            raise TensegrityError(
+                f"--engine-factory {spec!r}: unknown method kind {kind!r} "
+                f"(choose from {', '.join(ORDER)} or adaptive:TOL)"
+            )
         ladder = _FOURTH if (ORDER.get(kind) or 0) >= 3 or tolerance is not None else _FIRST
         methods.append(Method(integrator, kind, ladder[0], ladder[1], tolerance=tolerance))
     name = getattr(func, "engine_name", None) or spec
@@ -197,8 +258,11 @@ def from_factory(spec: str) -> EngineUnderTest:
 
 
 def resolve_kind(method: Method, plant) -> Method:
-    """``method`` with its kind guessed from the plant's integrator name when it was not declared."""
+    """``method`` with its kind guessed from the plant's integrator name when it was not
+    declared."""
     if method.kind is not None or method.tolerance is not None:
         return method
     kind = KIND_BY_NAME.get(getattr(plant, "integrator", "") or "")
-    return dataclasses.replace(method, kind=kind, integrator=method.integrator or getattr(plant, "integrator", None))
+    return dataclasses.replace(
+        method, kind=kind, integrator=method.integrator or getattr(plant, "integrator", None)
+    )

@@ -45,7 +45,7 @@ def propagator(kind: str, h: float, omega: float) -> np.ndarray:
     """P (2×2) advancing (η, η̇) of η̈ = −ω²η by one step h of the method ``kind``."""
     if kind == "symplectic_euler":
         return np.array([[1.0 - (h * omega) ** 2, h], [-h * omega**2, 1.0]])
-    ha = h * np.array([[0.0, 1.0], [-omega**2, 0.0]])
+    ha = h * np.array([[0.0, 1.0], [-(omega**2), 0.0]])
     p, power = np.zeros((2, 2)), np.eye(2)
     for c in STABILITY[kind]:
         p += c * power
@@ -54,7 +54,8 @@ def propagator(kind: str, h: float, omega: float) -> np.ndarray:
 
 
 def refined_equilibrium(model: AnalyticModel, q) -> tuple[np.ndarray, float]:
-    """The analytic equilibrium near ``q`` polished by Newton (exact K) until its residual stops halving.
+    """The analytic equilibrium near ``q`` polished by Newton (exact K) until its residual stops
+    halving.
 
     ``analytic.statics.equilibrium`` stops at 1e-10 of its force scale; the reference of the
     validation is taken to the rounding floor of the analytic force balance instead.
@@ -111,9 +112,11 @@ class Prediction:
         return max(self.max_pos_err_m, self.max_ang_err_rad)
 
 
-def predict_free_response(lin: Linearisation, kind: str, dt: float, dq0, qd0, duration: float,
-                          sample: float) -> Prediction:
-    """The linearised free response's error for ``kind`` at step ``dt``, sampled every ``sample``."""
+def predict_free_response(
+    lin: Linearisation, kind: str, dt: float, dq0, qd0, duration: float, sample: float
+) -> Prediction:
+    """The linearised free response's error for ``kind`` at step ``dt``, sampled every
+    ``sample``."""
     every = int(round(sample / dt))
     n_samples = int(round(duration / sample)) + 1
     t = np.arange(n_samples) * (every * dt)
@@ -128,7 +131,9 @@ def predict_free_response(lin: Linearisation, kind: str, dt: float, dq0, qd0, du
             s[i] = step @ s[i - 1]
         exact = eta0[j] * np.cos(w * t) + etad0[j] / w * np.sin(w * t)
         err += np.outer(s[:, 0] - exact, lin.shapes[:, j])
-        energy += 0.5 * (s[:, 1] ** 2 + (w * s[:, 0]) ** 2) - 0.5 * (etad0[j] ** 2 + (w * eta0[j]) ** 2)
+        energy += 0.5 * (s[:, 1] ** 2 + (w * s[:, 0]) ** 2) - 0.5 * (
+            etad0[j] ** 2 + (w * eta0[j]) ** 2
+        )
     err = np.abs(err)
     return Prediction(float(err[:, 3:].max()), float(err[:, :3].max()), float(np.abs(energy).max()))
 
@@ -146,12 +151,14 @@ def spectral_peak(x: np.ndarray, sample: float) -> float:
     spec = np.abs(np.fft.rfft(x * np.hanning(len(x))))
     freqs = np.fft.rfftfreq(len(x), sample)
     i = int(np.argmax(spec[1:-1])) + 1
-    a, b, c = np.log(spec[i - 1:i + 2] + 1e-300)
+    a, b, c = np.log(spec[i - 1 : i + 2] + 1e-300)
     shift = 0.5 * (a - c) / (a - 2 * b + c)
     return float(freqs[i] + shift * (freqs[1] - freqs[0]))
 
 
-def estimator_bias(duration: float, sample: float, f_lo: float, f_hi: float, trials: int = 64) -> float:
+def estimator_bias(
+    duration: float, sample: float, f_lo: float, f_hi: float, trials: int = 64
+) -> float:
     """Largest error of :func:`spectral_peak` on pure sinusoids of random frequency and phase in
     [f_lo, f_hi], in bins (1/duration): the resolution of the estimator itself."""
     rng = np.random.default_rng(12345)

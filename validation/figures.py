@@ -17,7 +17,8 @@ def _save(fig: Figure, path: Path) -> str:
 
 
 def convergence(engine_name: str, free: dict, out: Path) -> str:
-    """Max error against dt for each integrator and design of one engine (log-log: slopes are orders)."""
+    """Max error against dt for each integrator and design of one engine (log-log: slopes are
+    orders)."""
     fig = Figure(figsize=(6, 4.5))
     ax = fig.add_subplot()
     style = iter(_STYLE * 8)
@@ -27,7 +28,9 @@ def convergence(engine_name: str, free: dict, out: Path) -> str:
                 ax.loglog(run["dt"], run["max_err"], next(style), label=f"{design}: {key}")
     ax.set_xlabel("timestep dt (s)")
     ax.set_ylabel("max error over the run (m or rad)")
-    ax.set_title(f"Free response, {free['duration']:g} s: {engine_name} vs analytic reference", fontsize=10)
+    ax.set_title(
+        f"Free response, {free['duration']:g} s: {engine_name} vs analytic reference", fontsize=10
+    )
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=6, ncol=2)
     fig.tight_layout()
@@ -43,23 +46,30 @@ def work_precision(points: dict, out: Path) -> str:
     fig = Figure(figsize=(9.5, 5))
     ax = fig.add_subplot()
     colours = [f"C{i}" for i in range(10)] + ["k", "olive", "navy", "maroon", "teal"]
-    for (label, (cost, err)), style, colour in zip(points.items(), _STYLE * 8, colours * 4):
+    for (label, (cost, err)), style, colour in zip(
+        points.items(), _STYLE * 8, colours * 4, strict=False
+    ):
         ax.loglog(cost, err, style, ms=4, lw=1, label=label, color=colour)
     ax.set_xlabel("wall time per simulated second (s/s); 1 = real time")
     ax.set_ylabel("max position error over the free response (m)")
     ax.axvline(1.0, color="k", lw=0.6, ls=":")
-    ax.set_title("Work–precision: every engine and integrator over its dt ladder (paper design)", fontsize=10)
+    ax.set_title(
+        "Work–precision: every engine and integrator over its dt ladder (paper design)", fontsize=10
+    )
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))  # outside: the points stay visible
+    ax.legend(
+        fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0)
+    )  # outside: the points stay visible
     fig.tight_layout()
     return _save(fig, out / "work_precision.png")
 
 
 def modes_spectra(engine_name: str, modes: dict, plots: dict, out: Path) -> str:
-    """Spectra of the engine's modal coordinates, one panel per design; dotted: analytic frequencies."""
+    """Spectra of the engine's modal coordinates, one panel per design; dotted: analytic
+    frequencies."""
     fig = Figure(figsize=(7, 2.6 * len(plots)))
     axes = fig.subplots(len(plots), 1, squeeze=False)[:, 0]
-    for ax, (name, (eta, sample)) in zip(axes, plots.items()):
+    for ax, (name, (eta, sample)) in zip(axes, plots.items(), strict=False):
         f_analytic = modes["designs"][name]["analytic_hz"]
         for j in range(eta.shape[1]):
             x = eta[:, j] - eta[:, j].mean()
@@ -81,7 +91,9 @@ def slack_convergence(engine_name: str, slack: dict, out: Path) -> str:
     fig = Figure(figsize=(6, 4))
     ax = fig.add_subplot()
     order = slack["order_with_slack"]
-    ax.loglog(dts, errs, "o-", label="with slack" + (f" (order {order:.2f})" if order is not None else ""))
+    ax.loglog(
+        dts, errs, "o-", label="with slack" + (f" (order {order:.2f})" if order is not None else "")
+    )
     ax.set_xlabel("timestep dt (s)")
     ax.set_ylabel("max error (m or rad)")
     ax.set_title(f"Slack run: {engine_name} convergence through the dead band", fontsize=10)

@@ -37,9 +37,18 @@ class Response:
     wall_s: float = 0.0  #: wall time of the stepping loop (s), the plant's cost
 
 
-def free_response(plant, q0, qd0, duration: float, sample_period: float, *, energy: bool = False,
-                  detect_slack: bool = False) -> Response:
-    """Step ``plant`` from (q0, q̇0) with the prestress rest lengths held; sample every ``sample_period``.
+def free_response(
+    plant,
+    q0,
+    qd0,
+    duration: float,
+    sample_period: float,
+    *,
+    energy: bool = False,
+    detect_slack: bool = False,
+) -> Response:
+    """Step ``plant`` from (q0, q̇0) with the prestress rest lengths held; sample every
+    ``sample_period``.
 
     ``sample_period`` must be a whole number of steps. With ``detect_slack`` the plant is read
     at every step until a tendon is at or below its rest length, and that first step is recorded.
@@ -75,14 +84,29 @@ def free_response(plant, q0, qd0, duration: float, sample_period: float, *, ener
                 if energy:
                     es.append(plant.energy())
     wall = time.perf_counter() - start
-    return Response(np.array(ts), np.array(qs), np.array(qds), slack or None,
-                    np.array(es) if energy else None, wall)
+    return Response(
+        np.array(ts),
+        np.array(qs),
+        np.array(qds),
+        slack or None,
+        np.array(es) if energy else None,
+        wall,
+    )
 
 
 def reference(design, q0, qd0, t_eval, *, variant: str = "rigid", stop_on_slack: bool = False):
     """The analytic reference on ``t_eval`` (DOP853 at :data:`REF_TOL`)."""
-    return simulate(design, variant, q0, qd0, (0.0, float(t_eval[-1])), t_eval=t_eval, rtol=REF_TOL, atol=REF_TOL,
-                    stop_on_slack=stop_on_slack)
+    return simulate(
+        design,
+        variant,
+        q0,
+        qd0,
+        (0.0, float(t_eval[-1])),
+        t_eval=t_eval,
+        rtol=REF_TOL,
+        atol=REF_TOL,
+        stop_on_slack=stop_on_slack,
+    )
 
 
 def errors(resp: Response, ref) -> tuple[float, float]:

@@ -21,13 +21,28 @@ from .engines import KNOWN, EngineUnderTest, Method, engine
 
 
 def validation_designs(quick: bool) -> dict:
-    """The paper's design plus two others (different α, δ, size, mass; one with α in (210°, 270°))."""
+    """The paper's design plus two others (different α, δ, size, mass; one with α in (210°,
+    270°))."""
     designs = {"paper": Design.paper()}
     if not quick:
-        designs["compact"] = Design.from_degrees(50.0, 45.0, bar_length=4.0, base_side=3.0, mass=80.0,
-                                                 inertia=(100.0, 120.0, 150.0), pretension=1500.0)
-        designs["alpha240"] = Design.from_degrees(240.0, 55.0, bar_length=5.0, base_side=3.5, mass=120.0,
-                                                  inertia=(250.0, 300.0, 400.0), pretension=2500.0)
+        designs["compact"] = Design.from_degrees(
+            50.0,
+            45.0,
+            bar_length=4.0,
+            base_side=3.0,
+            mass=80.0,
+            inertia=(100.0, 120.0, 150.0),
+            pretension=1500.0,
+        )
+        designs["alpha240"] = Design.from_degrees(
+            240.0,
+            55.0,
+            bar_length=5.0,
+            base_side=3.5,
+            mass=120.0,
+            inertia=(250.0, 300.0, 400.0),
+            pretension=2500.0,
+        )
     return designs
 
 
@@ -55,7 +70,8 @@ def run_engine(eng: EngineUnderTest, ctx: cases.Context, timings: dict, progress
 
 
 def run_validation(out_dir, quick: bool = False, engines=None, factory=None, progress=None) -> dict:
-    """The matrix on ``engines`` (names or :class:`EngineUnderTest`; default MuJoCo); returns the metrics.
+    """The matrix on ``engines`` (names or :class:`EngineUnderTest`; default MuJoCo); returns the
+    metrics.
 
     ``quick`` runs the paper's design only, with shorter runs and ladders (for CI). ``factory``,
     a plant factory ``(design, dt, integrator) -> Plant``, adds a user engine (see
@@ -68,11 +84,19 @@ def run_validation(out_dir, quick: bool = False, engines=None, factory=None, pro
     check_writable(out / "metrics.json")
     engs = [engine(e) if isinstance(e, str) else e for e in (engines or ["mujoco"])]
     if factory is not None:
-        engs.append(EngineUnderTest("custom", factory, (Method(None, None, (4e-3, 2e-3, 1e-3), (2e-3, 1e-3)),)))
+        engs.append(
+            EngineUnderTest(
+                "custom", factory, (Method(None, None, (4e-3, 2e-3, 1e-3), (2e-3, 1e-3)),)
+            )
+        )
     designs = validation_designs(quick)
     ctx = cases.Context(designs, quick)
     timings: dict = {}
-    metrics: dict[str, Any] = {"quick": quick, "designs": {k: d.as_dict() for k, d in designs.items()}, "engines": {}}
+    metrics: dict[str, Any] = {
+        "quick": quick,
+        "designs": {k: d.as_dict() for k, d in designs.items()},
+        "engines": {},
+    }
     for eng in engs:
         metrics["engines"][eng.name] = run_engine(eng, ctx, timings, progress)
     start = time.perf_counter()
@@ -82,30 +106,43 @@ def run_validation(out_dir, quick: bool = False, engines=None, factory=None, pro
     plots = _figures(engs[0], metrics["engines"][primary], metrics, out)
     metrics.update({c: metrics["engines"][primary][c] for c in CASES})
     metrics["primary_engine"] = primary
-    metrics["closed_loop"] = dict(metrics["closed_loop"], mujoco_max_tracking_error=(
-        metrics["closed_loop"]["plant_max_tracking_error"] if primary == "mujoco" else None))  # name reproduce reads
+    metrics["closed_loop"] = dict(
+        metrics["closed_loop"],
+        mujoco_max_tracking_error=(
+            metrics["closed_loop"]["plant_max_tracking_error"] if primary == "mujoco" else None
+        ),
+    )  # name reproduce reads
     metrics["verdicts"] = dict(metrics["engines"][primary]["verdicts"])
     metrics["engine_verdicts"] = {name: e["all_pass"] for name, e in metrics["engines"].items()}
     metrics["all_pass"] = all(metrics["engine_verdicts"].values())
     metrics["matrix"] = matrix(metrics)
-    metrics["provenance"] = dict(provenance(), engine_versions=engine_versions([e.name for e in engs]))
+    metrics["provenance"] = dict(
+        provenance(), engine_versions=engine_versions([e.name for e in engs])
+    )
     timings["cost_s_per_sim_s"] = _costs(metrics)
     _strip_wall_times(metrics)
     from .report import render_report
 
     write_text_atomic(out / "metrics.json", json.dumps(metrics, indent=2, default=float) + "\n")
     write_text_atomic(out / "report.md", render_report(metrics, plots))
-    write_text_atomic(out / "work_precision.csv", _work_precision_csv(timings["cost_s_per_sim_s"], metrics))
+    write_text_atomic(
+        out / "work_precision.csv", _work_precision_csv(timings["cost_s_per_sim_s"], metrics)
+    )
     write_text_atomic(out / "timings.json", json.dumps(timings, indent=2) + "\n")
     return dict(metrics, timings_s=timings)
 
 
 def _figures(eng, results, metrics, out) -> dict:
-    """The primary engine's figures and the work–precision figure (before wall times leave the metrics)."""
-    plots = {"free_response": figures.convergence(eng.name, results["free_response"], out),
-             "slack": figures.slack_convergence(eng.name, results["slack"], out)}
+    """The primary engine's figures and the work–precision figure (before wall times leave the
+    metrics)."""
+    plots = {
+        "free_response": figures.convergence(eng.name, results["free_response"], out),
+        "slack": figures.slack_convergence(eng.name, results["slack"], out),
+    }
     modes = results["modes"]
-    plots["modes"] = figures.modes_spectra(eng.name, modes, {k: v.pop("_plot") for k, v in modes["designs"].items()}, out)
+    plots["modes"] = figures.modes_spectra(
+        eng.name, modes, {k: v.pop("_plot") for k, v in modes["designs"].items()}, out
+    )
     for other in metrics["engines"].values():
         for r in other["modes"]["designs"].values():
             r.pop("_plot", None)
@@ -128,11 +165,15 @@ def _runs(metrics):
 
 
 def _costs(metrics) -> dict:
-    """Wall time per simulated second of every free-response run: {engine: {integrator: {dt: s/s}}} (paper design)."""
+    """Wall time per simulated second of every free-response run: {engine: {integrator: {dt: s/s}}}
+    (paper design)."""
     out: dict = {}
     for name, design, key, run in _runs(metrics):
         if design == "paper":
-            out.setdefault(name, {})[key] = {f"{dt:g}": round(c, 6) for dt, c in zip(run["dt"], run["wall_s_per_sim_s"])}
+            out.setdefault(name, {})[key] = {
+                f"{dt:g}": round(c, 6)
+                for dt, c in zip(run["dt"], run["wall_s_per_sim_s"], strict=False)
+            }
     return out
 
 
@@ -147,8 +188,10 @@ def _work_precision_csv(costs: dict, metrics) -> str:
         for key, run in e["free_response"]["designs"]["paper"].items():
             if isinstance(run, dict) and "dt" in run:
                 for i, dt in enumerate(run["dt"]):
-                    lines.append(f"{name},{key},{dt:g},{run['max_pos_err_m'][i]:.6e},{run['max_ang_err_rad'][i]:.6e},"
-                                 f"{costs[name][key][f'{dt:g}']:.6g}")
+                    lines.append(
+                        f"{name},{key},{dt:g},{run['max_pos_err_m'][i]:.6e},{run['max_ang_err_rad'][i]:.6e},"
+                        f"{costs[name][key][f'{dt:g}']:.6g}"
+                    )
     return "\n".join(lines) + "\n"
 
 
@@ -157,24 +200,54 @@ def matrix(metrics) -> dict:
     rows = {}
     for name, e in metrics["engines"].items():
         fr = e["free_response"]
-        primary = next(run for run in (fr[k] for k in fr if isinstance(fr[k], dict) and "max_err" in fr[k]))
-        modes = [(err, thr) for r in e["modes"]["designs"].values() for err, thr in zip(r["rel_err"], r["threshold_rel"])]
+        primary = next(
+            run for run in (fr[k] for k in fr if isinstance(fr[k], dict) and "max_err" in fr[k])
+        )
+        modes = [
+            (err, thr)
+            for r in e["modes"]["designs"].values()
+            for err, thr in zip(r["rel_err"], r["threshold_rel"], strict=False)
+        ]
         mode_err, mode_thr = max(modes, key=lambda x: x[0] / x[1])
-        slack = max(e["slack"]["plant"], key=lambda r: (r["time_err_s"] or float("inf")) / r["time_threshold_s"])
+        slack = max(
+            e["slack"]["plant"],
+            key=lambda r: (r["time_err_s"] or float("inf")) / r["time_threshold_s"],
+        )
         cl = e["closed_loop"]
         rows[name] = {
-            "equilibrium": _cell(e["equilibrium"]["max_err"], e["equilibrium"]["threshold"], e["verdicts"]["equilibrium"]),
-            "free_response": dict(_cell(fr["finest_error"], fr["finest_threshold"], e["verdicts"]["free_response"]),
-                                  order=primary["order"], expected_order=primary["expected_order"],
-                                  method_order=primary["method_order"],
-                                  order_tolerance=primary["order_tolerance"], integrator=primary["integrator"],
-                                  dt=primary["dt"][-1]),
-            "energy": dict(_cell(e["energy"]["rel_drift_plant"], e["energy"]["threshold"], e["verdicts"]["energy"]),
-                           dt=e["energy"]["rel_drift_plant_dt"]),
+            "equilibrium": _cell(
+                e["equilibrium"]["max_err"],
+                e["equilibrium"]["threshold"],
+                e["verdicts"]["equilibrium"],
+            ),
+            "free_response": dict(
+                _cell(fr["finest_error"], fr["finest_threshold"], e["verdicts"]["free_response"]),
+                order=primary["order"],
+                expected_order=primary["expected_order"],
+                method_order=primary["method_order"],
+                order_tolerance=primary["order_tolerance"],
+                integrator=primary["integrator"],
+                dt=primary["dt"][-1],
+            ),
+            "energy": dict(
+                _cell(
+                    e["energy"]["rel_drift_plant"],
+                    e["energy"]["threshold"],
+                    e["verdicts"]["energy"],
+                ),
+                dt=e["energy"]["rel_drift_plant_dt"],
+            ),
             "modes": _cell(mode_err, mode_thr, e["verdicts"]["modes"]),
-            "slack": dict(_cell(slack["time_err_s"], slack["time_threshold_s"], e["verdicts"]["slack"]),
-                          tendon=slack["first_slack_tendon"], dt=slack["dt"]),
-            "closed_loop": _cell(max(cl["max_pos_err_m"], cl["max_ang_err_rad"]), cl["threshold"], e["verdicts"]["closed_loop"]),
+            "slack": dict(
+                _cell(slack["time_err_s"], slack["time_threshold_s"], e["verdicts"]["slack"]),
+                tendon=slack["first_slack_tendon"],
+                dt=slack["dt"],
+            ),
+            "closed_loop": _cell(
+                max(cl["max_pos_err_m"], cl["max_ang_err_rad"]),
+                cl["threshold"],
+                e["verdicts"]["closed_loop"],
+            ),
         }
     return rows
 
@@ -184,9 +257,14 @@ def _cell(measured, threshold, ok) -> dict:
 
 
 #: the distributions behind each engine name (what its versions are read from)
-ENGINE_PACKAGES = {"mujoco": ("mujoco",), "mujoco-warp": ("mujoco-warp", "warp-lang"), "drake": ("drake",),
-                   "pybullet": ("pybullet",), "dart": ("dartpy",),
-                   "newton": ("newton", "warp-lang")}
+ENGINE_PACKAGES = {
+    "mujoco": ("mujoco",),
+    "mujoco-warp": ("mujoco-warp", "warp-lang"),
+    "drake": ("drake",),
+    "pybullet": ("pybullet",),
+    "dart": ("dartpy",),
+    "newton": ("newton", "warp-lang"),
+}
 
 
 def engine_versions(names) -> dict:

@@ -37,11 +37,14 @@ def unit_roundoff(precision: str) -> float:
     try:
         return UNIT_ROUNDOFF[precision]
     except KeyError:
-        raise TensegrityError(f"unknown floating-point type {precision!r}: float64 or float32") from None
+        raise TensegrityError(
+            f"unknown floating-point type {precision!r}: float64 or float32"
+        ) from None
 
 
 def rounding_floor(precision: str, scale: float, steps: int) -> float:
-    """u·S·√N: the random walk of one rounding of a state of size S per step, plus the reference's REF_TOL·S."""
+    """u·S·√N: the random walk of one rounding of a state of size S per step, plus the reference's
+    REF_TOL·S."""
     return unit_roundoff(precision) * scale * math.sqrt(max(steps, 1)) + REF_TOL * scale
 
 
@@ -59,8 +62,13 @@ def equilibrium(residual_engine: float, residual_reference: float, stiffness_min
     return MARGIN * (residual_engine + residual_reference) / stiffness_min
 
 
-def equilibrium_residual(precision: str, force_scale: float, stiffness_max: float, q_scale: float,
-                         storage_digits: int | None = None) -> float:
+def equilibrium_residual(
+    precision: str,
+    force_scale: float,
+    stiffness_max: float,
+    q_scale: float,
+    storage_digits: int | None = None,
+) -> float:
     """Largest residual force (N, N m) an engine's equilibrium may keep: its rounding floor.
 
     A force balance of tensions summing to ``force_scale`` rounds to u·force_scale; a state
@@ -74,8 +82,11 @@ def equilibrium_residual(precision: str, force_scale: float, stiffness_max: floa
 
 
 # ------------------------------------------------------------------------------ 2 free response
-def free_response(predicted: float, precision: str, scale: float, steps: int, offset: float = 0.0) -> float:
-    """Max error allowed (m or rad) for a fixed-step method whose linear-model error is ``predicted``.
+def free_response(
+    predicted: float, precision: str, scale: float, steps: int, offset: float = 0.0
+) -> float:
+    """Max error allowed (m or rad) for a fixed-step method whose linear-model error is
+    ``predicted``.
 
     ``offset`` is the engine's own equilibrium's distance from the analytic one (case 1): an
     engine whose model differs by rounding (MuJoCo reads 12-digit MJCF numbers) oscillates about
@@ -84,8 +95,11 @@ def free_response(predicted: float, precision: str, scale: float, steps: int, of
     return MARGIN * (predicted + rounding_floor(precision, scale, steps) + offset)
 
 
-def adaptive(tolerance: float, precision: str, scale: float, steps: int, offset: float = 0.0) -> float:
-    """Max error allowed for an error-controlled integrator of relative local tolerance ``tolerance``.
+def adaptive(
+    tolerance: float, precision: str, scale: float, steps: int, offset: float = 0.0
+) -> float:
+    """Max error allowed for an error-controlled integrator of relative local tolerance
+    ``tolerance``.
 
     Error control holds each step's local error near tolerance·S; a global error above
     tolerance·S means the errors accumulated coherently (or the control failed). This is a
@@ -108,17 +122,21 @@ def order_tolerance(order: int) -> float:
 
 
 def energy(predicted_relative: float, precision: str, steps: int) -> float:
-    """Relative energy drift allowed: MARGIN × (linear-model drift + u·√N of the energy's own rounding)."""
+    """Relative energy drift allowed: MARGIN × (linear-model drift + u·√N of the energy's own
+    rounding)."""
     return MARGIN * (predicted_relative + unit_roundoff(precision) * math.sqrt(max(steps, 1)))
 
 
 def energy_adaptive(tolerance: float, precision: str, steps: int) -> float:
-    """Relative energy drift allowed for an error-controlled integrator: its tolerance (see :func:`adaptive`)."""
+    """Relative energy drift allowed for an error-controlled integrator: its tolerance (see
+    :func:`adaptive`)."""
     return MARGIN * (tolerance + unit_roundoff(precision) * math.sqrt(max(steps, 1)))
 
 
 # ------------------------------------------------------------------------------ 4 modes
-def mode_frequency(estimator_bins: float, record: float, frequency: float, method_error: float) -> float:
+def mode_frequency(
+    estimator_bins: float, record: float, frequency: float, method_error: float
+) -> float:
     """Relative error allowed on one eigenfrequency measured from a record of ``record`` seconds.
 
     The spectral-peak estimator (Hann window, log-parabola through the top three bins)
@@ -138,8 +156,15 @@ def slack_time(dt: float, position_error: float, length_rate: float) -> float:
 
 
 # ------------------------------------------------------------------------------ 6 closed loop
-def closed_loop(offset: float, step_q: float, step_qd: float, precision: str, scale: float, gamma: float,
-                dt: float) -> float:
+def closed_loop(
+    offset: float,
+    step_q: float,
+    step_qd: float,
+    precision: str,
+    scale: float,
+    gamma: float,
+    dt: float,
+) -> float:
     """Largest difference allowed between the engine's and the analytic closed loop (m or rad).
 
     Each loop starts at rest in its own plant's equilibrium and tracks the desired motion

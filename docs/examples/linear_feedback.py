@@ -1,6 +1,8 @@
-"""A linear feedback on rest lengths about the equilibrium: a controller you can fly with tensegrity-mj.
+"""A linear feedback on rest lengths about the equilibrium: a controller you can fly with
+tensegrity-mj.
 
-    tensegrity-mj simulate elevator --controller docs/examples/linear_feedback.py:make_controller -o run.npz
+    tensegrity-mj simulate elevator -o run.npz \
+        --controller docs/examples/linear_feedback.py:make_controller
 
 The law. Let q̃ = q − q^d and q̃̇ = q̇ − q̇^d. A PD law in generalized forces, Δu = −(K_p q̃ + K_d q̃̇),
 is turned into tensions of the six active tendons and then into rest lengths, linearised at the
@@ -38,11 +40,15 @@ def make_controller(setup, *, frequency_hz: float = 4.0, damping: float = 0.7):
     m = np.array([j3, j1, j2, design.mass, design.mass, design.mass])  # ψ (about e3), φ, θ, X, Y, Z
     w = 2 * math.pi * frequency_hz
     kp, kd = m * w**2, 2 * damping * w * m
-    gain = (rest0[active] ** 2 / (k * eq.lengths[active]))[:, None] * np.linalg.inv(a_act)  # G (A^a)^-1
+    gain = (rest0[active] ** 2 / (k * eq.lengths[active]))[:, None] * np.linalg.inv(
+        a_act
+    )  # G (A^a)^-1
 
     def controller(reading, desired):
         rest = rest0.copy()
-        rest[active] = rest0[active] - gain @ (kp * (reading.q - desired.q) + kd * (reading.qd - desired.qd))
+        rest[active] = rest0[active] - gain @ (
+            kp * (reading.q - desired.q) + kd * (reading.qd - desired.qd)
+        )
         rest = np.maximum(rest, 0.1 * rest0)  # a rest length stays positive whatever the error
         return TendonCommand(rest, k / rest)
 

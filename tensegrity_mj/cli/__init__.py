@@ -1,4 +1,5 @@
-"""The command line: ``tensegrity-mj SUBCOMMAND ...`` (:func:`main`); subcommands in :mod:`.commands`."""
+"""The command line: ``tensegrity-mj SUBCOMMAND ...`` (:func:`main`); subcommands in
+:mod:`.commands`."""
 
 from .main import build_parser, main
 

@@ -20,11 +20,27 @@ def _says_its_default(action: argparse.Action) -> bool:
 
 
 def has_default(action: argparse.Action) -> bool:
-    """Whether ``action`` has a default worth showing (not None, not a flag's False, not help/version)."""
-    if isinstance(action, (argparse._HelpAction, argparse._VersionAction, argparse._StoreTrueAction,
-                           argparse._StoreFalseAction, argparse._SubParsersAction)) or action.required:
+    """Whether ``action`` has a default worth showing (not None, not a flag's False, not
+    help/version)."""
+    if (
+        isinstance(
+            action,
+            (
+                argparse._HelpAction,
+                argparse._VersionAction,
+                argparse._StoreTrueAction,
+                argparse._StoreFalseAction,
+                argparse._SubParsersAction,
+            ),
+        )
+        or action.required
+    ):
         return False
-    return action.default is not None and action.default is not argparse.SUPPRESS and action.help is not argparse.SUPPRESS
+    return (
+        action.default is not None
+        and action.default is not argparse.SUPPRESS
+        and action.help is not argparse.SUPPRESS
+    )
 
 
 def shown(value) -> str:
@@ -65,16 +81,25 @@ class Parser(argparse.ArgumentParser):
 class VersionAction(argparse.Action):
     """``--version``: the package's and MuJoCo's versions (MuJoCo imported only when asked)."""
 
-    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):
-        super().__init__(option_strings, dest=dest, default=default, nargs=0,
-                         help=help or "print the versions of tensegrity-mj and MuJoCo and exit")
+    def __init__(
+        self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None
+    ):
+        super().__init__(
+            option_strings,
+            dest=dest,
+            default=default,
+            nargs=0,
+            help=help or "print the versions of tensegrity-mj and MuJoCo and exit",
+        )
 
     def __call__(self, parser, namespace, values, option_string=None):
         import mujoco
 
         from .. import __version__
 
-        parser._print_message(f"tensegrity-mj {__version__} (MuJoCo {mujoco.__version__})\n", sys.stdout)
+        parser._print_message(
+            f"tensegrity-mj {__version__} (MuJoCo {mujoco.__version__})\n", sys.stdout
+        )
         parser.exit(0)
 
 
@@ -88,8 +113,17 @@ def option(*flags: str, **kwargs) -> tuple:
     return flags, kwargs
 
 
-def add_subcommand(sub, name: str, *, func, help: str, description: str, examples: Sequence[str],
-                   options: Sequence[tuple] = (), design_arguments=None) -> argparse.ArgumentParser:
+def add_subcommand(
+    sub,
+    name: str,
+    *,
+    func,
+    help: str,
+    description: str,
+    examples: Sequence[str],
+    options: Sequence[tuple] = (),
+    design_arguments=None,
+) -> argparse.ArgumentParser:
     """Add subcommand ``name`` to ``sub`` (the subparsers action): its options, then the design
     options when ``design_arguments`` (a function adding them) is given, and ``func`` to run."""
     p = sub.add_parser(name, help=help, description=description, epilog=examples_epilog(examples))

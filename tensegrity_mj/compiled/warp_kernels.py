@@ -46,15 +46,30 @@ wp.set_module_options({"max_unroll": 0})
 vec6 = wp.types.vector(length=6, dtype=float)
 mat6x12 = wp.types.matrix(shape=(6, 12), dtype=float)
 
-# history columns and parameter offsets: the numba kernels' layout (:mod:`.layout`; kernels.pack fills fp, ip)
-H_Q, H_QD, H_QDD, H_REST, H_LEN = wp.constant(ly.Q), wp.constant(ly.QD), wp.constant(ly.QDD), wp.constant(ly.REST), \
-    wp.constant(ly.LEN)
-H_REQ, H_U, H_COND, H_SLACK, H_BARS = wp.constant(ly.REQ), wp.constant(ly.U), wp.constant(ly.COND), \
-    wp.constant(ly.SLACK), wp.constant(ly.BARS)
-F_L, F_Q, F_B1, F_B2, F_B3, F_EPS, F_PSI0, F_U0, F_KA, F_K = (wp.constant(v) for v in (
-    ly.FL, ly.FQ, ly.FB1, ly.FB2, ly.FB3, ly.FEPS, ly.FPSI0, ly.FU0, ly.FKA, ly.FK))
+# history columns and parameter offsets: the numba kernels' layout (:mod:`.layout`; kernels.pack
+# fills fp, ip)
+H_Q, H_QD, H_QDD, H_REST, H_LEN = (
+    wp.constant(ly.Q),
+    wp.constant(ly.QD),
+    wp.constant(ly.QDD),
+    wp.constant(ly.REST),
+    wp.constant(ly.LEN),
+)
+H_REQ, H_U, H_COND, H_SLACK, H_BARS = (
+    wp.constant(ly.REQ),
+    wp.constant(ly.U),
+    wp.constant(ly.COND),
+    wp.constant(ly.SLACK),
+    wp.constant(ly.BARS),
+)
+F_L, F_Q, F_B1, F_B2, F_B3, F_EPS, F_PSI0, F_U0, F_KA, F_K = (
+    wp.constant(v)
+    for v in (ly.FL, ly.FQ, ly.FB1, ly.FB2, ly.FB3, ly.FEPS, ly.FPSI0, ly.FU0, ly.FKA, ly.FK)
+)
 I_ACT, I_SITE, I_J = wp.constant(ly.IACT), wp.constant(ly.ISITE), wp.constant(ly.IJ)
-RUNNING, DONE, DIVERGED, SINGULAR = (wp.constant(v) for v in (ly.RUNNING, ly.DONE, ly.DIVERGED, ly.SINGULAR))
+RUNNING, DONE, DIVERGED, SINGULAR = (
+    wp.constant(v) for v in (ly.RUNNING, ly.DONE, ly.DIVERGED, ly.SINGULAR)
+)
 MAXVAL = wp.constant(1.0e10)  #: mjMAXVAL: MuJoCo's bound on a sane qpos, qvel, qacc entry
 TWO_PI = wp.constant(6.283185307179586)
 #: columns of the per-world scratch: q̇ (6), cos φ, sin φ, cos θ, sin θ
@@ -68,8 +83,12 @@ def _bad(x: float) -> bool:
 
 
 @wp.func
-def state_is_bad(qpos: wp.array2d(dtype=float), qvel: wp.array2d(dtype=float), qacc: wp.array2d(dtype=float),
-                 w: int) -> bool:
+def state_is_bad(
+    qpos: wp.array2d(dtype=float),
+    qvel: wp.array2d(dtype=float),
+    qacc: wp.array2d(dtype=float),
+    w: int,
+) -> bool:
     """A non-finite or huge (> mjMAXVAL) entry in the world's qpos, qvel or qacc."""
     bad = wp.bool(False)
     for j in range(7):
@@ -97,15 +116,27 @@ def paper_angles(qw: float, qx: float, qy: float, qz: float) -> wp.vec3:
 
 
 @wp.func
-def rate_from_omega(w0: float, w1: float, w2: float, cp: float, sp: float, ct: float, st: float) -> wp.vec3:
+def rate_from_omega(
+    w0: float, w1: float, w2: float, cp: float, sp: float, ct: float, st: float
+) -> wp.vec3:
     """q̇_rot = Ω⁻¹ω in closed form: ψ̇ = (cθ ω₃ − sθ ω₁)/cφ, φ̇ = cθ ω₁ + sθ ω₃, θ̇ = ω₂ − sφ ψ̇."""
     psid = (ct * w2 - st * w0) / cp
     return wp.vec3(psid, ct * w0 + st * w2, w1 - sp * psid)
 
 
 @wp.func
-def angular_acceleration(a0: float, a1: float, a2: float, psid: float, phid: float, thetad: float, cp: float,
-                         sp: float, ct: float, st: float) -> wp.vec3:
+def angular_acceleration(
+    a0: float,
+    a1: float,
+    a2: float,
+    psid: float,
+    phid: float,
+    thetad: float,
+    cp: float,
+    sp: float,
+    ct: float,
+    st: float,
+) -> wp.vec3:
     """q̈_rot = Ω⁻¹(ω̇ − Ω̇ q̇_rot) (coordinates.paper_acceleration)."""
     r0 = a0 - ((sp * st * phid - cp * ct * thetad) * psid - st * thetad * phid)
     r1 = a1 - cp * phid * psid
@@ -114,9 +145,17 @@ def angular_acceleration(a0: float, a1: float, a2: float, psid: float, phid: flo
 
 
 @wp.func
-def active_matrix(ten_J: wp.array2d(dtype=float), w: int, ip: wp.array(dtype=int), cp: float, sp: float, ct: float,
-                  st: float) -> mat6x12:
-    """[A^a | I] from the world's sparse ten_J: column c is tendon active[c]'s ∂l/∂q (kernels.active_matrix)."""
+def active_matrix(
+    ten_J: wp.array2d(dtype=float),
+    w: int,
+    ip: wp.array(dtype=int),
+    cp: float,
+    sp: float,
+    ct: float,
+    st: float,
+) -> mat6x12:
+    """[A^a | I] from the world's sparse ten_J: column c is tendon active[c]'s ∂l/∂q
+    (kernels.active_matrix)."""
     aug = mat6x12()
     nt = ip[I_J]
     for c in range(6):
@@ -135,7 +174,9 @@ def active_matrix(ten_J: wp.array2d(dtype=float), w: int, ip: wp.array(dtype=int
 
 
 @wp.func
-def control_law(q: vec6, qd: vec6, des: wp.array3d(dtype=float), k: int, i: int, fp: wp.array(dtype=float)) -> vec6:
+def control_law(
+    q: vec6, qd: vec6, des: wp.array3d(dtype=float), k: int, i: int, fp: wp.array(dtype=float)
+) -> vec6:
     """u of eq 41 (RobustTracker.control); ``des[k, i]`` = [q^d, q̇^d, q̈^d]."""
     rho_nd = wp.float32(0.0)
     rho_qd = wp.float32(0.0)
@@ -181,7 +222,8 @@ def norm1(aug: mat6x12, col0: int) -> float:
 
 @wp.func
 def gauss_jordan(aug: mat6x12) -> mat6x12:
-    """[A | I] → [I | A⁻¹] with partial pivoting (kernels.invert); a NaN in [0, 0] marks a singular A."""
+    """[A | I] → [I | A⁻¹] with partial pivoting (kernels.invert); a NaN in [0, 0] marks a
+    singular A."""
     singular = wp.bool(False)
     for c in range(6):
         if not singular:
@@ -215,8 +257,16 @@ def gauss_jordan(aug: mat6x12) -> mat6x12:
 
 
 @wp.func
-def record_readings(hist: wp.array3d(dtype=float), s: int, w: int, q: vec6, qd: vec6,
-                    ten_length: wp.array2d(dtype=float), site_xpos: wp.array2d(dtype=wp.vec3), ip: wp.array(dtype=int)):
+def record_readings(
+    hist: wp.array3d(dtype=float),
+    s: int,
+    w: int,
+    q: vec6,
+    qd: vec6,
+    ten_length: wp.array2d(dtype=float),
+    site_xpos: wp.array2d(dtype=wp.vec3),
+    ip: wp.array(dtype=int),
+):
     """q, q̇, tendon lengths and bar end points into history row ``s`` of world ``w``."""
     for j in range(6):
         hist[s, H_Q + j, w] = q[j]
@@ -235,10 +285,19 @@ def spring_tension(rate: float, length: float, rest: float) -> float:
 
 
 @wp.func
-def tendon_command(aug: mat6x12, u: vec6, fp: wp.array(dtype=float), ip: wp.array(dtype=int),
-                   ten_length: wp.array2d(dtype=float), rest: wp.array2d(dtype=float), hist: wp.array3d(dtype=float),
-                   s: int, w: int):
-    """T^a = A^a⁻¹(u0 − u) from [I | A^a⁻¹], eq 38's active rest lengths, slack flags (kernels.tendon_command)."""
+def tendon_command(
+    aug: mat6x12,
+    u: vec6,
+    fp: wp.array(dtype=float),
+    ip: wp.array(dtype=int),
+    ten_length: wp.array2d(dtype=float),
+    rest: wp.array2d(dtype=float),
+    hist: wp.array3d(dtype=float),
+    s: int,
+    w: int,
+):
+    """T^a = A^a⁻¹(u0 − u) from [I | A^a⁻¹], eq 38's active rest lengths, slack flags
+    (kernels.tendon_command)."""
     for r in range(6):
         t_req = wp.float32(0.0)
         for c in range(6):
@@ -253,11 +312,21 @@ def tendon_command(aug: mat6x12, u: vec6, fp: wp.array(dtype=float), ip: wp.arra
 
 
 @wp.func
-def write_tendons(fp: wp.array(dtype=float), ip: wp.array(dtype=int), ten_length: wp.array2d(dtype=float),
-                  ten_J: wp.array2d(dtype=float), lengthspring: wp.array2d(dtype=wp.vec2),
-                  stiffness: wp.array2d(dtype=float), rest: wp.array2d(dtype=float), hist: wp.array3d(dtype=float),
-                  dforce: wp.array2d(dtype=float), s: int, w: int):
-    """The 12 rest lengths and rates k/l_r into the world's model, and Σ J_tᵀ(T_old − T_new) for the row's q̈."""
+def write_tendons(
+    fp: wp.array(dtype=float),
+    ip: wp.array(dtype=int),
+    ten_length: wp.array2d(dtype=float),
+    ten_J: wp.array2d(dtype=float),
+    lengthspring: wp.array2d(dtype=wp.vec2),
+    stiffness: wp.array2d(dtype=float),
+    rest: wp.array2d(dtype=float),
+    hist: wp.array3d(dtype=float),
+    dforce: wp.array2d(dtype=float),
+    s: int,
+    w: int,
+):
+    """The 12 rest lengths and rates k/l_r into the world's model, and Σ J_tᵀ(T_old − T_new) for the
+    row's q̈."""
     nt = ip[I_J]
     for t in range(12):
         length = ten_length[w, t]
@@ -299,7 +368,8 @@ def control_step(
     scratch: wp.array2d(dtype=float),
     dforce: wp.array2d(dtype=float),
 ):
-    """Step ``step[0]`` of world ``w``: status, history row ``step[0] % chunk``, tendon writes (module docstring)."""
+    """Step ``step[0]`` of world ``w``: status, history row ``step[0] % chunk``, tendon writes
+    (module docstring)."""
     w = wp.tid()
     i = step[0]
     slot[w] = -1
@@ -346,9 +416,15 @@ def control_step(
 
 
 @wp.kernel
-def finish_row(qacc: wp.array2d(dtype=float), correction: wp.array2d(dtype=float), scratch: wp.array2d(dtype=float),
-               slot: wp.array(dtype=int), hist: wp.array3d(dtype=float)):
-    """The row's left-limit q̈ = paper(q̈_new − M⁻¹ Σ J_tᵀ(T_t,old − T_t,new)) into its history row."""
+def finish_row(
+    qacc: wp.array2d(dtype=float),
+    correction: wp.array2d(dtype=float),
+    scratch: wp.array2d(dtype=float),
+    slot: wp.array(dtype=int),
+    hist: wp.array3d(dtype=float),
+):
+    """The row's left-limit q̈ = paper(q̈_new − M⁻¹ Σ J_tᵀ(T_t,old − T_t,new)) into its history
+    row."""
     w = wp.tid()
     s = slot[w]
     if s < 0:
@@ -356,8 +432,18 @@ def finish_row(qacc: wp.array2d(dtype=float), correction: wp.array2d(dtype=float
     qd0, qd1, qd2 = scratch[w, S_QD + 0], scratch[w, S_QD + 1], scratch[w, S_QD + 2]
     cp, sp = scratch[w, S_TRIG + 0], scratch[w, S_TRIG + 1]
     ct, st = scratch[w, S_TRIG + 2], scratch[w, S_TRIG + 3]
-    rot = angular_acceleration(qacc[w, 3] - correction[w, 3], qacc[w, 4] - correction[w, 4],
-                               qacc[w, 5] - correction[w, 5], qd0, qd1, qd2, cp, sp, ct, st)
+    rot = angular_acceleration(
+        qacc[w, 3] - correction[w, 3],
+        qacc[w, 4] - correction[w, 4],
+        qacc[w, 5] - correction[w, 5],
+        qd0,
+        qd1,
+        qd2,
+        cp,
+        sp,
+        ct,
+        st,
+    )
     for j in range(3):
         hist[s, H_QDD + j, w] = rot[j]
         hist[s, H_QDD + 3 + j, w] = qacc[w, j] - correction[w, j]

@@ -63,13 +63,17 @@ STATE_NAMES = ("X_a", "Z_a", "theta_a", "v", "alpha_a", "omega_y")
 def _altitude(value) -> float:
     z = _finite("altitude", value, "m")
     if not 0.0 <= z < ATMOSPHERE_CEILING:
-        raise TensegrityError(f"altitude must lie in [0, {ATMOSPHERE_CEILING:g}) m (eq 47), got {value!r}")
+        raise TensegrityError(
+            f"altitude must lie in [0, {ATMOSPHERE_CEILING:g}) m (eq 47), got {value!r}"
+        )
     return z
 
 
 def _rho(z):
     """Eq 47 without validation (array-friendly)."""
-    return RHO_SEA_LEVEL * np.exp(4.256 * np.log(1.0 - np.asarray(z, dtype=float) / ATMOSPHERE_CEILING))
+    return RHO_SEA_LEVEL * np.exp(
+        4.256 * np.log(1.0 - np.asarray(z, dtype=float) / ATMOSPHERE_CEILING)
+    )
 
 
 def aero_coefficients(alpha, delta_e, delta_f):
@@ -80,11 +84,17 @@ def aero_coefficients(alpha, delta_e, delta_f):
     a2, a3 = a * a, a * a * a
     cl_a = 0.3492 + 6.2083 * a - 4.0012 * a2 - 5.727 * a3
     cl = cl_a + de * (0.40165 + 0.9437 * a - 4.756 * a2) + df * (1.153 - 0.2016 * a - 3.993 * a2)
-    cd = (0.01 * (4.2084 + cl_a * (-5.049 + 8.8544 * cl_a))
-          + de * (-0.0573 + 0.4815 * a + 0.627 * a2)
-          + df * (0.1514 + 0.3226 * a + 0.6544 * a2))
-    cm = (-2.13 * a + 0.46 * a2 + 1.73 * a3) + df * (-0.92 * a + 6.74 * a2) \
-        + de * (-3.0 + 0.71 * a + 4.1 * a2) - 0.07
+    cd = (
+        0.01 * (4.2084 + cl_a * (-5.049 + 8.8544 * cl_a))
+        + de * (-0.0573 + 0.4815 * a + 0.627 * a2)
+        + df * (0.1514 + 0.3226 * a + 0.6544 * a2)
+    )
+    cm = (
+        (-2.13 * a + 0.46 * a2 + 1.73 * a3)
+        + df * (-0.92 * a + 6.74 * a2)
+        + de * (-3.0 + 0.71 * a + 4.1 * a2)
+        - 0.07
+    )
     return cl, cd, cm
 
 
@@ -135,8 +145,13 @@ class Aircraft:
     gravity: float = 9.81
 
     def __post_init__(self):
-        for name, unit in (("mass", "kg"), ("inertia", "kg m^2"), ("area", "m^2"), ("chord", "m"),
-                           ("gravity", "m/s^2")):
+        for name, unit in (
+            ("mass", "kg"),
+            ("inertia", "kg m^2"),
+            ("area", "m^2"),
+            ("chord", "m"),
+            ("gravity", "m/s^2"),
+        ):
             object.__setattr__(self, name, _positive(name, getattr(self, name), unit))
 
     # ---------------------------------------------------------------- physics
@@ -173,11 +188,17 @@ class Aircraft:
         z = _altitude(altitude)
         v = _positive("speed", speed, "m/s")
         lift, drag, moment = self.aero(z, v, alpha, delta_e, delta_f)
-        return np.array([thrust * math.cos(alpha) - drag,
-                         -thrust * math.sin(alpha) - lift + self.mass * self.gravity,
-                         float(moment)])
+        return np.array(
+            [
+                thrust * math.cos(alpha) - drag,
+                -thrust * math.sin(alpha) - lift + self.mass * self.gravity,
+                float(moment),
+            ]
+        )
 
-    def trim(self, altitude: float, speed: float, delta_f: float = 0.0, *, tol: float = 1e-13) -> Trim:
+    def trim(
+        self, altitude: float, speed: float, delta_f: float = 0.0, *, tol: float = 1e-13
+    ) -> Trim:
         """Solve the level-flight equilibrium for (α_a0, δ_e0, T_r0).
 
         Unknowns α_a, δ_e, T_r; equations v̇ = α̇_a = ω̇_y = 0 with γ = 0 and ω_y = 0, solved by
@@ -197,17 +218,33 @@ class Aircraft:
             return self.balance(z, v, p[0], p[1], p[2], df) / scale
 
         lift0, drag0, _ = self.aero(z, v, 0.0, 0.0, df)
-        sol = least_squares(f, x0=[0.0, 0.0, float(drag0)], xtol=tol, ftol=tol, gtol=tol,
-                            x_scale=[0.1, 0.05, wgt], method="lm", max_nfev=2000)
+        sol = least_squares(
+            f,
+            x0=[0.0, 0.0, float(drag0)],
+            xtol=tol,
+            ftol=tol,
+            gtol=tol,
+            x_scale=[0.1, 0.05, wgt],
+            method="lm",
+            max_nfev=2000,
+        )
         alpha, de, thrust = (float(c) for c in sol.x)
         res = self.balance(z, v, alpha, de, thrust, df)
-        ok = (np.all(np.isfinite(sol.x)) and np.max(np.abs(res / scale)) < 1e-9
-              and -ALPHA_STALL < alpha < ALPHA_STALL and thrust >= 0.0)
+        ok = (
+            np.all(np.isfinite(sol.x))
+            and np.max(np.abs(res / scale)) < 1e-9
+            and -ALPHA_STALL < alpha < ALPHA_STALL
+            and thrust >= 0.0
+        )
         if not ok:
-            v_min = math.sqrt(2 * wgt / (_rho(z) * self.area * float(aero_coefficients(ALPHA_STALL, 0, df)[0])))
+            v_min = math.sqrt(
+                2 * wgt / (_rho(z) * self.area * float(aero_coefficients(ALPHA_STALL, 0, df)[0]))
+            )
             raise InfeasibleError(
-                f"no level-flight trim at altitude={z:g} m, speed={v:g} m/s: speed must exceed about "
-                f"{v_min:.1f} m/s (lift-curve peak at alpha={math.degrees(ALPHA_STALL):.1f} deg)")
+                f"no level-flight trim at altitude={z:g} m, speed={v:g} m/s: speed must exceed "
+                f"about {v_min:.1f} m/s (lift-curve peak at alpha={math.degrees(ALPHA_STALL):.1f} "
+                "deg)"
+            )
         return Trim(z, v, alpha, de, df, thrust, (float(res[0]), float(res[1]), float(res[2])))
 
 
@@ -232,7 +269,9 @@ class Command:
     def __post_init__(self):
         if self.kind not in COMMAND_KINDS:
             raise TensegrityError(f"kind must be one of {COMMAND_KINDS}, got {self.kind!r}")
-        object.__setattr__(self, "amplitude", _finite("amplitude", self.amplitude, _UNITS[self.kind]))
+        object.__setattr__(
+            self, "amplitude", _finite("amplitude", self.amplitude, _UNITS[self.kind])
+        )
         t0 = _finite("t0", self.t0, "s")
         if t0 < 0.0:
             raise TensegrityError(f"t0 must be >= 0 s, got {self.t0!r}")
@@ -264,15 +303,36 @@ class Scenario:
 
 
 SCENARIOS: dict[str, Scenario] = {
-    s.name: s for s in (
-        Scenario("elevator", 3000.0, 86.4, Command("elevator", math.radians(2.0), 0.5, 0.2),
-                 description="Elevator command, eqs 53, 55: delta_e^A = 2 deg, Figs 4-6"),
-        Scenario("flap", 100.0, 74.8, Command("flap", math.radians(5.0), 0.5, 0.5),
-                 description="Flap command, eqs 56, 57: delta_f^A = 5 deg, Figs 7-8"),
-        Scenario("throttle", 100.0, 74.8, Command("throttle", 500.0, 0.5, 0.5),
-                 description="Throttle command, eq 58: T_r^A = 500 N, Figs 9-10"),
-        Scenario("robustness", 3000.0, 86.4, Command("elevator", math.radians(5.0), 0.5, 0.2),
-                 description="Robustness, elevator delta_e^A = 5 deg, Fig 11"),
+    s.name: s
+    for s in (
+        Scenario(
+            "elevator",
+            3000.0,
+            86.4,
+            Command("elevator", math.radians(2.0), 0.5, 0.2),
+            description="Elevator command, eqs 53, 55: delta_e^A = 2 deg, Figs 4-6",
+        ),
+        Scenario(
+            "flap",
+            100.0,
+            74.8,
+            Command("flap", math.radians(5.0), 0.5, 0.5),
+            description="Flap command, eqs 56, 57: delta_f^A = 5 deg, Figs 7-8",
+        ),
+        Scenario(
+            "throttle",
+            100.0,
+            74.8,
+            Command("throttle", 500.0, 0.5, 0.5),
+            description="Throttle command, eq 58: T_r^A = 500 N, Figs 9-10",
+        ),
+        Scenario(
+            "robustness",
+            3000.0,
+            86.4,
+            Command("elevator", math.radians(5.0), 0.5, 0.2),
+            description="Robustness, elevator delta_e^A = 5 deg, Fig 11",
+        ),
     )
 }
 
@@ -287,7 +347,8 @@ def scenario(name: str) -> Scenario:
 
 # ---------------------------------------------------------------- trajectory
 def commanded_controls(trim: Trim, commands, t):
-    """(δ_e, δ_f, T_r) at t: the trim's controls plus each command's increment (each broadcast like t)."""
+    """(δ_e, δ_f, T_r) at t: the trim's controls plus each command's increment (each broadcast like
+    t)."""
     t = np.asarray(t, dtype=float)
     u = [np.full(t.shape, c) for c in trim.controls]
     for cmd in commands:
@@ -305,7 +366,9 @@ class AircraftTrajectory:
     Methods take a scalar t (return shape (6,)) or an array (return t.shape + (6,)).
     """
 
-    def __init__(self, aircraft: Aircraft, trim: Trim, commands: tuple[Command, ...], pieces, t_end: float):
+    def __init__(
+        self, aircraft: Aircraft, trim: Trim, commands: tuple[Command, ...], pieces, t_end: float
+    ):
         self.aircraft = aircraft
         self.trim = trim
         self.commands = commands
@@ -357,7 +420,9 @@ class AircraftTrajectory:
         zero = np.zeros(n)
         q = np.stack([zero, zero, th, x[IX], zero, z], axis=-1)
         qd = np.stack([zero, zero, w, v * cg, zero, v * sg], axis=-1)
-        qdd = np.stack([zero, zero, wdot, vdot * cg - v * gdot * sg, zero, vdot * sg + v * gdot * cg], axis=-1)
+        qdd = np.stack(
+            [zero, zero, wdot, vdot * cg - v * gdot * sg, zero, vdot * sg + v * gdot * cg], axis=-1
+        )
         shape = t.shape + (6,)
         return q.reshape(shape), qd.reshape(shape), qdd.reshape(shape)
 
@@ -378,8 +443,16 @@ class AircraftTrajectory:
         return self._all(t)
 
 
-def simulate(aircraft: Aircraft, trim: Trim, commands: Command | Sequence[Command] = (), t_end: float = 10.0,
-             *, rtol: float = 1e-11, atol: float = 1e-11, method: str = "DOP853") -> AircraftTrajectory:
+def simulate(
+    aircraft: Aircraft,
+    trim: Trim,
+    commands: Command | Sequence[Command] = (),
+    t_end: float = 10.0,
+    *,
+    rtol: float = 1e-11,
+    atol: float = 1e-11,
+    method: str = "DOP853",
+) -> AircraftTrajectory:
     """Integrate eq 44 from ``trim`` over [0, t_end] under ``commands``.
 
     The command profiles have a kink at each t0, so the integration restarts there
@@ -395,25 +468,31 @@ def simulate(aircraft: Aircraft, trim: Trim, commands: Command | Sequence[Comman
             raise TensegrityError(f"commands must be Command objects, got {c!r}")
     breaks = sorted({c.t0 for c in commands if 0.0 < c.t0 < t_end})
     edges = [0.0, *breaks, t_end]
+
     def fun(t, x):
         de, df, thr = (float(u) for u in commanded_controls(trim, commands, t))
         return aircraft.rhs(x, de, df, thr)
 
     pieces = []
     x0 = trim.state
-    for ta, tb in zip(edges[:-1], edges[1:]):
+    for ta, tb in zip(edges[:-1], edges[1:], strict=False):
         sol = solve_ivp(fun, (ta, tb), x0, method=method, rtol=rtol, atol=atol, dense_output=True)
         if not sol.success or not np.all(np.isfinite(sol.y)):
-            raise SimulationError(f"aircraft integration failed on [{ta:g}, {tb:g}] s: {sol.message}")
+            raise SimulationError(
+                f"aircraft integration failed on [{ta:g}, {tb:g}] s: {sol.message}"
+            )
         if np.any(sol.y[IZ] >= ATMOSPHERE_CEILING) or np.any(sol.y[IV] <= 0.0):
-            raise SimulationError("aircraft left the model's domain (altitude in [0, 44300) m, speed > 0)")
+            raise SimulationError(
+                "aircraft left the model's domain (altitude in [0, 44300) m, speed > 0)"
+            )
         pieces.append((ta, tb, sol.sol))
         x0 = sol.y[:, -1]
     return AircraftTrajectory(aircraft, trim, commands, pieces, t_end)
 
 
-def run_scenario(name: str, aircraft: Aircraft | None = None, t_end: float | None = None,
-                 **kwargs) -> AircraftTrajectory:
+def run_scenario(
+    name: str, aircraft: Aircraft | None = None, t_end: float | None = None, **kwargs
+) -> AircraftTrajectory:
     """Trim at the scenario's condition and integrate its command (see :data:`SCENARIOS`)."""
     sc = scenario(name)
     ac = aircraft if aircraft is not None else Aircraft()

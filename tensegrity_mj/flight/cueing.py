@@ -1,4 +1,5 @@
-"""Motion cueing: from the aircraft's motion to the cabin motion (q^d, q̇^d, q̈^d) the controller tracks.
+"""Motion cueing: from the aircraft's motion to the cabin motion (q^d, q̇^d, q̈^d) the controller
+tracks.
 
 Algorithms (:data:`ALGORITHMS`): ``none`` (the paper's exact tracking of the motion relative
 to the trim; it leaves the domain D within seconds), ``classical`` (Reid & Nahon classical
@@ -10,7 +11,8 @@ equilibrium q_g along its own forward, left and up axes at q_g (s1, s2, s3 at re
 rotation angles about those axes, all relative to q_g. They map linearly onto the paper's
 q = [ψ, φ, θ, X, Y, Z] (:meth:`Workspace.paper_map`):
 
-    ψ = ψ_g + yaw,  φ = φ_g + roll,  θ = θ_g + pitch,  (X, Y) = (X_g, Y_g) + R3(ψ_g)(x, y),  Z = Z_g + z
+    ψ = ψ_g + yaw,  φ = φ_g + roll,  θ = θ_g + pitch,
+    (X, Y) = (X_g, Y_g) + R3(ψ_g)(x, y),  Z = Z_g + z
 
 (R = R3(ψ)R1(φ)R2(θ): φ rotates about the cabin's forward axis — positive lowers the right
 side — and θ about its left axis — positive lowers the nose). In the pilot's frame p
@@ -46,8 +48,19 @@ from .knots import CabinKnots, CueingResult, delayed, sample_knots
 from .vestibular import VestibularModel
 from .workspace import Workspace, paper_map
 
-__all__ = ["ALGORITHMS", "AXES", "CabinKnots", "ClassicalParams", "CueingResult", "Workspace", "cue",
-           "cue_classical", "cue_none", "paper_map", "sample_knots"]
+__all__ = [
+    "ALGORITHMS",
+    "AXES",
+    "CabinKnots",
+    "ClassicalParams",
+    "CueingResult",
+    "Workspace",
+    "cue",
+    "cue_classical",
+    "cue_none",
+    "paper_map",
+    "sample_knots",
+]
 
 ALGORITHMS = ("none", "classical", "mpc")
 AXES = ("x", "y", "z", "roll", "pitch", "yaw")
@@ -103,15 +116,20 @@ class ClassicalParams:
     tilt_rate_fraction: float = 0.8
     rotation_scale: tuple[float, float, float] = (0.6, 0.6, 0.6)
     rotation_limit: tuple[float, float, float] = (math.radians(20.0),) * 3  #: rad/s
-    pose_share: float = 0.7  #: of each tendon's tension budget, for poses (the rest for accelerations)
+    pose_share: float = (
+        0.7  #: of each tendon's tension budget, for poses (the rest for accelerations)
+    )
     simultaneity: float = 0.5  #: scale on single-axis pose limits (:meth:`Workspace.box`)
 
 
 @functools.lru_cache(maxsize=16)
 def position_gain(damping: float, break_ratio: float) -> float:
-    """c = ∫|h₁(t)| dt for H₁(s) = s/((s² + 2ζs + 1)(s + r)): displacement per unit input of the washout at ω_n = 1."""
+    """c = ∫|h₁(t)| dt for H₁(s) = s/((s² + 2ζs + 1)(s + r)): displacement per unit input of the
+    washout at ω_n = 1."""
     den = np.polymul([1.0, 2 * damping, 1.0], [1.0, break_ratio])
-    slowest = min(break_ratio, damping - math.sqrt(damping**2 - 1) if damping >= 1 else damping)  # decay rates
+    slowest = min(
+        break_ratio, damping - math.sqrt(damping**2 - 1) if damping >= 1 else damping
+    )  # decay rates
     t = np.linspace(0.0, 40.0 / slowest, 400001)  # e^-40: the tail is below round-off
     _, h = signal.impulse(([1.0, 0.0], den), T=t)
     return float(np.trapezoid(np.abs(h), t))
@@ -119,9 +137,12 @@ def position_gain(damping: float, break_ratio: float) -> float:
 
 @functools.lru_cache(maxsize=16)
 def acceleration_gain(damping: float, break_ratio: float) -> float:
-    """∫|h| of the high-pass s³/((s² + 2ζs + 1)(s + r)) (its unit feedthrough included): peak |a| per unit |ũ|."""
+    """∫|h| of the high-pass s³/((s² + 2ζs + 1)(s + r)) (its unit feedthrough included): peak |a|
+    per unit |ũ|."""
     den = np.polymul([1.0, 2 * damping, 1.0], [1.0, break_ratio])
-    num = np.trim_zeros(np.polysub([1.0, 0.0, 0.0, 0.0], den), "f")  # strictly proper part: H = 1 + num/den
+    num = np.trim_zeros(
+        np.polysub([1.0, 0.0, 0.0, 0.0], den), "f"
+    )  # strictly proper part: H = 1 + num/den
     slowest = min(break_ratio, damping - math.sqrt(damping**2 - 1) if damping >= 1 else damping)
     t = np.linspace(0.0, 40.0 / slowest, 400001)
     _, h = signal.impulse((num, den), T=t)
@@ -134,7 +155,8 @@ def _zoh(a, b, c, d, dt):
 
 
 def translation_filter(omega_n: float, damping: float, break_ratio: float, dt: float):
-    """Discrete (A, B, C, D): input ũ, state [high-pass (3), velocity, displacement], outputs [p, v, a]."""
+    """Discrete (A, B, C, D): input ũ, state [high-pass (3), velocity, displacement], outputs [p, v,
+    a]."""
     num = [1.0, 0.0, 0.0, 0.0]
     den = np.polymul([1.0, 2 * damping * omega_n, omega_n**2], [1.0, break_ratio * omega_n])
     ah, bh, ch, dh = signal.tf2ss(num, den)
@@ -148,13 +170,18 @@ def translation_filter(omega_n: float, damping: float, break_ratio: float, dt: f
 
 
 def rotation_filter(omega_r: float, dt: float):
-    """Discrete (A, B, C, D): input ω̃, state [high-pass (2), angle], outputs [angle, rate, acceleration]."""
+    """Discrete (A, B, C, D): input ω̃, state [high-pass (2), angle], outputs [angle, rate,
+    acceleration]."""
     ah, bh, ch, dh = signal.tf2ss([1.0, 0.0, 0.0], [1.0, 2 * omega_r, omega_r**2])
     a = np.zeros((3, 3))
     a[:2, :2], a[2, :2] = ah, ch[0]
     b = np.concatenate([bh[:, 0], dh[0]])[:, None]
     c = np.zeros((3, 3))
-    c[0, 2], c[1, :2], c[2, :2] = 1.0, ch[0], ch[0] @ ah  # rate = C x + D u; its derivative for constant u
+    c[0, 2], c[1, :2], c[2, :2] = (
+        1.0,
+        ch[0],
+        ch[0] @ ah,
+    )  # rate = C x + D u; its derivative for constant u
     d = np.array([[0.0], [dh[0, 0]], [ch[0] @ bh[:, 0]]])
     return _zoh(a, b, c, d, dt)
 
@@ -170,7 +197,8 @@ def _run_filter(ad, bd, cd, dd, u):
 
 
 def classical_design(params: ClassicalParams, workspace: Workspace, model: VestibularModel) -> dict:
-    """Break frequencies, limits, tilt limits and rates derived from the workspace (see :class:`ClassicalParams`)."""
+    """Break frequencies, limits, tilt limits and rates derived from the workspace (see
+    :class:`ClassicalParams`)."""
     lim, acc = workspace.box(params.pose_share, params.simultaneity)
     c = position_gain(params.damping, params.break_ratio)
     c_acc = acceleration_gain(params.damping, params.break_ratio)
@@ -182,14 +210,25 @@ def classical_design(params: ClassicalParams, workspace: Workspace, model: Vesti
     klw = np.array(params.rotation_scale) * np.array(params.rotation_limit)
     omega_r = 2.0 * klw / (math.e * rot_room)
     rate_max = params.tilt_rate_fraction * np.array(model.thresholds[3:5])
-    return {"omega_n": omega_n, "omega_r": omega_r, "tilt_max": tilt_max, "tilt_rate_max": rate_max,
-            "limits": lim, "accel_limits": acc, "input_limit": kl, "position_gain": c, "acceleration_gain": c_acc}
+    return {
+        "omega_n": omega_n,
+        "omega_r": omega_r,
+        "tilt_max": tilt_max,
+        "tilt_rate_max": rate_max,
+        "limits": lim,
+        "accel_limits": acc,
+        "input_limit": kl,
+        "position_gain": c,
+        "acceleration_gain": c_acc,
+    }
 
 
 def _tilt(target, rate_max: float, omega: float, dt: float):
-    """Rate-limited critically damped tilt: β̈ = (r* − β̇)/τ, r* = r_max tanh(k (β* − β)/r_max), k = 1/(4τ), τ = 1/(2ω).
+    """Rate-limited critically damped tilt: β̈ = (r* − β̇)/τ, r* = r_max tanh(k (β* − β)/r_max), k
+    = 1/(4τ), τ = 1/(2ω).
 
-    r* is held over each period and the first-order rate lag solved exactly, so |β̇| < r_max at every sample.
+    r* is held over each period and the first-order rate lag solved exactly, so |β̇| < r_max at every
+    sample.
     """
     loop = _tilt_loop(rate_max, omega, dt)
     beta = rate = 0.0
@@ -214,8 +253,12 @@ def _tilt_step(beta: float, rate: float, target: float, rate_max, tau, k, e, dt)
     return now, beta, rate
 
 
-def cue_classical(motion, workspace: Workspace, params: ClassicalParams | None = None,
-                  model: VestibularModel | None = None) -> CueingResult:
+def cue_classical(
+    motion,
+    workspace: Workspace,
+    params: ClassicalParams | None = None,
+    model: VestibularModel | None = None,
+) -> CueingResult:
     """Classical washout of the aircraft's trim-relative specific force and angular velocity."""
     params = params or ClassicalParams()
     model = model or VestibularModel()
@@ -225,7 +268,9 @@ def cue_classical(motion, workspace: Workspace, params: ClassicalParams | None =
     n = len(motion.t)
     c, cd, cdd = np.zeros((n, 6)), np.zeros((n, 6)), np.zeros((n, 6))
     for i in range(3):
-        out = _run_filter(*translation_filter(des["omega_n"][i], params.damping, params.break_ratio, dt), u[:, i])
+        out = _run_filter(
+            *translation_filter(des["omega_n"][i], params.damping, params.break_ratio, dt), u[:, i]
+        )
         c[:, i], cd[:, i], cdd[:, i] = out.T
     for i in range(3):
         out = _run_filter(*rotation_filter(des["omega_r"][i], dt), w[:, i])
@@ -348,8 +393,15 @@ class ClassicalWashout:
 
 
 # ----------------------------------------------------------------------------------- dispatch
-def cue(algorithm: str, motion, workspace: Workspace, params=None, model: VestibularModel | None = None, *,
-        realtime: bool = False) -> CueingResult:
+def cue(
+    algorithm: str,
+    motion,
+    workspace: Workspace,
+    params=None,
+    model: VestibularModel | None = None,
+    *,
+    realtime: bool = False,
+) -> CueingResult:
     """Run cueing ``algorithm`` (one of :data:`ALGORITHMS`) on an :class:`~.sources.AircraftMotion`.
 
     ``realtime``: the MPC's updates get their wall-clock budget (:func:`.cueing_mpc.cue_mpc`); the

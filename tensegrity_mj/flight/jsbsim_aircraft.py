@@ -1,4 +1,5 @@
-"""Any aircraft the ``jsbsim`` package ships, flown in six degrees of freedom (optional extra ``flight``).
+"""Any aircraft the ``jsbsim`` package ships, flown in six degrees of freedom (optional extra
+``flight``).
 
 What the simulator needs from an aircraft is the specific force and the angular velocity at
 the pilot's station, in the aircraft's body frame, at the control rate. JSBSim gives them as
@@ -60,8 +61,9 @@ def _jsbsim():
     try:
         import jsbsim
     except ImportError:
-        raise TensegrityError("JSBSim aircraft need the Python package 'jsbsim': "
-                              "pip install 'tensegrity-mj[flight]'") from None
+        raise TensegrityError(
+            "JSBSim aircraft need the Python package 'jsbsim': pip install 'tensegrity-mj[flight]'"
+        ) from None
     return jsbsim
 
 
@@ -72,7 +74,8 @@ def root_dir() -> str:
 
 @functools.lru_cache(maxsize=1)
 def available() -> tuple[str, ...]:
-    """Names of the aircraft the installed jsbsim package ships (folders with a NAME/NAME.xml model)."""
+    """Names of the aircraft the installed jsbsim package ships (folders with a NAME/NAME.xml
+    model)."""
     folder = os.path.join(root_dir(), "aircraft")
     names = []
     for name in sorted(os.listdir(folder)):
@@ -86,13 +89,14 @@ def available() -> tuple[str, ...]:
 
 @contextlib.contextmanager
 def quiet():
-    """JSBSim prints (banner, mass tables, trim reports) unless its process-wide debug level is 0: set it, then
-    restore it; and its warnings (an aircraft file's defaults, "No direction element ...") go to the process's
-    stdout whatever the level: they are kept off it meanwhile (:func:`jsbsim_messages`), so a command's stdout
-    holds only what the command prints (``fly --json`` stays one JSON object).
+    """JSBSim prints (banner, mass tables, trim reports) unless its process-wide debug level is 0:
+    set it, then restore it; and its warnings (an aircraft file's defaults, "No direction element
+    ...") go to the process's stdout whatever the level: they are kept off it meanwhile
+    (:func:`jsbsim_messages`), so a command's stdout holds only what the command prints
+    (``fly --json`` stays one JSON object).
 
-    Wrap every stretch of JSBSim calls in it (:meth:`JSBSimAircraft.trim_level` and friends do). Yields the
-    list that receives JSBSim's messages when the block ends.
+    Wrap every stretch of JSBSim calls in it (:meth:`JSBSimAircraft.trim_level` and friends do).
+    Yields the list that receives JSBSim's messages when the block ends.
     """
     base = _jsbsim().FGJSBBase()
     old = base.debug_lvl
@@ -106,8 +110,9 @@ def quiet():
 
 @contextlib.contextmanager
 def jsbsim_messages():
-    """Point file descriptor 1 (C++'s std::cout, where JSBSim writes) at a temporary file while inside; yields a
-    list that gets the lines written there when the block ends. Python's own sys.stdout is flushed first."""
+    """Point file descriptor 1 (C++'s std::cout, where JSBSim writes) at a temporary file while
+    inside; yields a list that gets the lines written there when the block ends. Python's own
+    sys.stdout is flushed first."""
     import ctypes
 
     lines: list[str] = []
@@ -119,15 +124,20 @@ def jsbsim_messages():
             yield lines
         finally:
             with contextlib.suppress(OSError, AttributeError):
-                ctypes.CDLL(None).fflush(None)  # C stdio's buffer (std::cout writes through it) into the file
+                ctypes.CDLL(None).fflush(
+                    None
+                )  # C stdio's buffer (std::cout writes through it) into the file
             os.dup2(saved, 1)
             os.close(saved)
             sink.seek(0)
-            lines.extend(line for line in sink.read().decode(errors="replace").splitlines() if line.strip())
+            lines.extend(
+                line for line in sink.read().decode(errors="replace").splitlines() if line.strip()
+            )
 
 
 def _socket_free_copy(name: str, tmp: str) -> str | None:
-    """Copy aircraft NAME into ``tmp`` without top-level <input>/<output> elements; None when it has none."""
+    """Copy aircraft NAME into ``tmp`` without top-level <input>/<output> elements; None when it has
+    none."""
     src = os.path.join(root_dir(), "aircraft", name)
     tree = ET.parse(os.path.join(src, f"{name}.xml"))
     root = tree.getroot()
@@ -146,15 +156,24 @@ def load(name: str, dt: float = DEFAULT_DT):
     """A ``jsbsim.FGFDMExec`` with aircraft ``name`` loaded, running at period ``dt`` (s)."""
     jsbsim = _jsbsim()
     if name not in available():
-        raise TensegrityError(f"unknown aircraft {name!r}: choose one of paper, {', '.join(available())}")
+        raise TensegrityError(
+            f"unknown aircraft {name!r}: choose one of paper, {', '.join(available())}"
+        )
     with quiet() as messages:
         fdm = jsbsim.FGFDMExec(root_dir())
         fdm.set_debug_level(0)
         with tempfile.TemporaryDirectory(prefix="tensegrity-mj-jsbsim-") as tmp:
             path = _socket_free_copy(name, tmp)
-            ok = (fdm.load_model(name) if path is None else
-                  fdm.load_model_with_paths(name, path, os.path.join(root_dir(), "engine"),
-                                            os.path.join(root_dir(), "systems")))
+            ok = (
+                fdm.load_model(name)
+                if path is None
+                else fdm.load_model_with_paths(
+                    name,
+                    path,
+                    os.path.join(root_dir(), "engine"),
+                    os.path.join(root_dir(), "systems"),
+                )
+            )
     if not ok:
         said = f" (JSBSim: {messages[-1].strip()})" if messages else ""
         raise TensegrityError(f"JSBSim could not load aircraft {name!r}{said}")
@@ -164,7 +183,8 @@ def load(name: str, dt: float = DEFAULT_DT):
 
 @dataclasses.dataclass(frozen=True)
 class PilotReading:
-    """One sample of the aircraft, SI units; vectors in the pilot's frame p (x forward, y left, z up)."""
+    """One sample of the aircraft, SI units; vectors in the pilot's frame p (x forward, y left, z
+    up)."""
 
     t: float
     specific_force: np.ndarray  #: (3,) m/s² at the pilot's eye point
@@ -187,8 +207,12 @@ class JSBSimAircraft:
     left), ``throttle`` in [0, 1] (all engines), ``flaps`` in [0, 1], ``brakes`` in [0, 1].
     """
 
-    CONTROLS = {"elevator": "fcs/elevator-cmd-norm", "aileron": "fcs/aileron-cmd-norm",
-                "rudder": "fcs/rudder-cmd-norm", "flaps": "fcs/flap-cmd-norm"}
+    CONTROLS = {
+        "elevator": "fcs/elevator-cmd-norm",
+        "aileron": "fcs/aileron-cmd-norm",
+        "rudder": "fcs/rudder-cmd-norm",
+        "flaps": "fcs/flap-cmd-norm",
+    }
 
     def __init__(self, name: str, dt: float = DEFAULT_DT):
         self.name = name
@@ -221,7 +245,8 @@ class JSBSimAircraft:
         return self.trim_state()
 
     def trim_ground(self, heading: float = 0.0) -> dict:
-        """At rest on the ground (gear on the runway at sea level), engines running, brakes released."""
+        """At rest on the ground (gear on the runway at sea level), engines running, brakes
+        released."""
         with quiet():
             self._set_initial(0.0, 0.0, heading)
             self.fdm["ic/h-agl-ft"] = 0.0
@@ -241,11 +266,17 @@ class JSBSimAircraft:
 
     def trim_state(self) -> dict:
         f = self.fdm
-        return {"altitude": f["position/h-sl-ft"] * FOOT, "speed": f["velocities/vt-fps"] * FOOT,
-                "alpha_deg": f["aero/alpha-deg"], "theta_deg": f["attitude/theta-deg"],
-                "throttle": self.throttle, "elevator": f["fcs/elevator-cmd-norm"],
-                "pitch_trim": f["fcs/pitch-trim-cmd-norm"], "flaps": f["fcs/flap-cmd-norm"],
-                "heading_deg": f["attitude/psi-deg"]}
+        return {
+            "altitude": f["position/h-sl-ft"] * FOOT,
+            "speed": f["velocities/vt-fps"] * FOOT,
+            "alpha_deg": f["aero/alpha-deg"],
+            "theta_deg": f["attitude/theta-deg"],
+            "throttle": self.throttle,
+            "elevator": f["fcs/elevator-cmd-norm"],
+            "pitch_trim": f["fcs/pitch-trim-cmd-norm"],
+            "flaps": f["fcs/flap-cmd-norm"],
+            "heading_deg": f["attitude/psi-deg"],
+        }
 
     # ------------------------------------------------------------------ controls
     @property
@@ -268,35 +299,71 @@ class JSBSimAircraft:
                 known = ", ".join([*self.CONTROLS, "throttle", "brakes"])
                 raise TensegrityError(f"unknown control {name!r}: choose one of {known}")
 
-    def set_turbulence(self, severity: int = 4, windspeed_20ft: float = 30 * 0.514444, seed: int = 1) -> None:
-        """JSBSim's MIL-F-8785C (Dryden) turbulence: severity 3 light, 4 moderate, 6 severe; wind at 20 ft in m/s.
+    def set_turbulence(
+        self, severity: int = 4, windspeed_20ft: float = 30 * 0.514444, seed: int = 1
+    ) -> None:
+        """JSBSim's MIL-F-8785C (Dryden) turbulence: severity 3 light, 4 moderate, 6 severe; wind at
+        20 ft in m/s.
 
-        Moderate per JSBSim's documentation table: 30 kt at 20 ft, severity 4. The seed makes runs repeatable.
+        Moderate per JSBSim's documentation table: 30 kt at 20 ft, severity 4. The seed makes runs
+        repeatable.
         """
         f = self.fdm
         f["atmosphere/randomseed"] = int(seed)
-        f["atmosphere/turb-type"] = 3  # ttMilspec (enum ttNone, ttStandard, ttCulp, ttMilspec, ttTustin)
+        f["atmosphere/turb-type"] = (
+            3  # ttMilspec (enum ttNone, ttStandard, ttCulp, ttMilspec, ttTustin)
+        )
         f["atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps"] = windspeed_20ft / FOOT
         f["atmosphere/turbulence/milspec/severity"] = int(severity)
 
     # ------------------------------------------------------------------ run
     def step(self) -> None:
-        """Advance one period (call it inside :func:`quiet`: JSBSim reports gear contacts and the like)."""
+        """Advance one period (call it inside :func:`quiet`: JSBSim reports gear contacts and the
+        like)."""
         if not self.fdm.run():
             raise TensegrityError(f"JSBSim stopped flying the {self.name}")
 
     def read(self) -> PilotReading:
         f = self.fdm
-        a = np.array([f["accelerations/a-pilot-x-ft_sec2"], f["accelerations/a-pilot-y-ft_sec2"],
-                      f["accelerations/a-pilot-z-ft_sec2"]]) * FOOT
-        pqr = np.array([f["velocities/p-rad_sec"], f["velocities/q-rad_sec"], f["velocities/r-rad_sec"]])
+        a = (
+            np.array(
+                [
+                    f["accelerations/a-pilot-x-ft_sec2"],
+                    f["accelerations/a-pilot-y-ft_sec2"],
+                    f["accelerations/a-pilot-z-ft_sec2"],
+                ]
+            )
+            * FOOT
+        )
+        pqr = np.array(
+            [f["velocities/p-rad_sec"], f["velocities/q-rad_sec"], f["velocities/r-rad_sec"]]
+        )
         flip = np.array([1.0, -1.0, -1.0])
         return PilotReading(
-            t=float(f["simulation/sim-time-sec"]), specific_force=a * flip, angular_velocity=pqr * flip,
-            attitude=np.array([f["attitude/phi-rad"], f["attitude/theta-rad"], f["attitude/psi-rad"]]),
-            attitude_rate=np.array([f["velocities/phidot-rad_sec"], f["velocities/thetadot-rad_sec"],
-                                    f["velocities/psidot-rad_sec"]]),
-            velocity_ned=np.array([f["velocities/v-north-fps"], f["velocities/v-east-fps"],
-                                   f["velocities/v-down-fps"]]) * FOOT,
-            altitude=float(f["position/h-sl-ft"]) * FOOT, airspeed=float(f["velocities/vt-fps"]) * FOOT,
-            sideslip=float(f["aero/beta-rad"]), body_rates_frd=pqr, on_ground=bool(f["gear/wow"] > 0.5))
+            t=float(f["simulation/sim-time-sec"]),
+            specific_force=a * flip,
+            angular_velocity=pqr * flip,
+            attitude=np.array(
+                [f["attitude/phi-rad"], f["attitude/theta-rad"], f["attitude/psi-rad"]]
+            ),
+            attitude_rate=np.array(
+                [
+                    f["velocities/phidot-rad_sec"],
+                    f["velocities/thetadot-rad_sec"],
+                    f["velocities/psidot-rad_sec"],
+                ]
+            ),
+            velocity_ned=np.array(
+                [
+                    f["velocities/v-north-fps"],
+                    f["velocities/v-east-fps"],
+                    f["velocities/v-down-fps"],
+                ]
+            )
+            * FOOT,
+            altitude=float(f["position/h-sl-ft"]) * FOOT,
+            airspeed=float(f["velocities/vt-fps"]) * FOOT,
+            sideslip=float(f["aero/beta-rad"]),
+            body_rates_frd=pqr,
+            on_ground=bool(f["gear/wow"] > 0.5),
+        )

@@ -1,4 +1,5 @@
-"""What a cueing algorithm produces: cabin states at its update instants (knots), and the C² motion between them.
+"""What a cueing algorithm produces: cabin states at its update instants (knots), and the C² motion
+between them.
 
 Between knots the motion is the quintic matching position, velocity and acceleration at both
 ends (:func:`sample_knots`); see :mod:`.cueing`. Shared by every cueing algorithm.
@@ -61,7 +62,12 @@ def sample_knots(knots: CabinKnots, dt: float, t_end: float):
 
 
 def delayed(t, c, cd, cdd, delay: float) -> CabinKnots:
-    """Knots at t + delay, with the rest state prepended at t = 0 (the cabin waits at q_g meanwhile)."""
+    """Knots at t + delay, with the rest state prepended at t = 0 (the cabin waits at q_g
+    meanwhile)."""
     zero = np.zeros((1, 6))
-    return CabinKnots(np.concatenate([[0.0], t + delay]), np.vstack([zero, c]), np.vstack([zero, cd]),
-                      np.vstack([zero, cdd]))
+    return CabinKnots(
+        np.concatenate([[0.0], t + delay]),
+        np.vstack([zero, c]),
+        np.vstack([zero, cd]),
+        np.vstack([zero, cdd]),
+    )

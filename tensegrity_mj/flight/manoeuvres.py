@@ -1,4 +1,5 @@
-"""Manoeuvres by name, for the paper's aircraft and for JSBSim's: scripted pilot inputs and simple autopilot loops.
+"""Manoeuvres by name, for the paper's aircraft and for JSBSim's: scripted pilot inputs and simple
+autopilot loops.
 
 Every manoeuvre starts from a trim (t = 0) and lasts as long as asked (``duration``); its
 events are placed at fractions of the duration (at least a second in), so a short run
@@ -51,10 +52,21 @@ PAPER_NAMES = ("elevator", "flap", "throttle")
 
 #: Trim conditions (altitude m, true airspeed m/s) by aircraft; others need --altitude/--speed.
 TRIMS = {
-    "c172p": (1000.0, 50.0), "c172r": (1000.0, 50.0), "c172x": (1000.0, 50.0), "c182": (1000.0, 55.0),
-    "pa28": (1000.0, 50.0), "c310": (1500.0, 80.0), "J3Cub": (500.0, 35.0), "DHC6": (1500.0, 70.0),
-    "737": (3000.0, 130.0), "A320": (3000.0, 130.0), "787-8": (3000.0, 140.0), "MD11": (3000.0, 140.0),
-    "B747": (3000.0, 150.0), "fokker100": (3000.0, 120.0), "global5000": (3000.0, 130.0),
+    "c172p": (1000.0, 50.0),
+    "c172r": (1000.0, 50.0),
+    "c172x": (1000.0, 50.0),
+    "c182": (1000.0, 55.0),
+    "pa28": (1000.0, 50.0),
+    "c310": (1500.0, 80.0),
+    "J3Cub": (500.0, 35.0),
+    "DHC6": (1500.0, 70.0),
+    "737": (3000.0, 130.0),
+    "A320": (3000.0, 130.0),
+    "787-8": (3000.0, 140.0),
+    "MD11": (3000.0, 140.0),
+    "B747": (3000.0, 150.0),
+    "fokker100": (3000.0, 120.0),
+    "global5000": (3000.0, 130.0),
 }
 #: the paper's trims (m, m/s): elevator at 3000 m, 86.4 m/s; flap and throttle at 100 m, 74.8 m/s
 PAPER_TRIMS = {"elevator": (3000.0, 86.4), "flap": (100.0, 74.8), "throttle": (100.0, 74.8)}
@@ -64,7 +76,10 @@ def check(name: str, aircraft: str) -> str:
     if name not in NAMES:
         raise TensegrityError(f"unknown manoeuvre {name!r}: choose one of {', '.join(NAMES)}")
     if aircraft == "paper" and name not in PAPER_NAMES:
-        raise TensegrityError(f"the paper's aircraft is longitudinal only: it flies {', '.join(PAPER_NAMES)}, not {name!r}")
+        raise TensegrityError(
+            "the paper's aircraft is longitudinal only: it "
+            f"flies {', '.join(PAPER_NAMES)}, not {name!r}"
+        )
     return name
 
 
@@ -97,7 +112,8 @@ class Gains:
     alt_p: float  #: m/s of vertical speed per m of altitude error
     bank_p: float
     bank_d: float
-    bank_i: float  #: aileron per rad·s of bank error: trims out the propeller's torque and the roll asymmetries
+    #: aileron per rad·s of bank error: trims out the propeller's torque and the roll asymmetries
+    bank_i: float
     beta_p: float
     speed_p: float
     speed_i: float
@@ -106,10 +122,40 @@ class Gains:
     rotation_speed: float  #: V_r, m/s
 
 
-LIGHT = Gains(pitch_p=2.0, pitch_d=0.8, pitch_i=0.5, vs_p=0.02, vs_i=0.004, alt_p=0.15, bank_p=1.5, bank_d=0.4, bank_i=0.3,
-              beta_p=2.0, speed_p=0.05, speed_i=0.01, heading_p=3.0, climb_rate=2.5, rotation_speed=28.0)
-AIRLINER = Gains(pitch_p=4.0, pitch_d=3.0, pitch_i=1.0, vs_p=0.01, vs_i=0.002, alt_p=0.1, bank_p=2.0, bank_d=1.5, bank_i=0.4,
-                 beta_p=3.0, speed_p=0.05, speed_i=0.01, heading_p=3.0, climb_rate=7.5, rotation_speed=75.0)
+LIGHT = Gains(
+    pitch_p=2.0,
+    pitch_d=0.8,
+    pitch_i=0.5,
+    vs_p=0.02,
+    vs_i=0.004,
+    alt_p=0.15,
+    bank_p=1.5,
+    bank_d=0.4,
+    bank_i=0.3,
+    beta_p=2.0,
+    speed_p=0.05,
+    speed_i=0.01,
+    heading_p=3.0,
+    climb_rate=2.5,
+    rotation_speed=28.0,
+)
+AIRLINER = Gains(
+    pitch_p=4.0,
+    pitch_d=3.0,
+    pitch_i=1.0,
+    vs_p=0.01,
+    vs_i=0.002,
+    alt_p=0.1,
+    bank_p=2.0,
+    bank_d=1.5,
+    bank_i=0.4,
+    beta_p=3.0,
+    speed_p=0.05,
+    speed_i=0.01,
+    heading_p=3.0,
+    climb_rate=7.5,
+    rotation_speed=75.0,
+)
 
 
 class Pilot:
@@ -120,7 +166,13 @@ class Pilot:
     """
 
     def __init__(self, name: str, duration: float, trim: dict, gains: Gains, dt: float):
-        self.name, self.duration, self.trim, self.g, self.dt = name, float(duration), trim, gains, float(dt)
+        self.name, self.duration, self.trim, self.g, self.dt = (
+            name,
+            float(duration),
+            trim,
+            gains,
+            float(dt),
+        )
         self.t1, self.t2 = event_times(self.duration)
         self.h0, self.v0 = trim["altitude"], trim["speed"]
         self.theta0 = math.radians(trim["theta_deg"])
@@ -131,12 +183,21 @@ class Pilot:
 
     # ---------------------------------------------------------------- schedules
     def targets(self, t: float) -> dict:
-        """Commanded bank (rad), altitude (m) or vertical speed (m/s), speed (m/s), flaps, pitch (rad)."""
+        """Commanded bank (rad), altitude (m) or vertical speed (m/s), speed (m/s), flaps, pitch
+        (rad)."""
         g, t1, t2 = self.g, self.t1, self.t2
-        out = {"bank": 0.0, "altitude": self.h0, "vs": None, "speed": self.v0, "flaps": self.trim["flaps"]}
+        out = {
+            "bank": 0.0,
+            "altitude": self.h0,
+            "vs": None,
+            "speed": self.v0,
+            "flaps": self.trim["flaps"],
+        }
         if self.name == "turn":
             rate = math.radians(5.0)
-            out["bank"] = ramp(t, t1, rate, math.radians(30.0)) - (ramp(t, t2, rate, math.radians(30.0)))
+            out["bank"] = ramp(t, t1, rate, math.radians(30.0)) - (
+                ramp(t, t2, rate, math.radians(30.0))
+            )
         elif self.name == "climb":
             out["altitude"] = self.h0 + (g.climb_rate * 0.45 * self.duration if t >= t1 else 0.0)
         elif self.name == "approach":
@@ -154,7 +215,11 @@ class Pilot:
     def _elevator(self, r, theta_cmd: float) -> float:
         g = self.g
         err = r.attitude[1] - theta_cmd
-        return g.pitch_p * err + g.pitch_d * r.body_rates_frd[1] + g.pitch_i * self._pi("pitch", err, 0.5 / g.pitch_i)
+        return (
+            g.pitch_p * err
+            + g.pitch_d * r.body_rates_frd[1]
+            + g.pitch_i * self._pi("pitch", err, 0.5 / g.pitch_i)
+        )
 
     def _pitch_for(self, r, tg: dict) -> float:
         g = self.g
@@ -162,39 +227,59 @@ class Pilot:
         capture = max(-g.climb_rate, min(g.climb_rate, g.alt_p * (tg["altitude"] - r.altitude)))
         vs_cmd = tg["vs"] if tg["vs"] is not None else capture
         err = vs_cmd - vs
-        return self.theta0 + g.vs_p * err + g.vs_i * self._pi("vs", err, math.radians(10.0) / g.vs_i)
+        return (
+            self.theta0 + g.vs_p * err + g.vs_i * self._pi("vs", err, math.radians(10.0) / g.vs_i)
+        )
 
     def _throttle(self, r, speed_cmd: float) -> float:
         g = self.g
         err = speed_cmd - r.airspeed
-        return self.throttle0 + g.speed_p * err + g.speed_i * self._pi("speed", err, 1.0 / g.speed_i)
+        return (
+            self.throttle0 + g.speed_p * err + g.speed_i * self._pi("speed", err, 1.0 / g.speed_i)
+        )
 
     def _lateral(self, r, bank_cmd: float, bank_rate_cmd: float = 0.0) -> dict:
-        """Aileron: PI on the bank error, damping on the roll rate's excess over the commanded bank rate; rudder:
-        sideslip to zero. The integral holds while the command moves (no wind-up on the roll-in's lag): it trims
-        out the steady rolling moments (propeller torque and slipstream, the turn's overbanking tendency)."""
+        """Aileron: PI on the bank error, damping on the roll rate's excess over the commanded bank
+        rate; rudder: sideslip to zero. The integral holds while the command moves (no wind-up on
+        the roll-in's lag): it trims out the steady rolling moments (propeller torque and
+        slipstream, the turn's overbanking tendency)."""
         g = self.g
         err = bank_cmd - r.attitude[0]
         integral = self._pi("bank", err if bank_rate_cmd == 0.0 else 0.0, 0.2 / g.bank_i)
-        return {"aileron": g.bank_p * err - g.bank_d * (r.body_rates_frd[0] - bank_rate_cmd) + g.bank_i * integral,
-                "rudder": -g.beta_p * r.sideslip}
+        return {
+            "aileron": g.bank_p * err
+            - g.bank_d * (r.body_rates_frd[0] - bank_rate_cmd)
+            + g.bank_i * integral,
+            "rudder": -g.beta_p * r.sideslip,
+        }
 
     def controls(self, t: float, r) -> dict:
-        """Control settings (normalized, see :class:`~.jsbsim_aircraft.JSBSimAircraft`) for time t."""
+        """Control settings (normalized, see :class:`~.jsbsim_aircraft.JSBSimAircraft`) for
+        time t."""
         n = self.name
         if n in ("elevator", "flap", "throttle"):
             amp = {"elevator": (0.1, 0.2), "flap": (0.33, 0.5), "throttle": (0.25, 0.5)}[n]
             x = amp[0] * lag(t, 0.5, amp[1])
             out = self._lateral(r, 0.0)  # wings level, no sideslip: the longitudinal response alone
-            out.update({"elevator": {"elevator": x}, "flap": {"flaps": self.trim["flaps"] + x},
-                        "throttle": {"throttle": self.throttle0 + x}}[n])
+            out.update(
+                {
+                    "elevator": {"elevator": x},
+                    "flap": {"flaps": self.trim["flaps"] + x},
+                    "throttle": {"throttle": self.throttle0 + x},
+                }[n]
+            )
             return out
         if n == "takeoff":
             return self._takeoff(t, r)
         tg = self.targets(t)
-        out = {"elevator": self._elevator(r, self._pitch_for(r, tg)), "throttle": self._throttle(r, tg["speed"]),
-               "flaps": tg["flaps"]}
-        bank_rate = (self.targets(t + self.dt)["bank"] - tg["bank"]) / self.dt  # the schedule is piecewise linear
+        out = {
+            "elevator": self._elevator(r, self._pitch_for(r, tg)),
+            "throttle": self._throttle(r, tg["speed"]),
+            "flaps": tg["flaps"],
+        }
+        bank_rate = (
+            self.targets(t + self.dt)["bank"] - tg["bank"]
+        ) / self.dt  # the schedule is piecewise linear
         out.update(self._lateral(r, tg["bank"], bank_rate))
         return out
 
@@ -212,7 +297,9 @@ class Pilot:
         if self._rotating_since is None:
             out["elevator"] = 0.0
         else:
-            theta_cmd = self.theta0 + ramp(t, self._rotating_since, math.radians(3.0), math.radians(8.0))
+            theta_cmd = self.theta0 + ramp(
+                t, self._rotating_since, math.radians(3.0), math.radians(8.0)
+            )
             out["elevator"] = self._elevator(r, theta_cmd)
         return out
 

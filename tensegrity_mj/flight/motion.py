@@ -57,10 +57,14 @@ class DesiredMotion:
 
     def __init__(self, trajectory: AircraftTrajectory, q_g, surge: str = "cabin"):
         if not isinstance(trajectory, AircraftTrajectory):
-            raise TensegrityError(f"trajectory must be an AircraftTrajectory, got {type(trajectory).__name__}")
+            raise TensegrityError(
+                f"trajectory must be an AircraftTrajectory, got {type(trajectory).__name__}"
+            )
         q_g = np.asarray(q_g, dtype=float)
         if q_g.shape != (6,) or not np.all(np.isfinite(q_g)):
-            raise TensegrityError(f"q_g must be 6 finite numbers [psi, phi, theta, X, Y, Z], got {q_g!r}")
+            raise TensegrityError(
+                f"q_g must be 6 finite numbers [psi, phi, theta, X, Y, Z], got {q_g!r}"
+            )
         if surge not in SURGE_MODES:
             raise TensegrityError(f"surge must be one of {SURGE_MODES}, got {surge!r}")
         self.trajectory = trajectory
@@ -68,7 +72,9 @@ class DesiredMotion:
         self.surge = surge
         psi = q_g[0]
         #: unit vector of the horizontal cabin motion in e (X, Y components)
-        self.surge_axis = np.array([1.0, 0.0]) if surge == "paper" else np.array([math.cos(psi), math.sin(psi)])
+        self.surge_axis = (
+            np.array([1.0, 0.0]) if surge == "paper" else np.array([math.cos(psi), math.sin(psi)])
+        )
         q0, qd0, _ = trajectory.evaluate(0.0)
         self._theta_a0 = q0[2]
         self._x_a0, self._z_a0 = q0[3], q0[5]
@@ -115,7 +121,8 @@ class DesiredMotion:
         return self.evaluate(t)[2]
 
     def sample(self, dt: float, t_end: float | None = None, t_start: float = 0.0):
-        """(t, q^d, q̇^d, q̈^d) on the grid t_k = t_start + k dt ≤ t_end; arrays of shape (N,), (N, 6).
+        """(t, q^d, q̇^d, q̈^d) on the grid t_k = t_start + k dt ≤ t_end; arrays of shape (N,), (N,
+        6).
 
         One vectorized pass (dense output evaluated on the whole grid); meant for the
         control loop's step grid.
@@ -123,7 +130,9 @@ class DesiredMotion:
         dt = positive("dt", dt, "s")
         t_end = self.t_end if t_end is None else float(t_end)
         if not 0.0 <= t_start <= t_end <= self.t_end * (1 + 1e-12):
-            raise TensegrityError(f"need 0 <= t_start <= t_end <= {self.t_end:g} s, got [{t_start!r}, {t_end!r}]")
+            raise TensegrityError(
+                f"need 0 <= t_start <= t_end <= {self.t_end:g} s, got [{t_start!r}, {t_end!r}]"
+            )
         n = int(math.floor((t_end - t_start) / dt * (1 + 1e-12))) + 1
         t = t_start + dt * np.arange(n)
         t = np.minimum(t, self.t_end)
@@ -165,21 +174,34 @@ def felt_motion(motion: DesiredMotion, t) -> FeltMotion:
     _, qda, qdda = motion.trajectory.evaluate(t)
     _, qd, qdd = motion.evaluate(t)
     ux, uy = motion.surge_axis
-    return FeltMotion(t=t, aircraft_ax=qdda[..., 3], aircraft_az=qdda[..., 5], aircraft_pitch_rate=qda[..., 2],
-                      aircraft_pitch_acc=qdda[..., 2], desired_ax=qdd[..., 3], desired_ay=qdd[..., 4],
-                      desired_az=qdd[..., 5], desired_surge=ux * qdd[..., 3] + uy * qdd[..., 4],
-                      desired_pitch_rate=qd[..., 2], desired_pitch_acc=qdd[..., 2])
+    return FeltMotion(
+        t=t,
+        aircraft_ax=qdda[..., 3],
+        aircraft_az=qdda[..., 5],
+        aircraft_pitch_rate=qda[..., 2],
+        aircraft_pitch_acc=qdda[..., 2],
+        desired_ax=qdd[..., 3],
+        desired_ay=qdd[..., 4],
+        desired_az=qdd[..., 5],
+        desired_surge=ux * qdd[..., 3] + uy * qdd[..., 4],
+        desired_pitch_rate=qd[..., 2],
+        desired_pitch_acc=qdd[..., 2],
+    )
 
 
-def sample_while_flyable(motion_to, dt: float, t_end: float, leaves, *, first_window: float = 4.0, check=None):
-    """(t, q^d, q̇^d, q̈^d) on the step grid up to ``t_end``, or up to where the motion leaves the flyable region.
+def sample_while_flyable(
+    motion_to, dt: float, t_end: float, leaves, *, first_window: float = 4.0, check=None
+):
+    """(t, q^d, q̇^d, q̈^d) on the step grid up to ``t_end``, or up to where the motion leaves the
+    flyable region.
 
-    A run stops where its desired motion leaves the domain D, so the motion is built only as far as the run
-    can fly: in windows of ``first_window``, 2 ×, 4 × ... seconds (each a fresh ``motion_to(t_window)`` — a
-    :class:`DesiredMotion` integrated to at least t_window —, so the work is at most twice that of the last
-    window), stopping at the first window in which ``leaves(q)`` (the index of the first row outside, or None)
-    finds an exit; the samples then end one row past it. ``check(seconds)``, if given, is called before each
-    window is built (e.g. to refuse one that would not fit in memory).
+    A run stops where its desired motion leaves the domain D, so the motion is built only as far as
+    the run can fly: in windows of ``first_window``, 2 ×, 4 × ... seconds (each a fresh
+    ``motion_to(t_window)`` — a :class:`DesiredMotion` integrated to at least t_window —, so the
+    work is at most twice that of the last window), stopping at the first window in which
+    ``leaves(q)`` (the index of the first row outside, or None) finds an exit; the samples then end
+    one row past it. ``check(seconds)``, if given, is called before each window is built (e.g. to
+    refuse one that would not fit in memory).
     """
     window = min(float(t_end), float(first_window))
     while True:

@@ -6,7 +6,8 @@ specific force f = (f_x, f_y, f_z) through the otoliths and angular velocity
 
 Otolith (each axis), Telban & Cardullo (2005), NASA CR-2005-213747:
 
-    f̂/f = K (1 + T_A s) / ((1 + T_L s)(1 + T_S s)),   K = 0.4, T_A = 13.2 s, T_L = 5.33 s, T_S = 0.66 s
+    f̂/f = K (1 + T_A s) / ((1 + T_L s)(1 + T_S s)),
+    K = 0.4, T_A = 13.2 s, T_L = 5.33 s, T_S = 0.66 s
 
 (steady-state gain K; mid-band gain K T_A / T_L ≈ 0.99). Semicircular canal (each axis), same
 source:
@@ -34,8 +35,14 @@ from scipy.signal import cont2discrete, tf2ss
 
 from ..errors import TensegrityError
 
-CHANNELS = ("specific_force_x", "specific_force_y", "specific_force_z",
-            "angular_velocity_x", "angular_velocity_y", "angular_velocity_z")
+CHANNELS = (
+    "specific_force_x",
+    "specific_force_y",
+    "specific_force_z",
+    "angular_velocity_x",
+    "angular_velocity_y",
+    "angular_velocity_z",
+)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -70,12 +77,29 @@ class CanalParams:
 
 @dataclasses.dataclass(frozen=True)
 class VestibularModel:
-    """The six channels (otoliths x, y, z; canals roll, pitch, yaw) and their thresholds (SI units)."""
+    """The six channels (otoliths x, y, z; canals roll, pitch, yaw) and their thresholds (SI
+    units)."""
 
-    otolith: tuple[OtolithParams, OtolithParams, OtolithParams] = (OtolithParams(), OtolithParams(), OtolithParams())
-    canal: tuple[CanalParams, CanalParams, CanalParams] = (CanalParams(6.1), CanalParams(5.3), CanalParams(10.2))
-    #: perception thresholds: specific force (m/s²) x, y, z, then angular velocity (rad/s) roll, pitch, yaw
-    thresholds: tuple[float, ...] = (0.17, 0.17, 0.28, math.radians(3.0), math.radians(3.6), math.radians(2.6))
+    otolith: tuple[OtolithParams, OtolithParams, OtolithParams] = (
+        OtolithParams(),
+        OtolithParams(),
+        OtolithParams(),
+    )
+    canal: tuple[CanalParams, CanalParams, CanalParams] = (
+        CanalParams(6.1),
+        CanalParams(5.3),
+        CanalParams(10.2),
+    )
+    #: perception thresholds: specific force (m/s²) x, y, z, then angular velocity (rad/s) roll,
+    #: pitch, yaw
+    thresholds: tuple[float, ...] = (
+        0.17,
+        0.17,
+        0.28,
+        math.radians(3.0),
+        math.radians(3.6),
+        math.radians(2.6),
+    )
 
     @classmethod
     def telban_cardullo(cls) -> VestibularModel:
@@ -84,8 +108,11 @@ class VestibularModel:
     def channel_params(self):
         return (*self.otolith, *self.canal)
 
-    def continuous(self, channels=range(6)) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Block-diagonal continuous (A, B, C, D) of the chosen channels: ẋ = A x + B u, ŷ = C x + D u.
+    def continuous(
+        self, channels=range(6)
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Block-diagonal continuous (A, B, C, D) of the chosen channels: ẋ = A x + B u, ŷ = C x +
+        D u.
 
         Input u and output ŷ have one entry per chosen channel, in the order given.
         """
@@ -96,7 +123,12 @@ class VestibularModel:
         i = 0
         for j, (aj, bj, cj, dj) in enumerate(blocks):
             k = aj.shape[0]
-            a[i:i + k, i:i + k], b[i:i + k, j], c[j, i:i + k], d[j, j] = aj, bj[:, 0], cj[0], dj[0, 0]
+            a[i : i + k, i : i + k], b[i : i + k, j], c[j, i : i + k], d[j, j] = (
+                aj,
+                bj[:, 0],
+                cj[0],
+                dj[0, 0],
+            )
             i += k
         return a, b, c, d
 
@@ -121,17 +153,22 @@ class DiscreteVestibular:
 
     def steady_state(self, u) -> np.ndarray:
         """The state that a constant input u holds still: x = (I − A)⁻¹ B u."""
-        return np.linalg.solve(np.eye(self.a.shape[0]) - self.a, self.b @ np.asarray(u, dtype=float))
+        return np.linalg.solve(
+            np.eye(self.a.shape[0]) - self.a, self.b @ np.asarray(u, dtype=float)
+        )
 
     def simulate(self, u, x0=None) -> tuple[np.ndarray, np.ndarray]:
-        """Perceived ŷ (N, m) for inputs u (N, m) sampled every dt; returns (ŷ, states (N, n) before each input).
+        """Perceived ŷ (N, m) for inputs u (N, m) sampled every dt; returns (ŷ, states (N, n) before
+        each input).
 
         ``x0`` defaults to the steady state of the first input (no start-up transient: the
         pilot has been flying the trim for a long time).
         """
         u = np.asarray(u, dtype=float)
         if u.ndim != 2 or u.shape[1] != self.b.shape[1]:
-            raise TensegrityError(f"vestibular input must have shape (N, {self.b.shape[1]}), got {u.shape}")
+            raise TensegrityError(
+                f"vestibular input must have shape (N, {self.b.shape[1]}), got {u.shape}"
+            )
         x = self.steady_state(u[0]) if x0 is None else np.array(x0, dtype=float)
         states = np.empty((len(u), self.a.shape[0]))
         a, b = self.a, self.b
@@ -142,6 +179,7 @@ class DiscreteVestibular:
 
 
 def perceive(stimulus, dt: float, model: VestibularModel | None = None) -> np.ndarray:
-    """Perceived (f̂, ω̂) (N, 6) of a stimulus (N, 6) = (f_x, f_y, f_z, ω_x, ω_y, ω_z) sampled every dt."""
+    """Perceived (f̂, ω̂) (N, 6) of a stimulus (N, 6) = (f_x, f_y, f_z, ω_x, ω_y, ω_z) sampled every
+    dt."""
     model = model or VestibularModel()
     return model.discrete(dt).simulate(stimulus)[0]

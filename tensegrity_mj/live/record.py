@@ -225,7 +225,7 @@ class SessionRecord:
     def totals(self) -> dict:
         """Over the whole session: duration flown, least tension and bar distance, workspace use."""
         self.flush()
-        use = {n: float(u) for n, u in zip(USE_NAMES, self.use_max)}
+        use = {n: float(u) for n, u in zip(USE_NAMES, self.use_max, strict=False)}
         use["max"] = max(use.values())
         kept_first, kept_end = self.stepper.record.kept(0)
         return {

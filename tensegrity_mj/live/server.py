@@ -192,9 +192,9 @@ class Platform:
 def build_platform(design, backend: str, active: tuple) -> Platform:
     from ..control import ControllerParams
     from ..loop.monitors import Domain
-    from ..studies.experiments import design_tracker, equilibrium_reading
-    from ..studies.cued_flight import workspace
     from ..plants import make_plant
+    from ..studies.cued_flight import workspace
+    from ..studies.experiments import design_tracker, equilibrium_reading
 
     plant = make_plant(backend, design)
     tracker = design_tracker(plant, design, active, ControllerParams.paper())

@@ -29,8 +29,15 @@ CHANNELS = ("psi", "phi", "theta", "X", "Y", "Z")
 #: 1-norm cond(A^a) = ‖A^a‖₁‖(A^a)⁻¹‖₁ above which T^a = (A^a)⁻¹(u0 − u) has lost more than half
 #: the digits of a double (ε cond ≳ 1e-8): the tensions are numerically meaningless
 SINGULAR_COND = 1e8
-FAULT_KINDS = ("slack", "bars_touch", "state_left_domain", "singular_active_set", "divergence",
-               "desired_left_domain", "tension_infeasible")
+FAULT_KINDS = (
+    "slack",
+    "bars_touch",
+    "state_left_domain",
+    "singular_active_set",
+    "divergence",
+    "desired_left_domain",
+    "tension_infeasible",
+)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -101,9 +108,17 @@ class MonitorFlags:
     tension_infeasible: bool = False
 
 
-def detect_faults(t, slack, dist, state_viol, cond, bar_diameter: float,
-                  previous: MonitorFlags | None = None, *,
-                  infeasible=None) -> tuple[list[Fault], MonitorFlags | None]:
+def detect_faults(
+    t,
+    slack,
+    dist,
+    state_viol,
+    cond,
+    bar_diameter: float,
+    previous: MonitorFlags | None = None,
+    *,
+    infeasible=None,
+) -> tuple[list[Fault], MonitorFlags | None]:
     """The faults that start in rows of a history, in the order a per-step monitor sees them.
 
     ``t`` (n,) s; ``slack`` (n, 12) bool; ``dist`` (n,) least cross-bar distance (m);
@@ -118,51 +133,96 @@ def detect_faults(t, slack, dist, state_viol, cond, bar_diameter: float,
     slack = np.asarray(slack, dtype=bool)
     if not len(slack):
         return [], previous
-    infeasible = (np.zeros(len(slack), dtype=bool) if infeasible is None
-                  else np.asarray(infeasible, dtype=bool))
-    flags = np.column_stack([np.asarray(dist) < bar_diameter, np.asarray(state_viol) >= 0,
-                             np.nan_to_num(np.asarray(cond, dtype=float), nan=0.0) > SINGULAR_COND,
-                             infeasible])
-    before_slack = np.zeros((1, slack.shape[1]), dtype=bool) if previous is None else previous.slack[None]
-    before = np.zeros((1, 4), dtype=bool) if previous is None else np.array(
-        [[previous.bars_touch, previous.state_left_domain, previous.singular_active_set,
-          previous.tension_infeasible]])
+    infeasible = (
+        np.zeros(len(slack), dtype=bool)
+        if infeasible is None
+        else np.asarray(infeasible, dtype=bool)
+    )
+    flags = np.column_stack(
+        [
+            np.asarray(dist) < bar_diameter,
+            np.asarray(state_viol) >= 0,
+            np.nan_to_num(np.asarray(cond, dtype=float), nan=0.0) > SINGULAR_COND,
+            infeasible,
+        ]
+    )
+    before_slack = (
+        np.zeros((1, slack.shape[1]), dtype=bool) if previous is None else previous.slack[None]
+    )
+    before = (
+        np.zeros((1, 4), dtype=bool)
+        if previous is None
+        else np.array(
+            [
+                [
+                    previous.bars_touch,
+                    previous.state_left_domain,
+                    previous.singular_active_set,
+                    previous.tension_infeasible,
+                ]
+            ]
+        )
+    )
     new_slack = slack & ~np.concatenate([before_slack, slack[:-1]])
     new = flags & ~np.concatenate([before, flags[:-1]])
     faults = []
     for i in np.nonzero(new_slack.any(axis=1) | new.any(axis=1))[0]:
         ti = float(t[i])
         for idx in np.nonzero(new_slack[i])[0]:
-            faults.append(Fault(ti, "slack", f"tendon {idx + 1} slack (requested or actual tension <= 0)"))
+            faults.append(
+                Fault(ti, "slack", f"tendon {idx + 1} slack (requested or actual tension <= 0)")
+            )
         if new[i, 0]:
-            faults.append(Fault(ti, "bars_touch", f"bar axes {dist[i]:.4g} m apart < diameter {bar_diameter:.4g} m"))
+            faults.append(
+                Fault(
+                    ti,
+                    "bars_touch",
+                    f"bar axes {dist[i]:.4g} m apart < diameter {bar_diameter:.4g} m",
+                )
+            )
         if new[i, 1]:
-            faults.append(Fault(ti, "state_left_domain", f"state left D in {CHANNELS[state_viol[i]]}"))
+            faults.append(
+                Fault(ti, "state_left_domain", f"state left D in {CHANNELS[state_viol[i]]}")
+            )
         if new[i, 2]:
             faults.append(Fault(ti, "singular_active_set", f"cond(A^a) = {cond[i]:.3g}"))
         if new[i, 3]:
-            faults.append(Fault(ti, "tension_infeasible",
-                                "no tensions within the controller's bounds deliver its generalized "
-                                "force (the closest within them were commanded)"))
+            faults.append(
+                Fault(
+                    ti,
+                    "tension_infeasible",
+                    "no tensions within the controller's bounds deliver its generalized "
+                    "force (the closest within them were commanded)",
+                )
+            )
     last = MonitorFlags(slack[-1].copy(), *(bool(x) for x in flags[-1]))
     return faults, last
 
 
 def desired_left_domain(t: float, channel: int) -> Fault:
-    """The fault that ends a run when the *desired* motion leaves D (the guarantee is only claimed inside)."""
-    return Fault(t, "desired_left_domain", f"desired motion left the design domain D in {CHANNELS[channel]} at t = {t:.4g} s")
+    """The fault that ends a run when the *desired* motion leaves D (the guarantee is only claimed
+    inside)."""
+    return Fault(
+        t,
+        "desired_left_domain",
+        f"desired motion left the design domain D in {CHANNELS[channel]} at t = {t:.4g} s",
+    )
 
 
 def desired_outside(domain: Domain, t: float, q_des) -> Fault | None:
-    """The ``desired_left_domain`` fault if the desired pose ``q_des`` (6,) at ``t`` lies outside D, else None."""
+    """The ``desired_left_domain`` fault if the desired pose ``q_des`` (6,) at ``t`` lies outside D,
+    else None."""
     channel = int(first_violations(domain, np.asarray(q_des, dtype=float)[None])[0])
     return None if channel < 0 else desired_left_domain(float(t), channel)
 
 
 def singular_active_set(t: float) -> tuple[Fault, str]:
-    """The fault of an A^a with no inverse at ``t`` (the active tensions are undefined) and the stop reason."""
-    return (Fault(t, "singular_active_set", "A^a has no inverse: the active tensions are undefined"),
-            f"stopped: the active tendon matrix A^a is singular at t = {t:.4g} s")
+    """The fault of an A^a with no inverse at ``t`` (the active tensions are undefined) and the stop
+    reason."""
+    return (
+        Fault(t, "singular_active_set", "A^a has no inverse: the active tensions are undefined"),
+        f"stopped: the active tendon matrix A^a is singular at t = {t:.4g} s",
+    )
 
 
 @dataclasses.dataclass
@@ -172,7 +232,8 @@ class Inspection:
     t: float  #: s
     slack: np.ndarray  #: (12,) bool: tension <= 0 with the tendons in force
     min_bar_distance: float  #: m, least base-bar/cabin-bar axis distance
-    faults: list  #: every fault condition on now (:func:`detect_faults` on this one row, nothing before it)
+    #: every fault condition on now (:func:`detect_faults` on this one row, nothing before it)
+    faults: list
 
 
 def inspect_state(t: float, reading, held, domain: Domain, bar_diameter: float) -> Inspection:
@@ -180,8 +241,18 @@ def inspect_state(t: float, reading, held, domain: Domain, bar_diameter: float) 
     spring rates) (None: none written yet, no tendon counts as slack); no A^a is inverted here, so
     no ``singular_active_set``. The row a stepper records at this state reports the same slack,
     bars and domain faults, except that its slack is that of the new command."""
-    slack = (np.zeros(12, dtype=bool) if held is None else tensions_at_rates(reading.lengths, *held) <= 0.0)
+    slack = (
+        np.zeros(12, dtype=bool)
+        if held is None
+        else tensions_at_rates(reading.lengths, *held) <= 0.0
+    )
     dist = min_cross_bar_distances(np.asarray(reading.bars)[None])
-    faults, _ = detect_faults([t], slack[None], dist, first_violations(domain, np.asarray(reading.q)[None]),
-                              [np.nan], bar_diameter)
+    faults, _ = detect_faults(
+        [t],
+        slack[None],
+        dist,
+        first_violations(domain, np.asarray(reading.q)[None]),
+        [np.nan],
+        bar_diameter,
+    )
     return Inspection(float(t), slack, float(dist[0]), faults)

@@ -35,8 +35,18 @@ from ..errors import TensegrityError
 from .monitors import CHANNELS, SINGULAR_COND, Domain, Fault, desired_left_domain, first_violations
 from .stepper import RunResult, Stepper, as_controller
 
-__all__ = ["CHANNELS", "SINGULAR_COND", "DesiredTrack", "Domain", "Fault", "RunResult", "run_cabins_reference",
-           "run_closed_loop_reference", "steps_to_fly", "guarantee_holds"]
+__all__ = [
+    "CHANNELS",
+    "SINGULAR_COND",
+    "DesiredTrack",
+    "Domain",
+    "Fault",
+    "RunResult",
+    "run_cabins_reference",
+    "run_closed_loop_reference",
+    "steps_to_fly",
+    "guarantee_holds",
+]
 
 
 @dataclasses.dataclass
@@ -52,21 +62,32 @@ class DesiredTrack:
 
     @classmethod
     def of(cls, desired, n_cabins: int) -> DesiredTrack:
-        """From a (t, q^d, q̇^d, q̈^d) tuple with (n, 6) arrays (one motion for all cabins) or (N, n, 6)."""
+        """From a (t, q^d, q̇^d, q̈^d) tuple with (n, 6) arrays (one motion for all cabins) or (N, n,
+        6)."""
         if isinstance(desired, DesiredTrack):
             if len(desired.index) != n_cabins:
-                raise TensegrityError(f"desired motions for {len(desired.index)} cabins, not {n_cabins}")
+                raise TensegrityError(
+                    f"desired motions for {len(desired.index)} cabins, not {n_cabins}"
+                )
             return desired
         t, q, qd, qdd = (np.asarray(x, dtype=float) for x in desired)
         if q.ndim == 2:
             q, qd, qdd = q[None], qd[None], qdd[None]
-        if q.shape[0] not in (1, n_cabins) or not q.shape == qd.shape == qdd.shape or q.shape[1:] != (len(t), 6):
-            raise TensegrityError(f"desired motion of shape {q.shape} does not fit {n_cabins} cabins on {len(t)} steps")
+        if (
+            q.shape[0] not in (1, n_cabins)
+            or not q.shape == qd.shape == qdd.shape
+            or q.shape[1:] != (len(t), 6)
+        ):
+            raise TensegrityError(
+                f"desired motion of shape {q.shape} does "
+                f"not fit {n_cabins} cabins on {len(t)} steps"
+            )
         index = np.zeros(n_cabins, dtype=np.int64) if q.shape[0] == 1 else np.arange(n_cabins)
         return cls(t, q, qd, qdd, index)
 
     def at(self, i: int) -> DesiredState:
-        """Every cabin's desired state at row ``i`` (one row per cabin, or (6,) rows when all fly one motion)."""
+        """Every cabin's desired state at row ``i`` (one row per cabin, or (6,) rows when all fly
+        one motion)."""
         if len(self.q) == 1:
             return DesiredState(float(self.t[i]), self.q[0, i], self.qd[0, i], self.qdd[0, i])
         k = self.index
@@ -78,8 +99,11 @@ class DesiredTrack:
         return self.q[k, rows], self.qd[k, rows], self.qdd[k, rows]
 
 
-def steps_to_fly(track: DesiredTrack, domains, dt: float, t_end: float) -> tuple[int, np.ndarray, list]:
-    """(n, per-cabin steps before the desired motion leaves D, the fault that ends each there or None)."""
+def steps_to_fly(
+    track: DesiredTrack, domains, dt: float, t_end: float
+) -> tuple[int, np.ndarray, list]:
+    """(n, per-cabin steps before the desired motion leaves D, the fault that ends each there or
+    None)."""
     n = min(len(track.t), int(round(t_end / dt)) + 1)
     n_run = np.full(len(domains), n)
     ends: list[Fault | None] = []
@@ -94,22 +118,46 @@ def steps_to_fly(track: DesiredTrack, domains, dt: float, t_end: float) -> tuple
     return n, n_run, ends
 
 
-def run_closed_loop_reference(plant, controller, desired, domain: Domain, *, passive_rest_lengths=None,
-                              stiffness=None, bar_diameter: float, t_end: float,
-                              on_fault: str = "record") -> RunResult:
-    """Fly ``plant`` along ``desired`` = (t, q^d, q̇^d, q̈^d) on the plain loop, whatever the plant (the
-    arguments of :func:`~tensegrity_mj.compiled.closed_loop.run_closed_loop`)."""
+def run_closed_loop_reference(
+    plant,
+    controller,
+    desired,
+    domain: Domain,
+    *,
+    passive_rest_lengths=None,
+    stiffness=None,
+    bar_diameter: float,
+    t_end: float,
+    on_fault: str = "record",
+) -> RunResult:
+    """Fly ``plant`` along ``desired`` = (t, q^d, q̇^d, q̈^d) on the plain loop, whatever the plant
+    (the arguments of :func:`~tensegrity_mj.compiled.closed_loop.run_closed_loop`)."""
     controller = as_controller(controller, passive_rest_lengths, stiffness)
-    return run_cabins_reference([plant], controller, DesiredTrack.of(desired, 1), [domain], bar_diameter=bar_diameter,
-                                t_end=t_end, on_fault=on_fault)[0]
+    return run_cabins_reference(
+        [plant],
+        controller,
+        DesiredTrack.of(desired, 1),
+        [domain],
+        bar_diameter=bar_diameter,
+        t_end=t_end,
+        on_fault=on_fault,
+    )[0]
 
 
-def run_cabins_reference(plants, controller, track: DesiredTrack, domains, *, bar_diameter: float,
-                         t_end: float, on_fault: str = "record") -> list[RunResult]:
-    """The plain loop: a :class:`~.stepper.Stepper` stepped along the track, every live cabin through
-    the Plant and Controller interfaces; the monitors see each row at once with ``on_fault='stop'``,
-    else the whole history once at the end. The track is checked against D whole, once
-    (:func:`steps_to_fly`): each cabin's run ends where its desired motion leaves D."""
+def run_cabins_reference(
+    plants,
+    controller,
+    track: DesiredTrack,
+    domains,
+    *,
+    bar_diameter: float,
+    t_end: float,
+    on_fault: str = "record",
+) -> list[RunResult]:
+    """The plain loop: a :class:`~.stepper.Stepper` stepped along the track, every live cabin
+    through the Plant and Controller interfaces; the monitors see each row at once with
+    ``on_fault='stop'``, else the whole history once at the end. The track is checked against D
+    whole, once (:func:`steps_to_fly`): each cabin's run ends where its desired motion leaves D."""
     track = DesiredTrack.of(track, len(plants))
     n, n_run, ends = steps_to_fly(track, domains, float(plants[0].dt), t_end)
     leaving: dict[int, list] = {}  #: row → the cabins whose desired motion leaves D there
@@ -133,4 +181,3 @@ def guarantee_holds(result: RunResult, params) -> bool:
     err = np.linalg.norm(result.q - result.q_des, axis=1)
     derr0 = float(np.linalg.norm(result.qd[0] - result.qd_des[0]))
     return bool(np.all(err <= params.guarantee(result.t - result.t[0], float(err[0]), derr0)))
-

@@ -140,21 +140,26 @@ def checked_command(out, where: str) -> TendonCommand:
             v = np.full(0, np.nan)
         wrong = command_problem(v)
         if wrong:
-            raise ControllerError(f"the controller {where} returned {name} that are not 12 positive "
-                                  f"finite numbers: {wrong}")
+            raise ControllerError(
+                f"the controller {where} returned {name} that are not 12 positive "
+                f"finite numbers: {wrong}"
+            )
         setattr(out, name, v)
     return out
 
 
 def _user_command(controller, reading, desired: DesiredState, step: int) -> TendonCommand:
     """A user controller's command at row ``step``; what it raises becomes one line naming it,
-    the step and the exception (the traceback stays on the chain: the CLI prints it with --debug)."""
+    the step and the exception (the traceback stays on the chain: the CLI prints it
+    with --debug)."""
     name, where = controller_name(controller), f"at step {step} (t = {desired.t:.4g} s)"
     try:
         out = controller(reading, desired)
     except Exception as exc:  # the user's code
-        raise ControllerError(f"the controller {name} raised {type(exc).__name__} {where}: "
-                              f"{' '.join(str(exc).split()) or '(no message)'}") from exc
+        raise ControllerError(
+            f"the controller {name} raised {type(exc).__name__} {where}: "
+            f"{' '.join(str(exc).split()) or '(no message)'}"
+        ) from exc
     return checked_command(out, f"{name} {where}")
 
 
@@ -165,18 +170,23 @@ def _stacked_commands(controller, readings: list, t: float, q, qd, qdd, live: li
     if isinstance(controller, (TrackingController, AllTendonController)):
         st = lambda name: np.array([getattr(r, name) for r in readings])  # noqa: E731
         return controller.commands(st("q"), st("qd"), st("lengths"), st("jacobian"), q, qd, qdd)
-    rows = [_user_command(controller, r, DesiredState(t, q[j], qd[j], qdd[j]), int(steps[s]))
-            for j, (r, s) in enumerate(zip(readings, live, strict=True))]
+    rows = [
+        _user_command(controller, r, DesiredState(t, q[j], qd[j], qdd[j]), int(steps[s]))
+        for j, (r, s) in enumerate(zip(readings, live, strict=True))
+    ]
 
     def stack(name, fill):
         return np.stack([fill if getattr(c, name) is None else getattr(c, name) for c in rows])
 
-    return TendonCommand(stack("rest_lengths", None), stack("spring_rates", None),
-                         stack("slack", np.zeros(12, bool)),
-                         stack("requested_tensions", np.full(requested_width(controller), np.nan)),
-                         stack("control", np.full(6, np.nan)),
-                         np.array([float(c.condition) for c in rows]),
-                         np.array([bool(np.any(c.infeasible)) for c in rows]))
+    return TendonCommand(
+        stack("rest_lengths", None),
+        stack("spring_rates", None),
+        stack("slack", np.zeros(12, bool)),
+        stack("requested_tensions", np.full(requested_width(controller), np.nan)),
+        stack("control", np.full(6, np.nan)),
+        np.array([float(c.condition) for c in rows]),
+        np.array([bool(np.any(c.infeasible)) for c in rows]),
+    )
 
 
 def requested_width(controller) -> int:
@@ -291,8 +301,9 @@ class Stepper:
             raise TensegrityError(f"keep must be None or a whole number of rows >= 1, got {keep!r}")
         self.plants, self.domains = list(plants), list(domains)
         if len(self.domains) != len(self.plants) or not self.plants:
-            raise TensegrityError(f"{len(self.plants)} plants need as many domains, "
-                                  f"got {len(self.domains)}")
+            raise TensegrityError(
+                f"{len(self.plants)} plants need as many domains, got {len(self.domains)}"
+            )
         if len({id(p) for p in self.plants}) != len(self.plants):
             raise TensegrityError("a plant appears twice among the cabins: each needs its own")
         self.controller = as_controller(controller, passive_rest_lengths, stiffness)
@@ -464,12 +475,15 @@ class Stepper:
         return [self.result(s) for s in range(len(self.plants))]
 
     # -- inside ----------------------------------------------------------------------------
-    def _record_row(self, s: int, r, t: float, q_des, qd_des, qdd_des, cmd: TendonCommand,
-                    j: int) -> None:
+    def _record_row(
+        self, s: int, r, t: float, q_des, qd_des, qdd_des, cmd: TendonCommand, j: int
+    ) -> None:
         c, i = self.record.columns, self.record.slot(s)
         rest, rates = cmd.rest_lengths[j], cmd.spring_rates[j]
         # a stacked command has every field (_stacked_commands fills what a controller left out)
-        assert cmd.slack is not None and cmd.requested_tensions is not None and cmd.control is not None
+        assert (
+            cmd.slack is not None and cmd.requested_tensions is not None and cmd.control is not None
+        )
         condition = np.asarray(cmd.condition)
         c["t"][s, i] = t
         c["q"][s, i], c["qd"][s, i], c["qdd"][s, i] = r.q, r.qd, self._qdd[s]

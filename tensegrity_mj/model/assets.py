@@ -1,7 +1,8 @@
 """Generated meshes (trimesh): the base plate and a cockpit-like cabin, in their bodies' frames.
 
 Every mesh is a closed, outward-oriented triangle mesh (watertight), built from the design's
-dimensions only, so the MJCF, the exports and ``models/tensegrity_simulator_assets/`` all carry the same shapes:
+dimensions only, so the MJCF, the exports and ``models/tensegrity_simulator_assets/`` all carry the
+same shapes:
 
 * ``base_plate`` (frame e): a truncated-triangle plate under the base triangle A11A21A31,
   circumradius 1.25 b/√3, thickness 0.04 l, top face at z = 0;
@@ -33,27 +34,40 @@ from ..errors import TensegrityError
 from ..io import atomic_path
 from .design import Design
 
-DIGITS = 6  #: significant digits of a mesh vertex coordinate (visual geometry; the model's numbers keep 12)
+#: significant digits of a mesh vertex coordinate (visual geometry; the model's numbers keep 12)
+DIGITS = 6
 SECTIONS = 24  #: facets around the fuselage axis
 MESH_NAMES = ("base_plate", "cabin_deck", "cabin_fuselage", "cabin_canopy")
 #: which body frame each mesh lives in
-MESH_BODY = {"base_plate": "base", "cabin_deck": "cabin", "cabin_fuselage": "cabin", "cabin_canopy": "cabin"}
+MESH_BODY = {
+    "base_plate": "base",
+    "cabin_deck": "cabin",
+    "cabin_fuselage": "cabin",
+    "cabin_canopy": "cabin",
+}
 
 
 def _round(v: np.ndarray) -> np.ndarray:
-    return np.array([float(f"{x:.{DIGITS}g}") for x in np.asarray(v, dtype=float).ravel()]).reshape(np.shape(v))
+    return np.array([float(f"{x:.{DIGITS}g}") for x in np.asarray(v, dtype=float).ravel()]).reshape(
+        np.shape(v)
+    )
 
 
 def _clean(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
-    out = trimesh.Trimesh(vertices=_round(mesh.vertices), faces=np.asarray(mesh.faces), process=True)
+    out = trimesh.Trimesh(
+        vertices=_round(mesh.vertices), faces=np.asarray(mesh.faces), process=True
+    )
     if out.volume < 0:
         out.invert()
     assert out.is_watertight and out.is_winding_consistent, "generated mesh is not closed"
     return out
 
 
-def _truncated_triangle(circumradius: float, z_lo: float, z_hi: float, cut: float = 0.18) -> trimesh.Trimesh:
-    """A triangular plate (vertices at 210°, 90°, 330° as the stage triangles) with its corners cut."""
+def _truncated_triangle(
+    circumradius: float, z_lo: float, z_hi: float, cut: float = 0.18
+) -> trimesh.Trimesh:
+    """A triangular plate (vertices at 210°, 90°, 330° as the stage triangles) with its corners
+    cut."""
     corners = np.radians([210.0, 90.0, 330.0])
     tri = np.column_stack([circumradius * np.cos(corners), circumradius * np.sin(corners)])
     outline = []
@@ -67,10 +81,15 @@ def _truncated_triangle(circumradius: float, z_lo: float, z_hi: float, cut: floa
 def _fuselage(length: float, radius: float, z_axis: float) -> trimesh.Trimesh:
     """A body of revolution about s1: blunt tail at −s1, rounded nose at +s1."""
     u = np.linspace(0.0, 1.0, 13)  # tail (0) → nose (1)
-    r = radius * np.where(u < 0.55, 0.62 + 0.38 * np.sin(np.pi / 2 * u / 0.55),
-                          np.sqrt(np.clip(1.0 - ((u - 0.55) / 0.45) ** 2, 0.0, 1.0)))
+    r = radius * np.where(
+        u < 0.55,
+        0.62 + 0.38 * np.sin(np.pi / 2 * u / 0.55),
+        np.sqrt(np.clip(1.0 - ((u - 0.55) / 0.45) ** 2, 0.0, 1.0)),
+    )
     x = (u - 0.5) * length
-    profile = np.column_stack([np.r_[0.0, r[:-1], 0.0], np.r_[x[0], x[:-1], x[-1]]])  # (radius, height), closed on the axis
+    profile = np.column_stack(
+        [np.r_[0.0, r[:-1], 0.0], np.r_[x[0], x[:-1], x[-1]]]
+    )  # (radius, height), closed on the axis
     mesh = trimesh.creation.revolve(profile, sections=SECTIONS)
     # revolve() builds about z; turn z → s1 (x), keep the seam underneath
     mesh.apply_transform(trimesh.transformations.rotation_matrix(math.pi / 2, [0, 1, 0]))
@@ -112,7 +131,9 @@ def meshes(design: Design | None = None) -> dict[str, trimesh.Trimesh]:
         "base_plate": _truncated_triangle(1.25 * d.circumradius, -d.plate_thickness, 0.0),
         "cabin_deck": _truncated_triangle(1.1 * d.circumradius, 0.0, deck_top),
         "cabin_fuselage": _fuselage(fl, fr, z_axis),
-        "cabin_canopy": _canopy((0.18 * fl, 0.0, z_axis + 0.62 * fr), (0.3 * fl, 0.72 * fr, 0.62 * fr)),
+        "cabin_canopy": _canopy(
+            (0.18 * fl, 0.0, z_axis + 0.62 * fr), (0.3 * fl, 0.72 * fr, 0.62 * fr)
+        ),
     }
 
 
@@ -130,26 +151,41 @@ class MassProperties:
     mass: float  #: kg (= M_t by construction)
     volume: float  #: m³ of the solid (deck + fuselage)
     density: float  #: kg/m³ that gives M_t
-    centre_of_mass: np.ndarray  #: in s (m): above the frame origin, which the design puts at the mass centre
+    centre_of_mass: (
+        np.ndarray
+    )  #: in s (m): above the frame origin, which the design puts at the mass centre
     inertia_com: np.ndarray  #: 3×3 about the mesh's own mass centre, s axes (kg m²)
     inertia_origin: np.ndarray  #: 3×3 about the origin of s, where the design's J acts (kg m²)
     design_inertia: tuple  #: diag J of the design (kg m²)
 
     def as_dict(self) -> dict:
-        return {"mass": self.mass, "volume": self.volume, "density": self.density,
-                "centre_of_mass": self.centre_of_mass.tolist(), "inertia_com": self.inertia_com.tolist(),
-                "inertia_origin": self.inertia_origin.tolist(),
-                "principal_inertia_com": np.linalg.eigvalsh(self.inertia_com).tolist(),
-                "design_inertia": list(self.design_inertia)}
+        return {
+            "mass": self.mass,
+            "volume": self.volume,
+            "density": self.density,
+            "centre_of_mass": self.centre_of_mass.tolist(),
+            "inertia_com": self.inertia_com.tolist(),
+            "inertia_origin": self.inertia_origin.tolist(),
+            "principal_inertia_com": np.linalg.eigvalsh(self.inertia_com).tolist(),
+            "design_inertia": list(self.design_inertia),
+        }
 
     def table(self) -> str:
         """A markdown table: mesh solid vs design, diagonal inertias."""
         rows = ["| | J11 (s1, roll) | J22 (s2, pitch) | J33 (s3, yaw) |", "|---|---|---|---|"]
-        rows.append("| design J (eq 51) | " + " | ".join(f"{j:.1f}" for j in self.design_inertia) + " |")
-        rows.append("| mesh solid, about its mass centre | " + " | ".join(f"{j:.1f}" for j in np.diag(self.inertia_com))
-                    + " |")
-        rows.append("| mesh solid, about the origin of s | "
-                    + " | ".join(f"{j:.1f}" for j in np.diag(self.inertia_origin)) + " |")
+        rows.append(
+            "| design J (eq 51) | " + " | ".join(f"{j:.1f}" for j in self.design_inertia) + " |"
+        )
+        rows.append(
+            "| mesh solid, about its mass centre | "
+            + " | ".join(f"{j:.1f}" for j in np.diag(self.inertia_com))
+            + " |"
+        )
+        rows.append(
+            "| mesh solid, about the origin of s | "
+            + " | ".join(f"{j:.1f}" for j in np.diag(self.inertia_origin))
+            + " |"
+        )
         return "\n".join(rows)
 
 
@@ -164,7 +200,9 @@ def cabin_mass_properties(design: Design | None = None) -> MassProperties:
     com = np.asarray(solid.center_mass, dtype=float)
     inertia_com = np.asarray(solid.moment_inertia, dtype=float)  # about the centre of mass
     shift = design.mass * (float(com @ com) * np.eye(3) - np.outer(com, com))  # parallel axis
-    return MassProperties(design.mass, volume, density, com, inertia_com, inertia_com + shift, tuple(design.inertia))
+    return MassProperties(
+        design.mass, volume, density, com, inertia_com, inertia_com + shift, tuple(design.inertia)
+    )
 
 
 def write_assets(folder, design: Design | None = None, fmt: str = "stl") -> list[Path]:

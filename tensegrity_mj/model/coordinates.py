@@ -56,7 +56,8 @@ def nearest_branch(psi, psi_ref):
 
 
 def paper_state(qpos, qvel, psi_ref=PSI0) -> PaperState:
-    """q, q̇ of free-joint states ``qpos`` (..., 7), ``qvel`` (..., 6); ψ near ψ0, then near ``psi_ref``."""
+    """q, q̇ of free-joint states ``qpos`` (..., 7), ``qvel`` (..., 6); ψ near ψ0, then near
+    ``psi_ref``."""
     qpos, qvel = np.asarray(qpos, dtype=float), np.asarray(qvel, dtype=float)
     psi, phi, theta = euler312_from_quat(qpos[..., 3:7])
     psi = nearest_branch(nearest_branch(psi, PSI0), psi_ref)
@@ -64,7 +65,9 @@ def paper_state(qpos, qvel, psi_ref=PSI0) -> PaperState:
     w0, w1, w2 = qvel[..., 3], qvel[..., 4], qvel[..., 5]
     psid = (ct * w2 - st * w0) / cp
     q = np.stack([psi, phi, theta, qpos[..., 0], qpos[..., 1], qpos[..., 2]], axis=-1)
-    qd = np.stack([psid, ct * w0 + st * w2, w1 - sp * psid, qvel[..., 0], qvel[..., 1], qvel[..., 2]], axis=-1)
+    qd = np.stack(
+        [psid, ct * w0 + st * w2, w1 - sp * psid, qvel[..., 0], qvel[..., 1], qvel[..., 2]], axis=-1
+    )
     return PaperState(q, qd, omega_from_trig(cp, sp, ct, st), cp, sp, ct, st)
 
 
@@ -78,7 +81,10 @@ def paper_acceleration(qacc, state: PaperState) -> np.ndarray:
     r1 = qacc[..., 4] - cp * phid * psid
     r2 = qacc[..., 5] - ((-sp * ct * phid - cp * st * thetad) * psid + ct * thetad * phid)
     psidd = (ct * r2 - st * r0) / cp
-    return np.stack([psidd, ct * r0 + st * r2, r1 - sp * psidd, qacc[..., 0], qacc[..., 1], qacc[..., 2]], axis=-1)
+    return np.stack(
+        [psidd, ct * r0 + st * r2, r1 - sp * psidd, qacc[..., 0], qacc[..., 1], qacc[..., 2]],
+        axis=-1,
+    )
 
 
 def paper_jacobian(tendon_jacobian, state: PaperState) -> np.ndarray:
@@ -97,7 +103,8 @@ def q_from_qpos(qpos) -> np.ndarray:
 
 
 def qpos_from_q(q) -> np.ndarray:
-    """MuJoCo free-joint qpos [x y z qw qx qy qz] (..., 7) from the paper's q = [ψ φ θ X Y Z] (..., 6)."""
+    """MuJoCo free-joint qpos [x y z qw qx qy qz] (..., 7) from the paper's q = [ψ φ θ X Y Z] (...,
+    6)."""
     q = np.asarray(q, dtype=float)
     return np.concatenate([q[..., 3:6], euler312_to_quat(q[..., 0], q[..., 1], q[..., 2])], axis=-1)
 

@@ -77,11 +77,19 @@ class Design:
         self._check_prestressable_configuration()
 
     def _set(self, name: str, value) -> None:
-        object.__setattr__(self, name, value)  # frozen dataclass: validated values replace the given ones
+        object.__setattr__(
+            self, name, value
+        )  # frozen dataclass: validated values replace the given ones
 
     def _check_numbers(self) -> None:
-        for name, unit in (("bar_length", "m"), ("base_side", "m"), ("stiffness", "N"),
-                           ("pretension", "dimensionless"), ("mass", "kg"), ("bar_radius", "m")):
+        for name, unit in (
+            ("bar_length", "m"),
+            ("base_side", "m"),
+            ("stiffness", "N"),
+            ("pretension", "dimensionless"),
+            ("mass", "kg"),
+            ("bar_radius", "m"),
+        ):
             self._set(name, positive(name, getattr(self, name), unit, error=DesignError))
         self._set("gravity", nonnegative("gravity", self.gravity, "m/s^2", error=DesignError))
 
@@ -89,14 +97,24 @@ class Design:
         try:
             inertia = tuple(self.inertia)
         except TypeError:
-            raise DesignError(f"inertia must be three numbers J1 J2 J3 (kg m^2), got {self.inertia!r}") from None
+            raise DesignError(
+                f"inertia must be three numbers J1 J2 J3 (kg m^2), got {self.inertia!r}"
+            ) from None
         if len(inertia) != 3:
-            raise DesignError(f"inertia must be three numbers J1 J2 J3 (kg m^2), got {len(inertia)}")
-        inertia = tuple(positive(f"inertia J{i + 1}", j, "kg m^2", error=DesignError) for i, j in enumerate(inertia))
+            raise DesignError(
+                f"inertia must be three numbers J1 J2 J3 (kg m^2), got {len(inertia)}"
+            )
+        inertia = tuple(
+            positive(f"inertia J{i + 1}", j, "kg m^2", error=DesignError)
+            for i, j in enumerate(inertia)
+        )
         j1, j2, j3 = inertia
         # A rigid body's principal moments obey the triangle inequality; MuJoCo refuses others.
-        for a, b, c, names in ((j1, j2, j3, "J1 + J2 >= J3"), (j1, j3, j2, "J1 + J3 >= J2"),
-                               (j2, j3, j1, "J2 + J3 >= J1")):
+        for a, b, c, names in (
+            (j1, j2, j3, "J1 + J2 >= J3"),
+            (j1, j3, j2, "J1 + J3 >= J2"),
+            (j2, j3, j1, "J2 + J3 >= J1"),
+        ):
             if a + b < c * (1.0 - 1e-12):
                 raise DesignError(f"inertia {inertia} is not a rigid body's: it needs {names}")
         self._set("inertia", inertia)
@@ -111,39 +129,50 @@ class Design:
         if not any(lo < alpha_deg < hi for lo, hi in ALPHA_RANGES_DEG):
             raise DesignError(
                 f"alpha must lie in (30, 90) or (210, 270) deg for a prestressable configuration "
-                f"(eqs 20-21), got {math.degrees(self.alpha):.6g} deg")
+                f"(eqs 20-21), got {math.degrees(self.alpha):.6g} deg"
+            )
 
     def _check_prestressable_configuration(self) -> None:
-        """q0 exists (eqs 16–25: computing it raises DesignError if not) and its bars do not touch."""
+        """q0 exists (eqs 16–25: computing it raises DesignError if not) and its bars do not
+        touch."""
         from .geometry import closest_bar_pair_at
 
         pair, dist = closest_bar_pair_at(self, self.prestress.q0)
         if dist < 2.0 * self.bar_radius:
             raise DesignError(
-                f"bars {pair[0]} and {pair[1]} touch at the prestressable configuration: axis distance "
-                f"{dist:.4g} m < bar diameter {2 * self.bar_radius:.4g} m (change alpha, delta, "
-                f"bar_length, base_side or bar_radius)")
+                f"bars {pair[0]} and {pair[1]} touch at the prestressable configuration: axis "
+                f"distance {dist:.4g} m < bar diameter {2 * self.bar_radius:.4g} m (change alpha, "
+                "delta, bar_length, base_side or bar_radius)"
+            )
 
     # ----------------------------------------------------------------------------------
     @cached_property
     def prestress(self):
-        """The prestressable configuration q0 and the rest lengths (eqs 16–25), see :mod:`.prestress`."""
+        """The prestressable configuration q0 and the rest lengths (eqs 16–25), see
+        :mod:`.prestress`."""
         from .prestress import compute_prestress
 
         return compute_prestress(self)
 
     @property
     def tendon_spring_rates(self):
-        """Spring rate k/l_r (N/m) of each tendon, paper numbering 1..12, at the prestress rest lengths."""
+        """Spring rate k/l_r (N/m) of each tendon, paper numbering 1..12, at the prestress rest
+        lengths."""
         return self.stiffness / self.prestress.rest_lengths
 
     def as_dict(self) -> dict:
         """Plain JSON-ready dict (angles in degrees, marked by the ``_deg`` suffix)."""
         return {
-            "alpha_deg": math.degrees(self.alpha), "delta_deg": math.degrees(self.delta),
-            "bar_length": self.bar_length, "base_side": self.base_side, "stiffness": self.stiffness,
-            "pretension": self.pretension, "mass": self.mass, "inertia": list(self.inertia),
-            "gravity": self.gravity, "bar_radius": self.bar_radius,
+            "alpha_deg": math.degrees(self.alpha),
+            "delta_deg": math.degrees(self.delta),
+            "bar_length": self.bar_length,
+            "base_side": self.base_side,
+            "stiffness": self.stiffness,
+            "pretension": self.pretension,
+            "mass": self.mass,
+            "inertia": list(self.inertia),
+            "gravity": self.gravity,
+            "bar_radius": self.bar_radius,
         }
 
     def digest(self) -> str:
@@ -151,6 +180,9 @@ class Design:
         return hashlib.sha256(json.dumps(self.as_dict(), sort_keys=True).encode()).hexdigest()[:16]
 
     def __str__(self) -> str:
-        return (f"Design(alpha={math.degrees(self.alpha):g} deg, delta={math.degrees(self.delta):g} deg, "
-                f"l={self.bar_length:g} m, b={self.base_side:g} m, k={self.stiffness:g} N, "
-                f"P={self.pretension:g}, M_t={self.mass:g} kg, J={self.inertia} kg m^2, g={self.gravity:g})")
+        return (
+            f"Design(alpha={math.degrees(self.alpha):g} deg, delta={math.degrees(self.delta):g} "
+            f"deg, l={self.bar_length:g} m, b={self.base_side:g} m, k={self.stiffness:g} N, "
+            f"P={self.pretension:g}, M_t={self.mass:g} kg, J={self.inertia} kg m^2, "
+            f"g={self.gravity:g})"
+        )

@@ -1,4 +1,5 @@
-"""Equilibria and small-oscillation frequencies of a compiled MuJoCo model, found with MuJoCo itself.
+"""Equilibria and small-oscillation frequencies of a compiled MuJoCo model, found with MuJoCo
+itself.
 
 The generator uses this to write the ``equilibrium`` keyframe and to choose the timestep;
 the analytic model finds its equilibria with its own code, so the two can be compared.
@@ -14,11 +15,14 @@ import scipy.optimize
 
 from ..errors import InfeasibleError
 
-_FD_STEP = 1e-6  # central differences: truncation h²·f''' ≪ rounding ε·|f|/h ≈ 1e-10·|f| at h = 1e-6 m/rad
+_FD_STEP = (
+    1e-6  # central differences: truncation h²·f''' ≪ rounding ε·|f|/h ≈ 1e-10·|f| at h = 1e-6 m/rad
+)
 
 
 def generalized_force(model: mujoco.MjModel, data: mujoco.MjData, qpos: np.ndarray) -> np.ndarray:
-    """Net generalized force (tendons + gravity) at rest at ``qpos``: qfrc_passive − qfrc_bias (N, N m)."""
+    """Net generalized force (tendons + gravity) at rest at ``qpos``: qfrc_passive − qfrc_bias (N, N
+    m)."""
     data.qpos[:] = qpos
     data.qvel[:] = 0.0
     mujoco.mj_forward(model, data)
@@ -43,13 +47,16 @@ def _central_jacobian(f, x: np.ndarray) -> np.ndarray:
 
 def force_jacobian(model: mujoco.MjModel, data: mujoco.MjData, qpos: np.ndarray) -> np.ndarray:
     """∂(generalized force)/∂(velocity-space displacement) by central differences (6×6)."""
+
     def force(dv):
         return generalized_force(model, data, _displaced(model, qpos, dv))
 
     return _central_jacobian(force, np.zeros(model.nv))
 
 
-def _solve_at_rest(model, data, qpos_start, tol_force: float, max_evaluations: int) -> np.ndarray | None:
+def _solve_at_rest(
+    model, data, qpos_start, tol_force: float, max_evaluations: int
+) -> np.ndarray | None:
     """The pose near ``qpos_start`` where the generalized force at rest vanishes, or None.
 
     ``scipy.optimize.root`` (MINPACK's hybrj: Powell's hybrid method, Newton steps in a trust
@@ -58,18 +65,30 @@ def _solve_at_rest(model, data, qpos_start, tol_force: float, max_evaluations: i
     it iterates to MuJoCo's rounding floor. None when the force there still exceeds ``tol_force``;
     ``data`` is left at the returned pose.
     """
+
     def force(x):
         return generalized_force(model, data, _displaced(model, qpos_start, x))
 
-    sol = scipy.optimize.root(force, np.zeros(model.nv), jac=lambda x: _central_jacobian(force, x),
-                              method="hybr",
-                              options={"xtol": np.finfo(float).eps, "maxfev": max_evaluations})
+    sol = scipy.optimize.root(
+        force,
+        np.zeros(model.nv),
+        jac=lambda x: _central_jacobian(force, x),
+        method="hybr",
+        options={"xtol": np.finfo(float).eps, "maxfev": max_evaluations},
+    )
     qpos = _displaced(model, qpos_start, np.asarray(sol.x, dtype=float))
     return qpos if np.max(np.abs(generalized_force(model, data, qpos))) <= tol_force else None
 
 
-def find_equilibrium(model: mujoco.MjModel, qpos_start: np.ndarray, *, gravity_steps: int = 16,
-                     tol: float = 1e-9, max_evaluations: int = 100, check=None) -> np.ndarray:
+def find_equilibrium(
+    model: mujoco.MjModel,
+    qpos_start: np.ndarray,
+    *,
+    gravity_steps: int = 16,
+    tol: float = 1e-9,
+    max_evaluations: int = 100,
+    check=None,
+) -> np.ndarray:
     """Feasible equilibrium under the model's gravity, by continuation in gravity.
 
     Starts at ``qpos_start`` (an equilibrium without gravity, e.g. the prestress pose) and
@@ -92,14 +111,17 @@ def find_equilibrium(model: mujoco.MjModel, qpos_start: np.ndarray, *, gravity_s
             solved = _solve_at_rest(model, data, qpos, tol * scale, max_evaluations)
             if solved is None:
                 raise InfeasibleError(
-                    f"no equilibrium found at {100 * step / gravity_steps:.0f}% of gravity (the solver did not converge)")
+                    f"no equilibrium found at {100 * step / gravity_steps:.0f}% "
+                    "of gravity (the solver did not converge)"
+                )
             qpos = solved
             slack = np.nonzero(data.ten_length <= model.tendon_lengthspring[:, 1])[0]
             if slack.size:
                 names = ", ".join(model.tendon(int(i)).name for i in slack)
                 raise InfeasibleError(
                     f"the structure cannot carry its mass: tendon(s) {names} go slack at "
-                    f"{100 * step / gravity_steps:.0f}% of gravity")
+                    f"{100 * step / gravity_steps:.0f}% of gravity"
+                )
             if check is not None:
                 check(qpos, step / gravity_steps)
     finally:

@@ -41,7 +41,11 @@ def planned_files(model_path, scene: str | None) -> list[Path]:
     from .assets import MESH_NAMES
 
     p = Path(model_path)
-    return [p, *([scene_path(p)] if scene else []), *(assets_folder(p) / f"{n}.stl" for n in MESH_NAMES)]
+    return [
+        p,
+        *([scene_path(p)] if scene else []),
+        *(assets_folder(p) / f"{n}.stl" for n in MESH_NAMES),
+    ]
 
 
 def _head(path: Path) -> str:
@@ -54,24 +58,32 @@ def _head(path: Path) -> str:
 
 def refuse_foreign(model_path, scene: str | None) -> None:
     """Raise :class:`TensegrityError` if writing the files of ``model_path`` would overwrite a file
-    that belongs to another model (checked on what the existing files say, before anything is written)."""
+    that belongs to another model (checked on what the existing files say, before anything is
+    written)."""
     p = Path(model_path)
     if p.is_file():
         included = _INCLUDE.search(_head(p))
         if included:
-            raise TensegrityError(f"{str(p)!r} is the scene of {included.group(1)!r}, not a model: choose another "
-                                  "name for the model")
+            raise TensegrityError(
+                f"{str(p)!r} is the scene of {included.group(1)!r}, not a model: choose another "
+                "name for the model"
+            )
     s = scene_path(p)
     if scene and s.is_file():
         included = _INCLUDE.search(_head(s))
         if included and included.group(1) != p.name:
-            raise TensegrityError(f"{str(s)!r} is the scene of {included.group(1)!r}; it would be overwritten by the "
-                                  f"scene of {p.name!r}: choose another name or folder")
+            raise TensegrityError(
+                f"{str(s)!r} is the scene of {included.group(1)!r}; it would be overwritten by the "
+                f"scene of {p.name!r}: choose another name or folder"
+            )
 
 
-def write_model_files(generated, model_path, *, scene: str | None = None, assets: bool = True) -> list[Path]:
-    """Write ``generated`` (a :class:`~tensegrity_mj.model.mjcf.GeneratedModel`) as ``model_path`` and
-    the files named for it (see the module docstring), each atomically; returns the paths written.
+def write_model_files(
+    generated, model_path, *, scene: str | None = None, assets: bool = True
+) -> list[Path]:
+    """Write ``generated`` (a :class:`~tensegrity_mj.model.mjcf.GeneratedModel`) as ``model_path``
+    and the files named for it (see the module docstring), each atomically; returns the paths
+    written.
 
     ``model_path`` may be a :class:`~tensegrity_mj.io.Reservation` (its temporary file is used)."""
     from ..io import write_text_atomic
@@ -85,7 +97,9 @@ def write_model_files(generated, model_path, *, scene: str | None = None, assets
     refuse_foreign(p, scene)
     written = [write_text_atomic(model_path, generated.xml)]
     if scene:
-        text = generated.scene_xml(p.name) if scene == "include" else generated.standalone_scene_xml()
+        text = (
+            generated.scene_xml(p.name) if scene == "include" else generated.standalone_scene_xml()
+        )
         written.append(write_text_atomic(scene_path(p), text))
     if assets:
         written += write_assets(assets_folder(p), generated.design)

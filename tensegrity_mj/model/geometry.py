@@ -21,10 +21,18 @@ from .rotations import euler312_to_matrix
 STAGE_ANGLES = np.radians([210.0, 90.0, 330.0])  #: φ_i of the triangle vertices
 BASE_NODES = ("A11", "A21", "A31", "B11", "B21", "B31")  #: nodes fixed to the base (frame e)
 CABIN_NODES = ("B12", "B22", "B32", "A12", "A22", "A32")  #: nodes fixed to the cabin (frame s)
-BARS = (("A11", "B11"), ("A21", "B21"), ("A31", "B31"), ("A12", "B12"), ("A22", "B22"), ("A32", "B32"))
+BARS = (
+    ("A11", "B11"),
+    ("A21", "B21"),
+    ("A31", "B31"),
+    ("A12", "B12"),
+    ("A22", "B22"),
+    ("A32", "B32"),
+)
 BAR_NAMES = tuple(f"A{n[0][1:]}B{n[1][1:]}" for n in BARS)  #: 'A11B11', … as the paper writes bars
-#: the pilot's head in the cabin frame s (m): 1 m above the cabin's mass centre, where the flights measure what
-#: the pilot feels and where the model's site ``pilot_head`` carries MuJoCo's accelerometer and gyro
+#: the pilot's head in the cabin frame s (m): 1 m above the cabin's mass centre, where the flights
+#: measure what the pilot feels and where the model's site ``pilot_head`` carries MuJoCo's
+#: accelerometer and gyro
 PILOT_HEAD = (0.0, 0.0, 1.0)
 
 
@@ -61,7 +69,9 @@ SADDLES = tuple(t.number for t in TENDONS if t.kind == "saddle")
 def _bar_direction(design, i: int, up: bool) -> np.ndarray:
     beta = STAGE_ANGLES[i] + math.radians(150.0) + design.alpha
     sd = math.sin(design.delta)
-    return np.array([sd * math.cos(beta), sd * math.sin(beta), (1.0 if up else -1.0) * math.cos(design.delta)])
+    return np.array(
+        [sd * math.cos(beta), sd * math.sin(beta), (1.0 if up else -1.0) * math.cos(design.delta)]
+    )
 
 
 def _triangle(design) -> np.ndarray:
@@ -73,7 +83,12 @@ def base_nodes(design) -> dict[str, np.ndarray]:
     """Nodes of the base stage in the inertial frame e (m)."""
     tri = _triangle(design)
     out = {f"A{i + 1}1": tri[i] for i in range(3)}
-    out.update({f"B{i + 1}1": tri[i] + design.bar_length * _bar_direction(design, i, up=True) for i in range(3)})
+    out.update(
+        {
+            f"B{i + 1}1": tri[i] + design.bar_length * _bar_direction(design, i, up=True)
+            for i in range(3)
+        }
+    )
     return out
 
 
@@ -81,7 +96,12 @@ def cabin_nodes(design) -> dict[str, np.ndarray]:
     """Nodes of the cabin stage in the cabin frame s (m)."""
     tri = _triangle(design)
     out = {f"B{i + 1}2": tri[i] for i in range(3)}
-    out.update({f"A{i + 1}2": tri[i] + design.bar_length * _bar_direction(design, i, up=False) for i in range(3)})
+    out.update(
+        {
+            f"A{i + 1}2": tri[i] + design.bar_length * _bar_direction(design, i, up=False)
+            for i in range(3)
+        }
+    )
     return out
 
 
@@ -137,9 +157,13 @@ def bar_distances(design, q) -> dict[tuple[str, str], float]:
     nodes = world_nodes(design, q)
     pairs = [(i, j) for i in range(6) for j in range(i + 1, 6)]
     seg = lambda idx, end: np.array([nodes[BARS[k][end]] for k in idx])  # noqa: E731
-    d = segment_distances(seg([i for i, _ in pairs], 0), seg([i for i, _ in pairs], 1),
-                          seg([j for _, j in pairs], 0), seg([j for _, j in pairs], 1))
-    return {(BAR_NAMES[i], BAR_NAMES[j]): float(x) for (i, j), x in zip(pairs, d)}
+    d = segment_distances(
+        seg([i for i, _ in pairs], 0),
+        seg([i for i, _ in pairs], 1),
+        seg([j for _, j in pairs], 0),
+        seg([j for _, j in pairs], 1),
+    )
+    return {(BAR_NAMES[i], BAR_NAMES[j]): float(x) for (i, j), x in zip(pairs, d, strict=False)}
 
 
 def closest_bar_pair_at(design, q) -> tuple[tuple[str, str], float]:

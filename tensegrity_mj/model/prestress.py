@@ -64,18 +64,38 @@ def compute_prestress(design) -> Prestress:
     lc = l * math.cos(d)
     h0 = -lc * math.cos(a + math.pi / 3) / math.cos(a - math.pi / 3)  # eq 21
     if not 0.0 < h0 < lc:  # eq 20; guaranteed by the α check, kept for direct callers
-        raise DesignError(f"no prestressable configuration: overlap h0 = {h0:.6g} m is outside (0, l cos delta)")
-    s0_sq = h0**2 + b**2 / 3 + (l * math.sin(d)) ** 2 - (2 / math.sqrt(3)) * l * b * math.sin(d) * math.cos(a - math.pi / 6)
-    d0_sq = l**2 + b**2 / 3 + h0**2 - 2 * l * h0 * math.cos(d) - (2 / math.sqrt(3)) * l * b * math.sin(d) * math.sin(a)
+        raise DesignError(
+            f"no prestressable configuration: overlap h0 = {h0:.6g} m is outside (0, l cos delta)"
+        )
+    s0_sq = (
+        h0**2
+        + b**2 / 3
+        + (l * math.sin(d)) ** 2
+        - (2 / math.sqrt(3)) * l * b * math.sin(d) * math.cos(a - math.pi / 6)
+    )
+    d0_sq = (
+        l**2
+        + b**2 / 3
+        + h0**2
+        - 2 * l * h0 * math.cos(d)
+        - (2 / math.sqrt(3)) * l * b * math.sin(d) * math.sin(a)
+    )
     if s0_sq <= 0.0 or d0_sq <= 0.0:
-        raise DesignError("degenerate design: a tendon has zero length at the prestressable configuration")
+        raise DesignError(
+            "degenerate design: a tendon has zero length at the prestressable configuration"
+        )
     s0, d0 = math.sqrt(s0_sq), math.sqrt(d0_sq)
     ratio = (lc - h0) / h0 * (s0 / d0)  # T_S / T_D from eq 19, second row
     t0_d = 1.0 / math.sqrt(6.0 * (1.0 + ratio**2))
     t0_s = ratio * t0_d
     ts, td = p * t0_s, p * t0_d
     return Prestress(
-        h0=h0, z0=2 * lc - h0, saddle_length=s0, diagonal_length=d0,
-        saddle_tension=ts, diagonal_tension=td,
-        saddle_rest_length=k * s0 / (ts + k), diagonal_rest_length=k * d0 / (td + k),
+        h0=h0,
+        z0=2 * lc - h0,
+        saddle_length=s0,
+        diagonal_length=d0,
+        saddle_tension=ts,
+        diagonal_tension=td,
+        saddle_rest_length=k * s0 / (ts + k),
+        diagonal_rest_length=k * d0 / (td + k),
     )

@@ -54,10 +54,15 @@ def quat_multiply(p, q) -> np.ndarray:
     """Hamilton product p ⊗ q of quaternions [w, x, y, z] (stacks on leading axes)."""
     w1, x1, y1, z1 = np.moveaxis(np.asarray(p, dtype=float), -1, 0)
     w2, x2, y2, z2 = np.moveaxis(np.asarray(q, dtype=float), -1, 0)
-    return np.stack([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-                     w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-                     w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2], -1)
+    return np.stack(
+        [
+            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+        ],
+        -1,
+    )
 
 
 def _axis_quat(a, axis: int) -> np.ndarray:
@@ -95,22 +100,34 @@ def omega_matrix(phi, theta) -> np.ndarray:
 def omega_from_trig(cp, sp, ct, st) -> np.ndarray:
     """Ω from cos φ, sin φ, cos θ, sin θ (scalars or stacks)::
 
-        Ω = [[−cφ sθ, cθ, 0],
-             [  sφ,    0, 1],
-             [ cφ cθ, sθ, 0]]
+    Ω = [[−cφ sθ, cθ, 0],
+         [  sφ,    0, 1],
+         [ cφ cθ, sθ, 0]]
     """
     cp, sp, ct, st = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (cp, sp, ct, st)))
     zero, one = np.zeros_like(cp), np.ones_like(cp)
-    return np.stack([np.stack([-cp * st, ct, zero], -1), np.stack([sp, zero, one], -1),
-                     np.stack([cp * ct, st, zero], -1)], -2)
+    return np.stack(
+        [
+            np.stack([-cp * st, ct, zero], -1),
+            np.stack([sp, zero, one], -1),
+            np.stack([cp * ct, st, zero], -1),
+        ],
+        -2,
+    )
 
 
 def omega_rate_matrix(phi, theta, phi_dot, theta_dot) -> np.ndarray:
     """Ω̇ = ∂Ω/∂φ φ̇ + ∂Ω/∂θ θ̇ (..., 3, 3), so that ω̇ = Ω q̈_rot + Ω̇ q̇_rot (its last column is 0)."""
     phi, theta, phid, thetad = np.broadcast_arrays(
-        *(np.asarray(x, dtype=float) for x in (phi, theta, phi_dot, theta_dot)))
+        *(np.asarray(x, dtype=float) for x in (phi, theta, phi_dot, theta_dot))
+    )
     cp, sp, ct, st = np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta)
     z = np.zeros_like(cp)
-    return np.stack([np.stack([sp * st * phid - cp * ct * thetad, -st * thetad, z], -1),
-                     np.stack([cp * phid, z, z], -1),
-                     np.stack([-sp * ct * phid - cp * st * thetad, ct * thetad, z], -1)], -2)
+    return np.stack(
+        [
+            np.stack([sp * st * phid - cp * ct * thetad, -st * thetad, z], -1),
+            np.stack([cp * phid, z, z], -1),
+            np.stack([-sp * ct * phid - cp * st * thetad, ct * thetad, z], -1),
+        ],
+        -2,
+    )

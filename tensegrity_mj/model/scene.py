@@ -1,4 +1,5 @@
-"""The scene around a model (floor, sky, lights, viewpoint), menagerie style, and models derived from it.
+"""The scene around a model (floor, sky, lights, viewpoint), menagerie style, and models derived
+from it.
 
 One description (:class:`SceneLayout` and the constants below) serves two writers:
 
@@ -28,7 +29,13 @@ HEADLIGHT = {"diffuse": (0.6, 0.6, 0.6), "ambient": (0.3, 0.3, 0.3), "specular":
 HAZE = (0.15, 0.25, 0.35, 1.0)
 VIEW = {"azimuth": 135.0, "elevation": -20.0}  #: the free camera's default direction (deg)
 SKY = {"rgb1": (0.3, 0.5, 0.7), "rgb2": (0.0, 0.0, 0.0), "width": 512, "height": 3072}
-GROUND = {"rgb1": (0.2, 0.3, 0.4), "rgb2": (0.1, 0.2, 0.3), "markrgb": (0.8, 0.8, 0.8), "width": 300, "height": 300}
+GROUND = {
+    "rgb1": (0.2, 0.3, 0.4),
+    "rgb2": (0.1, 0.2, 0.3),
+    "markrgb": (0.8, 0.8, 0.8),
+    "width": 300,
+    "height": 300,
+}
 GROUND_REPEAT = (5.0, 5.0)
 GROUND_REFLECTANCE = 0.2
 SCENE_MODEL_NAME = "tensegrity_simulator scene"
@@ -52,8 +59,10 @@ class SceneLayout:
     def of_scale(cls, s: float, floor_z: float) -> SceneLayout:
         """The layout of a structure of height scale ``s`` (m) standing on a floor at ``floor_z``
         (another motion base's scene uses it with its own scale)."""
-        lights = (((0.0, 0.0, 2.5 * s), (0.0, 0.0, -1.0), None, True),
-                  ((s, -s, 2 * s), (-1.0, 1.0, -2.0), (0.4, 0.4, 0.4), False))
+        lights = (
+            ((0.0, 0.0, 2.5 * s), (0.0, 0.0, -1.0), None, True),
+            ((s, -s, 2 * s), (-1.0, 1.0, -2.0), (0.4, 0.4, 0.4), False),
+        )
         return cls(s, 4.0 * s, floor_z, lights)
 
     @property
@@ -67,40 +76,61 @@ def scene_lines(design: Design, layout: SceneLayout | None = None) -> list[str]:
     (``layout``: the design's tensegrity by default)."""
     lay = layout or SceneLayout.of(design)
     h, g, s = HEADLIGHT, GROUND, SKY
-    lights = [f'    <light pos="{_v(pos)}" dir="{_v(d)}"' + (f' diffuse="{_v(diffuse)}"' if diffuse else "")
-              + (' directional="true"' if directional else "") + "/>" for pos, d, diffuse, directional in lay.lights]
+    lights = [
+        f'    <light pos="{_v(pos)}" dir="{_v(d)}"'
+        + (f' diffuse="{_v(diffuse)}"' if diffuse else "")
+        + (' directional="true"' if directional else "")
+        + "/>"
+        for pos, d, diffuse, directional in lay.lights
+    ]
     return [
         f'  <statistic center="{_v(lay.center)}" extent="{_f(lay.scale)}"/>',
         "  <visual>",
-        f'    <headlight diffuse="{_v(h["diffuse"])}" ambient="{_v(h["ambient"])}" specular="{_v(h["specular"])}"/>',
+        f'    <headlight diffuse="{_v(h["diffuse"])}" '
+        f'ambient="{_v(h["ambient"])}" specular="{_v(h["specular"])}"/>',
         f'    <rgba haze="{_v(HAZE)}"/>',
         f'    <global azimuth="{_f(VIEW["azimuth"])}" elevation="{_f(VIEW["elevation"])}"/>',
         "  </visual>",
         "  <asset>",
-        f'    <texture type="skybox" builtin="gradient" rgb1="{_v(s["rgb1"])}" rgb2="{_v(s["rgb2"])}" '
-        f'width="{s["width"]}" height="{s["height"]}"/>',
-        f'    <texture type="2d" name="groundplane" builtin="checker" mark="edge" rgb1="{_v(g["rgb1"])}" '
-        f'rgb2="{_v(g["rgb2"])}" markrgb="{_v(g["markrgb"])}" width="{g["width"]}" height="{g["height"]}"/>',
-        f'    <material name="groundplane" texture="groundplane" texuniform="true" texrepeat="{_v(GROUND_REPEAT)}" '
-        f'reflectance="{_f(GROUND_REFLECTANCE)}"/>',
+        f'    <texture type="skybox" builtin="gradient" rgb1="{_v(s["rgb1"])}" '
+        f'rgb2="{_v(s["rgb2"])}" width="{s["width"]}" height="{s["height"]}"/>',
+        '    <texture type="2d" name="groundplane" builtin="checker" mark="edge" '
+        f'rgb1="{_v(g["rgb1"])}" rgb2="{_v(g["rgb2"])}" markrgb="{_v(g["markrgb"])}" '
+        f'width="{g["width"]}" height="{g["height"]}"/>',
+        '    <material name="groundplane" texture="groundplane" texuniform="true" '
+        f'texrepeat="{_v(GROUND_REPEAT)}" reflectance="{_f(GROUND_REFLECTANCE)}"/>',
         "  </asset>",
         "  <worldbody>",
         *lights,
-        f'    <geom name="floor" size="{_f(lay.floor_half)} {_f(lay.floor_half)} 0.05" pos="0 0 {_f(lay.floor_z)}" '
-        'type="plane" material="groundplane" contype="0" conaffinity="0"/>',
+        f'    <geom name="floor" size="{_f(lay.floor_half)} {_f(lay.floor_half)} 0.05" pos="0 '
+        f'0 {_f(lay.floor_z)}" type="plane" material="groundplane" contype="0" conaffinity="0"/>',
         "  </worldbody>",
     ]
 
 
-def scene_xml(design: Design, model_file: str, layout: SceneLayout | None = None,
-              model_name: str = SCENE_MODEL_NAME) -> str:
+def scene_xml(
+    design: Design,
+    model_file: str,
+    layout: SceneLayout | None = None,
+    model_name: str = SCENE_MODEL_NAME,
+) -> str:
     """The text of a scene file that includes ``model_file`` (a path relative to the scene)."""
-    return "\n".join([f'<mujoco model="{model_name}">', f'  <include file="{model_file}"/>',
-                      *scene_lines(design, layout), "</mujoco>"]) + "\n"
+    return (
+        "\n".join(
+            [
+                f'<mujoco model="{model_name}">',
+                f'  <include file="{model_file}"/>',
+                *scene_lines(design, layout),
+                "</mujoco>",
+            ]
+        )
+        + "\n"
+    )
 
 
-def add_scene(spec, design: Design, layout: SceneLayout | None = None,
-              model_name: str = SCENE_MODEL_NAME):
+def add_scene(
+    spec, design: Design, layout: SceneLayout | None = None, model_name: str = SCENE_MODEL_NAME
+):
     """Add the floor, sky, lights and viewpoint of :func:`scene_xml` to ``spec`` (a
     :class:`mujoco.MjSpec` of the model); returns ``spec``."""
     import mujoco
@@ -109,17 +139,35 @@ def add_scene(spec, design: Design, layout: SceneLayout | None = None,
     spec.modelname = model_name
     spec.stat.center, spec.stat.extent = lay.center, lay.scale
     head = spec.visual.headlight
-    head.diffuse, head.ambient, head.specular = HEADLIGHT["diffuse"], HEADLIGHT["ambient"], HEADLIGHT["specular"]
+    head.diffuse, head.ambient, head.specular = (
+        HEADLIGHT["diffuse"],
+        HEADLIGHT["ambient"],
+        HEADLIGHT["specular"],
+    )
     spec.visual.rgba.haze = HAZE
     spec.visual.global_.azimuth, spec.visual.global_.elevation = VIEW["azimuth"], VIEW["elevation"]
-    spec.add_texture(type=mujoco.mjtTexture.mjTEXTURE_SKYBOX, builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
-                     rgb1=SKY["rgb1"], rgb2=SKY["rgb2"], width=SKY["width"], height=SKY["height"])
-    spec.add_texture(name="groundplane", type=mujoco.mjtTexture.mjTEXTURE_2D,
-                     builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER, mark=mujoco.mjtMark.mjMARK_EDGE,
-                     rgb1=GROUND["rgb1"], rgb2=GROUND["rgb2"], markrgb=GROUND["markrgb"], width=GROUND["width"],
-                     height=GROUND["height"])
-    ground = spec.add_material(name="groundplane", texuniform=True, texrepeat=GROUND_REPEAT,
-                               reflectance=GROUND_REFLECTANCE)
+    spec.add_texture(
+        type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
+        rgb1=SKY["rgb1"],
+        rgb2=SKY["rgb2"],
+        width=SKY["width"],
+        height=SKY["height"],
+    )
+    spec.add_texture(
+        name="groundplane",
+        type=mujoco.mjtTexture.mjTEXTURE_2D,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+        mark=mujoco.mjtMark.mjMARK_EDGE,
+        rgb1=GROUND["rgb1"],
+        rgb2=GROUND["rgb2"],
+        markrgb=GROUND["markrgb"],
+        width=GROUND["width"],
+        height=GROUND["height"],
+    )
+    ground = spec.add_material(
+        name="groundplane", texuniform=True, texrepeat=GROUND_REPEAT, reflectance=GROUND_REFLECTANCE
+    )
     ground.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "groundplane"
     for pos, d, diffuse, directional in lay.lights:
         light = spec.worldbody.add_light(pos=pos, dir=d)
@@ -127,6 +175,13 @@ def add_scene(spec, design: Design, layout: SceneLayout | None = None,
             light.diffuse = diffuse
         if directional:
             light.type = mujoco.mjtLightType.mjLIGHT_DIRECTIONAL
-    spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=(lay.floor_half, lay.floor_half, 0.05),
-                            pos=(0.0, 0.0, lay.floor_z), material="groundplane", contype=0, conaffinity=0)
+    spec.worldbody.add_geom(
+        name="floor",
+        type=mujoco.mjtGeom.mjGEOM_PLANE,
+        size=(lay.floor_half, lay.floor_half, 0.05),
+        pos=(0.0, 0.0, lay.floor_z),
+        material="groundplane",
+        contype=0,
+        conaffinity=0,
+    )
     return spec

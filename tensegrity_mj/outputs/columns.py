@@ -68,53 +68,89 @@ RUN_ARRAY_MEANING = {
 
 #: the run file's other arrays: name -> (one name per entry, meaning)
 RUN_EXTRAS = {
-    "active": ([f"active_{i}" for i in range(1, 7)],
-               "the active tendons (paper numbers 1..12): six, or all twelve"),
+    "active": (
+        [f"active_{i}" for i in range(1, 7)],
+        "the active tendons (paper numbers 1..12): six, or all twelve",
+    ),
     "q_g": (_coords(), "the plant's equilibrium under gravity, where the run starts"),
 }
 
 #: units of the numbers in a run's summary (simulate --summary-json and the npz's summary_json);
 #: keys ending in _deg are degrees, dimensionless numbers are marked "1"
 SUMMARY_UNITS = {
-    "duration": "s", "dt": "s", "steps": "1",
+    "duration": "s",
+    "dt": "s",
+    "steps": "1",
     "max_tracking_error": "norm of q - q^d over rad and m mixed, as the paper's r",
     "guarantee_r": "same as max_tracking_error",
     "rms_accel_error": "per coordinate: rad/s^2 (psi, phi, theta), m/s^2 (X, Y, Z)",
     "peak_desired_accel": "per coordinate: rad/s^2 (psi, phi, theta), m/s^2 (X, Y, Z)",
     "rms_accel_error_relative": "1 (rms error / peak desired acceleration)",
-    "min_tension": "N", "max_tension": "N", "min_bar_distance": "m",
+    "min_tension": "N",
+    "max_tension": "N",
+    "min_bar_distance": "m",
     "max_tension_per_tendon": "N (tendons 1..12)",
     "max_rest_length_rate": "m/s (tendons 1..12; |change| / dt)",
-    "left_domain_at": "s", "slack_events.time": "s", "faults.time": "s",
-    "q_g.psi_deg": "deg", "q_g.z": "m",
+    "left_domain_at": "s",
+    "slack_events.time": "s",
+    "faults.time": "s",
+    "q_g.psi_deg": "deg",
+    "q_g.z": "m",
     "design": "SI (alpha_deg, delta_deg in deg; inertia kg m^2; stiffness N; pretension 1)",
-    "controller.gamma": "1/s", "controller.r": "as max_tracking_error",
-    "controller.beta": "beta0, beta1: kg or kg m^2 (bounds on M); beta2: kg or kg m (|C| <= beta2 |qd|); "
-                       "beta3: N or N m (bound on F); mixed like q",
-    "controller.epsilon": "N m/s (rho |eta|: force times velocity), mixed like q", "controller.c1": "1",
+    "controller.gamma": "1/s",
+    "controller.r": "as max_tracking_error",
+    "controller.beta": (
+        "beta0, beta1: kg or kg m^2 (bounds on M); beta2: kg or kg m "
+        "(|C| <= beta2 |qd|); beta3: N or N m (bound on F); mixed like q"
+    ),
+    "controller.epsilon": "N m/s (rho |eta|: force times velocity), mixed like q",
+    "controller.c1": "1",
     "controller.c2": "s",
 }
 
-#: units of the numbers in a flight's summary (fly --summary-json, the npz's summary_json, the results table's JSON):
-#: SI throughout, angular rates in rad/s (the Markdown results table shows them in deg/s and says so)
+#: units of the numbers in a flight's summary (fly --summary-json, the npz's summary_json, the
+#: results table's JSON): SI throughout, angular rates in rad/s (the Markdown results table shows
+#: them in deg/s and says so)
 FLIGHT_SUMMARY_UNITS = {
-    "duration": "s", "duration_flown": "s", "dt": "s", "steps": "1", "min_tension": "N", "min_bar_distance": "m",
-    "slack_events.time": "s", "faults.time": "s", "head": "m (cabin frame s)",
+    "duration": "s",
+    "duration_flown": "s",
+    "dt": "s",
+    "steps": "1",
+    "min_tension": "N",
+    "min_bar_distance": "m",
+    "slack_events.time": "s",
+    "faults.time": "s",
+    "head": "m (cabin frame s)",
     "workspace_use": "1 (|q_i - q_g,i| / D's half-width on that side)",
-    "perceived.specific_force_*.rmse": "m/s^2", "perceived.angular_velocity_*.rmse": "rad/s",
-    "perceived.*.correlation": "1", "perceived.*.delay_s": "s", "perceived.*.false_cue_fraction": "1",
+    "perceived.specific_force_*.rmse": "m/s^2",
+    "perceived.angular_velocity_*.rmse": "rad/s",
+    "perceived.*.correlation": "1",
+    "perceived.*.delay_s": "s",
+    "perceived.*.false_cue_fraction": "1",
     "vibration.channels.specific_force_*": "m/s^2 (RMS in the band)",
-    "vibration.channels.angular_velocity_*": "rad/s (RMS in the band)", "vibration.worst.ratio_to_limit": "1",
-    "solve_time_max_s": "s", "cueing_info.*_s": "s", "cueing_info.iterations_*": "1",
-    "trim": "altitude m, speed m/s, *_deg deg, thrust N; throttle, elevator, pitch_trim, flaps: commands in [-1, 1]",
-    "q_g.psi_deg": "deg", "q_g.z": "m",
+    "vibration.channels.angular_velocity_*": "rad/s (RMS in the band)",
+    "vibration.worst.ratio_to_limit": "1",
+    "solve_time_max_s": "s",
+    "cueing_info.*_s": "s",
+    "cueing_info.iterations_*": "1",
+    "trim": (
+        "altitude m, speed m/s, *_deg deg, thrust N; throttle, "
+        "elevator, pitch_trim, flaps: commands in [-1, 1]"
+    ),
+    "q_g.psi_deg": "deg",
+    "q_g.z": "m",
     "design": "SI (alpha_deg, delta_deg in deg; inertia kg m^2; stiffness N; pretension 1)",
 }
 
 
 def unit_of(column: str) -> str:
-    """The unit written in a column name (``"psi [rad]"`` -> ``"rad"``), or ``""`` for a flag or count."""
-    return column[column.index("[") + 1: column.rindex("]")] if column.endswith("]") and "[" in column else ""
+    """The unit written in a column name (``"psi [rad]"`` -> ``"rad"``), or ``""`` for a flag or
+    count."""
+    return (
+        column[column.index("[") + 1 : column.rindex("]")]
+        if column.endswith("]") and "[" in column
+        else ""
+    )
 
 
 def csv_header(active=(1, 2, 3, 4, 5, 6)) -> list[str]:

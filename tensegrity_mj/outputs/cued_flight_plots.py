@@ -1,4 +1,5 @@
-"""Figures of a flight (``tensegrity-mj fly --plot DIR``), drawn on matplotlib Figure objects (no pyplot state).
+"""Figures of a flight (``tensegrity-mj fly --plot DIR``), drawn on matplotlib Figure objects (no
+pyplot state).
 
 ``<aircraft>_<manoeuvre>_<cueing>_channels.png``: per channel of the pilot's frame, the aircraft's
 stimulus, the simulator's stimulus at the head, and both as perceived (vestibular model);
@@ -31,21 +32,40 @@ def channels(run, path) -> Path:
     fig = Figure(figsize=(11, 9))
     axes = fig.subplots(3, 2, sharex=True)
     t = run.sample_t
-    for i, (name, label) in enumerate(zip(CHANNELS, LABELS)):
+    for i, (name, label) in enumerate(zip(CHANNELS, LABELS, strict=False)):
         ax = axes[i % 3, i // 3]
         scale = 1.0 if i < 3 else 180.0 / np.pi
         ax.plot(t, scale * run.aircraft_stimulus[:, i], color="0.6", lw=1.0, label="aircraft")
-        ax.plot(t, scale * run.simulator_stimulus[:, i], color="tab:blue", lw=0.8, label="simulator (head)")
+        ax.plot(
+            t,
+            scale * run.simulator_stimulus[:, i],
+            color="tab:blue",
+            lw=0.8,
+            label="simulator (head)",
+        )
         ax.plot(t, scale * run.aircraft_perceived[:, i], "k--", lw=1.1, label="aircraft, perceived")
-        ax.plot(t, scale * run.simulator_perceived[:, i], color="tab:red", ls="--", lw=1.1, label="simulator, perceived")
+        ax.plot(
+            t,
+            scale * run.simulator_perceived[:, i],
+            color="tab:red",
+            ls="--",
+            lw=1.1,
+            label="simulator, perceived",
+        )
         m = run.perceived[name]
-        ax.set_title(f"{name}: RMSE {m['rmse'] * scale:.3g}, false cues {100 * m['false_cue_fraction']:.1f} %", fontsize=8)
+        ax.set_title(
+            f"{name}: RMSE {m['rmse'] * scale:.3g}, false "
+            f"cues {100 * m['false_cue_fraction']:.1f} %",
+            fontsize=8,
+        )
         ax.set_ylabel(label, fontsize=8)
         ax.grid(alpha=0.3)
     axes[0, 0].legend(fontsize=7)
     for ax in axes[-1]:
         ax.set_xlabel("t (s)")
-    fig.suptitle(f"{run.aircraft} {run.manoeuvre}, {run.cueing} cueing on {run.backend}", fontsize=10)
+    fig.suptitle(
+        f"{run.aircraft} {run.manoeuvre}, {run.cueing} cueing on {run.backend}", fontsize=10
+    )
     fig.tight_layout()
     return _save(fig, Path(path), run.design)
 
@@ -64,13 +84,18 @@ def workspace(run, path) -> Path:
     ax2.set_ylabel("least tension (N)")
     ax2.set_xlabel("t (s)")
     ax2.grid(alpha=0.3)
-    fig.suptitle(f"{run.aircraft} {run.manoeuvre}, {run.cueing}: workspace use {run.workspace_use['max']:.2f}", fontsize=10)
+    fig.suptitle(
+        f"{run.aircraft} {run.manoeuvre}, {run.cueing}: "
+        f"workspace use {run.workspace_use['max']:.2f}",
+        fontsize=10,
+    )
     fig.tight_layout()
     return _save(fig, Path(path), run.design)
 
 
 def figure_paths(aircraft: str, manoeuvre: str, cueing: str, folder) -> tuple[Path, Path]:
-    """The files :func:`flight_figures` writes into ``folder`` (known before the flight: check them first)."""
+    """The files :func:`flight_figures` writes into ``folder`` (known before the flight: check them
+    first)."""
     stem = Path(folder) / f"{aircraft}_{manoeuvre}_{cueing}"
     return stem.with_name(stem.name + "_channels.png"), stem.with_name(stem.name + "_workspace.png")
 

@@ -35,11 +35,19 @@ from ..provenance import one_line, provenance
 
 POSES = ("prestress", "equilibrium")
 FORMATS = (".glb", ".stl", ".obj")
-BAR_SECTIONS = 32  #: facets around a bar: surface within r(1 − cos(π/32)) = 0.5 % of r of the true capsule
+BAR_SECTIONS = (
+    32  #: facets around a bar: surface within r(1 − cos(π/32)) = 0.5 % of r of the true capsule
+)
 TENDON_SECTIONS = 12
-COLOURS = {"bar": (190, 194, 199, 255), "saddle": (230, 115, 25, 255), "diagonal": (38, 115, 217, 255),
-           "base_plate": (77, 82, 92, 255), "cabin_deck": (140, 145, 153, 255),
-           "cabin_fuselage": (237, 237, 242, 255), "cabin_canopy": (38, 64, 102, 220)}
+COLOURS = {
+    "bar": (190, 194, 199, 255),
+    "saddle": (230, 115, 25, 255),
+    "diagonal": (38, 115, 217, 255),
+    "base_plate": (77, 82, 92, 255),
+    "cabin_deck": (140, 145, 153, 255),
+    "cabin_fuselage": (237, 237, 242, 255),
+    "cabin_canopy": (38, 64, 102, 220),
+}
 
 
 def pose_q(design: Design, pose: str) -> np.ndarray:
@@ -57,7 +65,9 @@ def _capsule(p0, p1, radius: float) -> trimesh.Trimesh:
     p0, p1 = np.asarray(p0, float), np.asarray(p1, float)
     axis = p1 - p0
     length = float(np.linalg.norm(axis))
-    mesh = trimesh.creation.capsule(height=length, radius=radius, count=[BAR_SECTIONS, BAR_SECTIONS])
+    mesh = trimesh.creation.capsule(
+        height=length, radius=radius, count=[BAR_SECTIONS, BAR_SECTIONS]
+    )
     transform = trimesh.geometry.align_vectors([0.0, 0.0, 1.0], axis / length)
     transform[:3, 3] = 0.5 * (p0 + p1)
     mesh.apply_transform(transform)
@@ -65,7 +75,9 @@ def _capsule(p0, p1, radius: float) -> trimesh.Trimesh:
 
 
 def _cylinder(p0, p1, radius: float) -> trimesh.Trimesh:
-    return trimesh.creation.cylinder(radius=radius, segment=np.array([p0, p1], dtype=float), sections=TENDON_SECTIONS)
+    return trimesh.creation.cylinder(
+        radius=radius, segment=np.array([p0, p1], dtype=float), sections=TENDON_SECTIONS
+    )
 
 
 def cabin_transform(q) -> np.ndarray:
@@ -78,12 +90,17 @@ def cabin_transform(q) -> np.ndarray:
 
 def bar_meshes(design: Design, q) -> dict[str, trimesh.Trimesh]:
     nodes = geometry.world_nodes(design, q)
-    return {f"bar_{name}": _capsule(nodes[a], nodes[b], design.bar_radius)
-            for name, (a, b) in zip(geometry.BAR_NAMES, geometry.BARS)}
+    return {
+        f"bar_{name}": _capsule(nodes[a], nodes[b], design.bar_radius)
+        for name, (a, b) in zip(geometry.BAR_NAMES, geometry.BARS, strict=False)
+    }
 
 
-def structure(design: Design | None = None, pose: str = "equilibrium") -> dict[str, trimesh.Trimesh]:
-    """Every part of the structure at ``pose``, by name (bars, tendons t1..t12, plate, cabin parts)."""
+def structure(
+    design: Design | None = None, pose: str = "equilibrium"
+) -> dict[str, trimesh.Trimesh]:
+    """Every part of the structure at ``pose``, by name (bars, tendons t1..t12, plate, cabin
+    parts)."""
     design = design or Design.paper()
     q = pose_q(design, pose)
     nodes = geometry.world_nodes(design, q)
@@ -107,7 +124,9 @@ def _colour(name: str) -> tuple:
     return COLOURS[name]
 
 
-def export_structure(output, design: Design | None = None, pose: str = "equilibrium", *, command=None) -> dict:
+def export_structure(
+    output, design: Design | None = None, pose: str = "equilibrium", *, command=None
+) -> dict:
     """Write the structure at ``pose`` to ``output`` (.glb scene with named, coloured parts, or
     one merged .stl / .obj mesh); atomic. ``command`` is recorded as provenance (glTF extras,
     OBJ comment). Returns a summary (parts, bounds, watertightness)."""
@@ -121,7 +140,9 @@ def export_structure(output, design: Design | None = None, pose: str = "equilibr
         check_writable(out)  # tried before the work, not after
     design = design or Design.paper()
     parts = structure(design, pose)
-    merged = cast(trimesh.Trimesh, trimesh.util.concatenate(list(parts.values())))  # meshes give a mesh
+    merged = cast(
+        trimesh.Trimesh, trimesh.util.concatenate(list(parts.values()))
+    )  # meshes give a mesh
     with atomic_path(output) as tmp:
         if fmt == ".glb":
             scene = trimesh.Scene()
@@ -138,9 +159,15 @@ def export_structure(output, design: Design | None = None, pose: str = "equilibr
         else:  # OBJ: a comment line
             body = cast(str, merged.export(file_type="obj"))
             tmp.write_text(f"# {json.dumps(provenance(design, command), sort_keys=True)}\n{body}")
-    return {"output": str(out), "pose": pose, "q": pose_q(design, pose).tolist(), "parts": len(parts),
-            "faces": int(len(merged.faces)), "bounds": merged.bounds.tolist(),
-            "all_parts_watertight": all(m.is_watertight for m in parts.values())}
+    return {
+        "output": str(out),
+        "pose": pose,
+        "q": pose_q(design, pose).tolist(),
+        "parts": len(parts),
+        "faces": int(len(merged.faces)),
+        "bounds": merged.bounds.tolist(),
+        "all_parts_watertight": all(m.is_watertight for m in parts.values()),
+    }
 
 
 def bar_clearance(design: Design | None = None, q=None) -> dict[tuple[str, str], float]:
@@ -154,7 +181,7 @@ def bar_clearance(design: Design | None = None, q=None) -> dict[tuple[str, str],
     for i, a in enumerate(names):
         manager = trimesh.collision.CollisionManager()
         manager.add_object(a, bars[a])
-        for b in names[i + 1:]:
+        for b in names[i + 1 :]:
             out[(a[4:], b[4:])] = float(manager.min_distance_single(bars[b]))
     return out
 

@@ -17,7 +17,8 @@ from ..io import save_figure
 def continuation_figure(result, title=None):
     """Fig. 3-style figure: ψ_g, Z_g and the min bar distance versus M_t, as a plain
     :class:`matplotlib.figure.Figure` (no pyplot state). ``result`` may be an
-    :class:`analytic.statics.ContinuationResult` or a list of them (overlaid, e.g. both variants)."""
+    :class:`analytic.statics.ContinuationResult` or a list of them (overlaid, e.g. both
+    variants)."""
     results = result if isinstance(result, (list, tuple)) else [result]
     fig = Figure(figsize=(6, 8))
     ax = fig.subplots(3, 1, sharex=True)
@@ -39,11 +40,14 @@ def continuation_figure(result, title=None):
 
 
 def surge_axis(psi_g: float, surge: str) -> np.ndarray:
-    return np.array([1.0, 0.0]) if surge == "paper" else np.array([math.cos(psi_g), math.sin(psi_g)])
+    return (
+        np.array([1.0, 0.0]) if surge == "paper" else np.array([math.cos(psi_g), math.sin(psi_g)])
+    )
 
 
 def accelerations(exp, path, command=None):
-    """Desired (solid) vs simulator (dashed) accelerations: surge, heave, pitch, and pitch rate (Figs 4, 7, 9)."""
+    """Desired (solid) vs simulator (dashed) accelerations: surge, heave, pitch, and pitch rate
+    (Figs 4, 7, 9)."""
     r = exp.result
     ax_s = surge_axis(exp.q_g[0], exp.surge)
     rows = [
@@ -54,7 +58,7 @@ def accelerations(exp, path, command=None):
     ]
     fig = Figure(figsize=(7, 9))
     axes = fig.subplots(len(rows), 1, sharex=True)
-    for ax, (label, want, got) in zip(axes, rows):
+    for ax, (label, want, got) in zip(axes, rows, strict=False):
         ax.plot(r.t, want, "k-", lw=1.4, label="desired")
         ax.plot(r.t, got, "r--", lw=1.2, label=f"simulator ({exp.backend})")
         ax.set_ylabel(label, fontsize=8)
@@ -106,13 +110,19 @@ def robustness(experiments: dict, path, command=None):
     ax = fig.subplots()
     first = next(iter(experiments.values()))
     ax.plot(first.result.t, first.result.qdd_des[:, 5], "k-", lw=1.4, label="desired")
-    styles = {"robust-nominal": ("r--", None), "robust-plus": ("b", "+"), "robust-minus": ("g", "x")}
+    styles = {
+        "robust-nominal": ("r--", None),
+        "robust-plus": ("b", "+"),
+        "robust-minus": ("g", "x"),
+    }
     for name, exp in experiments.items():
         style, marker = styles.get(name, ("m-", None))
         r = exp.result
         if marker:
             every = max(1, len(r.t) // 60)
-            ax.plot(r.t[::every], r.qdd[::every, 5], marker, color=style, ls="none", ms=5, label=name)
+            ax.plot(
+                r.t[::every], r.qdd[::every, 5], marker, color=style, ls="none", ms=5, label=name
+            )
         else:
             ax.plot(r.t, r.qdd[:, 5], style, lw=1.2, label=name)
     ax.set_xlabel("t (s)")
@@ -129,6 +139,8 @@ def experiment_figures(exp, folder, command=None) -> list:
     from pathlib import Path
 
     folder = Path(folder)
-    return [accelerations(exp, folder / f"{exp.name}_accelerations.png", command),
-            controls(exp, folder / f"{exp.name}_controls.png", command),
-            forces(exp, folder / f"{exp.name}_forces.png", command)]
+    return [
+        accelerations(exp, folder / f"{exp.name}_accelerations.png", command),
+        controls(exp, folder / f"{exp.name}_controls.png", command),
+        forces(exp, folder / f"{exp.name}_forces.png", command),
+    ]

@@ -1,8 +1,8 @@
 """Offscreen rendering of a flown manoeuvre: MP4 (imageio-ffmpeg) and GIF (pillow), headless.
 
-The experiment is run first (:func:`tensegrity_mj.studies.experiments.run_experiment`), or a run file of
-``simulate`` or ``fly`` is read (:func:`render_run_file`); the recorded states are then replayed at the
-video frame rate on a *render model*, derived from the model
+The experiment is run first (:func:`tensegrity_mj.studies.experiments.run_experiment`), or a run
+file of ``simulate`` or ``fly`` is read (:func:`render_run_file`); the recorded states are then
+replayed at the video frame rate on a *render model*, derived from the model
 with :class:`mujoco.MjSpec` (:func:`render_spec`): the scene (floor, sky, lights) plus a mocap
 body ``ghost`` with translucent copies of the cabin geoms, placed at the desired pose q^d(t).
 Nothing is simulated while rendering: each frame sets qpos from the recorded q
@@ -16,7 +16,8 @@ What a frame shows:
 * the green translucent ghost: where the controller is asked to put the cabin;
 * a side panel (matplotlib, drawn once; only the time cursor changes per frame): desired
   (black) and simulated (red, dashed) heave, pitch and surge accelerations; for a ``fly`` run the
-  specific force at the pilot's head (forward, left, up), aircraft (black) and simulator (red, dashed).
+  specific force at the pilot's head (forward, left, up), aircraft (black) and simulator (red,
+  dashed).
 
 OpenGL: ``MUJOCO_GL=egl`` or ``osmesa`` picks the backend; when it is unset, EGL is probed
 in a subprocess and OSMesa is the fallback (``make system-deps`` installs either). The
@@ -62,22 +63,39 @@ TAUT_WIDTH = 1.3  #: taut tendons drawn at this multiple of the model's width (r
 GIF_MAX_WIDTH = 480
 GIF_MAX_FPS = 15.0
 
+
 # ------------------------------------------------------------------------------------- checks
-def check_options(output, *, width: int, height: int, fps: float, camera: str, duration: float | None):
+def check_options(
+    output, *, width: int, height: int, fps: float, camera: str, duration: float | None
+):
     """Validate the rendering options (one-line :class:`TensegrityError`); returns the output path
-    (tried: its folder takes a new file), or ``output`` itself if it is a :class:`~tensegrity_mj.io.Reservation`."""
+    (tried: its folder takes a new file), or ``output`` itself if it is a
+    :class:`~tensegrity_mj.io.Reservation`."""
     out = Path(output)
     if out.suffix.lower() not in VIDEO_SUFFIXES:
         raise TensegrityError(f"video output {str(out)!r} must end in .mp4 or .gif")
-    for name, value, lo, hi in (("width", width, MIN_SIZE[0], MAX_SIZE[0]), ("height", height, MIN_SIZE[1], MAX_SIZE[1])):
+    for name, value, lo, hi in (
+        ("width", width, MIN_SIZE[0], MAX_SIZE[0]),
+        ("height", height, MIN_SIZE[1], MAX_SIZE[1]),
+    ):
         if not isinstance(value, (int, np.integer)) or isinstance(value, bool):
-            raise about(TensegrityError(f"{name} must be a whole number of pixels, got {value!r}"), name)
+            raise about(
+                TensegrityError(f"{name} must be a whole number of pixels, got {value!r}"), name
+            )
         if not lo <= value <= hi or value % 2:
-            raise about(TensegrityError(f"{name} must be an even number of pixels in [{lo}, {hi}] (H.264 needs "
-                                        f"even sizes), got {value}"), name)
+            raise about(
+                TensegrityError(
+                    f"{name} must be an even number of pixels in [{lo}, {hi}] (H.264 needs "
+                    f"even sizes), got {value}"
+                ),
+                name,
+            )
     fps_ok = not isinstance(fps, bool) and isinstance(fps, (int, float)) and math.isfinite(fps)
     if not (fps_ok and 1.0 <= fps <= MAX_FPS):
-        raise about(TensegrityError(f"fps must be in [1, {MAX_FPS:g}] frames per second, got {fps!r}"), "fps")
+        raise about(
+            TensegrityError(f"fps must be in [1, {MAX_FPS:g}] frames per second, got {fps!r}"),
+            "fps",
+        )
     if camera not in CAMERAS:
         raise TensegrityError(f"unknown camera {camera!r}: choose one of {', '.join(CAMERAS)}")
     if duration is not None:
@@ -89,17 +107,26 @@ def check_options(output, *, width: int, height: int, fps: float, camera: str, d
 
 
 # ------------------------------------------------------------------------------------- OpenGL
-_PROBED: dict[str, bool] = {}  #: backend -> whether a context could be made (probed once per process)
+_PROBED: dict[
+    str, bool
+] = {}  #: backend -> whether a context could be made (probed once per process)
 
 
 def _probe(backend: str) -> bool:
     """Whether ``backend`` can make a context, tried in a child process (its environment, not ours):
     PyOpenGL fixes its platform when first imported, so a failed try here could not be undone."""
-    code = (f"from mujoco.{backend} import GLContext\n"
-            "c = GLContext(16, 16)\nc.make_current()\nc.free()\n")
+    code = (
+        f"from mujoco.{backend} import GLContext\n"
+        "c = GLContext(16, 16)\nc.make_current()\nc.free()\n"
+    )
     env = dict(os.environ, MUJOCO_GL=backend, PYOPENGL_PLATFORM=backend)
     try:
-        return subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, timeout=120).returncode == 0
+        return (
+            subprocess.run(
+                [sys.executable, "-c", code], env=env, capture_output=True, timeout=120
+            ).returncode
+            == 0
+        )
     except (OSError, subprocess.TimeoutExpired):
         return False
 
@@ -107,24 +134,32 @@ def _probe(backend: str) -> bool:
 def gl_backend() -> str:
     """The headless OpenGL backend: ``MUJOCO_GL`` (or else ``PYOPENGL_PLATFORM``) if it names egl or
     osmesa, else EGL if it works here, else OSMesa. Reads the environment; never writes it."""
-    requested = (os.environ.get("MUJOCO_GL") or os.environ.get("PYOPENGL_PLATFORM") or "").strip().lower()
+    requested = (
+        (os.environ.get("MUJOCO_GL") or os.environ.get("PYOPENGL_PLATFORM") or "").strip().lower()
+    )
     if requested in ("egl", "osmesa"):
         return requested
     if requested:
-        raise TensegrityError(f"offscreen rendering needs MUJOCO_GL=egl or MUJOCO_GL=osmesa, got MUJOCO_GL={requested!r}")
+        raise TensegrityError(
+            "offscreen rendering needs MUJOCO_GL=egl or "
+            f"MUJOCO_GL=osmesa, got MUJOCO_GL={requested!r}"
+        )
     for backend in ("egl", "osmesa"):
         if backend not in _PROBED:
             _PROBED[backend] = _probe(backend)
         if _PROBED[backend]:
             return backend
-    raise TensegrityError("no headless OpenGL: neither EGL nor OSMesa works here; install libegl1 and "
-                          "libgl1-mesa-dri, or libosmesa6 (`make system-deps`)")
+    raise TensegrityError(
+        "no headless OpenGL: neither EGL nor OSMesa works here; install libegl1 and "
+        "libgl1-mesa-dri, or libosmesa6 (`make system-deps`)"
+    )
 
 
 def _context_class(backend: str):
     """``mujoco.egl.GLContext`` or ``mujoco.osmesa.GLContext``, imported without leaving a trace in
-    ``os.environ``: those modules set ``PYOPENGL_PLATFORM`` when it is unset (PyOpenGL reads it once,
-    when it is first imported), so the variable is restored to what it was once the import is done."""
+    ``os.environ``: those modules set ``PYOPENGL_PLATFORM`` when it is unset (PyOpenGL reads it
+    once, when it is first imported), so the variable is restored to what it was once the import is
+    done."""
     import importlib
 
     before = os.environ.get("PYOPENGL_PLATFORM")
@@ -143,9 +178,11 @@ def _gl_context(width: int, height: int):
         ctx = _context_class(backend)(width, height)
         ctx.make_current()
     except Exception as exc:  # ImportError, OSError, OpenGL errors: all mean "no GL here"
-        raise TensegrityError(f"cannot create a headless OpenGL context with MUJOCO_GL={backend}: "
-                              f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__} "
-                              "(install libegl1 + libgl1-mesa-dri or libosmesa6: `make system-deps`)") from None
+        raise TensegrityError(
+            f"cannot create a headless OpenGL context with MUJOCO_GL={backend}: "
+            f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__} "
+            "(install libegl1 + libgl1-mesa-dri or libosmesa6: `make system-deps`)"
+        ) from None
     return ctx
 
 
@@ -164,8 +201,13 @@ def render_spec(generated):
         ghost.add_geom(name=f"ghost_{mesh}", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=mesh, **look)
     cabin = geometry.cabin_nodes(generated.design)
     for a, b in geometry.BARS[3:]:
-        ghost.add_geom(name=f"ghost_bar_{a}{b}", type=mujoco.mjtGeom.mjGEOM_CAPSULE,
-                       size=(1.4 * generated.design.bar_radius, 0.0, 0.0), fromto=(*cabin[a], *cabin[b]), **look)
+        ghost.add_geom(
+            name=f"ghost_bar_{a}{b}",
+            type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+            size=(1.4 * generated.design.bar_radius, 0.0, 0.0),
+            fromto=(*cabin[a], *cabin[b]),
+            **look,
+        )
     return spec
 
 
@@ -196,13 +238,20 @@ class RenderStats:
 
     def as_dict(self) -> dict:
         d = dataclasses.asdict(self)
-        d.update(render_fps=self.render_fps, total_fps=self.total_fps, outputs=[str(p) for p in self.outputs])
+        d.update(
+            render_fps=self.render_fps,
+            total_fps=self.total_fps,
+            outputs=[str(p) for p in self.outputs],
+        )
         return d
 
     def line(self) -> str:
-        return (f"{self.frames} frames {self.width}x{self.height} at {self.fps:g} fps ({self.video_seconds:.2f} s of flight) "
-                f"in {self.total_s:.2f} s: MuJoCo renderer {self.render_fps:.0f} frames/s, end to end "
-                f"{self.total_fps:.0f} frames/s ({self.backend})")
+        return (
+            f"{self.frames} frames {self.width}x{self.height} at {self.fps:g} fps "
+            f"({self.video_seconds:.2f} s of flight) in {self.total_s:.2f} s: MuJoCo renderer "
+            f"{self.render_fps:.0f} frames/s, end to end {self.total_fps:.0f} frames/s "
+            f"({self.backend})"
+        )
 
 
 class FrameRenderer:
@@ -218,7 +267,11 @@ class FrameRenderer:
         model.vis.quality.shadowsize = 0
         self.model, self.width, self.height = model, width, height
         self._ctx = _gl_context(width, height)
-        scale = mujoco.mjtFontScale.mjFONTSCALE_50 if height < 500 else mujoco.mjtFontScale.mjFONTSCALE_100
+        scale = (
+            mujoco.mjtFontScale.mjFONTSCALE_50
+            if height < 500
+            else mujoco.mjtFontScale.mjFONTSCALE_100
+        )
         self.con = mujoco.MjrContext(model, scale)
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self.con)
         self.scn = mujoco.MjvScene(model, maxgeom=2000)
@@ -239,17 +292,30 @@ class FrameRenderer:
         else:
             cid = m.mj_name2id(self.model, m.mjtObj.mjOBJ_CAMERA, name)
             if cid < 0:
-                raise TensegrityError(f"unknown camera {name!r}: choose one of {', '.join(CAMERAS)}")
+                raise TensegrityError(
+                    f"unknown camera {name!r}: choose one of {', '.join(CAMERAS)}"
+                )
             self.cam.type, self.cam.fixedcamid = m.mjtCamera.mjCAMERA_FIXED, cid
 
     def render(self, data, top: str | None = None, bottom: str | None = None) -> np.ndarray:
         m = self.mujoco
-        m.mjv_updateScene(self.model, data, self.opt, self.pert, self.cam, m.mjtCatBit.mjCAT_ALL, self.scn)
+        m.mjv_updateScene(
+            self.model, data, self.opt, self.pert, self.cam, m.mjtCatBit.mjCAT_ALL, self.scn
+        )
         m.mjr_render(self.rect, self.scn, self.con)
         if top:
-            m.mjr_overlay(m.mjtFont.mjFONT_NORMAL, m.mjtGridPos.mjGRID_TOPLEFT, self.rect, top, "", self.con)
+            m.mjr_overlay(
+                m.mjtFont.mjFONT_NORMAL, m.mjtGridPos.mjGRID_TOPLEFT, self.rect, top, "", self.con
+            )
         if bottom:
-            m.mjr_overlay(m.mjtFont.mjFONT_NORMAL, m.mjtGridPos.mjGRID_BOTTOMLEFT, self.rect, bottom, "", self.con)
+            m.mjr_overlay(
+                m.mjtFont.mjFONT_NORMAL,
+                m.mjtGridPos.mjGRID_BOTTOMLEFT,
+                self.rect,
+                bottom,
+                "",
+                self.con,
+            )
         m.mjr_readPixels(self._rgb, None, self.rect, self.con)
         return self._rgb[::-1]
 
@@ -263,7 +329,8 @@ class FrameRenderer:
 # ------------------------------------------------------------------------------------- panel
 @dataclasses.dataclass
 class PanelSpec:
-    """What the side panel plots: per row (y label, t, reference, simulated), and the legend's two names."""
+    """What the side panel plots: per row (y label, t, reference, simulated), and the legend's two
+    names."""
 
     title: str
     rows: list
@@ -272,21 +339,29 @@ class PanelSpec:
 
 
 def experiment_panel(name: str, result, q_g, surge: str, backend: str = "mujoco") -> PanelSpec:
-    """Desired vs simulated heave, pitch and surge accelerations of a run of the paper's scenarios."""
+    """Desired vs simulated heave, pitch and surge accelerations of a run of the paper's
+    scenarios."""
     from .plots import surge_axis
 
     r = result
     axis = surge_axis(q_g[0], surge)
-    rows = [("heave Z̈ (m/s²)", r.t, r.qdd_des[:, 5], r.qdd[:, 5]),
-            ("pitch θ̈ (deg/s²)", r.t, np.degrees(r.qdd_des[:, 2]), np.degrees(r.qdd[:, 2])),
-            ("surge (m/s²)", r.t, r.qdd_des[:, 3:5] @ axis, r.qdd[:, 3:5] @ axis)]
-    return PanelSpec(f"{name}: desired vs {_engine_name(backend)}", rows, "desired", _engine_name(backend))
+    rows = [
+        ("heave Z̈ (m/s²)", r.t, r.qdd_des[:, 5], r.qdd[:, 5]),
+        ("pitch θ̈ (deg/s²)", r.t, np.degrees(r.qdd_des[:, 2]), np.degrees(r.qdd[:, 2])),
+        ("surge (m/s²)", r.t, r.qdd_des[:, 3:5] @ axis, r.qdd[:, 3:5] @ axis),
+    ]
+    return PanelSpec(
+        f"{name}: desired vs {_engine_name(backend)}", rows, "desired", _engine_name(backend)
+    )
 
 
 def flight_panel(name: str, sample_t, aircraft_stimulus, simulator_stimulus) -> PanelSpec:
-    """A ``fly`` run: the specific force at the pilot's head (frame p: forward, left, up), aircraft vs simulator."""
-    rows = [(f"f_{axis} (m/s²)", sample_t, aircraft_stimulus[:, i], simulator_stimulus[:, i])
-            for i, axis in enumerate("xyz")]
+    """A ``fly`` run: the specific force at the pilot's head (frame p: forward, left, up), aircraft
+    vs simulator."""
+    rows = [
+        (f"f_{axis} (m/s²)", sample_t, aircraft_stimulus[:, i], simulator_stimulus[:, i])
+        for i, axis in enumerate("xyz")
+    ]
     return PanelSpec(f"{name}: specific force at the pilot", rows, "aircraft", "simulator")
 
 
@@ -295,9 +370,12 @@ def _engine_name(backend: str) -> str:
 
 
 class Panel:
-    """Traces drawn once with matplotlib (:class:`PanelSpec`); a time cursor and a fade of the future per frame."""
+    """Traces drawn once with matplotlib (:class:`PanelSpec`); a time cursor and a fade of the
+    future per frame."""
 
-    def __init__(self, spec: PanelSpec, width: int, height: int, t_end: float, t_max_tension: float):
+    def __init__(
+        self, spec: PanelSpec, width: int, height: int, t_end: float, t_max_tension: float
+    ):
         from matplotlib import cm, colors
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
@@ -306,8 +384,16 @@ class Panel:
         small = 6 if height < 300 else 6.5 if height < 400 else 8
         fig = Figure(figsize=(width / dpi, height / dpi), dpi=dpi)
         canvas = FigureCanvasAgg(fig)  # an Agg canvas for this figure only; no backend is chosen
-        gs = fig.add_gridspec(4, 1, height_ratios=[1, 1, 1, 0.12], hspace=0.7, left=0.24, right=0.96, top=0.93,
-                              bottom=0.07)
+        gs = fig.add_gridspec(
+            4,
+            1,
+            height_ratios=[1, 1, 1, 0.12],
+            hspace=0.7,
+            left=0.24,
+            right=0.96,
+            top=0.93,
+            bottom=0.07,
+        )
         self.axes = []
         for i, (label, t, want, got) in enumerate(spec.rows):
             n = int(np.searchsorted(t, t_end + 1e-9))
@@ -323,7 +409,11 @@ class Panel:
         title = f"{spec.title} (t in s)" if width >= 300 else f"{spec.title.split(':')[0]} (t in s)"
         self.axes[0].set_title(title, fontsize=small + 0.5)
         cax = fig.add_subplot(gs[3])
-        fig.colorbar(cm.ScalarMappable(colors.Normalize(0, t_max_tension), "viridis"), cax=cax, orientation="horizontal")
+        fig.colorbar(
+            cm.ScalarMappable(colors.Normalize(0, t_max_tension), "viridis"),
+            cax=cax,
+            orientation="horizontal",
+        )
         cax.tick_params(labelsize=small - 1)
         cax.set_title("tension (N); red = slack", fontsize=small)
         canvas.draw()
@@ -342,9 +432,9 @@ class Panel:
         x = int(round(self.x_of(t)))
         for r0, r1, c0, c1 in self.spans:
             if x + 1 < c1:
-                region = f[r0:r1, x + 1:c1]
+                region = f[r0:r1, x + 1 : c1]
                 region[:] = (0.35 * region + 0.65 * 255).astype(np.uint8)
-            f[r0:r1, max(c0, x - 1):x + 1] = (40, 40, 40)
+            f[r0:r1, max(c0, x - 1) : x + 1] = (40, 40, 40)
         return f
 
 
@@ -395,39 +485,56 @@ def _gif_frame(frame: np.ndarray) -> np.ndarray:
 
     img = Image.fromarray(frame)
     if img.width > GIF_MAX_WIDTH:
-        img = img.resize((GIF_MAX_WIDTH, int(round(img.height * GIF_MAX_WIDTH / img.width))), Image.Resampling.LANCZOS)
+        img = img.resize(
+            (GIF_MAX_WIDTH, int(round(img.height * GIF_MAX_WIDTH / img.width))),
+            Image.Resampling.LANCZOS,
+        )
     return np.asarray(img.quantize(colors=128, method=Image.Quantize.MEDIANCUT).convert("RGB"))
 
 
 @dataclasses.dataclass
 class Recording:
-    """What a video replays: one run's histories (a RunResult), the design it was flown with, its panel."""
+    """What a video replays: one run's histories (a RunResult), the design it was flown with, its
+    panel."""
 
     name: str  #: in the captions
     design: Design
     q_g: np.ndarray
-    result: Any  #: a RunResult, or what a run file holds: t, q, q_des, rest_lengths, tensions, slack, dt
+    #: a RunResult, or what a run file holds: t, q, q_des, rest_lengths, tensions, slack, dt
+    result: Any
     panel: PanelSpec
 
 
 def experiment_recording(exp) -> Recording:
     """An :class:`~tensegrity_mj.studies.experiments.Experiment` just flown."""
-    return Recording(exp.name, exp.design, exp.q_g, exp.result,
-                     experiment_panel(exp.name, exp.result, exp.q_g, exp.surge, exp.backend))
+    return Recording(
+        exp.name,
+        exp.design,
+        exp.q_g,
+        exp.result,
+        experiment_panel(exp.name, exp.result, exp.q_g, exp.surge, exp.backend),
+    )
 
 
 def file_recording(path) -> Recording:
-    """A run file of ``simulate`` or ``fly`` (:func:`~tensegrity_mj.outputs.inputs.load_recorded`); a fly run's
-    panel shows the specific force at the pilot's head, aircraft vs simulator."""
+    """A run file of ``simulate`` or ``fly`` (:func:`~tensegrity_mj.outputs.inputs.load_recorded`);
+    a fly run's panel shows the specific force at the pilot's head, aircraft vs simulator."""
     from .inputs import load_recorded
 
     run = load_recorded(path)
     a = run.arrays
     if run.is_fly:
-        panel = flight_panel(run.title, a["sample_t"], a["aircraft_stimulus"], a["simulator_stimulus"])
+        panel = flight_panel(
+            run.title, a["sample_t"], a["aircraft_stimulus"], a["simulator_stimulus"]
+        )
     else:
-        panel = experiment_panel(run.title, run.result, run.q_g, run.summary.get("surge", "cabin"),
-                                 run.summary.get("backend", "mujoco"))
+        panel = experiment_panel(
+            run.title,
+            run.result,
+            run.q_g,
+            run.summary.get("surge", "cabin"),
+            run.summary.get("backend", "mujoco"),
+        )
     return Recording(run.title, run.design, run.q_g, run.result, panel)
 
 
@@ -449,7 +556,8 @@ class Replay:
         self.mujoco, self.model, self.recording = mujoco, model, recording
         self.data = mujoco.MjData(model)
         self.ghost = model.body("ghost").mocapid[0]
-        #: k (N), the loop's (a perturbed plant's design scales mass and inertia only: k is the nominal one)
+        #: k (N), the loop's (a perturbed plant's design scales mass and inertia only: k is the
+        #: nominal one)
         self.stiffness = np.full(model.ntendon, float(recording.design.stiffness))
         self.tension_max = tension_max
         self.lut = colormaps["viridis"](np.linspace(0.0, 1.0, 256))
@@ -457,7 +565,8 @@ class Replay:
         self.rest0 = model.tendon_lengthspring[:, 1].copy()
 
     def show(self, i: int) -> int:
-        """Set the state of recorded step ``i`` and run ``mj_forward``; returns the number of slack tendons."""
+        """Set the state of recorded step ``i`` and run ``mj_forward``; returns the number of slack
+        tendons."""
         from ..model.mjcf import qpos_from_q
         from ..model.rotations import euler312_to_quat
 
@@ -486,22 +595,25 @@ def _tension_max(result, last: int) -> float:
 
 
 def _draw_frames(replay: Replay, renderer: FrameRenderer, times, idx, panel, clock: dict):
-    """One frame per (time, step), yielded as drawn: the 3-D view with its captions and the panel beside it
-    (``clock['render_s']`` accumulates the time spent in MuJoCo's renderer)."""
-    for tk, i in zip(times, idx):
+    """One frame per (time, step), yielded as drawn: the 3-D view with its captions and the panel
+    beside it (``clock['render_s']`` accumulates the time spent in MuJoCo's renderer)."""
+    for tk, i in zip(times, idx, strict=False):
         n_slack = replay.show(int(i))
         t0 = time.perf_counter()
-        view = renderer.render(replay.data, f"{replay.recording.name}   t = {tk:4.2f} s",
-                               f"green ghost: desired cabin pose\nslack tendons (red): {n_slack}")
+        view = renderer.render(
+            replay.data,
+            f"{replay.recording.name}   t = {tk:4.2f} s",
+            f"green ghost: desired cabin pose\nslack tendons (red): {n_slack}",
+        )
         clock["render_s"] += time.perf_counter() - t0
         yield np.concatenate([view, panel.at(tk)], axis=1) if panel else view.copy()
 
 
 def _write_video(frames, out, fps: float, gif: bool, comment: str) -> tuple[list[Path], int]:
-    """Encode the iterable ``frames`` as ``out`` (.mp4 with ``comment`` as metadata, or .gif), plus a GIF
-    beside an MP4 when ``gif``; every file atomic (all or none). The MP4 is encoded as the frames come (a
-    minute-long flight is thousands of frames); a GIF keeps only its reduced frames (at most
-    :data:`GIF_MAX_FPS`). Returns (files written, frames encoded)."""
+    """Encode the iterable ``frames`` as ``out`` (.mp4 with ``comment`` as metadata, or .gif), plus
+    a GIF beside an MP4 when ``gif``; every file atomic (all or none). The MP4 is encoded as the
+    frames come (a minute-long flight is thousands of frames); a GIF keeps only its reduced frames
+    (at most :data:`GIF_MAX_FPS`). Returns (files written, frames encoded)."""
     import imageio.v2 as imageio
     import imageio.v3 as iio
 
@@ -511,14 +623,25 @@ def _write_video(frames, out, fps: float, gif: bool, comment: str) -> tuple[list
     gif_target = out if suffix == ".gif" else gif_path
     step = max(1, int(math.ceil(fps / GIF_MAX_FPS)))
     kept, count = [], 0
-    with contextlib.ExitStack() as stack:  # exits in reverse: the MP4 writer closes, then each file is moved in
+    with (
+        contextlib.ExitStack() as stack
+    ):  # exits in reverse: the MP4 writer closes, then each file is moved in
         gif_tmp = stack.enter_context(atomic_path(gif_target)) if want_gif else None
         writer = None
         if suffix == ".mp4":
             tmp = stack.enter_context(atomic_path(out))
-            writer = imageio.get_writer(str(tmp), format="FFMPEG", mode="I", fps=fps, codec="libx264",
-                                        pixelformat="yuv420p", macro_block_size=1, quality=7,
-                                        ffmpeg_log_level="error", output_params=["-metadata", f"comment={comment}"])
+            writer = imageio.get_writer(
+                str(tmp),
+                format="FFMPEG",
+                mode="I",
+                fps=fps,
+                codec="libx264",
+                pixelformat="yuv420p",
+                macro_block_size=1,
+                quality=7,
+                ffmpeg_log_level="error",
+                output_params=["-metadata", f"comment={comment}"],
+            )
             stack.callback(writer.close)
         for f in frames:
             if writer is not None:
@@ -532,25 +655,40 @@ def _write_video(frames, out, fps: float, gif: bool, comment: str) -> tuple[list
 
 
 def render_experiment(exp, output, **options) -> RenderStats:
-    """Replay ``exp`` (an :class:`~tensegrity_mj.studies.experiments.Experiment`) into ``output``: :func:`render_recording`."""
+    """Replay ``exp`` (an :class:`~tensegrity_mj.studies.experiments.Experiment`) into ``output``:
+    :func:`render_recording`."""
     return render_recording(experiment_recording(exp), output, **options)
 
 
 def render_run_file(path, output, **options) -> RenderStats:
-    """Replay a run file of ``simulate`` or ``fly`` into ``output``: :func:`render_recording` of :func:`file_recording`."""
+    """Replay a run file of ``simulate`` or ``fly`` into ``output``: :func:`render_recording` of
+    :func:`file_recording`."""
     return render_recording(file_recording(path), output, **options)
 
 
-def render_recording(rec: Recording, output, *, width: int = 640, height: int = 360, fps: float = 30.0,
-                     camera: str = "auto", duration: float | None = None, gif: bool = False, panel: bool = True,
-                     generated=None, command=None) -> RenderStats:
+def render_recording(
+    rec: Recording,
+    output,
+    *,
+    width: int = 640,
+    height: int = 360,
+    fps: float = 30.0,
+    camera: str = "auto",
+    duration: float | None = None,
+    gif: bool = False,
+    panel: bool = True,
+    generated=None,
+    command=None,
+) -> RenderStats:
     """Replay ``rec`` into ``output`` (.mp4 or .gif); ``duration`` None: the whole run.
 
     ``gif=True`` with an .mp4 output also writes the same stem as .gif (at most
     :data:`GIF_MAX_WIDTH` wide and :data:`GIF_MAX_FPS`). Every file is written atomically;
     ``command`` is recorded in the MP4's provenance comment.
     """
-    out = check_options(output, width=width, height=height, fps=fps, camera=camera, duration=duration)
+    out = check_options(
+        output, width=width, height=height, fps=fps, camera=camera, duration=duration
+    )
     start = time.perf_counter()
     from ..model.mjcf import generate
 
@@ -564,34 +702,78 @@ def render_recording(rec: Recording, output, *, width: int = 640, height: int = 
     clock = {"render_s": 0.0}
     try:
         if camera == "auto":
-            lookat, dist = _auto_camera(replay.model, replay.data, r.q[idx], replay.model.vis.global_.fovy,
-                                        view_w / height)
+            lookat, dist = _auto_camera(
+                replay.model, replay.data, r.q[idx], replay.model.vis.global_.fovy, view_w / height
+            )
             renderer.set_camera("auto", lookat, dist, azimuth=side_azimuth(rec.q_g[0]))
         else:
             renderer.set_camera(camera)
-        outputs, frames = _write_video(_draw_frames(replay, renderer, times, idx, pan, clock), out, fps, gif,
-                                       json.dumps(provenance(rec.design, command)))
+        outputs, frames = _write_video(
+            _draw_frames(replay, renderer, times, idx, pan, clock),
+            out,
+            fps,
+            gif,
+            json.dumps(provenance(rec.design, command)),
+        )
     finally:
         renderer.close()
-    return RenderStats(frames, width, height, float(fps), float(t_video), clock["render_s"],
-                       time.perf_counter() - start, gl_backend(), outputs)
+    return RenderStats(
+        frames,
+        width,
+        height,
+        float(fps),
+        float(t_video),
+        clock["render_s"],
+        time.perf_counter() - start,
+        gl_backend(),
+        outputs,
+    )
 
 
-def render_scenario(scenario: str, output, *, design=None, duration: float | None = 2.0, width: int = 640,
-                    height: int = 360, fps: float = 30.0, camera: str = "auto", gif: bool = False,
-                    panel: bool = True, flight_duration: float | None = None, command=None):
+def render_scenario(
+    scenario: str,
+    output,
+    *,
+    design=None,
+    duration: float | None = 2.0,
+    width: int = 640,
+    height: int = 360,
+    fps: float = 30.0,
+    camera: str = "auto",
+    gif: bool = False,
+    panel: bool = True,
+    flight_duration: float | None = None,
+    command=None,
+):
     """Fly ``scenario`` on MuJoCo and render it; returns (experiment, :class:`RenderStats`)."""
     from ..studies.experiments import experiment, run_experiment
 
     experiment(scenario)
     check_options(output, width=width, height=height, fps=fps, camera=camera, duration=duration)
     exp = run_experiment(scenario, design=design, duration=flight_duration or duration or 3.0)
-    return exp, render_experiment(exp, output, width=width, height=height, fps=fps, camera=camera,
-                                  duration=duration, gif=gif, panel=panel, command=command)
+    return exp, render_experiment(
+        exp,
+        output,
+        width=width,
+        height=height,
+        fps=fps,
+        camera=camera,
+        duration=duration,
+        gif=gif,
+        panel=panel,
+        command=command,
+    )
 
 
-def render_still(output, *, design=None, key: str = "equilibrium", width: int = 960, height: int = 600,
-                 camera: str = "auto") -> Path:
+def render_still(
+    output,
+    *,
+    design=None,
+    key: str = "equilibrium",
+    width: int = 960,
+    height: int = 600,
+    camera: str = "auto",
+) -> Path:
     """A PNG of the model at a keyframe (the README picture)."""
     import imageio.v3 as iio
     import mujoco
@@ -601,7 +783,9 @@ def render_still(output, *, design=None, key: str = "equilibrium", width: int = 
     out = Path(output)
     if out.suffix.lower() != ".png":
         raise TensegrityError(f"still output {str(out)!r} must end in .png")
-    check_options(out.with_suffix(".mp4"), width=width, height=height, fps=30, camera=camera, duration=None)
+    check_options(
+        out.with_suffix(".mp4"), width=width, height=height, fps=30, camera=camera, duration=None
+    )
     check_writable(out)
     gen = generate(design)
     model = render_model(gen)
@@ -617,9 +801,16 @@ def render_still(output, *, design=None, key: str = "equilibrium", width: int = 
         if camera == "auto":
             from ..model.mjcf import q_from_qpos
 
-            lookat, dist = _auto_camera(model, data, [q_from_qpos(data.qpos)], model.vis.global_.fovy, width / height)
-            renderer.set_camera("auto", lookat, 0.9 * dist, azimuth=side_azimuth(gen.design.prestress.q0[0]),
-                                elevation=-15.0)
+            lookat, dist = _auto_camera(
+                model, data, [q_from_qpos(data.qpos)], model.vis.global_.fovy, width / height
+            )
+            renderer.set_camera(
+                "auto",
+                lookat,
+                0.9 * dist,
+                azimuth=side_azimuth(gen.design.prestress.q0[0]),
+                elevation=-15.0,
+            )
             mujoco.mj_forward(model, data)
         else:
             renderer.set_camera(camera)

@@ -1,4 +1,5 @@
-"""Writing a flown run: its histories as npz (arrays with their column names) or CSV, and its summary.
+"""Writing a flown run: its histories as npz (arrays with their column names) or CSV, and its
+summary.
 
 Both formats take their column names and units from :mod:`.columns`. The npz holds each
 array ``X`` of the run with ``columns_X`` (its column names) beside it, plus ``active``,
@@ -36,7 +37,8 @@ def run_summary(exp, command=None) -> dict:
 
 
 def _table(result, active) -> tuple[list[str], np.ndarray]:
-    """(column names, matrix) of every per-step array of ``result``, in :func:`run_columns` order."""
+    """(column names, matrix) of every per-step array of ``result``, in :func:`run_columns`
+    order."""
     names, blocks = [], []
     for key, cols in run_columns(active).items():
         a = np.asarray(getattr(result, key), dtype=float).reshape(len(result.t), -1)
@@ -48,7 +50,8 @@ def _table(result, active) -> tuple[list[str], np.ndarray]:
 
 
 def write_npz(exp, path, summary: dict) -> Path:
-    """The run as npz: every per-step array, its ``columns_<name>``, ``active``, ``q_g``, ``summary_json``."""
+    """The run as npz: every per-step array, its ``columns_<name>``, ``active``, ``q_g``,
+    ``summary_json``."""
     r = exp.result
     arrays = {}
     for key, cols in run_columns(exp.active).items():
@@ -66,20 +69,28 @@ def write_npz(exp, path, summary: dict) -> Path:
 
 
 def write_csv(exp, path, summary: dict) -> Path:
-    """The run as CSV: ``#`` lines (provenance, summary), a header of names with units, one row per step."""
+    """The run as CSV: ``#`` lines (provenance, summary), a header of names with units, one row per
+    step."""
     names, table = _table(exp.result, exp.active)
     with atomic_path(path) as tmp:
         with open(tmp, "w", newline="") as fh:
-            fh.write(f"# tensegrity-mj run of {exp.name}; columns: name [unit]; slack_n: 1 if tendon n is slack\n")
+            fh.write(
+                f"# tensegrity-mj run of {exp.name}; columns: "
+                "name [unit]; slack_n: 1 if tendon n is slack\n"
+            )
             fh.write(f"# provenance: {json.dumps(summary['provenance'], sort_keys=True)}\n")
-            fh.write(f"# summary: {json.dumps({k: v for k, v in summary.items() if k != 'provenance'})}\n")
+            fh.write(
+                "# summary: "
+                f"{json.dumps({k: v for k, v in summary.items() if k != 'provenance'})}\n"
+            )
             csv.writer(fh, lineterminator="\n").writerow(names)
             np.savetxt(fh, table, fmt="%.17g", delimiter=",")
     return Path(path)
 
 
 def save_run(exp, path, summary_path=None, command=None) -> dict:
-    """Write ``exp``'s histories to ``path`` (.npz or .csv) and, if given, its summary JSON; returns the summary."""
+    """Write ``exp``'s histories to ``path`` (.npz or .csv) and, if given, its summary JSON; returns
+    the summary."""
     suffix = Path(path).suffix.lower()
     if suffix not in RUN_SUFFIXES:
         raise TensegrityError(f"run output {str(path)!r} must end in .npz or .csv")
@@ -88,4 +99,3 @@ def save_run(exp, path, summary_path=None, command=None) -> dict:
     if summary_path is not None:
         write_text_atomic(summary_path, json.dumps(summary, indent=2) + "\n")
     return summary
-

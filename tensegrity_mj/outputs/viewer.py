@@ -46,7 +46,8 @@ class Target:
 
 
 def resolve(target: str) -> Target:
-    """What ``target`` names: a scenario, a model file (.xml) or a run file (.npz); one-line error otherwise."""
+    """What ``target`` names: a scenario, a model file (.xml) or a run file (.npz); one-line error
+    otherwise."""
     from ..studies.experiments import EXPERIMENTS
 
     if target in EXPERIMENTS:
@@ -55,20 +56,31 @@ def resolve(target: str) -> Target:
     suffix = p.suffix.lower()
     if suffix in (".xml", ".npz"):
         if not p.exists():
-            raise TensegrityError(f"{'model' if suffix == '.xml' else 'run'} file {target!r} does not exist")
+            raise TensegrityError(
+                f"{'model' if suffix == '.xml' else 'run'} file {target!r} does not exist"
+            )
         return Target("model" if suffix == ".xml" else "run", target)
-    raise TensegrityError(f"cannot view {target!r}: expected a model (.xml), a run (.npz) or a scenario "
-                          f"({', '.join(EXPERIMENTS)})")
+    raise TensegrityError(
+        f"cannot view {target!r}: expected a model (.xml), a run (.npz) or a scenario "
+        f"({', '.join(EXPERIMENTS)})"
+    )
 
 
 def check_options(close_after: float | None, screenshot) -> Path | None:
     if close_after is not None and not (math.isfinite(close_after) and close_after > 0):
-        raise about(TensegrityError(f"close_after must be positive (s), got {close_after:g}"), "close_after")
+        raise about(
+            TensegrityError(f"close_after must be positive (s), got {close_after:g}"), "close_after"
+        )
     if screenshot is None:
         return None
     if close_after is None:
-        raise about(TensegrityError("screenshot needs close_after S (the picture is taken as the window closes)"),
-                    "screenshot", "close_after")
+        raise about(
+            TensegrityError(
+                "screenshot needs close_after S (the picture is taken as the window closes)"
+            ),
+            "screenshot",
+            "close_after",
+        )
     out = Path(screenshot)
     if out.suffix.lower() != ".png":
         raise TensegrityError(f"screenshot {str(out)!r} must end in .png")
@@ -78,19 +90,25 @@ def check_options(close_after: float | None, screenshot) -> Path | None:
 def check_display() -> None:
     """Raise a one-line error unless a window can be opened (a display and GLFW)."""
     if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
-        raise TensegrityError("no display to open the viewer on: DISPLAY is not set (on a headless machine run "
-                              "it under Xvfb: xvfb-run tensegrity-mj view ...)")
+        raise TensegrityError(
+            "no display to open the viewer on: DISPLAY is not set (on a headless machine run "
+            "it under Xvfb: xvfb-run tensegrity-mj view ...)"
+        )
     try:
         import glfw
     except Exception as exc:  # ImportError, or no GLFW shared library
         raise TensegrityError(f"the viewer needs GLFW: {exc}") from None
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # glfw reports its errors as warnings: we say it in one line
+        warnings.simplefilter(
+            "ignore"
+        )  # glfw reports its errors as warnings: we say it in one line
         ok = glfw.init()
     if not ok:
         where = os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
-        raise TensegrityError(f"cannot open a window on display {where!r} (GLFW could not initialise: is the X "
-                              "server running?)")
+        raise TensegrityError(
+            f"cannot open a window on display {where!r} (GLFW could not initialise: is the X "
+            "server running?)"
+        )
 
 
 # ------------------------------------------------------------------------------------ what is shown
@@ -106,7 +124,8 @@ class _Show:
         """Bring model and data to simulated time ``t`` (called under the viewer's lock)."""
 
     def cues(self) -> str:
-        """Extra lines for the overlay at the time shown (a fly run's specific force at the head)."""
+        """Extra lines for the overlay at the time shown (a fly run's specific force at the
+        head)."""
         return ""
 
 
@@ -116,9 +135,11 @@ class _Still(_Show):
 
 
 class _Replay(_Show):
-    """A recorded run (``simulate``'s or ``fly``'s): state, rest lengths and spring rates of the step in force at t.
+    """A recorded run (``simulate``'s or ``fly``'s): state, rest lengths and spring rates of the
+    step in force at t.
 
-    A fly run also shows, beside the time, the specific force at the pilot's head then: aircraft vs simulator.
+    A fly run also shows, beside the time, the specific force at the pilot's head then: aircraft vs
+    simulator.
     """
 
     def __init__(self, path):
@@ -131,7 +152,9 @@ class _Replay(_Show):
         data = run.arrays
         self.model = generate(run.design).scene_spec().compile()  # the scene, derived with MjSpec
         self.data = mujoco.MjData(self.model)
-        ok = np.all(np.isfinite(data["q"]), axis=1) & np.all(np.isfinite(data["rest_lengths"]), axis=1)
+        ok = np.all(np.isfinite(data["q"]), axis=1) & np.all(
+            np.isfinite(data["rest_lengths"]), axis=1
+        )
         if not ok.any():
             raise TensegrityError(f"run file {str(path)!r} recorded no finite state to replay")
         last = int(np.nonzero(ok)[0][-1])
@@ -141,8 +164,11 @@ class _Replay(_Show):
         self.duration = float(self.t[-1])
         self.title = f"{run.title} replay"
         self._spring = self.model.tendon_lengthspring.copy()
-        self._cues = (data["sample_t"] - data["t"][0], data["aircraft_stimulus"], data["simulator_stimulus"]) \
-            if run.is_fly else None
+        self._cues = (
+            (data["sample_t"] - data["t"][0], data["aircraft_stimulus"], data["simulator_stimulus"])
+            if run.is_fly
+            else None
+        )
 
     def index(self, t: float) -> int:
         return int(np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, len(self.t) - 1))
@@ -153,13 +179,16 @@ class _Replay(_Show):
         pose_scene(self.model, self.data, self.q[i], self.rest[i], self.k, self.shown, self._spring)
 
     def cues(self) -> str:
-        """A fly run's specific force at the head at the time shown (aircraft vs simulator), else nothing."""
+        """A fly run's specific force at the head at the time shown (aircraft vs simulator), else
+        nothing."""
         if self._cues is None:
             return ""
         t, air, sim = self._cues
         k = int(np.clip(np.searchsorted(t, self.shown, side="right") - 1, 0, len(t) - 1))
-        return "\n" + "\n".join(f"f_{a} aircraft {air[k, j]:+6.2f}  simulator {sim[k, j]:+6.2f} m/s2"
-                                 for j, a in enumerate("xyz"))
+        return "\n" + "\n".join(
+            f"f_{a} aircraft {air[k, j]:+6.2f}  simulator {sim[k, j]:+6.2f} m/s2"
+            for j, a in enumerate("xyz")
+        )
 
 
 def pose_scene(model, data, q, rest_lengths, stiffness: float, t: float, spring=None) -> None:
@@ -194,11 +223,17 @@ class _Live(_Show):
         s = prepare_run(scenario, design=design, duration=duration, active=active)
         self.setup, self.plant = s, s.plant
         self.model, self.data = s.plant.model, s.plant.data
-        # the plant's model has no scene lights: brighten its headlight (visual only) as the scene does
+        # the plant's model has no scene lights: brighten its headlight (visual only) as the scene
+        # does
         self.model.vis.headlight.ambient[:] = 0.3
         self.model.vis.headlight.diffuse[:] = 0.6
-        self.stepper = Stepper([s.plant], s.paper_controller(), [s.domain], bar_diameter=2 * s.nominal.bar_radius,
-                               keep=LIVE_ROWS)
+        self.stepper = Stepper(
+            [s.plant],
+            s.paper_controller(),
+            [s.domain],
+            bar_diameter=2 * s.nominal.bar_radius,
+            keep=LIVE_ROWS,
+        )
         self.stepper.reset()
         self.n = len(s.desired[0])
         self.i = 0
@@ -227,7 +262,9 @@ def _still(path) -> _Still:
     from .inputs import load_model
 
     model = load_model(path)  # one-line errors for a file that is not this project's model
-    if model.nlight == 0:  # a bare model (no scene): show it inside the standard scene (floor, sky, lights)
+    if (
+        model.nlight == 0
+    ):  # a bare model (no scene): show it inside the standard scene (floor, sky, lights)
         from ..model.scene import add_scene
 
         size = _SceneSize(bar_length=float(model.stat.extent) / 2, delta=math.radians(60.0))
@@ -240,8 +277,8 @@ def _still(path) -> _Still:
 
 @dataclasses.dataclass(frozen=True)
 class _SceneSize:
-    """What :func:`~tensegrity_mj.model.scene.add_scene` reads of a design: its size scale 2 l cos δ + l
-    (here δ = 60°, so the scale is 2 l = the model's extent)."""
+    """What :func:`~tensegrity_mj.model.scene.add_scene` reads of a design: its size scale 2 l cos
+    δ + l (here δ = 60°, so the scale is 2 l = the model's extent)."""
 
     bar_length: float
     delta: float
@@ -249,7 +286,8 @@ class _SceneSize:
 
 # ------------------------------------------------------------------------------------ the window
 def _set_camera(handle, show: _Show) -> dict:
-    """A free camera from the side of the cabin (as the videos), framing the structure in the 3-D view."""
+    """A free camera from the side of the cabin (as the videos), framing the structure in the 3-D
+    view."""
     import mujoco
 
     from ..model.mjcf import q_from_qpos
@@ -260,8 +298,12 @@ def _set_camera(handle, show: _Show) -> dict:
     vp = handle.viewport
     aspect = vp.width / vp.height if vp is not None and vp.width > 0 and vp.height > 0 else 4 / 3
     lookat, dist = _auto_camera(show.model, data, [q], show.model.vis.global_.fovy, aspect)
-    camera = {"lookat": [float(x) for x in lookat], "distance": 1.1 * dist, "azimuth": side_azimuth(q[0]),
-              "elevation": -15.0}
+    camera = {
+        "lookat": [float(x) for x in lookat],
+        "distance": 1.1 * dist,
+        "azimuth": side_azimuth(q[0]),
+        "elevation": -15.0,
+    }
     with handle.lock():
         handle.cam.type = mujoco.mjtCamera.mjCAMERA_FREE
         handle.cam.lookat[:] = camera["lookat"]
@@ -270,8 +312,13 @@ def _set_camera(handle, show: _Show) -> dict:
     return camera
 
 
-def run_viewer(show: _Show, *, close_after: float | None = None, screenshot: Path | None = None,
-               ui: bool = True) -> dict:
+def run_viewer(
+    show: _Show,
+    *,
+    close_after: float | None = None,
+    screenshot: Path | None = None,
+    ui: bool = True,
+) -> dict:
     """Open the viewer on ``show`` and drive it until the window closes (or ``close_after`` s).
 
     Returns what happened: frames synced, simulated seconds shown, whether it was paused,
@@ -290,8 +337,9 @@ def run_viewer(show: _Show, *, close_after: float | None = None, screenshot: Pat
             clock.toggle()
 
     before = set(threading.enumerate())
-    handle = mujoco.viewer.launch_passive(show.model, show.data, key_callback=on_key, show_left_ui=ui,
-                                          show_right_ui=ui)
+    handle = mujoco.viewer.launch_passive(
+        show.model, show.data, key_callback=on_key, show_left_ui=ui, show_right_ui=ui
+    )
     ui_threads = [th for th in threading.enumerate() if th not in before]
     frames, camera, size = 0, None, None
     try:
@@ -305,10 +353,16 @@ def run_viewer(show: _Show, *, close_after: float | None = None, screenshot: Pat
             with handle.lock():
                 if show.duration:
                     show.advance(t)
-            handle.set_texts((mujoco.mjtFontScale.mjFONTSCALE_150, mujoco.mjtGridPos.mjGRID_BOTTOMLEFT,
-                              f"{show.title}\nt = {show.shown:5.2f} s" + (f" / {show.duration:.2f} s" if show.duration else "")
-                              + show.cues(),
-                              _status(show, clock.paused, t)))
+            handle.set_texts(
+                (
+                    mujoco.mjtFontScale.mjFONTSCALE_150,
+                    mujoco.mjtGridPos.mjGRID_BOTTOMLEFT,
+                    f"{show.title}\nt = {show.shown:5.2f} s"
+                    + (f" / {show.duration:.2f} s" if show.duration else "")
+                    + show.cues(),
+                    _status(show, clock.paused, t),
+                )
+            )
             handle.sync()
             frames += 1
             time.sleep(max(0.0, FRAME_S - (time.perf_counter() - now)))
@@ -320,15 +374,30 @@ def run_viewer(show: _Show, *, close_after: float | None = None, screenshot: Pat
         handle.close()
         for th in ui_threads:  # the window is torn down in its own thread: let it finish
             th.join(timeout=10.0)
-    return {"frames": frames, "shown_s": show.shown, "paused": clock.paused,
-            "screenshot": None if size is None else str(screenshot), "screenshot_size": size,
-            "stopped": show.stopped, "camera": camera, "qpos": [float(x) for x in show.data.qpos]}
+    return {
+        "frames": frames,
+        "shown_s": show.shown,
+        "paused": clock.paused,
+        "screenshot": None if size is None else str(screenshot),
+        "screenshot_size": size,
+        "stopped": show.stopped,
+        "camera": camera,
+        "qpos": [float(x) for x in show.data.qpos],
+    }
 
 
 def _status(show: _Show, paused: bool, t: float) -> str:
     if not show.duration:
         return "at rest"
-    state = "paused" if paused else f"stopped: {show.stopped}" if show.stopped else "done" if t >= show.duration else ""
+    state = (
+        "paused"
+        if paused
+        else f"stopped: {show.stopped}"
+        if show.stopped
+        else "done"
+        if t >= show.duration
+        else ""
+    )
     return state + "\n[space] pause"
 
 
@@ -352,9 +421,18 @@ class PlaybackClock:
         self.paused = not self.paused
 
 
-def view(target: str, *, design=None, duration: float | None = None, active=None, close_after: float | None = None,
-         screenshot=None, ui: bool = True) -> dict:
-    """Open the viewer on ``target`` (model .xml, run .npz or scenario name); see the module docstring."""
+def view(
+    target: str,
+    *,
+    design=None,
+    duration: float | None = None,
+    active=None,
+    close_after: float | None = None,
+    screenshot=None,
+    ui: bool = True,
+) -> dict:
+    """Open the viewer on ``target`` (model .xml, run .npz or scenario name); see the module
+    docstring."""
     from ..studies.experiments import DEFAULT_DURATION
 
     what = resolve(target)
@@ -390,7 +468,9 @@ def grab_window(handle, path: Path) -> tuple[int, int]:
     if box is not None:
         x, y, w, h = box
         vp = handle.viewport
-        if vp is not None and vp.width > 0 and vp.height > 0:  # viewport: framebuffer pixels from the bottom left
+        if (
+            vp is not None and vp.width > 0 and vp.height > 0
+        ):  # viewport: framebuffer pixels from the bottom left
             x, y, w, h = x + vp.left, y + h - vp.bottom - vp.height, vp.width, vp.height
         image = image.crop((x, y, x + w, y + h))
     with atomic_path(path) as tmp:
@@ -412,15 +492,30 @@ def window_box(display: str, title_prefix: str):
     x11.XOpenDisplay.argtypes = [ctypes.c_char_p]
     x11.XDefaultRootWindow.restype = ctypes.c_ulong
     x11.XDefaultRootWindow.argtypes = [ctypes.c_void_p]
-    x11.XQueryTree.argtypes = [ctypes.c_void_p, ctypes.c_ulong, ctypes.POINTER(ctypes.c_ulong),
-                               ctypes.POINTER(ctypes.c_ulong), ctypes.POINTER(ctypes.POINTER(ctypes.c_ulong)),
-                               ctypes.POINTER(ctypes.c_uint)]
+    x11.XQueryTree.argtypes = [
+        ctypes.c_void_p,
+        ctypes.c_ulong,
+        ctypes.POINTER(ctypes.c_ulong),
+        ctypes.POINTER(ctypes.c_ulong),
+        ctypes.POINTER(ctypes.POINTER(ctypes.c_ulong)),
+        ctypes.POINTER(ctypes.c_uint),
+    ]
     x11.XFetchName.argtypes = [ctypes.c_void_p, ctypes.c_ulong, ctypes.POINTER(ctypes.c_char_p)]
-    x11.XGetGeometry.argtypes = [ctypes.c_void_p, ctypes.c_ulong, ctypes.POINTER(ctypes.c_ulong)] + \
-        [ctypes.POINTER(ctypes.c_int)] * 2 + [ctypes.POINTER(ctypes.c_uint)] * 4
-    x11.XTranslateCoordinates.argtypes = [ctypes.c_void_p, ctypes.c_ulong, ctypes.c_ulong, ctypes.c_int, ctypes.c_int,
-                                          ctypes.POINTER(ctypes.c_int), ctypes.POINTER(ctypes.c_int),
-                                          ctypes.POINTER(ctypes.c_ulong)]
+    x11.XGetGeometry.argtypes = (
+        [ctypes.c_void_p, ctypes.c_ulong, ctypes.POINTER(ctypes.c_ulong)]
+        + [ctypes.POINTER(ctypes.c_int)] * 2
+        + [ctypes.POINTER(ctypes.c_uint)] * 4
+    )
+    x11.XTranslateCoordinates.argtypes = [
+        ctypes.c_void_p,
+        ctypes.c_ulong,
+        ctypes.c_ulong,
+        ctypes.c_int,
+        ctypes.c_int,
+        ctypes.POINTER(ctypes.c_int),
+        ctypes.POINTER(ctypes.c_int),
+        ctypes.POINTER(ctypes.c_ulong),
+    ]
     x11.XFree.argtypes = [ctypes.c_void_p]
     x11.XCloseDisplay.argtypes = [ctypes.c_void_p]
     dpy = x11.XOpenDisplay(display.encode())
@@ -439,13 +534,34 @@ def window_box(display: str, title_prefix: str):
                     r, c = ctypes.c_ulong(), ctypes.c_ulong()
                     gx, gy, sx, sy = (ctypes.c_int() for _ in range(4))
                     w, h, b, d = (ctypes.c_uint() for _ in range(4))
-                    x11.XGetGeometry(dpy, win, ctypes.byref(r), ctypes.byref(gx), ctypes.byref(gy), ctypes.byref(w),
-                                     ctypes.byref(h), ctypes.byref(b), ctypes.byref(d))
-                    x11.XTranslateCoordinates(dpy, win, root, 0, 0, ctypes.byref(sx), ctypes.byref(sy), ctypes.byref(c))
+                    x11.XGetGeometry(
+                        dpy,
+                        win,
+                        ctypes.byref(r),
+                        ctypes.byref(gx),
+                        ctypes.byref(gy),
+                        ctypes.byref(w),
+                        ctypes.byref(h),
+                        ctypes.byref(b),
+                        ctypes.byref(d),
+                    )
+                    x11.XTranslateCoordinates(
+                        dpy, win, root, 0, 0, ctypes.byref(sx), ctypes.byref(sy), ctypes.byref(c)
+                    )
                     return sx.value, sy.value, w.value, h.value
-            parent, children, n = ctypes.c_ulong(), ctypes.POINTER(ctypes.c_ulong)(), ctypes.c_uint()
-            if x11.XQueryTree(dpy, win, ctypes.byref(r := ctypes.c_ulong()), ctypes.byref(parent),
-                              ctypes.byref(children), ctypes.byref(n)):
+            parent, children, n = (
+                ctypes.c_ulong(),
+                ctypes.POINTER(ctypes.c_ulong)(),
+                ctypes.c_uint(),
+            )
+            if x11.XQueryTree(
+                dpy,
+                win,
+                ctypes.byref(r := ctypes.c_ulong()),
+                ctypes.byref(parent),
+                ctypes.byref(children),
+                ctypes.byref(n),
+            ):
                 stack.extend(children[i] for i in range(n.value))
                 if children:
                     x11.XFree(children)

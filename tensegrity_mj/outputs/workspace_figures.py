@@ -29,9 +29,15 @@ def _axis_label(axis: int) -> str:
 
 
 def _scheme_title(active) -> str:
-    return "all twelve active" if len(active) == 12 else (
-        "the paper's six (saddles), diagonals passive" if tuple(active) == PAPER_SIX
-        else f"active {','.join(map(str, active))}")
+    return (
+        "all twelve active"
+        if len(active) == 12
+        else (
+            "the paper's six (saddles), diagonals passive"
+            if tuple(active) == PAPER_SIX
+            else f"active {','.join(map(str, active))}"
+        )
+    )
 
 
 def _panel(ax, sl, active, volume, domain) -> None:
@@ -40,8 +46,14 @@ def _panel(ax, sl, active, volume, domain) -> None:
     a, b = sl.axis_a, sl.axis_b
     cmap = ListedColormap(COLOURS)
     norm = BoundaryNorm(np.arange(len(COLOURS) + 1) - 0.5, len(COLOURS))
-    ax.pcolormesh(sl.values_a * _scale(a), sl.values_b * _scale(b), sl.codes, cmap=cmap, norm=norm,
-                  shading="nearest")
+    ax.pcolormesh(
+        sl.values_a * _scale(a),
+        sl.values_b * _scale(b),
+        sl.codes,
+        cmap=cmap,
+        norm=norm,
+        shading="nearest",
+    )
     da, db = domain[a] * _scale(a), domain[b] * _scale(b)
     ax.plot([-da, da, da, -da, -da], [-db, -db, db, db, -db], "k--", lw=0.8)
     ax.plot([0], [0], "k+", ms=8)
@@ -49,16 +61,24 @@ def _panel(ax, sl, active, volume, domain) -> None:
     ax.set_ylabel(_axis_label(b))
     share = float(np.mean(sl.codes == FEASIBLE))
     vol = "" if volume is None else f" ({volume.volume_m3:.3g} m³ reachable at q_g's orientation)"
-    ax.set_title(f"{_scheme_title(active)}{vol}\n{sl.name}: {100 * share:.0f} % of the panel "
-                 "feasible", fontsize=8)
+    ax.set_title(
+        f"{_scheme_title(active)}{vol}\n{sl.name}: {100 * share:.0f} % of the panel feasible",
+        fontsize=8,
+    )
 
 
 def _legend(fig) -> None:
     from matplotlib.patches import Patch
 
     used = range(len(BINDING_NAMES) - 1)  # every code but the unnamed 'tension bounds'
-    fig.legend([Patch(color=COLOURS[c]) for c in used], [BINDING_NAMES[c] for c in used],
-               loc="lower center", ncol=len(used), fontsize=7, frameon=False)
+    fig.legend(
+        [Patch(color=COLOURS[c]) for c in used],
+        [BINDING_NAMES[c] for c in used],
+        loc="lower center",
+        ncol=len(used),
+        fontsize=7,
+        frameon=False,
+    )
 
 
 def workspace_figures(report, out_dir, *, command=None) -> list:
@@ -72,11 +92,11 @@ def workspace_figures(report, out_dir, *, command=None) -> list:
     six_first = [report.chosen, report.compared] if six_chosen else [report.compared, report.chosen]
     groups = (report.slices[:3], report.slices[3:4], report.slices[4:5])
     written = []
-    for path, group in zip(paths, groups):
+    for path, group in zip(paths, groups, strict=False):
         fig = Figure(figsize=(10, 3.6 * len(group) + 0.6), layout="constrained")
         axes = np.atleast_2d(fig.subplots(len(group), 2, squeeze=False))
-        for row, pair in zip(axes, group):
-            for ax, sl, scheme in zip(row, pair, six_first):
+        for row, pair in zip(axes, group, strict=False):
+            for ax, sl, scheme in zip(row, pair, six_first, strict=False):
                 _panel(ax, sl, scheme.settings.active, scheme.volume, report.domain_half_widths)
         _legend(fig)
         fig.get_layout_engine().set(rect=(0, 0.05, 1, 0.95))

@@ -44,8 +44,17 @@ class AnalyticPlant:
     name = "analytic"
     precision = "float64"
 
-    def __init__(self, design, *, variant: str = "rigid", dt: float | None = None, integrator: str | None = None,
-                 rtol: float = RTOL, atol: float = ATOL, use_compiled: bool | None = None):
+    def __init__(
+        self,
+        design,
+        *,
+        variant: str = "rigid",
+        dt: float | None = None,
+        integrator: str | None = None,
+        rtol: float = RTOL,
+        atol: float = ATOL,
+        use_compiled: bool | None = None,
+    ):
         self.design = design
         self.variant = variant
         self.model = AnalyticModel(design, variant)
@@ -54,8 +63,15 @@ class AnalyticPlant:
             raise TensegrityError(f"timestep must be positive and finite (s), got {dt!r}")
         self.integrator = integrator or INTEGRATORS[0]
         if self.integrator not in INTEGRATORS:
-            raise TensegrityError(f"unknown integrator {integrator!r} for analytic: choose one of {', '.join(INTEGRATORS)}")
-        self.compiled = compiled.AVAILABLE if use_compiled is None else bool(use_compiled and compiled.AVAILABLE)
+            raise TensegrityError(
+                f"unknown integrator {integrator!r} for "
+                f"analytic: choose one of {', '.join(INTEGRATORS)}"
+            )
+        self.compiled = (
+            compiled.AVAILABLE
+            if use_compiled is None
+            else bool(use_compiled and compiled.AVAILABLE)
+        )
         self._consts = compiled.pack(design, variant)
         self.rtol, self.atol = rtol, atol
         self._eq: np.ndarray | None = None
@@ -112,7 +128,9 @@ class AnalyticPlant:
     def _rhs(self, _t, y):
         if self.compiled:
             return compiled.rhs(y, self.rest, self.rate, self._consts, np.empty(12))
-        return np.concatenate([y[6:], self.model.qdd(y[:6], y[6:], rest_lengths=self.rest, stiffness=self.k)])
+        return np.concatenate(
+            [y[6:], self.model.qdd(y[:6], y[6:], rest_lengths=self.rest, stiffness=self.k)]
+        )
 
     def step(self) -> None:
         t0 = self.time
@@ -123,7 +141,14 @@ class AnalyticPlant:
                 self._y = _rk4_numpy(self._rhs, self._y, self.dt)
             ok, message = bool(np.all(np.isfinite(self._y))), NON_FINITE
         else:
-            sol = solve_ivp(self._rhs, (t0, t0 + self.dt), self._y, method="DOP853", rtol=self.rtol, atol=self.atol)
+            sol = solve_ivp(
+                self._rhs,
+                (t0, t0 + self.dt),
+                self._y,
+                method="DOP853",
+                rtol=self.rtol,
+                atol=self.atol,
+            )
             ok, message = sol.success and bool(np.all(np.isfinite(sol.y[:, -1]))), sol.message
             if ok:
                 self._y = sol.y[:, -1].copy()
@@ -132,10 +157,13 @@ class AnalyticPlant:
         self._steps += 1
 
     def native(self) -> CompiledState:
-        """What the compiled closed loop (:mod:`tensegrity_mj.compiled.fast_path`) flies: a copy of the
-        state, the kernels' constants and the tendons held now (needs ``compiled``)."""
+        """What the compiled closed loop (:mod:`tensegrity_mj.compiled.fast_path`) flies: a copy of
+        the state, the kernels' constants and the tendons held now (needs ``compiled``)."""
         if not self.compiled:
-            raise TensegrityError("the analytic plant's compiled state needs numba (pip install 'tensegrity-mj[perf]')")
+            raise TensegrityError(
+                "the analytic plant's compiled state needs "
+                "numba (pip install 'tensegrity-mj[perf]')"
+            )
         return CompiledState(self._y.copy(), self._consts, np.concatenate([self.rest, self.rate]))
 
     def adopt(self, y, steps: int, rest_lengths, spring_rates) -> None:
@@ -150,7 +178,9 @@ class AnalyticPlant:
         return self._rhs(0.0, self._y)[6:].copy()
 
     def energy(self) -> float:
-        return float(self.model.energy(self._y[:6], self._y[6:], rest_lengths=self.rest, stiffness=self.k))
+        return float(
+            self.model.energy(self._y[:6], self._y[6:], rest_lengths=self.rest, stiffness=self.k)
+        )
 
 
 @dataclasses.dataclass
@@ -163,8 +193,11 @@ class CompiledState:
 
 
 def integration_failure(t0: float, message: str) -> SimulationError:
-    """The error of a step from ``t0`` that failed (one wording for the plant and the compiled loop)."""
-    return SimulationError(f"analytic integration failed in the step from t = {t0:.6g} s: {message}")
+    """The error of a step from ``t0`` that failed (one wording for the plant and the compiled
+    loop)."""
+    return SimulationError(
+        f"analytic integration failed in the step from t = {t0:.6g} s: {message}"
+    )
 
 
 #: why a compiled RK4 step fails: the state left the floating-point numbers
@@ -172,7 +205,8 @@ NON_FINITE = "non-finite state"
 
 
 def _rk4_numpy(rhs, y, dt):
-    """One classical RK4 step of ``rhs`` (the numpy fallback of :func:`analytic.compiled.rk4_steps`)."""
+    """One classical RK4 step of ``rhs`` (the numpy fallback of
+    :func:`analytic.compiled.rk4_steps`)."""
     k1 = rhs(0.0, y)
     k2 = rhs(0.0, y + 0.5 * dt * k1)
     k3 = rhs(0.0, y + 0.5 * dt * k2)
@@ -180,9 +214,16 @@ def _rk4_numpy(rhs, y, dt):
     return y + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
-def realtime_factor(design=None, *, integrator: str = "rk4", duration: float = 2.0, dt: float = DEFAULT_DT,
-                    read: bool = True) -> dict:
-    """Simulated seconds per wall-clock second of the analytic plant (the figure for ``make bench``).
+def realtime_factor(
+    design=None,
+    *,
+    integrator: str = "rk4",
+    duration: float = 2.0,
+    dt: float = DEFAULT_DT,
+    read: bool = True,
+) -> dict:
+    """Simulated seconds per wall-clock second of the analytic plant (the figure for
+    ``make bench``).
 
     Steps the free response from the equilibrium with a small kick (what the validation cases
     do), reading the plant every step when ``read`` (what the closed loop does). The first
@@ -204,5 +245,11 @@ def realtime_factor(design=None, *, integrator: str = "rk4", duration: float = 2
         if read:
             plant.read()
     wall = time.perf_counter() - start
-    return {"analytic_realtime_factor": steps * dt / wall, "integrator": integrator, "compiled": plant.compiled,
-            "dt": dt, "steps": steps, "wall_s": wall}
+    return {
+        "analytic_realtime_factor": steps * dt / wall,
+        "integrator": integrator,
+        "compiled": plant.compiled,
+        "dt": dt,
+        "steps": steps,
+        "wall_s": wall,
+    }

@@ -57,7 +57,8 @@ class Plant(Protocol):
         """Set the state (paper coordinates), time 0, tendons back to the prestress rest lengths."""
 
     def reset_equilibrium(self) -> None:
-        """At rest in this plant's own equilibrium under gravity (prestress rest lengths), time 0."""
+        """At rest in this plant's own equilibrium under gravity (prestress rest lengths),
+        time 0."""
 
     def read(self) -> PlantReadings:
         """Readings at the current state."""

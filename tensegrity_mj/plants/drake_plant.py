@@ -43,8 +43,11 @@ from .base import PlantReadings
 
 DEFAULT_DT = 1e-3  #: s, the generated MuJoCo model's control period for the paper's design
 INTEGRATORS = ("runge_kutta3", "runge_kutta2", "runge_kutta5", "semi_explicit_euler")
-ACCURACY = 1e-8  #: target accuracy of the error-controlled runge_kutta3 (Drake's relative local error)
-#: the root of Drake's accelerations stops at its rounding floor; accept ‖v̇‖∞ below this (m/s², rad/s²)
+ACCURACY = (
+    1e-8  #: target accuracy of the error-controlled runge_kutta3 (Drake's relative local error)
+)
+#: the root of Drake's accelerations stops at its rounding floor; accept ‖v̇‖∞ below this (m/s²,
+#: rad/s²)
 EQUILIBRIUM_TOL = 1e-9
 
 
@@ -56,15 +59,24 @@ class TendonForces(LeafSystem):
         self.tendons = rc.CabinTendons(design)
         self._body = body_index
         rest = design.prestress.rest_lengths
-        self.poses = self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()]))
-        self.parameter = self.DeclareNumericParameter(BasicVector(np.concatenate([rest, design.stiffness / rest])))
-        self.DeclareAbstractOutputPort("spatial_force", lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
-                                       self._calc)
+        self.poses = self.DeclareAbstractInputPort(
+            "body_poses", AbstractValue.Make([RigidTransform()])
+        )
+        self.parameter = self.DeclareNumericParameter(
+            BasicVector(np.concatenate([rest, design.stiffness / rest]))
+        )
+        self.DeclareAbstractOutputPort(
+            "spatial_force",
+            lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
+            self._calc,
+        )
 
     def _calc(self, context, output) -> None:
         pose = self.poses.Eval(context)[int(self._body)]
         values = context.get_numeric_parameter(self.parameter).value()
-        force, torque, _ = self.tendons.wrench(pose.rotation().matrix(), pose.translation(), values[:12], values[12:])
+        force, torque, _ = self.tendons.wrench(
+            pose.rotation().matrix(), pose.translation(), values[:12], values[12:]
+        )
         applied = ExternallyAppliedSpatialForce()
         applied.body_index = self._body
         applied.p_BoBq_B = np.zeros(3)
@@ -78,12 +90,22 @@ class DrakePlant:
     name = "drake"
     precision = "float64"
 
-    def __init__(self, design, *, dt: float | None = None, integrator: str | None = None, accuracy: float = ACCURACY):
+    def __init__(
+        self,
+        design,
+        *,
+        dt: float | None = None,
+        integrator: str | None = None,
+        accuracy: float = ACCURACY,
+    ):
         self.design = design
         self.dt = DEFAULT_DT if dt is None else positive("timestep", dt, "s")
         self.integrator = integrator or INTEGRATORS[0]
         if self.integrator not in INTEGRATORS:
-            raise TensegrityError(f"unknown integrator {integrator!r} for drake: choose one of {', '.join(INTEGRATORS)}")
+            raise TensegrityError(
+                f"unknown integrator {integrator!r} for "
+                f"drake: choose one of {', '.join(INTEGRATORS)}"
+            )
         self.accuracy = float(accuracy)
         self._build(design)
         self.tendons = self._forces.tendons
@@ -96,7 +118,9 @@ class DrakePlant:
         builder = DiagramBuilder()
         plant = MultibodyPlant(0.0)  # time_step 0: a continuous plant
         builder.AddSystem(plant)
-        inertia = SpatialInertia(design.mass, np.zeros(3), UnitInertia(*(np.asarray(design.inertia) / design.mass)))
+        inertia = SpatialInertia(
+            design.mass, np.zeros(3), UnitInertia(*(np.asarray(design.inertia) / design.mass))
+        )
         self._body = plant.AddRigidBody("cabin", inertia)
         plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, -design.gravity])
         plant.Finalize()
@@ -123,8 +147,12 @@ class DrakePlant:
         rot, pos = rc.pose_from_q(q)
         velocity, omega_body = rc.velocities(q, qd)
         self._root.SetTime(0.0)
-        self._plant.SetFreeBodyPose(self._context, self._body, RigidTransform(RotationMatrix(rot), pos))
-        self._plant.SetFreeBodySpatialVelocity(self._context, self._body, SpatialVelocity(rot @ omega_body, velocity))
+        self._plant.SetFreeBodyPose(
+            self._context, self._body, RigidTransform(RotationMatrix(rot), pos)
+        )
+        self._plant.SetFreeBodySpatialVelocity(
+            self._context, self._body, SpatialVelocity(rot @ omega_body, velocity)
+        )
         rest = self.design.prestress.rest_lengths
         self.set_tendons(rest, self.design.stiffness / rest)
         self._psi_ref = float(q[0])
@@ -132,12 +160,14 @@ class DrakePlant:
         self._simulator.Initialize()
 
     def reset_equilibrium(self) -> None:
-        """At rest in Drake's own equilibrium: the root of its accelerations v̇(q, 0), from the analytic one."""
+        """At rest in Drake's own equilibrium: the root of its accelerations v̇(q, 0), from the
+        analytic one."""
         if self._equilibrium is None:
             from analytic.statics import equilibrium
 
-            self._equilibrium = rc.solve_equilibrium(self._rest_acceleration, equilibrium(self.design).q,
-                                                      tol=EQUILIBRIUM_TOL)
+            self._equilibrium = rc.solve_equilibrium(
+                self._rest_acceleration, equilibrium(self.design).q, tol=EQUILIBRIUM_TOL
+            )
         self.reset(self._equilibrium, np.zeros(6))
 
     def _rest_acceleration(self, q) -> np.ndarray:
@@ -152,23 +182,39 @@ class DrakePlant:
         pose = self._plant.GetFreeBodyPose(self._context, self._body)
         rot, pos = pose.rotation().matrix(), pose.translation()
         vel = self._plant.EvalBodySpatialVelocityInWorld(self._context, self._body)
-        state = rc.state_of(pos, pose.rotation().ToQuaternion().wxyz(), vel.translational(), rot.T @ vel.rotational(),
-                            self._psi_ref)
+        state = rc.state_of(
+            pos,
+            pose.rotation().ToQuaternion().wxyz(),
+            vel.translational(),
+            rot.T @ vel.rotational(),
+            self._psi_ref,
+        )
         self._psi_ref = float(state.q[0])
         return state, rot, pos
 
     def read(self) -> PlantReadings:
         state, rot, pos = self._state()
         _, _, lengths = self.tendons.geometry(rot, pos)
-        return PlantReadings(state.q.copy(), state.qd.copy(), lengths, self.jacobian(state, rot, pos),
-                             self.tendons.bars(rot, pos))
+        return PlantReadings(
+            state.q.copy(),
+            state.qd.copy(),
+            lengths,
+            self.jacobian(state, rot, pos),
+            self.tendons.bars(rot, pos),
+        )
 
     def jacobian(self, state, rot, pos) -> np.ndarray:
-        """A = ∂l/∂q from Drake's node Jacobian J_v (∂ẋ_n/∂v, v = [ω_e, v_e]): ∂l/∂v = u_nᵀ J_v,n, and
-        ∂l/∂ω_s = (∂l/∂ω_e) R, mapped to q by the one conversion."""
+        """A = ∂l/∂q from Drake's node Jacobian J_v (∂ẋ_n/∂v, v = [ω_e, v_e]): ∂l/∂v = u_nᵀ J_v,n,
+        and ∂l/∂ω_s = (∂l/∂ω_e) R, mapped to q by the one conversion."""
         plant = self._plant
-        jv = plant.CalcJacobianTranslationalVelocity(self._context, JacobianWrtVariable.kV, self._body.body_frame(),
-                                                     self.tendons.body_points.T, plant.world_frame(), plant.world_frame())
+        jv = plant.CalcJacobianTranslationalVelocity(
+            self._context,
+            JacobianWrtVariable.kV,
+            self._body.body_frame(),
+            self.tendons.body_points.T,
+            plant.world_frame(),
+            plant.world_frame(),
+        )
         _, r, lengths = self.tendons.geometry(rot, pos)
         u = r / lengths[:, None]
         dl_dv = np.einsum("ni,nij->nj", u, jv.reshape(12, 3, 6))  # (12, 6): [∂l/∂ω_e, ∂l/∂v_e]
@@ -176,18 +222,26 @@ class DrakePlant:
 
     # -- actuation and stepping ------------------------------------------------------------
     def set_tendons(self, rest_lengths, spring_rates) -> None:
-        values = np.concatenate([np.asarray(rest_lengths, dtype=float), np.asarray(spring_rates, dtype=float)])
-        self._force_context.get_mutable_numeric_parameter(self._forces.parameter).SetFromVector(values)
+        values = np.concatenate(
+            [np.asarray(rest_lengths, dtype=float), np.asarray(spring_rates, dtype=float)]
+        )
+        self._force_context.get_mutable_numeric_parameter(self._forces.parameter).SetFromVector(
+            values
+        )
 
     def step(self) -> None:
         t_end = (self._steps + 1) * self.dt
         try:
             self._simulator.AdvanceTo(t_end)
         except RuntimeError as exc:
-            raise SimulationError(f"Drake failed in the step ending at t = {t_end:.6g} s ({exc})") from None
+            raise SimulationError(
+                f"Drake failed in the step ending at t = {t_end:.6g} s ({exc})"
+            ) from None
         x = self._context.get_continuous_state_vector().CopyToVector()
         if not np.all(np.isfinite(x)):
-            raise SimulationError(f"Drake diverged in the step ending at t = {t_end:.6g} s (non-finite state)")
+            raise SimulationError(
+                f"Drake diverged in the step ending at t = {t_end:.6g} s (non-finite state)"
+            )
         self._steps += 1
 
     def _vdot(self) -> np.ndarray:
@@ -200,12 +254,16 @@ class DrakePlant:
         return rc.acceleration_of(state, vdot[3:], rot.T @ vdot[:3])
 
     def energy(self) -> float:
-        """Drake's kinetic and gravitational energy plus the tendons' elastic energy (project's law)."""
+        """Drake's kinetic and gravitational energy plus the tendons' elastic energy (project's
+        law)."""
         rot, pos = self._pose()
         _, _, lengths = self.tendons.geometry(rot, pos)
         values = self._force_context.get_numeric_parameter(self._forces.parameter).value()
-        return float(self._plant.EvalKineticEnergy(self._context) + self._plant.EvalPotentialEnergy(self._context)
-                     + self.tendons.elastic_energy(lengths, values[:12], values[12:]))
+        return float(
+            self._plant.EvalKineticEnergy(self._context)
+            + self._plant.EvalPotentialEnergy(self._context)
+            + self.tendons.elastic_energy(lengths, values[:12], values[12:])
+        )
 
     @property
     def time(self) -> float:
@@ -213,5 +271,6 @@ class DrakePlant:
 
     @property
     def derivative_evaluations(self) -> int:
-        """Drake's count of time-derivative evaluations since the last reset (the cost of error control)."""
+        """Drake's count of time-derivative evaluations since the last reset (the cost of error
+        control)."""
         return int(self._integ.get_num_derivative_evaluations())

@@ -47,18 +47,33 @@ class PybulletPlant:
         self.dt = DEFAULT_DT if dt is None else positive("timestep", dt, "s")
         self.integrator = integrator or INTEGRATORS[0]
         if self.integrator not in INTEGRATORS:
-            raise TensegrityError(f"unknown integrator {integrator!r} for pybullet: choose one of {', '.join(INTEGRATORS)}")
+            raise TensegrityError(
+                f"unknown integrator {integrator!r} for "
+                f"pybullet: choose one of {', '.join(INTEGRATORS)}"
+            )
         self.tendons = rc.CabinTendons(design)
         self._inertia = np.asarray(design.inertia, dtype=float)
         self._weight = np.array([0.0, 0.0, -design.mass * design.gravity])
         self._client = pybullet.connect(pybullet.DIRECT)
         cid = self._client
         pybullet.setGravity(0.0, 0.0, -design.gravity, physicsClientId=cid)
-        pybullet.setPhysicsEngineParameter(fixedTimeStep=self.dt, numSubSteps=0, physicsClientId=cid)
-        self._body = pybullet.createMultiBody(baseMass=design.mass, baseCollisionShapeIndex=-1, baseVisualShapeIndex=-1,
-                                              physicsClientId=cid)
-        pybullet.changeDynamics(self._body, -1, localInertiaDiagonal=self._inertia.tolist(), linearDamping=0.0,
-                                angularDamping=0.0, physicsClientId=cid)
+        pybullet.setPhysicsEngineParameter(
+            fixedTimeStep=self.dt, numSubSteps=0, physicsClientId=cid
+        )
+        self._body = pybullet.createMultiBody(
+            baseMass=design.mass,
+            baseCollisionShapeIndex=-1,
+            baseVisualShapeIndex=-1,
+            physicsClientId=cid,
+        )
+        pybullet.changeDynamics(
+            self._body,
+            -1,
+            localInertiaDiagonal=self._inertia.tolist(),
+            linearDamping=0.0,
+            angularDamping=0.0,
+            physicsClientId=cid,
+        )
         self._psi_ref = float(design.prestress.q0[0])
         self._steps = 0
         self._equilibrium: np.ndarray | None = None
@@ -82,15 +97,20 @@ class PybulletPlant:
         rot, _ = rc.pose_from_q(q)
         w, x, y, z = rc.quat_from_q(q)
         velocity, omega_body = rc.velocities(q, qd)
-        pybullet.resetBasePositionAndOrientation(self._body, q[3:6].tolist(), [x, y, z, w], physicsClientId=self._client)
-        pybullet.resetBaseVelocity(self._body, velocity.tolist(), (rot @ omega_body).tolist(), physicsClientId=self._client)
+        pybullet.resetBasePositionAndOrientation(
+            self._body, q[3:6].tolist(), [x, y, z, w], physicsClientId=self._client
+        )
+        pybullet.resetBaseVelocity(
+            self._body, velocity.tolist(), (rot @ omega_body).tolist(), physicsClientId=self._client
+        )
         rest = self.design.prestress.rest_lengths
         self.set_tendons(rest, self.design.stiffness / rest)
         self._psi_ref = float(q[0])
         self._steps = 0
 
     def reset_equilibrium(self) -> None:
-        """At rest where the project's tendon wrench balances Bullet's gravity (a root, from the analytic one).
+        """At rest where the project's tendon wrench balances Bullet's gravity (a root, from the
+        analytic one).
 
         Bullet contributes only the weight M_t g to the statics, so this equilibrium is the
         Design geometry's; it is what Bullet's dynamics start from.
@@ -98,7 +118,9 @@ class PybulletPlant:
         if self._equilibrium is None:
             from analytic.statics import equilibrium
 
-            self._equilibrium = rc.solve_equilibrium(self._net_wrench, equilibrium(self.design).q, tol=EQUILIBRIUM_TOL)
+            self._equilibrium = rc.solve_equilibrium(
+                self._net_wrench, equilibrium(self.design).q, tol=EQUILIBRIUM_TOL
+            )
         self.reset(self._equilibrium, np.zeros(6))
 
     def _net_wrench(self, q) -> np.ndarray:
@@ -107,9 +129,12 @@ class PybulletPlant:
         return np.concatenate([torque, force + self._weight])
 
     def _pose(self):
-        """(R, p, quaternion [w x y z]) of Bullet's base (R by Bullet's own getMatrixFromQuaternion)."""
+        """(R, p, quaternion [w x y z]) of Bullet's base (R by Bullet's own
+        getMatrixFromQuaternion)."""
         pos, orn = pybullet.getBasePositionAndOrientation(self._body, physicsClientId=self._client)
-        rot = np.array(pybullet.getMatrixFromQuaternion(orn, physicsClientId=self._client)).reshape(3, 3)
+        rot = np.array(pybullet.getMatrixFromQuaternion(orn, physicsClientId=self._client)).reshape(
+            3, 3
+        )
         x, y, z, w = orn
         return rot, np.array(pos), np.array([w, x, y, z])
 
@@ -124,8 +149,13 @@ class PybulletPlant:
     def read(self) -> PlantReadings:
         state, rot, pos, _ = self._state()
         _, _, lengths = self.tendons.geometry(rot, pos)
-        return PlantReadings(state.q.copy(), state.qd.copy(), lengths, self.tendons.jacobian(state, rot, pos),
-                             self.tendons.bars(rot, pos))
+        return PlantReadings(
+            state.q.copy(),
+            state.qd.copy(),
+            lengths,
+            self.tendons.jacobian(state, rot, pos),
+            self.tendons.bars(rot, pos),
+        )
 
     # -- actuation and stepping ------------------------------------------------------------
     def set_tendons(self, rest_lengths, spring_rates) -> None:
@@ -136,13 +166,19 @@ class PybulletPlant:
         cid = self._client
         rot, pos, _ = self._pose()
         force, torque, _ = self.tendons.wrench(rot, pos, self._rest, self._rates)
-        pybullet.applyExternalForce(self._body, -1, force.tolist(), pos.tolist(), pybullet.WORLD_FRAME, physicsClientId=cid)
-        pybullet.applyExternalTorque(self._body, -1, torque.tolist(), pybullet.WORLD_FRAME, physicsClientId=cid)
+        pybullet.applyExternalForce(
+            self._body, -1, force.tolist(), pos.tolist(), pybullet.WORLD_FRAME, physicsClientId=cid
+        )
+        pybullet.applyExternalTorque(
+            self._body, -1, torque.tolist(), pybullet.WORLD_FRAME, physicsClientId=cid
+        )
         pybullet.stepSimulation(physicsClientId=cid)
         self._steps += 1
         pos, orn = pybullet.getBasePositionAndOrientation(self._body, physicsClientId=cid)
         if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(orn))):
-            raise SimulationError(f"Bullet diverged in the step ending at t = {self.time:.6g} s (non-finite state)")
+            raise SimulationError(
+                f"Bullet diverged in the step ending at t = {self.time:.6g} s (non-finite state)"
+            )
 
     def acceleration(self) -> np.ndarray:
         """q̈ by Newton–Euler with the project's wrench: a = F/M_t + g, J ω̇_b = τ_b − ω_b × Jω_b."""
@@ -153,12 +189,19 @@ class PybulletPlant:
         return rc.acceleration_of(state, (force + self._weight) / self.design.mass, omega_dot)
 
     def energy(self) -> float:
-        """½M_t v² + ½ω_bᵀJω_b + tendon springs + M_t g Z, from Bullet's state (the project's formula)."""
+        """½M_t v² + ½ω_bᵀJω_b + tendon springs + M_t g Z, from Bullet's state (the project's
+        formula)."""
         state, rot, pos, omega = self._state()
         _, _, lengths = self.tendons.geometry(rot, pos)
         v = state.qd[3:]
-        kinetic = 0.5 * self.design.mass * float(v @ v) + 0.5 * float(omega @ (self._inertia * omega))
-        return kinetic + self.tendons.elastic_energy(lengths, self._rest, self._rates) - float(self._weight[2]) * pos[2]
+        kinetic = 0.5 * self.design.mass * float(v @ v) + 0.5 * float(
+            omega @ (self._inertia * omega)
+        )
+        return (
+            kinetic
+            + self.tendons.elastic_energy(lengths, self._rest, self._rates)
+            - float(self._weight[2]) * pos[2]
+        )
 
     @property
     def time(self) -> float:

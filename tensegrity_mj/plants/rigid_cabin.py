@@ -7,7 +7,8 @@ evaluated here, from the engine's pose of the cabin and the Design's geometry
     x_n = p + R s_n                       cabin node of tendon n in e (s_n in the cabin frame)
     r_n = x_n − b_n,  l_n = ‖r_n‖,  u_n = r_n / l_n     b_n its base node in e
     T_n = (k/l_r)_n (l_n − l_r,n)  if l_n > l_r,n, else 0     (pull-only, dead band below l_r)
-    f_n = −T_n u_n on the cabin node;  F = Σ f_n,  τ = Σ (R s_n) × f_n  (about the mass centre, in e)
+    f_n = −T_n u_n on the cabin node;  F = Σ f_n,
+    τ = Σ (R s_n) × f_n  (about the mass centre, in e)
 
 Conversions between the paper's coordinates q = [ψ φ θ X Y Z] and a rigid-body state use
 :mod:`tensegrity_mj.model.coordinates` (R = R3(ψ) R1(φ) R2(θ), ω_s = Ω q̇_rot); an engine that
@@ -22,29 +23,47 @@ import scipy.optimize
 
 from ..errors import InfeasibleError
 from ..model import geometry
-from ..model.coordinates import PaperState, paper_acceleration, paper_jacobian, paper_state, qpos_from_q, qvel_from_qd
+from ..model.coordinates import (
+    PaperState,
+    paper_acceleration,
+    paper_jacobian,
+    paper_state,
+    qpos_from_q,
+    qvel_from_qd,
+)
 from ..model.rotations import euler312_to_matrix
 from ..model.tendons import spring_tensions
 
 
 class CabinTendons:
-    """The Design's tendon attachment points: body points s_n (cabin frame) and base points b_n (e)."""
+    """The Design's tendon attachment points: body points s_n (cabin frame) and base points b_n
+    (e)."""
 
     def __init__(self, design):
         base, cabin = geometry.base_nodes(design), geometry.cabin_nodes(design)
-        self.body_points = np.array([cabin[a] if a in cabin else cabin[b] for a, b in (t.nodes for t in geometry.TENDONS)])
-        self.base_points = np.array([base[a] if a in base else base[b] for a, b in (t.nodes for t in geometry.TENDONS)])
-        self.bar_body = np.array([[cabin[a], cabin[b]] for a, b in geometry.BARS[3:]])  # (3, 2, 3) in s
-        self.bar_base = np.array([[base[a], base[b]] for a, b in geometry.BARS[:3]])  # (3, 2, 3) in e
+        self.body_points = np.array(
+            [cabin[a] if a in cabin else cabin[b] for a, b in (t.nodes for t in geometry.TENDONS)]
+        )
+        self.base_points = np.array(
+            [base[a] if a in base else base[b] for a, b in (t.nodes for t in geometry.TENDONS)]
+        )
+        self.bar_body = np.array(
+            [[cabin[a], cabin[b]] for a, b in geometry.BARS[3:]]
+        )  # (3, 2, 3) in s
+        self.bar_base = np.array(
+            [[base[a], base[b]] for a, b in geometry.BARS[:3]]
+        )  # (3, 2, 3) in e
 
     def geometry(self, rot, pos):
-        """(R s_n (12, 3), r_n (12, 3), l_n (12,)) for the cabin at rotation ``rot``, position ``pos``."""
+        """(R s_n (12, 3), r_n (12, 3), l_n (12,)) for the cabin at rotation ``rot``, position
+        ``pos``."""
         lever = self.body_points @ rot.T
         r = pos + lever - self.base_points
         return lever, r, np.sqrt(np.einsum("ij,ij->i", r, r))
 
     def wrench(self, rot, pos, rest, rates):
-        """(F (3,), τ (3,), tensions (12,)): net tendon force and torque about the mass centre, in e."""
+        """(F (3,), τ (3,), tensions (12,)): net tendon force and torque about the mass centre,
+        in e."""
         lever, r, lengths = self.geometry(rot, pos)
         tensions = spring_tensions(lengths, rest, rates * rest)
         f = -(tensions / lengths)[:, None] * r
@@ -97,8 +116,11 @@ def velocities(q, qd) -> tuple[np.ndarray, np.ndarray]:
 
 
 def state_of(position, quat_wxyz, velocity, omega_body, psi_ref: float) -> PaperState:
-    """The paper's state of a rigid-body state (position and velocity in e, ω in s), ψ near ``psi_ref``."""
-    return paper_state(np.concatenate([position, quat_wxyz]), np.concatenate([velocity, omega_body]), psi_ref)
+    """The paper's state of a rigid-body state (position and velocity in e, ω in s), ψ near
+    ``psi_ref``."""
+    return paper_state(
+        np.concatenate([position, quat_wxyz]), np.concatenate([velocity, omega_body]), psi_ref
+    )
 
 
 def acceleration_of(state: PaperState, acceleration, omega_dot_body) -> np.ndarray:
@@ -107,9 +129,11 @@ def acceleration_of(state: PaperState, acceleration, omega_dot_body) -> np.ndarr
 
 
 # ------------------------------------------------------------------------------- statics
-def solve_equilibrium(residual, q_start, *, fd_step: float = 1e-6, tol: float,
-                      max_evaluations: int = 200) -> np.ndarray:
-    """The zero of ``residual(q)`` (a 6-vector of generalized forces or accelerations) near ``q_start``.
+def solve_equilibrium(
+    residual, q_start, *, fd_step: float = 1e-6, tol: float, max_evaluations: int = 200
+) -> np.ndarray:
+    """The zero of ``residual(q)`` (a 6-vector of generalized forces or accelerations) near
+    ``q_start``.
 
     ``scipy.optimize.root`` with MINPACK's hybrj (Powell's hybrid method: Newton steps in a
     trust region, Broyden updates between Jacobians) and a central-difference Jacobian in the
@@ -118,6 +142,7 @@ def solve_equilibrium(residual, q_start, *, fd_step: float = 1e-6, tol: float,
     floor): the result is the engine's own zero, not the start's. Raises InfeasibleError when
     the residual ends above ``tol``.
     """
+
     def jacobian(q):
         jac = np.empty((6, 6))
         for j in range(6):
@@ -126,10 +151,17 @@ def solve_equilibrium(residual, q_start, *, fd_step: float = 1e-6, tol: float,
             jac[:, j] = (residual(q + dq) - residual(q - dq)) / (2 * fd_step)
         return jac
 
-    sol = scipy.optimize.root(residual, np.array(q_start, dtype=float), jac=jacobian, method="hybr",
-                              options={"xtol": np.finfo(float).eps, "maxfev": max_evaluations})
+    sol = scipy.optimize.root(
+        residual,
+        np.array(q_start, dtype=float),
+        jac=jacobian,
+        method="hybr",
+        options={"xtol": np.finfo(float).eps, "maxfev": max_evaluations},
+    )
     q = np.asarray(sol.x, dtype=float)
     best = float(np.abs(residual(q)).max())
     if not best <= tol:
-        raise InfeasibleError(f"no equilibrium found on the engine: residual {best:.3g} > {tol:.3g}")
+        raise InfeasibleError(
+            f"no equilibrium found on the engine: residual {best:.3g} > {tol:.3g}"
+        )
     return q

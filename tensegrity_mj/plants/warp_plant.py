@@ -22,7 +22,14 @@ import mujoco
 import numpy as np
 
 from ..errors import SimulationError, TensegrityError
-from ..model.coordinates import paper_acceleration, paper_jacobian, paper_state, q_from_qpos, qpos_from_q, qvel_from_qd
+from ..model.coordinates import (
+    paper_acceleration,
+    paper_jacobian,
+    paper_state,
+    q_from_qpos,
+    qpos_from_q,
+    qvel_from_qd,
+)
 from ..model.geometry import BARS
 from ..model.mjcf import generate
 from . import rigid_cabin as rc
@@ -30,9 +37,11 @@ from .base import PlantReadings
 
 INTEGRATORS = ("rk4", "euler", "implicitfast")
 #: the root of MJWarp's float32 forces: central differences need h ≫ √(ε₃₂) scale, so h = 1e-4
-#: (truncation h²·f‴ ~ 1e-8 relative, rounding ε₃₂·|F|/h ~ 1e-3 relative: the solver still converges)
+#: (truncation h²·f‴ ~ 1e-8 relative, rounding ε₃₂·|F|/h ~ 1e-3 relative: the solver still
+#: converges)
 FD_STEP = 1e-4
-#: accept a residual acceleration (m/s², rad/s²) at the float32 floor: ε₃₂·(prestress force)/M_t ≈ 1e-4
+#: accept a residual acceleration (m/s², rad/s²) at the float32 floor: ε₃₂·(prestress force)/M_t
+#: ≈ 1e-4
 EQUILIBRIUM_TOL = 1e-3
 
 
@@ -66,7 +75,14 @@ class WarpPlant:
     name = "mujoco-warp"
     precision = "float32"
 
-    def __init__(self, design, *, dt: float | None = None, integrator: str | None = None, device: str | None = None):
+    def __init__(
+        self,
+        design,
+        *,
+        dt: float | None = None,
+        integrator: str | None = None,
+        device: str | None = None,
+    ):
         with warp_scope():
             import mujoco_warp as mjw
         self._mjw = mjw
@@ -74,7 +90,10 @@ class WarpPlant:
         self.device = device or default_device()
         self.integrator = integrator or INTEGRATORS[0]
         if self.integrator not in INTEGRATORS:
-            raise TensegrityError(f"unknown integrator {integrator!r} for mujoco-warp: choose one of {', '.join(INTEGRATORS)}")
+            raise TensegrityError(
+                f"unknown integrator {integrator!r} for "
+                f"mujoco-warp: choose one of {', '.join(INTEGRATORS)}"
+            )
         self.generated = generate(design)
         mjm = mujoco.MjModel.from_xml_string(self.generated.xml)
         if dt is not None:
@@ -114,10 +133,13 @@ class WarpPlant:
         self._forwarded = False
 
     def reset_equilibrium(self) -> None:
-        """At rest in MJWarp's own equilibrium: MuJoCo C's keyframe refined by Newton on MJWarp's forces."""
+        """At rest in MJWarp's own equilibrium: MuJoCo C's keyframe refined by Newton on MJWarp's
+        forces."""
         if self._equilibrium is None:
             start = q_from_qpos(self.generated.qpos_equilibrium)
-            self._equilibrium = rc.solve_equilibrium(self._rest_acceleration, start, fd_step=FD_STEP, tol=EQUILIBRIUM_TOL)
+            self._equilibrium = rc.solve_equilibrium(
+                self._rest_acceleration, start, fd_step=FD_STEP, tol=EQUILIBRIUM_TOL
+            )
         self.reset(self._equilibrium, np.zeros(6))
 
     def _rest_acceleration(self, q) -> np.ndarray:
@@ -133,7 +155,11 @@ class WarpPlant:
 
     def _state(self):
         self._forward()
-        state = paper_state(self._d.qpos.numpy()[0].astype(float), self._d.qvel.numpy()[0].astype(float), self._psi_ref)
+        state = paper_state(
+            self._d.qpos.numpy()[0].astype(float),
+            self._d.qvel.numpy()[0].astype(float),
+            self._psi_ref,
+        )
         self._psi_ref = float(state.q[0])
         return state
 
@@ -141,11 +167,21 @@ class WarpPlant:
         """Readings at the current state from MJWarp's own forward pass (lengths, ten_J, sites)."""
         state = self._state()
         d, mjm = self._d, self._mjm
-        mujoco.mju_sparse2dense(self._jac, d.ten_J.numpy()[0].astype(float), mjm.ten_J_rownnz, mjm.ten_J_rowadr,
-                                mjm.ten_J_colind)
+        mujoco.mju_sparse2dense(
+            self._jac,
+            d.ten_J.numpy()[0].astype(float),
+            mjm.ten_J_rownnz,
+            mjm.ten_J_rowadr,
+            mjm.ten_J_colind,
+        )
         bars = d.site_xpos.numpy()[0].astype(float)[self._site]
-        return PlantReadings(state.q.copy(), state.qd.copy(), d.ten_length.numpy()[0].astype(float),
-                             paper_jacobian(self._jac, state), bars)
+        return PlantReadings(
+            state.q.copy(),
+            state.qd.copy(),
+            d.ten_length.numpy()[0].astype(float),
+            paper_jacobian(self._jac, state),
+            bars,
+        )
 
     # -- actuation and stepping ------------------------------------------------------------
     def set_tendons(self, rest_lengths, spring_rates) -> None:
@@ -162,7 +198,10 @@ class WarpPlant:
         self._forwarded = False
         qpos, qvel = self._d.qpos.numpy(), self._d.qvel.numpy()
         if not (np.all(np.isfinite(qpos)) and np.all(np.isfinite(qvel))):
-            raise SimulationError(f"MuJoCo Warp diverged in the step ending at t = {self.time:.6g} s (non-finite state)")
+            raise SimulationError(
+                "MuJoCo Warp diverged in the step ending at "
+                f"t = {self.time:.6g} s (non-finite state)"
+            )
 
     def acceleration(self) -> np.ndarray:
         state = self._state()

@@ -278,7 +278,7 @@ class StewartGeometry:
         s = state or self.legs_at(q)
         lead = s.top.shape[:-2]
         top = s.top.reshape(-1, 6, 3)
-        i, j = (np.array(k) for k in zip(*LEG_PAIRS))
+        i, j = (np.array(k) for k in zip(*LEG_PAIRS, strict=False))
         n = len(top)
         d = segment_distances(
             np.broadcast_to(self.base_joints[i], (n, 15, 3)).reshape(-1, 3),

@@ -43,8 +43,7 @@ import numpy as np
 from ..model import assets
 from ..model import scene as scene_mod
 from ..model.design import Design
-from ..model.mjcf import MAX_TIMESTEP
-from ..model.mjcf import LIBRARY_COMMAND
+from ..model.mjcf import LIBRARY_COMMAND, MAX_TIMESTEP
 from ..model.xmltext import num as _f
 from ..model.xmltext import nums as _v
 from .geometry import StewartGeometry

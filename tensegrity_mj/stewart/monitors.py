@@ -102,7 +102,7 @@ def _columns(rows: LegRows, lim: LegLimits):
         ),
     ]
     kinds, say = [], []
-    for f, (kind, text) in zip(flags, words):
+    for f, (kind, text) in zip(flags, words, strict=False):
         for i in range(f.shape[1]):
             kinds.append(kind)
             say.append((text, i))

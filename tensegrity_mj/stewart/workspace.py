@@ -102,7 +102,7 @@ def binding(geometry: StewartGeometry, pose) -> tuple[str, list]:
     on."""
     m = margins(geometry, np.asarray(pose, dtype=float))
     scale = (LENGTH_STEP, LENGTH_STEP, ANGLE_STEP, ANGLE_STEP, LENGTH_STEP)
-    worst = [float(np.min(g)) / s for g, s in zip(m.groups(), scale)]
+    worst = [float(np.min(g)) / s for g, s in zip(m.groups(), scale, strict=False)]
     k = int(np.argmin(worst))
     if worst[k] >= 0.0:
         raise InfeasibleError("the pose is feasible: nothing binds")
@@ -158,10 +158,12 @@ def axis_ranges(geometry: StewartGeometry) -> list[AxisRange]:
     while any(exit_step[d] is None and start <= n_max[d[0]] for d in dirs):
         todo = [d for d in dirs if exit_step[d] is None and start <= n_max[d[0]]]
         js = [np.arange(start, min(start + block, n_max[d[0]] + 1)) for d in todo]
-        poses = np.concatenate([_along(home, d, j * steps[d[0]]) for d, j in zip(todo, js)])
+        poses = np.concatenate(
+            [_along(home, d, j * steps[d[0]]) for d, j in zip(todo, js, strict=False)]
+        )
         ok = feasible(geometry, poses)
         at = 0
-        for d, j in zip(todo, js):
+        for d, j in zip(todo, js, strict=False):
             bad = np.nonzero(~ok[at : at + len(j)])[0]
             at += len(j)
             if bad.size:
@@ -185,7 +187,7 @@ def _refined(geometry: StewartGeometry, dirs, exit_step, steps, limits) -> list[
     for _ in range(BISECTIONS if live else 0):
         mid = {d: 0.5 * (lo[d] + hi[d]) for d in live}
         ok = feasible(geometry, np.concatenate([_along(geometry.home, d, [mid[d]]) for d in live]))
-        for flag, d in zip(ok, live):
+        for flag, d in zip(ok, live, strict=False):
             (lo if flag else hi)[d] = mid[d]
     ends = {}
     for d in dirs:
@@ -258,7 +260,9 @@ class StewartWorkspace:
         scan = scan_limits(g)
         return {
             "base": "stewart",
-            "ranges": {a: r.as_dict(k) for k, (a, r) in enumerate(zip(AXES, self.ranges))},
+            "ranges": {
+                a: r.as_dict(k) for k, (a, r) in enumerate(zip(AXES, self.ranges, strict=False))
+            },
             "geometry": g.as_dict(),
             "volume_m3": self.volume.volume_m3,
             "volume": dataclasses.asdict(self.volume),
@@ -270,7 +274,7 @@ class StewartWorkspace:
                 "volume_cell_m": self.volume.cell,
                 "scan_limits": {
                     a: (math.degrees(v) if k < 3 else float(v))
-                    for k, (a, v) in enumerate(zip(AXES, scan))
+                    for k, (a, v) in enumerate(zip(AXES, scan, strict=False))
                 },
                 "constraints": list(LIMIT_NAMES),
             },

@@ -1,11 +1,12 @@
-"""Cued flights: an aircraft's manoeuvre flown by JSBSim, cued onto the simulator, and what the pilot feels.
+"""Cued flights: an aircraft's manoeuvre flown by JSBSim, cued onto the simulator, and what the
+pilot feels.
 
-A *cued flight* is one study of the closed loop (not the aircraft stage, :mod:`tensegrity_mj.flight`,
-nor any closed-loop run): :func:`fly` trims the aircraft and flies the manoeuvre (:mod:`tensegrity_mj.flight.sources`),
-turns its motion into the desired cabin motion with a cueing algorithm
-(:mod:`tensegrity_mj.flight.cueing`), flies that in closed loop on a plant with the paper's
-controller (designed on the nominal plant as :func:`.experiments.design_tracker` does; the
-loop writes rest lengths every step and monitors slack, touching bars, leaving D and
+A *cued flight* is one study of the closed loop (not the aircraft stage,
+:mod:`tensegrity_mj.flight`, nor any closed-loop run): :func:`fly` trims the aircraft and flies the
+manoeuvre (:mod:`tensegrity_mj.flight.sources`), turns its motion into the desired cabin motion with
+a cueing algorithm (:mod:`tensegrity_mj.flight.cueing`), flies that in closed loop on a plant with
+the paper's controller (designed on the nominal plant as :func:`.experiments.design_tracker` does;
+the loop writes rest lengths every step and monitors slack, touching bars, leaving D and
 divergence on every step), then applies the vestibular model to the aircraft's motion and to
 the cabin's actual motion at the pilot's head (:mod:`tensegrity_mj.flight.fidelity`).
 
@@ -43,19 +44,43 @@ from ..model.rotations import omega_matrix
 from ..model.tendons import spring_tensions
 from .experiments import design_tracker, equilibrium_reading
 
-HEAD = PILOT_HEAD  #: the pilot's head in the cabin frame s: 1 m above the cabin's mass centre (site pilot_head)
-TENSION_MARGIN = 0.2  #: the cueing keeps every tendon above this fraction of its equilibrium tension
-SUMMARY_KEYS = ("duration_flown", "completed", "stopped_reason", "slack_events", "min_tension", "min_bar_distance",
-                "workspace_use", "perceived", "vibration", "solve_time_max_s")
+#: the pilot's head in the cabin frame s: 1 m above the cabin's mass centre (site pilot_head)
+HEAD = PILOT_HEAD
+TENSION_MARGIN = (
+    0.2  #: the cueing keeps every tendon above this fraction of its equilibrium tension
+)
+SUMMARY_KEYS = (
+    "duration_flown",
+    "completed",
+    "stopped_reason",
+    "slack_events",
+    "min_tension",
+    "min_bar_distance",
+    "workspace_use",
+    "perceived",
+    "vibration",
+    "solve_time_max_s",
+)
 
 
 def control_period(dt: float) -> float:
-    """The aircraft's sample period: the multiple of the plant step nearest 1/120 s (at least one step)."""
+    """The aircraft's sample period: the multiple of the plant step nearest 1/120 s (at least one
+    step)."""
     return max(1, round((1.0 / 120.0) / dt)) * dt
 
 
-def workspace(plant, tracker, design: Design, q_g, domain: Domain, *, head=HEAD,
-              tension_margin: float = TENSION_MARGIN, margin: float = 0.1, step: float = 1e-4) -> cu.Workspace:
+def workspace(
+    plant,
+    tracker,
+    design: Design,
+    q_g,
+    domain: Domain,
+    *,
+    head=HEAD,
+    tension_margin: float = TENSION_MARGIN,
+    margin: float = 0.1,
+    step: float = 1e-4,
+) -> cu.Workspace:
     """The cueing's workspace: D less ``margin``, and the tensions linearized about the rest at q_g.
 
     Statics at a pose q (at rest): the passive tendons pull T^p = k (l − l_r)/l_r with their
@@ -87,8 +112,12 @@ def workspace(plant, tracker, design: Design, q_g, domain: Domain, *, head=HEAD,
     gravity_force = r.jacobian @ spring_tensions(r.lengths, rest, k)
     t_g, a_g = statics(q_g)
     pmap = cu.paper_map(q_g[0])
-    k_c = np.column_stack([(statics(q_g + step * pmap[:, j])[0] - statics(q_g - step * pmap[:, j])[0]) / (2 * step)
-                           for j in range(6)])
+    k_c = np.column_stack(
+        [
+            (statics(q_g + step * pmap[:, j])[0] - statics(q_g - step * pmap[:, j])[0]) / (2 * step)
+            for j in range(6)
+        ]
+    )
     om = omega_matrix(q_g[1], q_g[2])
     mass = np.zeros((6, 6))
     mass[:3, :3] = om.T @ np.diag(design.inertia) @ om
@@ -96,8 +125,18 @@ def workspace(plant, tracker, design: Design, q_g, domain: Domain, *, head=HEAD,
     k_a = np.zeros((12, 6))
     k_a[act] = -np.linalg.solve(a_g[:, act], mass @ pmap)
     equilibrium_reading(plant)
-    return cu.Workspace(np.asarray(q_g, float), domain.lower, domain.upper, t_g, k_c, k_a, tension_margin * t_g,
-                        np.asarray(head, float), design.gravity, margin)
+    return cu.Workspace(
+        np.asarray(q_g, float),
+        domain.lower,
+        domain.upper,
+        t_g,
+        k_c,
+        k_a,
+        tension_margin * t_g,
+        np.asarray(head, float),
+        design.gravity,
+        margin,
+    )
 
 
 @dataclasses.dataclass
@@ -125,7 +164,9 @@ class CuedFlight:
     workspace_use_t: np.ndarray  #: (n,) max use over coordinates at each step
     wall: dict  #: seconds per stage (kept out of the summary: not deterministic)
     realtime: dict | None = None
-    vibration: dict = dataclasses.field(default_factory=dict)  #: octave-band RMS at the head (fidelity.vibration_metrics)
+    vibration: dict = dataclasses.field(
+        default_factory=dict
+    )  #: octave-band RMS at the head (fidelity.vibration_metrics)
 
     def summary(self) -> dict:
         r = self.result
@@ -145,40 +186,70 @@ class CuedFlight:
         }
 
     def record(self) -> dict:
-        """The summary plus context: what was flown, every fault, whether the cabin stayed inside D."""
+        """The summary plus context: what was flown, every fault, whether the cabin stayed
+        inside D."""
         r = self.result
-        return {"experiment": "fly", "aircraft": self.aircraft, "manoeuvre": self.manoeuvre, "cueing": self.cueing,
-                "backend": self.backend, "duration": self.duration, "dt": r.dt, "steps": int(len(r.t)),
-                **self.summary(),
-                "inside_domain": not any(f.kind == "state_left_domain" for f in r.faults),
-                "bars_touch": any(f.kind == "bars_touch" for f in r.faults),
-                "faults": [f.as_dict() for f in r.faults], "trim": self.motion.trim,
-                "cueing_info": self.cue.info, "head": list(HEAD),
-                "q_g": {"psi_deg": math.degrees(self.q_g[0]), "z": float(self.q_g[5])},
-                "design": self.design.as_dict(), "design_hash": self.design.digest()}
+        return {
+            "experiment": "fly",
+            "aircraft": self.aircraft,
+            "manoeuvre": self.manoeuvre,
+            "cueing": self.cueing,
+            "backend": self.backend,
+            "duration": self.duration,
+            "dt": r.dt,
+            "steps": int(len(r.t)),
+            **self.summary(),
+            "inside_domain": not any(f.kind == "state_left_domain" for f in r.faults),
+            "bars_touch": any(f.kind == "bars_touch" for f in r.faults),
+            "faults": [f.as_dict() for f in r.faults],
+            "trim": self.motion.trim,
+            "cueing_info": self.cue.info,
+            "head": list(HEAD),
+            "q_g": {"psi_deg": math.degrees(self.q_g[0]), "z": float(self.q_g[5])},
+            "design": self.design.as_dict(),
+            "design_hash": self.design.digest(),
+        }
 
 
 def _f(x):
     return None if x is None or not np.isfinite(x) else float(x)
 
 
-def fly(aircraft: str = "c172p", manoeuvre: str = "elevator", duration: float = 60.0, cueing: str = "classical",
-        backend: str = "mujoco", design: Design | None = None, *, altitude: float | None = None,
-        speed: float | None = None, params=None, seed: int = 1, realtime: bool = False, dt: float | None = None,
-        tension_margin: float = TENSION_MARGIN, margin: float = 0.1, integrator: str | None = None) -> CuedFlight:
-    """Fly ``manoeuvre`` of ``aircraft`` for ``duration`` s with ``cueing`` on ``backend`` (see the module docstring).
+def fly(
+    aircraft: str = "c172p",
+    manoeuvre: str = "elevator",
+    duration: float = 60.0,
+    cueing: str = "classical",
+    backend: str = "mujoco",
+    design: Design | None = None,
+    *,
+    altitude: float | None = None,
+    speed: float | None = None,
+    params=None,
+    seed: int = 1,
+    realtime: bool = False,
+    dt: float | None = None,
+    tension_margin: float = TENSION_MARGIN,
+    margin: float = 0.1,
+    integrator: str | None = None,
+) -> CuedFlight:
+    """Fly ``manoeuvre`` of ``aircraft`` for ``duration`` s with ``cueing`` on ``backend`` (see the
+    module docstring).
 
     ``params``: :class:`~tensegrity_mj.flight.cueing.ClassicalParams` or
     :class:`~tensegrity_mj.flight.cueing_mpc.MPCParams` (defaults when None). ``realtime``
     paces the closed loop to the wall clock in 50 ms chunks and counts the chunks that ended late
-    (the reference loop, :class:`~tensegrity_mj.loop.stepper.Stepper`: one period at a time, as a live feed would).
+    (the reference loop, :class:`~tensegrity_mj.loop.stepper.Stepper`: one period at a time, as a
+    live feed would).
     """
     from ..plants import make_plant
 
     if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
         raise TensegrityError(f"duration must be positive and finite (s), got {duration!r}")
     if cueing not in cu.ALGORITHMS:
-        raise TensegrityError(f"unknown cueing {cueing!r}: choose one of {', '.join(cu.ALGORITHMS)}")
+        raise TensegrityError(
+            f"unknown cueing {cueing!r}: choose one of {', '.join(cu.ALGORITHMS)}"
+        )
     check_aircraft(aircraft)
     mv.check(manoeuvre, aircraft)
     design = design or Design.paper()
@@ -186,18 +257,32 @@ def fly(aircraft: str = "c172p", manoeuvre: str = "elevator", duration: float = 
     start = time.perf_counter()
     plant = make_plant(backend, design, dt=dt, integrator=integrator)
     h = control_period(plant.dt)
-    budget.require_fits("a flight", duration, budget.bytes_per_step() / plant.dt + budget.FLIGHT_BYTES_PER_SAMPLE / h,
-                        "fly a shorter --duration")
+    budget.require_fits(
+        "a flight",
+        duration,
+        budget.bytes_per_step() / plant.dt + budget.FLIGHT_BYTES_PER_SAMPLE / h,
+        "fly a shorter --duration",
+    )
     tracker = design_tracker(plant, design, ACTIVE_SADDLES, ControllerParams.paper())
     reading = equilibrium_reading(plant)
     q_g = reading.q.copy()
     domain = Domain.paper(q_g, design.base_side)
-    ws = workspace(plant, tracker, design, q_g, domain, tension_margin=tension_margin, margin=margin)
+    ws = workspace(
+        plant, tracker, design, q_g, domain, tension_margin=tension_margin, margin=margin
+    )
     wall["setup_s"] = time.perf_counter() - start
 
     start = time.perf_counter()
-    motion = fly_aircraft(aircraft, manoeuvre, duration + 3 * h, h, altitude=altitude, speed=speed,
-                          pilot_offset=HEAD, seed=seed)
+    motion = fly_aircraft(
+        aircraft,
+        manoeuvre,
+        duration + 3 * h,
+        h,
+        altitude=altitude,
+        speed=speed,
+        pilot_offset=HEAD,
+        seed=seed,
+    )
     wall["aircraft_s"] = time.perf_counter() - start
     start = time.perf_counter()
     cue = cu.cue(cueing, motion, ws, params, realtime=realtime)
@@ -206,38 +291,100 @@ def fly(aircraft: str = "c172p", manoeuvre: str = "elevator", duration: float = 
     wall["cueing_s"] = time.perf_counter() - start
 
     start = time.perf_counter()
-    loop = dict(passive_rest_lengths=design.prestress.rest_lengths, stiffness=np.full(12, design.stiffness),
-                bar_diameter=2 * design.bar_radius)
+    loop = dict(
+        passive_rest_lengths=design.prestress.rest_lengths,
+        stiffness=np.full(12, design.stiffness),
+        bar_diameter=2 * design.bar_radius,
+    )
     if realtime:
         result, rt = _paced(plant, tracker, desired, domain, loop, duration)
     else:
-        result, rt = run_closed_loop(plant, tracker, desired, domain, t_end=duration, on_fault="record", **loop), None
+        result, rt = (
+            run_closed_loop(
+                plant, tracker, desired, domain, t_end=duration, on_fault="record", **loop
+            ),
+            None,
+        )
     wall["closed_loop_s"] = time.perf_counter() - start
 
     start = time.perf_counter()
-    run = _measure(aircraft, manoeuvre, cueing, backend, duration, design, q_g, domain, motion, cue, result, h, wall, rt)
+    run = _measure(
+        aircraft,
+        manoeuvre,
+        cueing,
+        backend,
+        duration,
+        design,
+        q_g,
+        domain,
+        motion,
+        cue,
+        result,
+        h,
+        wall,
+        rt,
+    )
     wall["metrics_s"] = time.perf_counter() - start
     return run
 
 
-def _measure(aircraft, manoeuvre, cueing, backend, duration, design, q_g, domain, motion, cue, result, h, wall, rt):
+def _measure(
+    aircraft,
+    manoeuvre,
+    cueing,
+    backend,
+    duration,
+    design,
+    q_g,
+    domain,
+    motion,
+    cue,
+    result,
+    h,
+    wall,
+    rt,
+):
     """Perceived signals and metrics on the aircraft's sample grid, over what was flown."""
     m = int(round(h / result.dt))
     rows = np.arange(0, len(result.t), m)
-    f_sim, w_sim = fd.head_motion(result.q[rows], result.qd[rows], result.qdd[rows], HEAD, design.gravity)
+    f_sim, w_sim = fd.head_motion(
+        result.q[rows], result.qd[rows], result.qdd[rows], HEAD, design.gravity
+    )
     sim = np.hstack([f_sim, w_sim])
     air = motion.stimulus(design.gravity)[: len(rows)]
     model = VestibularModel()
     perceived, sim_p, air_p = fd.perceived_metrics(sim, air, h, model)
     use, use_t = fd.workspace_use(result.q, q_g, domain.lower, domain.upper)
-    return CuedFlight(aircraft, manoeuvre, cueing, backend, float(duration), design, q_g, domain, motion, cue, result,
-                     result.t[rows], air, sim, air_p, sim_p, perceived, use, use_t, wall, rt,
-                      vibration=fd.vibration_metrics(sim, air, h))
+    return CuedFlight(
+        aircraft,
+        manoeuvre,
+        cueing,
+        backend,
+        float(duration),
+        design,
+        q_g,
+        domain,
+        motion,
+        cue,
+        result,
+        result.t[rows],
+        air,
+        sim,
+        air_p,
+        sim_p,
+        perceived,
+        use,
+        use_t,
+        wall,
+        rt,
+        vibration=fd.vibration_metrics(sim, air, h),
+    )
 
 
 def _paced(plant, tracker, desired, domain, loop: dict, duration: float, chunk: float = 0.05):
-    """The closed loop (:class:`~tensegrity_mj.loop.stepper.Stepper`, the reference loop) stepped in ``chunk``-second pieces,
-    each started no earlier than its time on the wall clock; counts the pieces that ended late."""
+    """The closed loop (:class:`~tensegrity_mj.loop.stepper.Stepper`, the reference loop) stepped in
+    ``chunk``-second pieces, each started no earlier than its time on the wall clock; counts the
+    pieces that ended late."""
     t, q, qd, qdd = desired
     stepper = Stepper([plant], tracker, [domain], **loop)
     n = min(len(t), int(round(duration / plant.dt)) + 1)
@@ -256,16 +403,26 @@ def _paced(plant, tracker, desired, domain, loop: dict, duration: float, chunk: 
                 worst = max(worst, lag)
             else:
                 time.sleep(-lag)
-    return stepper.result(), {"chunks": chunks, "late_chunks": late, "worst_lag_s": worst, "chunk_s": chunk}
+    return stepper.result(), {
+        "chunks": chunks,
+        "late_chunks": late,
+        "worst_lag_s": worst,
+        "chunk_s": chunk,
+    }
 
 
-# ------------------------------------------------------------------------------------------ many flights
+# ------------------------------------------------------------------------------------- many flights
 TABLE_AIRCRAFT = ("c172p", "A320")
 TABLE_CUEING = ("classical", "mpc")
 
 
-def table_rows(aircraft=TABLE_AIRCRAFT, cueings=TABLE_CUEING, duration: float = 60.0, backend: str = "mujoco",
-               progress=None) -> list[dict]:
+def table_rows(
+    aircraft=TABLE_AIRCRAFT,
+    cueings=TABLE_CUEING,
+    duration: float = 60.0,
+    backend: str = "mujoco",
+    progress=None,
+) -> list[dict]:
     """Fly every manoeuvre × cueing × aircraft; one row per flight (its record and wall times)."""
     rows = []
     for ac in aircraft:
@@ -284,8 +441,9 @@ def table_rows(aircraft=TABLE_AIRCRAFT, cueings=TABLE_CUEING, duration: float = 
 
 
 def thread_settings() -> dict:
-    """The thread settings the timings were taken with: numba's pool (one cabin's closed loop uses one of its
-    threads whatever its size) and the environment variables that cap the thread pools."""
+    """The thread settings the timings were taken with: numba's pool (one cabin's closed loop uses
+    one of its threads whatever its size) and the environment variables that cap the thread
+    pools."""
     import os
 
     try:

@@ -56,14 +56,18 @@ def experiment(name: str) -> tuple[str, float]:
     try:
         return EXPERIMENTS[name]
     except KeyError:
-        raise TensegrityError(f"unknown scenario {name!r}: choose one of {', '.join(EXPERIMENTS)}") from None
+        raise TensegrityError(
+            f"unknown scenario {name!r}: choose one of {', '.join(EXPERIMENTS)}"
+        ) from None
 
 
 def perturbed(design: Design, factor: float) -> Design:
     """The design with cabin mass and inertia scaled by ``factor``."""
     if factor == 1.0:
         return design
-    return dataclasses.replace(design, mass=design.mass * factor, inertia=tuple(j * factor for j in design.inertia))
+    return dataclasses.replace(
+        design, mass=design.mass * factor, inertia=tuple(j * factor for j in design.inertia)
+    )
 
 
 def parse_active(text: str | None, *, allow_all: bool = False) -> tuple[int, ...]:
@@ -78,11 +82,20 @@ def parse_active(text: str | None, *, allow_all: bool = False) -> tuple[int, ...
     try:
         active = tuple(int(x) for x in str(text).split(","))
     except ValueError:
-        raise about(ControllerError("active must be six comma-separated tendon numbers 1..12"
-                                    f"{alternative}, got {text!r}"), "active") from None
+        raise about(
+            ControllerError(
+                "active must be six comma-separated tendon numbers 1..12"
+                f"{alternative}, got {text!r}"
+            ),
+            "active",
+        ) from None
     if len(active) != 6 or len(set(active)) != 6 or not all(1 <= a <= 12 for a in active):
-        raise about(ControllerError("active must be six distinct tendon numbers in 1..12"
-                                    f"{alternative}, got {text!r}"), "active")
+        raise about(
+            ControllerError(
+                f"active must be six distinct tendon numbers in 1..12{alternative}, got {text!r}"
+            ),
+            "active",
+        )
     return active
 
 
@@ -106,7 +119,8 @@ class Experiment:
 
 
 def equilibrium_reading(plant):
-    """Reset ``plant`` to its equilibrium under gravity (``plant.reset_equilibrium()``); returns its readings there.
+    """Reset ``plant`` to its equilibrium under gravity (``plant.reset_equilibrium()``); returns its
+    readings there.
 
     Public: the cued flights (:mod:`.cued_flight`) and the experiments start every run from it.
     """
@@ -114,10 +128,13 @@ def equilibrium_reading(plant):
     return plant.read()
 
 
-def design_tracker(nominal_plant, nominal: Design, active, params: ControllerParams) -> RobustTracker:
+def design_tracker(
+    nominal_plant, nominal: Design, active, params: ControllerParams
+) -> RobustTracker:
     """The controller designed on the nominal plant: u0 = A^a(q_g) T^a(q_g) at its equilibrium.
 
-    Leaves ``nominal_plant`` at rest in that equilibrium. Refuses an active set that is singular there.
+    Leaves ``nominal_plant`` at rest in that equilibrium. Refuses an active set that is singular
+    there.
     """
     rn = equilibrium_reading(nominal_plant)
     k = np.full(12, nominal.stiffness)
@@ -126,13 +143,16 @@ def design_tracker(nominal_plant, nominal: Design, active, params: ControllerPar
     a_act = rn.jacobian[:, idx]
     cond = np.linalg.cond(a_act, 1)  # the 1-norm, as the loop's monitor (SINGULAR_COND)
     if cond > SINGULAR_COND:
-        raise ControllerError(f"active set {list(active)} is singular at the equilibrium (cond(A^a) = {cond:.3g})")
+        raise ControllerError(
+            f"active set {list(active)} is singular at the equilibrium (cond(A^a) = {cond:.3g})"
+        )
     return RobustTracker(params, tuple(active), a_act @ tension_g[idx], k[idx])
 
 
 @dataclasses.dataclass
 class RunSetup:
-    """Everything a closed-loop run of one experiment needs before its first step (see :func:`prepare_run`)."""
+    """Everything a closed-loop run of one experiment needs before its first step (see
+    :func:`prepare_run`)."""
 
     name: str
     backend: str
@@ -147,7 +167,9 @@ class RunSetup:
     q_g: np.ndarray  #: that equilibrium
     desired: tuple  #: (t, q^d, q̇^d, q̈^d) on the plant's step grid
     domain: Domain
-    passive_rest_lengths: np.ndarray  #: (12,) prestress rest lengths (the passive tendons keep them)
+    passive_rest_lengths: (
+        np.ndarray
+    )  #: (12,) prestress rest lengths (the passive tendons keep them)
     stiffness: np.ndarray  #: (12,) k, N
     duration: float
     surge: str
@@ -155,11 +177,14 @@ class RunSetup:
 
     def controller_setup(self) -> ControllerSetup:
         """What a controller factory (``simulate --controller module:function``) is given."""
-        return ControllerSetup(self.nominal, float(self.plant.dt), self.equilibrium, self.active, self.params)
+        return ControllerSetup(
+            self.nominal, float(self.plant.dt), self.equilibrium, self.active, self.params
+        )
 
     def paper_controller(self) -> TrackingController:
-        """The paper's controller of this setup as a Controller: eq 41's u, T^a = A^a(q)⁻¹(u0 − u), eq 38's
-        rest lengths for the active tendons, the prestress ones for the passive, spring rates k/l_r."""
+        """The paper's controller of this setup as a Controller: eq 41's u, T^a = A^a(q)⁻¹(u0 − u),
+        eq 38's rest lengths for the active tendons, the prestress ones for the passive, spring
+        rates k/l_r."""
         return TrackingController(self.tracker, self.passive_rest_lengths, self.stiffness)
 
     def desired_state(self, i: int) -> DesiredState:
@@ -168,10 +193,21 @@ class RunSetup:
         return DesiredState(float(t[i]), q[i], qd[i], qdd[i])
 
 
-def prepare_run(name: str, *, backend: str = "mujoco", variant: str = "rigid", design: Design | None = None,
-                   duration: float = DEFAULT_DURATION, active=None, params: ControllerParams | None = None,
-                   dt: float | None = None, surge: str = "cabin", integrator: str | None = None) -> RunSetup:
-    """The plant at its equilibrium, the controller, the desired motion and D of experiment ``name``."""
+def prepare_run(
+    name: str,
+    *,
+    backend: str = "mujoco",
+    variant: str = "rigid",
+    design: Design | None = None,
+    duration: float = DEFAULT_DURATION,
+    active=None,
+    params: ControllerParams | None = None,
+    dt: float | None = None,
+    surge: str = "cabin",
+    integrator: str | None = None,
+) -> RunSetup:
+    """The plant at its equilibrium, the controller, the desired motion and D of experiment
+    ``name``."""
     from ..plants import make_plant
 
     scenario_name, factor = experiment(name)
@@ -195,15 +231,35 @@ def prepare_run(name: str, *, backend: str = "mujoco", variant: str = "rigid", d
     q_g = r0.q.copy()
     domain = Domain.paper(q_g, nominal.base_side)
     desired = flyable_desired(scenario_name, q_g, surge, plant.dt, duration, domain)
-    return RunSetup(name, backend, variant, plant_design, nominal, params, active, tracker, plant, q_g, desired,
-                       domain, nominal.prestress.rest_lengths.copy(),
-                       np.full(12, nominal.stiffness), float(duration), surge, equilibrium)
+    return RunSetup(
+        name,
+        backend,
+        variant,
+        plant_design,
+        nominal,
+        params,
+        active,
+        tracker,
+        plant,
+        q_g,
+        desired,
+        domain,
+        nominal.prestress.rest_lengths.copy(),
+        np.full(12, nominal.stiffness),
+        float(duration),
+        surge,
+        equilibrium,
+    )
 
 
-def flyable_desired(scenario_name: str, q_g, surge: str, dt: float, duration: float, domain: Domain):
-    """The scenario's desired motion on the step grid, built only as far as the run can fly (it stops where the
-    motion leaves D: the paper's leave it within seconds, whatever the duration asked), and refused with a
-    one-line error where that much would not fit in memory (:mod:`tensegrity_mj.budget`)."""
+def flyable_desired(
+    scenario_name: str, q_g, surge: str, dt: float, duration: float, domain: Domain
+):
+    """The scenario's desired motion on the step grid, built only as far as the run can fly (it
+    stops where the motion leaves D: the paper's leave it within seconds, whatever the duration
+    asked), and refused with a one-line error where that much would not fit in memory
+    (:mod:`tensegrity_mj.budget`)."""
+
     def motion_to(seconds):
         return DesiredMotion(ac.run_scenario(scenario_name, t_end=seconds + dt), q_g, surge=surge)
 
@@ -212,16 +268,31 @@ def flyable_desired(scenario_name: str, q_g, surge: str, dt: float, duration: fl
         return int(hit[0]) if hit.size else None
 
     def check(seconds):
-        budget.require_fits(f"a run whose desired motion stays inside D for {seconds:.3g} s", seconds,
-                            budget.bytes_per_step() / dt, "give a shorter --duration")
+        budget.require_fits(
+            f"a run whose desired motion stays inside D for {seconds:.3g} s",
+            seconds,
+            budget.bytes_per_step() / dt,
+            "give a shorter --duration",
+        )
 
     return sample_while_flyable(motion_to, dt, duration, leaves, check=check)
 
 
-def run_experiment(name: str, *, backend: str = "mujoco", variant: str = "rigid", design: Design | None = None,
-                   duration: float = DEFAULT_DURATION, active=None, params: ControllerParams | None = None,
-                   dt: float | None = None, surge: str = "cabin", on_fault: str = "record",
-                   integrator: str | None = None, controller_factory=None) -> Experiment:
+def run_experiment(
+    name: str,
+    *,
+    backend: str = "mujoco",
+    variant: str = "rigid",
+    design: Design | None = None,
+    duration: float = DEFAULT_DURATION,
+    active=None,
+    params: ControllerParams | None = None,
+    dt: float | None = None,
+    surge: str = "cabin",
+    on_fault: str = "record",
+    integrator: str | None = None,
+    controller_factory=None,
+) -> Experiment:
     """Run one experiment end to end and return its histories.
 
     ``backend`` names the engine (:data:`tensegrity_mj.plants.ENGINES`), ``integrator`` one of its
@@ -229,8 +300,18 @@ def run_experiment(name: str, *, backend: str = "mujoco", variant: str = "rigid"
     replaces the paper's controller by the one it returns (docs/controllers.md); it is designed
     on the nominal plant, like the paper's.
     """
-    s = prepare_run(name, backend=backend, variant=variant, design=design, duration=duration, active=active,
-                       params=params, dt=dt, surge=surge, integrator=integrator)
+    s = prepare_run(
+        name,
+        backend=backend,
+        variant=variant,
+        design=design,
+        duration=duration,
+        active=active,
+        params=params,
+        dt=dt,
+        surge=surge,
+        integrator=integrator,
+    )
     if controller_factory is not None:
         controller = _user_controller(controller_factory, s.controller_setup())
     elif s.tracker is None:
@@ -238,12 +319,37 @@ def run_experiment(name: str, *, backend: str = "mujoco", variant: str = "rigid"
     else:
         controller = s.paper_controller()
     start = time.perf_counter()
-    result = run_closed_loop(s.plant, controller, s.desired, s.domain, bar_diameter=2 * s.nominal.bar_radius,
-                             t_end=duration, on_fault=on_fault)
+    result = run_closed_loop(
+        s.plant,
+        controller,
+        s.desired,
+        s.domain,
+        bar_diameter=2 * s.nominal.bar_radius,
+        t_end=duration,
+        on_fault=on_fault,
+    )
     wall = time.perf_counter() - start
-    label = (_qualified_name(controller_factory) if controller_factory is not None
-             else "paper" if s.tracker is not None else ALL_TENDON_LABEL)
-    return Experiment(name, backend, variant, s.design, s.nominal, s.params, s.active, s.q_g, result, wall, surge, label)
+    label = (
+        _qualified_name(controller_factory)
+        if controller_factory is not None
+        else "paper"
+        if s.tracker is not None
+        else ALL_TENDON_LABEL
+    )
+    return Experiment(
+        name,
+        backend,
+        variant,
+        s.design,
+        s.nominal,
+        s.params,
+        s.active,
+        s.q_g,
+        result,
+        wall,
+        surge,
+        label,
+    )
 
 
 def _qualified_name(obj) -> str:
@@ -251,13 +357,18 @@ def _qualified_name(obj) -> str:
 
 
 def _user_controller(factory, setup: ControllerSetup):
-    """The Controller a user's factory makes for ``setup`` (a factory's error is the user's: typed, one line)."""
+    """The Controller a user's factory makes for ``setup`` (a factory's error is the user's: typed,
+    one line)."""
     if not callable(factory):
-        raise ControllerError(f"the controller factory must be callable (setup) -> Controller, got {factory!r}")
+        raise ControllerError(
+            f"the controller factory must be callable (setup) -> Controller, got {factory!r}"
+        )
     controller = factory(setup)
     if not callable(controller):
-        raise ControllerError(f"the controller factory returned {type(controller).__name__}, not a callable "
-                              "controller(reading, desired)")
+        raise ControllerError(
+            f"the controller factory returned {type(controller).__name__}, not a callable "
+            "controller(reading, desired)"
+        )
     return controller
 
 
@@ -283,19 +394,27 @@ def summarize(exp: Experiment) -> dict:
     left = next((f.time for f in r.faults if f.kind == "desired_left_domain"), None)
     slack_events = [f.as_dict() for f in r.faults if f.kind == "slack"]
     return {
-        "experiment": exp.name, "backend": exp.backend, "variant": exp.variant, "surge": exp.surge,
+        "experiment": exp.name,
+        "backend": exp.backend,
+        "variant": exp.variant,
+        "surge": exp.surge,
         "active_tendons": list(exp.active),
-        "duration": float(r.t[-1] - r.t[0]) if len(r.t) else 0.0, "dt": r.dt, "steps": int(len(r.t)),
+        "duration": float(r.t[-1] - r.t[0]) if len(r.t) else 0.0,
+        "dt": r.dt,
+        "steps": int(len(r.t)),
         "max_tracking_error": _f(err_norm.max()),
         # eq 39 is the robust law's guarantee (six active or all twelve); other controllers: None
         "guarantee_holds": guarantee_holds(r, exp.params) if exp.controller in GUARANTEED else None,
         "guarantee_r": exp.params.r,
-        "rms_accel_error": rms, "peak_desired_accel": peak,
+        "rms_accel_error": rms,
+        "peak_desired_accel": peak,
         "rms_accel_error_relative": {c: (rms[c] / peak[c] if peak[c] else None) for c in CHANNELS},
-        "min_tension": _f(np.nanmin(r.tensions)), "max_tension": _f(np.nanmax(r.tensions)),
+        "min_tension": _f(np.nanmin(r.tensions)),
+        "max_tension": _f(np.nanmax(r.tensions)),
         # what a winch must do: its largest pull and rest-length speed, per tendon
-        "max_tension_per_tendon": ([_f(x) for x in np.nanmax(r.tensions, axis=0)] if len(r.t)
-                                   else [None] * 12),
+        "max_tension_per_tendon": (
+            [_f(x) for x in np.nanmax(r.tensions, axis=0)] if len(r.t) else [None] * 12
+        ),
         "max_rest_length_rate": max_rest_length_rates(r),
         "slack_events": slack_events,
         "min_bar_distance": _f(np.nanmin(r.min_bar_distance)),
@@ -303,9 +422,15 @@ def summarize(exp: Experiment) -> dict:
         "stop_reason": r.stop_reason,
         "faults": [f.as_dict() for f in r.faults],
         "q_g": {"psi_deg": math.degrees(exp.q_g[0]), "z": float(exp.q_g[5])},
-        "design": exp.design.as_dict(), "design_hash": exp.design.digest(),
+        "design": exp.design.as_dict(),
+        "design_hash": exp.design.digest(),
         "controller_name": exp.controller,
-        "controller": {"gamma": exp.params.gamma, "r": exp.params.r, "beta": list(exp.params.beta),
-                       "epsilon": exp.params.epsilon, "c1": exp.params.c1, "c2": exp.params.c2},
+        "controller": {
+            "gamma": exp.params.gamma,
+            "r": exp.params.r,
+            "beta": list(exp.params.beta),
+            "epsilon": exp.params.epsilon,
+            "c1": exp.params.c1,
+            "c2": exp.params.c2,
+        },
     }
-

@@ -10,7 +10,8 @@ Per design point (every combination of the ranges):
 * ``active_set`` / ``sigma_min``: the best six active tendons at q_g (design mass) and σ_min of
   A^a there (analytic.statics.active_tendon_selection on the analytic Jacobian);
 * with ``closed_loop``: the elevator onset on MuJoCo (max ‖q̃‖, min tension, slack events);
-  with ``backend='mujoco-warp'`` on MuJoCo Warp (a batch of one, float32: :mod:`tensegrity_mj.compiled.warp_batch`).
+  with ``backend='mujoco-warp'`` on MuJoCo Warp (a batch of one, float32:
+  :mod:`tensegrity_mj.compiled.warp_batch`).
 
 Every point is a pure function of its parameters, so the executors ('local': a process pool;
 'dask': a distributed cluster) return the same numbers bit for bit; results come back in
@@ -33,10 +34,28 @@ import numpy as np
 from ..errors import INPUT_ERRORS, REPORTED_ERRORS, TensegrityError, about
 
 EXECUTORS = ("local", "dask")
-COLUMNS = ("alpha_deg", "delta_deg", "bar_length", "base_side", "feasible", "reason", "clearance_q0", "max_mass",
-           "branch_end", "slack_tendon", "mass_ok", "psi_g_deg", "z_g", "active_set", "sigma_min",
-           "max_tracking_error", "min_tension", "slack_events")
-#: per-row wall time (s): kept in memory for the scaling figure, never written (files stay reproducible)
+COLUMNS = (
+    "alpha_deg",
+    "delta_deg",
+    "bar_length",
+    "base_side",
+    "feasible",
+    "reason",
+    "clearance_q0",
+    "max_mass",
+    "branch_end",
+    "slack_tendon",
+    "mass_ok",
+    "psi_g_deg",
+    "z_g",
+    "active_set",
+    "sigma_min",
+    "max_tracking_error",
+    "min_tension",
+    "slack_events",
+)
+#: per-row wall time (s): kept in memory for the scaling figure, never written (files stay
+#: reproducible)
 TIMING = "seconds"
 
 
@@ -55,7 +74,9 @@ def parse_range(text: str, name: str) -> np.ndarray:
         if not (math.isfinite(a0) and math.isfinite(a1)):
             raise ValueError
     except ValueError:
-        raise TensegrityError(f"{name} must be START:STOP:N (e.g. 40:80:9) or one number, got {text!r}") from None
+        raise TensegrityError(
+            f"{name} must be START:STOP:N (e.g. 40:80:9) or one number, got {text!r}"
+        ) from None
     try:
         count = int(n)
     except ValueError:
@@ -89,10 +110,17 @@ def evaluate(p: Point) -> dict:
 
     start = time.perf_counter()
     row = {c: None for c in COLUMNS}
-    row.update(alpha_deg=p.alpha_deg, delta_deg=p.delta_deg, bar_length=p.bar_length, base_side=p.base_side)
+    row.update(
+        alpha_deg=p.alpha_deg, delta_deg=p.delta_deg, bar_length=p.bar_length, base_side=p.base_side
+    )
     try:
-        design = Design.from_degrees(p.alpha_deg, p.delta_deg, bar_length=p.bar_length, base_side=p.base_side,
-                                     **dict(p.overrides))
+        design = Design.from_degrees(
+            p.alpha_deg,
+            p.delta_deg,
+            bar_length=p.bar_length,
+            base_side=p.base_side,
+            **dict(p.overrides),
+        )
     except DesignError as exc:
         row.update(feasible=False, reason=str(exc), seconds=time.perf_counter() - start)
         return row
@@ -113,7 +141,9 @@ def evaluate(p: Point) -> dict:
             row["active_set"] = " ".join(str(x) for x in act.best)
             row["sigma_min"] = float(act.sigma_min[0])
         else:
-            row["reason"] = f"the branch ends ({br.stop_reason}) at {row['max_mass']:.6g} kg < design mass"
+            row["reason"] = (
+                f"the branch ends ({br.stop_reason}) at {row['max_mass']:.6g} kg < design mass"
+            )
     except INPUT_ERRORS as exc:  # the analytic statics' errors are their own
         row["reason"] = f"statics failed: {exc}"
     if p.closed_loop and row["mass_ok"]:
@@ -130,26 +160,56 @@ def _closed_loop(design, p: Point) -> dict:
     if p.backend == "mujoco-warp":
         from .batch import run_batch
 
-        r = run_batch([design], design, scenario="elevator", duration=p.duration, backend="mujoco-warp").results[0]
-        return {"max_tracking_error": float(np.linalg.norm(r.q - r.q_des, axis=1).max()),
-                "min_tension": float(np.nanmin(r.tensions)),
-                "slack_events": sum(f.kind == "slack" for f in r.faults)}
+        r = run_batch(
+            [design], design, scenario="elevator", duration=p.duration, backend="mujoco-warp"
+        ).results[0]
+        return {
+            "max_tracking_error": float(np.linalg.norm(r.q - r.q_des, axis=1).max()),
+            "min_tension": float(np.nanmin(r.tensions)),
+            "slack_events": sum(f.kind == "slack" for f in r.faults),
+        }
     from .experiments import run_experiment
 
     s = run_experiment("elevator", design=design, duration=p.duration).summary()
-    return {"max_tracking_error": s["max_tracking_error"], "min_tension": s["min_tension"],
-            "slack_events": len(s["slack_events"])}
+    return {
+        "max_tracking_error": s["max_tracking_error"],
+        "min_tension": s["min_tension"],
+        "slack_events": len(s["slack_events"]),
+    }
 
 
-def grid_points(alpha, delta, bar_length=(5.0,), base_side=(3.33,), *, overrides=(), closed_loop=False,
-                duration=1.5, backend="mujoco") -> list[Point]:
-    return [Point(float(a), float(d), float(lb), float(bs), tuple(overrides), bool(closed_loop), float(duration),
-                  str(backend)) for a, d, lb, bs in itertools.product(alpha, delta, bar_length, base_side)]
+def grid_points(
+    alpha,
+    delta,
+    bar_length=(5.0,),
+    base_side=(3.33,),
+    *,
+    overrides=(),
+    closed_loop=False,
+    duration=1.5,
+    backend="mujoco",
+) -> list[Point]:
+    return [
+        Point(
+            float(a),
+            float(d),
+            float(lb),
+            float(bs),
+            tuple(overrides),
+            bool(closed_loop),
+            float(duration),
+            str(backend),
+        )
+        for a, d, lb, bs in itertools.product(alpha, delta, bar_length, base_side)
+    ]
 
 
 def check_executor(executor: str, workers, scheduler) -> None:
     if executor not in EXECUTORS:
-        raise about(TensegrityError(f"executor must be one of {', '.join(EXECUTORS)}, got {executor!r}"), "executor")
+        raise about(
+            TensegrityError(f"executor must be one of {', '.join(EXECUTORS)}, got {executor!r}"),
+            "executor",
+        )
     if workers is not None and (not isinstance(workers, int) or workers < 1):
         raise about(TensegrityError(f"workers must be an integer >= 1, got {workers!r}"), "workers")
     if executor == "local" and scheduler:
@@ -161,28 +221,58 @@ def dask_client(scheduler: str | None, workers: int | None, timeout: float = 5.0
     try:
         from distributed import Client, LocalCluster
     except ImportError:
-        raise about(TensegrityError("executor dask needs the dask extra: pip install 'tensegrity-mj[dask]'"),
-                    "executor") from None
+        raise about(
+            TensegrityError(
+                "executor dask needs the dask extra: pip install 'tensegrity-mj[dask]'"
+            ),
+            "executor",
+        ) from None
     if scheduler:
         try:
             return Client(scheduler, timeout=timeout), None
         except (OSError, TimeoutError, ValueError) as exc:
             first = str(exc).splitlines()[0] if str(exc) else ""
-            raise about(TensegrityError(f"scheduler {scheduler!r} is unreachable: {type(exc).__name__}: "
-                                        f"{first}".rstrip(": ")), "scheduler") from None
-    cluster = LocalCluster(n_workers=workers or 2, threads_per_worker=1, host="127.0.0.1", dashboard_address=None,
-                           processes=True)
+            raise about(
+                TensegrityError(
+                    f"scheduler {scheduler!r} is unreachable: {type(exc).__name__}: {first}".rstrip(
+                        ": "
+                    )
+                ),
+                "scheduler",
+            ) from None
+    cluster = LocalCluster(
+        n_workers=workers or 2,
+        threads_per_worker=1,
+        host="127.0.0.1",
+        dashboard_address=None,
+        processes=True,
+    )
     return Client(cluster), cluster
 
 
-def run_points(points, executor: str = "local", *, workers: int | None = None, scheduler: str | None = None,
-               client=None) -> list[dict]:
+def run_points(
+    points,
+    executor: str = "local",
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    client=None,
+) -> list[dict]:
     """Evaluate ``points`` on the chosen executor; rows in the order of ``points``."""
-    return map_ordered(evaluate, points, executor, workers=workers, scheduler=scheduler, client=client)
+    return map_ordered(
+        evaluate, points, executor, workers=workers, scheduler=scheduler, client=client
+    )
 
 
-def map_ordered(func, items, executor: str = "local", *, workers: int | None = None,
-                scheduler: str | None = None, client=None) -> list:
+def map_ordered(
+    func,
+    items,
+    executor: str = "local",
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    client=None,
+) -> list:
     """``[func(x) for x in items]`` on the chosen executor (a process pool, or Dask), in order.
 
     ``func`` must be a module-level function (it travels to the workers by name).
@@ -212,7 +302,12 @@ def table_csv(rows) -> str:
     w = csv.DictWriter(buf, fieldnames=COLUMNS, lineterminator="\n")
     w.writeheader()
     for r in rows:
-        w.writerow({k: ("" if r[k] is None else (repr(r[k]) if isinstance(r[k], float) else r[k])) for k in COLUMNS})
+        w.writerow(
+            {
+                k: ("" if r[k] is None else (repr(r[k]) if isinstance(r[k], float) else r[k]))
+                for k in COLUMNS
+            }
+        )
     return buf.getvalue()
 
 
@@ -221,13 +316,31 @@ def plot_maps(rows, alpha, delta, path, command=None) -> None:
     from matplotlib.figure import Figure
 
     lb, bs = rows[0]["bar_length"], rows[0]["base_side"]
-    sel = {(r["alpha_deg"], r["delta_deg"]): r for r in rows if r["bar_length"] == lb and r["base_side"] == bs}
+    sel = {
+        (r["alpha_deg"], r["delta_deg"]): r
+        for r in rows
+        if r["bar_length"] == lb and r["base_side"] == bs
+    }
     fig = Figure(figsize=(13, 4), layout="constrained")
     axes = fig.subplots(1, 3)
-    for ax, key, label in zip(axes, ("clearance_q0", "max_mass", "sigma_min"),
-                              ("clearance at q0 (m)", "largest cabin mass (kg)", "σ_min of best active set")):
-        z = np.array([[np.nan if sel[(float(a), float(d))][key] is None else sel[(float(a), float(d))][key]
-                       for a in alpha] for d in delta], dtype=float)
+    for ax, key, label in zip(
+        axes,
+        ("clearance_q0", "max_mass", "sigma_min"),
+        ("clearance at q0 (m)", "largest cabin mass (kg)", "σ_min of best active set"),
+        strict=False,
+    ):
+        z = np.array(
+            [
+                [
+                    np.nan
+                    if sel[(float(a), float(d))][key] is None
+                    else sel[(float(a), float(d))][key]
+                    for a in alpha
+                ]
+                for d in delta
+            ],
+            dtype=float,
+        )
         if len(alpha) > 1 and len(delta) > 1:
             im = ax.pcolormesh(alpha, delta, z, shading="nearest")
             fig.colorbar(im, ax=ax)
@@ -246,5 +359,12 @@ def summary_json(rows, command=None) -> str:
     from ..provenance import provenance
 
     rows = [{k: v for k, v in r.items() if k != TIMING} for r in rows]
-    return json.dumps({"rows": rows, "n": len(rows), "feasible": sum(bool(r["feasible"]) for r in rows),
-                       "provenance": provenance(command=command)}, indent=1)
+    return json.dumps(
+        {
+            "rows": rows,
+            "n": len(rows),
+            "feasible": sum(bool(r["feasible"]) for r in rows),
+            "provenance": provenance(command=command),
+        },
+        indent=1,
+    )

@@ -22,42 +22,66 @@ def printed_lengths(q, alpha, delta, l, b):
     r3 = sqrt(3)
     d30, d60 = 30 * 3.141592653589793 / 180, 60 * 3.141592653589793 / 180
     L = [None] * 13
-    L[1] = sqrt((q5 - A2 - (b * r3 / 6) * cos(q1) * cos(q2) - b * r3 / 3 + l * sin(d) * sin(a)) ** 2
-                + (q4 - A1 + (b * r3 / 6) * sin(q1) * cos(q2) + l * sin(d) * cos(a)) ** 2
-                + (q6 + (b / 2) * cos(q2) * sin(q3) - (b * r3 / 6) * sin(q2) - 2 * l * cos(d)) ** 2)
-    L[2] = sqrt((q4 - A1 + (b * r3 / 6) * sin(q1) * cos(q2) + l * sin(d) * sin(a - d30) + b / 2) ** 2
-                + (q5 - A2 + A3 - l * sin(d) * cos(a - d30)) ** 2
-                + (q6 + (b / 2) * cos(q2) * sin(q3) - (b * r3 / 6) * sin(q2) - 2 * l * cos(d)) ** 2)
-    L[3] = sqrt((q4 - (b * r3 / 3) * sin(q1) * cos(q2) - l * sin(d) * cos(a - d60)) ** 2
-                + (q5 - 2 * A3 - l * sin(d) * sin(a - d60)) ** 2
-                + (q6 + (b * r3 / 3) * sin(q2) - 2 * l * cos(d)) ** 2)
-    L[4] = sqrt((q4 - (b * r3 / 3) * sin(q1) * cos(q2) - b / 2 + l * sin(d) * sin(a - d30)) ** 2
-                + (q6 + (b * r3 / 3) * sin(q2) - 2 * l * cos(d)) ** 2
-                + (q5 + (b * r3 / 6) * cos(q1) * cos(q2) + b * r3 / 6 - l * sin(d) * cos(a - d30)) ** 2)
-    L[5] = sqrt((q4 + A1 + (b * r3 / 6) * sin(q1) * cos(q2) - l * sin(d) * cos(a - d60) + b / 2) ** 2
-                + (q5 + A2 + A3 - l * sin(d) * sin(a - d60)) ** 2
-                + (q6 - (b / 2) * cos(q2) * sin(q3) - (b * r3 / 6) * sin(q2) - 2 * l * cos(d)) ** 2)
-    L[6] = sqrt((q5 + A2 - (b * r3 / 6) * cos(q1) * cos(q2) + l * sin(d) * sin(a) + b * r3 / 6) ** 2
-                + (q4 + A1 + (b * r3 / 6) * sin(q1) * cos(q2) + l * sin(d) * cos(a) - b / 2) ** 2
-                + (q6 - b / 2 * cos(q2) * sin(q3) - (b * r3 / 6) * sin(q2) - 2 * l * cos(d)) ** 2)
-    L[7] = sqrt((b / 2 + q4 + A1 + (b * r3 / 6) * sin(q1) * cos(q2) + l * sin(d) * cos(a + d60)) ** 2
-                + (A3 + q5 + A2 + l * sin(d) * sin(a + d60)) ** 2
-                + (q6 - (b / 2) * cos(q2) * sin(q3) - (b * r3 / 6) * sin(q2) - l * cos(d)) ** 2)
-    L[8] = sqrt((b * r3 / 3 - q5 + A2 + (b * r3 / 6) * cos(q1) * cos(q2) + l * sin(d) * cos(a + d30)) ** 2
-                + (A1 - q4 - (b * r3 / 6) * sin(q1) * cos(q2) - l * sin(d) * sin(a + d30)) ** 2
-                + (q6 + (b / 2) * cos(q2) * sin(q3) - (b * r3 / 6) * sin(q2) - l * cos(d)) ** 2)
-    L[9] = sqrt((b / 2 - q4 + (b * r3 / 3) * sin(q1) * cos(q2) + l * sin(d) * cos(a)) ** 2
-                + (b * r3 / 6 + q5 + (b * r3 / 3) * cos(q1) * cos(q2) - l * sin(d) * sin(a)) ** 2
-                + (q6 + (b * r3 / 3) * sin(q2) - l * cos(d)) ** 2)
-    L[10] = sqrt((b / 2 - l * sin(d) * cos(a) + q4 - A1 + (b * r3 / 6) * sin(q1) * cos(q2)) ** 2
-                 + (A3 - l * sin(d) * sin(a) + q5 - A2) ** 2
-                 + (q6 + (b / 2) * cos(q2) * sin(q3) - (b * r3 / 6) * sin(q2) - l * cos(d)) ** 2)
-    L[11] = sqrt((l * sin(d) * cos(a + d60) + q4 - (b * r3 / 3) * sin(q1) * cos(q2)) ** 2
-                 + (-l * sin(d) * sin(a + d60) - q5 + 2 * A3) ** 2
-                 + (q6 + (b * r3 / 3) * sin(q2) - l * cos(d)) ** 2)
-    L[12] = sqrt((b / 2 - l * sin(d) * sin(a + d30) - q4 - A1 - (b * r3 / 6) * sin(q1) * cos(q2)) ** 2
-                 + (-A3 + l * sin(d) * cos(a + d30) - q5 - A2) ** 2
-                 + (-q6 + (b / 2) * cos(q2) * sin(q3) + (b * r3 / 6) * sin(q2) + l * cos(d)) ** 2)
+    L[1] = sqrt(
+        (q5 - A2 - (b * r3 / 6) * cos(q1) * cos(q2) - b * r3 / 3 + l * sin(d) * sin(a)) ** 2
+        + (q4 - A1 + (b * r3 / 6) * sin(q1) * cos(q2) + l * sin(d) * cos(a)) ** 2
+        + (q6 + (b / 2) * cos(q2) * sin(q3) - (b * r3 / 6) * sin(q2) - 2 * l * cos(d)) ** 2
+    )
+    L[2] = sqrt(
+        (q4 - A1 + (b * r3 / 6) * sin(q1) * cos(q2) + l * sin(d) * sin(a - d30) + b / 2) ** 2
+        + (q5 - A2 + A3 - l * sin(d) * cos(a - d30)) ** 2
+        + (q6 + (b / 2) * cos(q2) * sin(q3) - (b * r3 / 6) * sin(q2) - 2 * l * cos(d)) ** 2
+    )
+    L[3] = sqrt(
+        (q4 - (b * r3 / 3) * sin(q1) * cos(q2) - l * sin(d) * cos(a - d60)) ** 2
+        + (q5 - 2 * A3 - l * sin(d) * sin(a - d60)) ** 2
+        + (q6 + (b * r3 / 3) * sin(q2) - 2 * l * cos(d)) ** 2
+    )
+    L[4] = sqrt(
+        (q4 - (b * r3 / 3) * sin(q1) * cos(q2) - b / 2 + l * sin(d) * sin(a - d30)) ** 2
+        + (q6 + (b * r3 / 3) * sin(q2) - 2 * l * cos(d)) ** 2
+        + (q5 + (b * r3 / 6) * cos(q1) * cos(q2) + b * r3 / 6 - l * sin(d) * cos(a - d30)) ** 2
+    )
+    L[5] = sqrt(
+        (q4 + A1 + (b * r3 / 6) * sin(q1) * cos(q2) - l * sin(d) * cos(a - d60) + b / 2) ** 2
+        + (q5 + A2 + A3 - l * sin(d) * sin(a - d60)) ** 2
+        + (q6 - (b / 2) * cos(q2) * sin(q3) - (b * r3 / 6) * sin(q2) - 2 * l * cos(d)) ** 2
+    )
+    L[6] = sqrt(
+        (q5 + A2 - (b * r3 / 6) * cos(q1) * cos(q2) + l * sin(d) * sin(a) + b * r3 / 6) ** 2
+        + (q4 + A1 + (b * r3 / 6) * sin(q1) * cos(q2) + l * sin(d) * cos(a) - b / 2) ** 2
+        + (q6 - b / 2 * cos(q2) * sin(q3) - (b * r3 / 6) * sin(q2) - 2 * l * cos(d)) ** 2
+    )
+    L[7] = sqrt(
+        (b / 2 + q4 + A1 + (b * r3 / 6) * sin(q1) * cos(q2) + l * sin(d) * cos(a + d60)) ** 2
+        + (A3 + q5 + A2 + l * sin(d) * sin(a + d60)) ** 2
+        + (q6 - (b / 2) * cos(q2) * sin(q3) - (b * r3 / 6) * sin(q2) - l * cos(d)) ** 2
+    )
+    L[8] = sqrt(
+        (b * r3 / 3 - q5 + A2 + (b * r3 / 6) * cos(q1) * cos(q2) + l * sin(d) * cos(a + d30)) ** 2
+        + (A1 - q4 - (b * r3 / 6) * sin(q1) * cos(q2) - l * sin(d) * sin(a + d30)) ** 2
+        + (q6 + (b / 2) * cos(q2) * sin(q3) - (b * r3 / 6) * sin(q2) - l * cos(d)) ** 2
+    )
+    L[9] = sqrt(
+        (b / 2 - q4 + (b * r3 / 3) * sin(q1) * cos(q2) + l * sin(d) * cos(a)) ** 2
+        + (b * r3 / 6 + q5 + (b * r3 / 3) * cos(q1) * cos(q2) - l * sin(d) * sin(a)) ** 2
+        + (q6 + (b * r3 / 3) * sin(q2) - l * cos(d)) ** 2
+    )
+    L[10] = sqrt(
+        (b / 2 - l * sin(d) * cos(a) + q4 - A1 + (b * r3 / 6) * sin(q1) * cos(q2)) ** 2
+        + (A3 - l * sin(d) * sin(a) + q5 - A2) ** 2
+        + (q6 + (b / 2) * cos(q2) * sin(q3) - (b * r3 / 6) * sin(q2) - l * cos(d)) ** 2
+    )
+    L[11] = sqrt(
+        (l * sin(d) * cos(a + d60) + q4 - (b * r3 / 3) * sin(q1) * cos(q2)) ** 2
+        + (-l * sin(d) * sin(a + d60) - q5 + 2 * A3) ** 2
+        + (q6 + (b * r3 / 3) * sin(q2) - l * cos(d)) ** 2
+    )
+    L[12] = sqrt(
+        (b / 2 - l * sin(d) * sin(a + d30) - q4 - A1 - (b * r3 / 6) * sin(q1) * cos(q2)) ** 2
+        + (-A3 + l * sin(d) * cos(a + d30) - q5 - A2) ** 2
+        + (-q6 + (b / 2) * cos(q2) * sin(q3) + (b * r3 / 6) * sin(q2) + l * cos(d)) ** 2
+    )
     return L[1:]
 
 
@@ -73,7 +97,9 @@ def corrected_lengths(q, alpha, delta, l, b):
     r3 = sqrt(3)
     d30 = 30 * 3.141592653589793 / 180
     a, d = alpha, delta
-    L[3] = sqrt((q4 - (b * r3 / 3) * sin(q1) * cos(q2) - b / 2 + l * sin(d) * sin(a - d30)) ** 2
-                + (q6 + (b * r3 / 3) * sin(q2) - 2 * l * cos(d)) ** 2
-                + (q5 + (b * r3 / 3) * cos(q1) * cos(q2) + b * r3 / 6 - l * sin(d) * cos(a - d30)) ** 2)
+    L[3] = sqrt(
+        (q4 - (b * r3 / 3) * sin(q1) * cos(q2) - b / 2 + l * sin(d) * sin(a - d30)) ** 2
+        + (q6 + (b * r3 / 3) * sin(q2) - 2 * l * cos(d)) ** 2
+        + (q5 + (b * r3 / 3) * cos(q1) * cos(q2) + b * r3 / 6 - l * sin(d) * cos(a - d30)) ** 2
+    )
     return L

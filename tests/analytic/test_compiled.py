@@ -1,4 +1,5 @@
-"""The compiled fast path (analytic/compiled.py) pinned to the numpy reference (analytic/dynamics.py)."""
+"""The compiled fast path (analytic/compiled.py) pinned to the numpy reference
+(analytic/dynamics.py)."""
 
 import numpy as np
 import pytest
@@ -8,15 +9,27 @@ from analytic.dynamics import AnalyticModel
 from analytic.integrate import simulate
 from tensegrity_mj.model.design import Design
 
-pytestmark = pytest.mark.skipif(not compiled.AVAILABLE, reason="numba (the perf extra) is not installed")
+pytestmark = pytest.mark.skipif(
+    not compiled.AVAILABLE, reason="numba (the perf extra) is not installed"
+)
 EPS = np.finfo(float).eps
-DESIGNS = {"paper": Design.paper(),
-           "compact": Design.from_degrees(50.0, 45.0, bar_length=4.0, base_side=3.0, mass=80.0,
-                                          inertia=(100.0, 120.0, 150.0), pretension=1500.0)}
+DESIGNS = {
+    "paper": Design.paper(),
+    "compact": Design.from_degrees(
+        50.0,
+        45.0,
+        bar_length=4.0,
+        base_side=3.0,
+        mass=80.0,
+        inertia=(100.0, 120.0, 150.0),
+        pretension=1500.0,
+    ),
+}
 
 
 def _states(design, rng, n=60):
-    """Random states around q0 (|φ| ≤ 0.45 rad), rest lengths ±5 % (some tendons slack), rates, stiffness."""
+    """Random states around q0 (|φ| ≤ 0.45 rad), rest lengths ±5 % (some tendons slack), rates,
+    stiffness."""
     for _ in range(n):
         q = design.prestress.q0 + rng.uniform(-1, 1, 6) * [0.5, 0.45, 0.45, 0.3, 0.3, 0.3]
         qd = rng.normal(size=6)
@@ -54,8 +67,8 @@ def test_compiled_kinematics_match_the_reference(variant):
         # lengths and unit vectors of size ≤ 10 m, a few dozen flops each: 32 ε × 10 m
         assert np.abs(lengths - ref_l).max() <= 32 * EPS * 10
         assert np.abs(jac - ref_a).max() <= 32 * EPS * 10
-        # bar end points p + R s + o (coordinates ≤ 10 m, a 3-term product per coordinate): 32 ε × 10 m;
-        # the base bars are the same numbers copied
+        # bar end points p + R s + o (coordinates ≤ 10 m, a 3-term product per coordinate): 32 ε
+        # × 10 m; the base bars are the same numbers copied
         a, b = model.kin.bar_endpoints(q)
         assert np.abs(bars - np.stack([a, b], axis=1)).max() <= 32 * EPS * 10
         assert np.array_equal(bars[:3], np.stack([a, b], axis=1)[:3])
@@ -70,6 +83,7 @@ def test_compiled_rk4_step_matches_rk4_on_the_reference_right_hand_side():
     model, consts = AnalyticModel(d), compiled.pack(d)
     for q, qd, rest, k in _states(d, np.random.default_rng(3), n=10):
         y = np.concatenate([q, qd])
+
         def rhs(_t, y, rest=rest, k=k):
             return np.concatenate([y[6:], model.qdd(y[:6], y[6:], rest_lengths=rest, stiffness=k)])
 
@@ -84,9 +98,29 @@ def test_reference_integration_is_the_same_with_and_without_the_kernels():
     d = Design.paper()
     q0 = d.prestress.q0 + np.array([0.03, 0.02, -0.025, 0.03, -0.02, 0.04])
     t_eval = np.linspace(0, 0.5, 26)
-    fast = simulate(d, "rigid", q0, np.zeros(6), (0, 0.5), t_eval=t_eval, rtol=1e-12, atol=1e-12, stop_on_slack=False)
-    slow = simulate(d, "rigid", q0, np.zeros(6), (0, 0.5), t_eval=t_eval, rtol=1e-12, atol=1e-12, stop_on_slack=False,
-                    use_compiled=False)
+    fast = simulate(
+        d,
+        "rigid",
+        q0,
+        np.zeros(6),
+        (0, 0.5),
+        t_eval=t_eval,
+        rtol=1e-12,
+        atol=1e-12,
+        stop_on_slack=False,
+    )
+    slow = simulate(
+        d,
+        "rigid",
+        q0,
+        np.zeros(6),
+        (0, 0.5),
+        t_eval=t_eval,
+        rtol=1e-12,
+        atol=1e-12,
+        stop_on_slack=False,
+        use_compiled=False,
+    )
     # the right-hand sides agree to ~1e-15 relative; DOP853 at 1e-12 may take a different step
     # somewhere, after which the two differ by at most their tolerance: 10 × 1e-12 × |q| (|ψ| ≈ 5)
     assert np.abs(fast.q - slow.q).max() <= 10 * 1e-12 * 5.3

@@ -38,7 +38,9 @@ def test_mass_matrix_and_derivative(variant, paper_design, rng):
         np.testing.assert_allclose(M, M.T, atol=1e-12)
         assert np.all(np.linalg.eigvalsh(M) > 0)
         dM = m.mass_matrix_derivatives(q)
-        fd = np.array([(m.mass_matrix(q + h * e) - m.mass_matrix(q - h * e)) / (2 * h) for e in np.eye(6)])
+        fd = np.array(
+            [(m.mass_matrix(q + h * e) - m.mass_matrix(q - h * e)) / (2 * h) for e in np.eye(6)]
+        )
         np.testing.assert_allclose(dM, fd, atol=1e-8 * 500)
 
 
@@ -49,7 +51,9 @@ def test_coriolis_skew_and_eq4(paper_design, rng):
         C = m.coriolis(q, qd)
         Mdot = np.einsum("mij,m->ij", m.mass_matrix_derivatives(q), qd)
         S = Mdot - 2 * C
-        np.testing.assert_allclose(S, -S.T, atol=1e-10)  # exact algebra, round-off of O(500) entries
+        np.testing.assert_allclose(
+            S, -S.T, atol=1e-10
+        )  # exact algebra, round-off of O(500) entries
         np.testing.assert_allclose(C @ qd, m.coriolis_vector(q, qd), atol=1e-10)
 
 
@@ -59,8 +63,11 @@ def test_printed_eq6_sign_fails(paper_design, rng):
     q = random_q(rng, scale=0.6)
     qd = rng.normal(size=6)
     dM = m.mass_matrix_derivatives(q)
-    printed = 0.5 * (np.einsum("mij,m->ij", dM, qd) + np.einsum("jim,m->ij", dM, qd)
-                     + np.einsum("ijm,m->ij", dM, qd))
+    printed = 0.5 * (
+        np.einsum("mij,m->ij", dM, qd)
+        + np.einsum("jim,m->ij", dM, qd)
+        + np.einsum("ijm,m->ij", dM, qd)
+    )
     S = np.einsum("mij,m->ij", dM, qd) - 2 * printed
     assert np.abs(S + S.T).max() > 1.0
     assert np.abs(printed @ qd - m.coriolis_vector(q, qd)).max() > 1.0
@@ -74,8 +81,12 @@ def test_qdd_satisfies_eq2(variant, paper_design, rng):
     f = rng.normal(size=6) * 100
     lr = paper_design.prestress.rest_lengths * 0.99
     a = m.qdd(q, qd, rest_lengths=lr, extra_force=f)
-    lhs = (m.mass_matrix(q) @ a + m.coriolis(q, qd) @ qd + m.jacobian(q) @ m.tensions(q, lr)
-           + m.gravity_force())
+    lhs = (
+        m.mass_matrix(q) @ a
+        + m.coriolis(q, qd) @ qd
+        + m.jacobian(q) @ m.tensions(q, lr)
+        + m.gravity_force()
+    )
     np.testing.assert_allclose(lhs, f, atol=1e-8)
     # batched call gives the same answer
     a2 = m.qdd(np.stack([q, q]), np.stack([qd, qd]), rest_lengths=lr, extra_force=f)
@@ -89,7 +100,9 @@ def test_tension_gradient_of_elastic_energy(paper_design, rng):
     m = AnalyticModel(paper_design, "paper")
     q = random_q(rng, scale=0.05, z=paper_design.prestress.z0)
     h = 1e-6
-    g = np.array([(m.elastic_energy(q + h * e) - m.elastic_energy(q - h * e)) / (2 * h) for e in np.eye(6)])
+    g = np.array(
+        [(m.elastic_energy(q + h * e) - m.elastic_energy(q - h * e)) / (2 * h) for e in np.eye(6)]
+    )
     np.testing.assert_allclose(m.generalized_tendon_force(q), g, rtol=1e-5, atol=1e-5)
 
 
@@ -123,7 +136,9 @@ def test_slack_event_and_box(paper_design):
     assert tr.status == "slack" and tr.slack_tendon is not None and 0 < tr.event_time < 2
     lo = q0 - 0.01
     hi = q0 + 0.01
-    tr = simulate(d, "rigid", q0, np.array([0, 0, 0, 0.1, 0, 0]), (0, 2.0), box=(lo, hi), stop_on_slack=False)
+    tr = simulate(
+        d, "rigid", q0, np.array([0, 0, 0, 0.1, 0, 0]), (0, 2.0), box=(lo, hi), stop_on_slack=False
+    )
     assert tr.status == "domain"
     # the run ends on the box boundary (gravity pulls Z out first); event located to ~1e-12
     assert math.isclose(np.min(np.minimum(tr.q[-1] - lo, hi - tr.q[-1])), 0.0, abs_tol=1e-9)

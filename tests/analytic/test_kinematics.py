@@ -44,7 +44,9 @@ def test_appendix_a_l4_transcription_error_and_correction(which, request, rng):
     assert abs(printed_lengths(q0, *_design_args(d))[3] - d.prestress.saddle_length) > 1e-2
     for q in random_q(rng, 25, scale=0.5, z=d.prestress.z0):
         ours = kin.tendon_lengths(q)
-        assert abs(printed_lengths(q, *_design_args(d))[3] - ours[3]) > 1e-4  # printed form disagrees
+        assert (
+            abs(printed_lengths(q, *_design_args(d))[3] - ours[3]) > 1e-4
+        )  # printed form disagrees
         np.testing.assert_allclose(corrected_lengths(q, *_design_args(d)), ours, rtol=0, atol=SAME)
 
 
@@ -72,7 +74,9 @@ def test_prestress_lengths_and_zero_force(variant, which, request):
     ln = m.tendon_lengths(ps.q0)
     np.testing.assert_allclose(ln[:6], ps.saddle_length, rtol=1e-13)  # S0, eq 17
     np.testing.assert_allclose(ln[6:], ps.diagonal_length, rtol=1e-13)  # D0, eq 18
-    np.testing.assert_allclose(m.tensions(ps.q0), ps.tensions, rtol=1e-9)  # T = (k/l_r)(l-l_r), eq 24
+    np.testing.assert_allclose(
+        m.tensions(ps.q0), ps.tensions, rtol=1e-9
+    )  # T = (k/l_r)(l-l_r), eq 24
     # q0 is an equilibrium without gravity: A T = 0. Scale: |A| ~ O(b) and T ~ P/√12;
     # the residual is round-off of sums of O(10) such products.
     at = m.generalized_tendon_force(ps.q0)
@@ -99,7 +103,9 @@ def test_length_hessian_central_differences(variant, paper_design, rng):
     h = 1e-6
     for q in random_q(rng, 3):
         _, A, H = kin.length_hessians(q)
-        fd = np.array([(kin.jacobian(q + h * e) - kin.jacobian(q - h * e)) / (2 * h) for e in np.eye(6)])
+        fd = np.array(
+            [(kin.jacobian(q + h * e) - kin.jacobian(q - h * e)) / (2 * h) for e in np.eye(6)]
+        )
         np.testing.assert_allclose(H, np.transpose(fd, (2, 0, 1)), atol=1e-8)
         np.testing.assert_allclose(A, kin.jacobian(q), atol=0)
 
@@ -109,7 +115,9 @@ def test_vectorised_equals_loop(paper_design, rng):
     qs = random_q(rng, 7).reshape(7, 6)
     batch = kin.jacobian(qs.reshape(7, 1, 6))[:, 0]
     np.testing.assert_allclose(batch, np.array([kin.jacobian(q) for q in qs]), atol=1e-14)
-    np.testing.assert_allclose(kin.tendon_lengths(qs), np.array([kin.tendon_lengths(q) for q in qs]), atol=1e-14)
+    np.testing.assert_allclose(
+        kin.tendon_lengths(qs), np.array([kin.tendon_lengths(q) for q in qs]), atol=1e-14
+    )
 
 
 def test_bad_input_raises(paper_design):
@@ -127,8 +135,12 @@ def test_bad_input_raises(paper_design):
 
 @pytest.mark.slow
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(alpha=st.floats(30.5, 89.5), delta=st.floats(1.0, 89.0), variant=st.sampled_from(["rigid", "paper"]),
-       seed=st.integers(0, 2**31))
+@given(
+    alpha=st.floats(30.5, 89.5),
+    delta=st.floats(1.0, 89.0),
+    variant=st.sampled_from(["rigid", "paper"]),
+    seed=st.integers(0, 2**31),
+)
 def test_hypothesis_designs(alpha, delta, variant, seed):
     try:
         d = Design.from_degrees(alpha, delta)

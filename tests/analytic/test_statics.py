@@ -99,10 +99,23 @@ def test_recorded_numbers(reports):
 def test_report_is_json_ready(reports):
     for r in reports.values():
         s = json.loads(json.dumps(r))
-        for key in ("psi_deg", "z", "tensions", "rest_lengths", "min_bar_distance", "stiffness_eigenvalues",
-                    "stable", "active_tendons", "active_sigma_min"):
+        for key in (
+            "psi_deg",
+            "z",
+            "tensions",
+            "rest_lengths",
+            "min_bar_distance",
+            "stiffness_eigenvalues",
+            "stable",
+            "active_tendons",
+            "active_sigma_min",
+        ):
             assert key in s
-        assert len(s["tensions"]) == 12 and len(s["rest_lengths"]) == 12 and len(s["stiffness_eigenvalues"]) == 6
+        assert (
+            len(s["tensions"]) == 12
+            and len(s["rest_lengths"]) == 12
+            and len(s["stiffness_eigenvalues"]) == 6
+        )
 
 
 @pytest.mark.slow
@@ -116,7 +129,9 @@ def test_branch_ends_by_bar_contact_not_slack(paper_design):
     assert br.min_bar_distance[-1] == pytest.approx(2 * paper_design.bar_radius, abs=1e-8)
     br7 = continuation(paper_design, None, "paper", max_step=25.0, min_distance=0.7)
     assert br7.stop_mass == pytest.approx(294.48, abs=0.01)
-    with pytest.raises(InfeasibleError, match=r"mass 800 kg cannot be carried \(paper variant\): bars come"):
+    with pytest.raises(
+        InfeasibleError, match=r"mass 800 kg cannot be carried \(paper variant\): bars come"
+    ):
         equilibrium(paper_design, 800.0, "paper", max_step=25.0)
 
 
@@ -127,7 +142,10 @@ def test_slack_reported(paper_design):
     br = continuation(paper_design, 500.0, "rigid", n_steps=50, rest_lengths=lr)
     assert br.stop_reason == "slack" and br.slack_tendon is not None
     assert abs(br.tensions[-1].min()) < 1e-6  # end point located on T_min = 0 (Brent, 1e-9 kg)
-    with pytest.raises(InfeasibleError, match=r"mass 500 kg cannot be carried \(rigid variant\): tendon \d+ goes slack"):
+    with pytest.raises(
+        InfeasibleError,
+        match=r"mass 500 kg cannot be carried \(rigid variant\): tendon \d+ goes slack",
+    ):
         equilibrium(paper_design, 500.0, "rigid", rest_lengths=lr, max_step=10.0)
 
 
@@ -154,15 +172,21 @@ def test_stiffness_matches_finite_differences(variant, paper_design, rng):
     q = paper_design.prestress.q0 + rng.normal(size=6) * 0.02
     K = m.stiffness_matrix(q)
     h = 1e-6
-    fd = np.array([(m.generalized_tendon_force(q + h * e) - m.generalized_tendon_force(q - h * e)) / (2 * h)
-                   for e in np.eye(6)])
+    fd = np.array(
+        [
+            (m.generalized_tendon_force(q + h * e) - m.generalized_tendon_force(q - h * e))
+            / (2 * h)
+            for e in np.eye(6)
+        ]
+    )
     np.testing.assert_allclose(K, fd, atol=1e-4, rtol=1e-7)
     np.testing.assert_allclose(K, K.T, atol=1e-8)
 
 
 @pytest.mark.parametrize("variant", ["paper", "rigid"])
 def test_k0_printed_closed_form_disagrees(variant, paper_design, other_design):
-    """Eqs 28–30 do not match the Hessian of V = ½Σ(k/l_r)(l − l_r)² (nor of eq 26's V = 2× that)."""
+    """Eqs 28–30 do not match the Hessian of V = ½Σ(k/l_r)(l − l_r)² (nor of eq 26's V = 2×
+    that)."""
     for d in (paper_design, other_design):
         m = AnalyticModel(d, variant)
         st = stiffness_analysis(m, d.prestress.q0)
@@ -175,7 +199,8 @@ def test_k0_printed_closed_form_disagrees(variant, paper_design, other_design):
         assert abs(K[3, 3] - K[5, 5]) > 0.1 * K[3, 3]
         for V_factor in (1.0, 2.0):  # our V, and eq 26 as printed (no ½)
             assert np.abs(V_factor * np.diag(K) - printed).max() > 0.1 * printed.max()
-    # the paper variant also couples ψ and Z at q0 (why ψ_g drifts under gravity); the rigid does not
+    # the paper variant also couples ψ and Z at q0 (why ψ_g drifts under gravity); the rigid does
+    # not
     K = stiffness_analysis(AnalyticModel(paper_design, variant), paper_design.prestress.q0).K
     if variant == "rigid":
         assert abs(K[0, 5]) < 1e-8 * K[0, 0]
@@ -193,9 +218,14 @@ def test_k_translation_block_closed_form(paper_design):
         ln = np.linalg.norm(r, axis=1)
         u = r / ln[:, None]
         T = m.tensions(d.prestress.q0)
-        Ktt = sum(d.stiffness / m.rest_lengths[n] * np.outer(u[n], u[n])
-                  + T[n] / ln[n] * (np.eye(3) - np.outer(u[n], u[n])) for n in range(12))
-        np.testing.assert_allclose(m.stiffness_matrix(d.prestress.q0)[3:, 3:], Ktt, rtol=1e-12, atol=1e-9)
+        Ktt = sum(
+            d.stiffness / m.rest_lengths[n] * np.outer(u[n], u[n])
+            + T[n] / ln[n] * (np.eye(3) - np.outer(u[n], u[n]))
+            for n in range(12)
+        )
+        np.testing.assert_allclose(
+            m.stiffness_matrix(d.prestress.q0)[3:, 3:], Ktt, rtol=1e-12, atol=1e-9
+        )
 
 
 # ----------------------------------------------------------------------------- clearance
@@ -244,6 +274,8 @@ def test_active_set_selection(paper_design):
     assert np.all(np.diff(res.sigma_min) <= 0)
     assert res.best == [1, 2, 3, 4, 5, 6]
     cols = np.array(res.best) - 1
-    assert res.sigma_min[0] == pytest.approx(np.linalg.svd(A[:, cols], compute_uv=False)[-1], rel=1e-12)
+    assert res.sigma_min[0] == pytest.approx(
+        np.linalg.svd(A[:, cols], compute_uv=False)[-1], rel=1e-12
+    )
     with pytest.raises(AnalyticError, match="A must have shape"):
         active_tendon_selection(A[:, :11])

@@ -9,5 +9,18 @@ Functions raise :class:`~tensegrity_mj.errors.TensegrityError` for bad input; th
 that into a one-line message and exit code 2.
 """
 
-COMMAND_MODULES: tuple[str, ...] = ("validate", "render", "export", "reproduce", "robustness", "sweep", "inspect",
-                                   "view", "fly", "reference_data", "score", "workspace", "serve")
+COMMAND_MODULES: tuple[str, ...] = (
+    "validate",
+    "render",
+    "export",
+    "reproduce",
+    "robustness",
+    "sweep",
+    "inspect",
+    "view",
+    "fly",
+    "reference_data",
+    "score",
+    "workspace",
+    "serve",
+)
