@@ -166,7 +166,7 @@ def test_the_graph_sees_the_imports_it_should():
 
 #: the one cycle left on this branch, the classical and MPC cueing importing each other: it is
 #: being taken apart elsewhere; delete this entry once that lands (any other cycle fails now)
-PENDING = [["tensegrity_mj.flight.cueing", "tensegrity_mj.flight.cueing_mpc"]]
+PENDING: list[list[str]] = []  # cycles known and not yet broken: none
 
 
 def test_no_module_import_cycles(graph):
