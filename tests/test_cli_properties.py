@@ -172,11 +172,13 @@ def test_random_arguments_never_give_a_traceback(name):
             argv = data.draw(argv_for(name, sub, folder))
             code, err = run_main(argv)
             assert code in (0, 1, 2) if name == "validate" else code in (0, 2), (argv, code, err)
-            assert "Traceback" not in err, (argv, err)
+            if "--debug" not in argv:  # --debug asks for the traceback before the one-line error
+                assert "Traceback" not in err, (argv, err)
             left = [p for p in Path(folder).rglob("*")]
             assert not [p for p in left if ".tmp" in p.name], (argv, left)
-            if code == 2:
-                assert err.strip().count("\n") == 0, (argv, err)  # one line
+            if code == 2:  # one line (after the traceback that --debug asks for)
+                last = err.strip().splitlines()[-1] if "--debug" in argv else err.strip()
+                assert last.count("\n") == 0 and "error:" in last, (argv, err)
                 assert [p for p in left if p.is_file()] == [], (argv, left)
 
     check()
