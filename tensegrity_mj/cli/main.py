@@ -828,13 +828,11 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     args.invocation = cli_command(argv)  # recorded by every output this command writes
     try:
-        with (
-            sigterm_as_interrupt()
-        ):  # SIGTERM unwinds like Ctrl-C: temporary files go on the way out
+        # SIGTERM unwinds like Ctrl-C: temporary files go on the way out
+        with sigterm_as_interrupt():
             return int(args.func(args) or 0)
-    except (
-        REPORTED_ERRORS
-    ) as exc:  # bad input (ours or the analytic model's), or a run that could not go on
+    # bad input (ours or the analytic model's), or a run that could not go on
+    except REPORTED_ERRORS as exc:
         if getattr(args, "debug", False):
             import traceback
 
